@@ -1,0 +1,1 @@
+"""The ``xbg`` command line: the only package that parses argv."""

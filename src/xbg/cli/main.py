@@ -1,0 +1,36 @@
+"""``xbg`` entry point: builds the sub-command parser and dispatches.
+
+Each sub-command lives in its own module with ``add_parser(subparsers)``, which registers
+its arguments and sets ``func`` (a callable taking the parsed namespace and returning an
+exit code). Heavy imports (torch, mujoco) happen inside ``func``, so ``xbg --help`` is fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from xbg import __version__
+from xbg.cli import demo, ingest, inspect_cmd
+
+COMMANDS = [ingest, inspect_cmd, demo]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="xbg", description="eXteroceptive Behaviour Generation")
+    parser.add_argument("--version", action="version", version=f"xbg {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for module in COMMANDS:
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    code: int = args.func(args)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

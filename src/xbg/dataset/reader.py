@@ -1,0 +1,108 @@
+"""Read episodes lazily: arrays stream from disk frame by frame, nothing is loaded whole."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zarr
+
+from xbg.dataset.schema import EPISODES_DIR, SCHEMA_VERSION, TMP_PREFIX
+from xbg.spec.errors import DataError
+from xbg.spec.robot import RobotSpec, robot_spec
+
+
+class Episode:
+    """One episode directory. ``episode["rgb"]`` is a lazy zarr array (T, H, W, 3)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        meta_path = self.path / "meta.json"
+        try:
+            self.meta: dict[str, Any] = json.loads(meta_path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise DataError(f"unreadable meta.json ({exc})", source=str(self.path)) from exc
+        if self.meta.get("schema_version") != SCHEMA_VERSION:
+            raise DataError(
+                f"schema_version {self.meta.get('schema_version')} but this xbg reads {SCHEMA_VERSION}",
+                source=str(meta_path),
+            )
+
+    @property
+    def episode_id(self) -> str:
+        return str(self.meta["episode_id"])
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.meta["n_frames"])
+
+    @cached_property
+    def _group(self) -> zarr.Group:
+        return zarr.open_group(self.path / "frames.zarr", mode="r")
+
+    def __getitem__(self, name: str) -> zarr.Array:
+        try:
+            arr = self._group[name]
+        except KeyError:
+            raise DataError(f"episode has no field {name!r}", source=str(self.path)) from None
+        assert isinstance(arr, zarr.Array)
+        return arr
+
+    def fields(self) -> list[str]:
+        return sorted(self._group.array_keys())
+
+    def load(self, name: str) -> np.ndarray:
+        """The whole field as an array; for the small per-frame vectors, not images."""
+        return np.asarray(self[name][:])
+
+    def __repr__(self) -> str:
+        return f"Episode({self.episode_id!r}, n_frames={self.n_frames})"
+
+
+class Dataset:
+    """A dataset directory: header, episodes (sorted by id), optional stats."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        path = self.root / "dataset.json"
+        if not path.exists():
+            raise DataError("not an xbg dataset (no dataset.json)", source=str(self.root))
+        self.header: dict[str, Any] = json.loads(path.read_text())
+        if self.header.get("schema_version") != SCHEMA_VERSION:
+            raise DataError(
+                f"schema_version {self.header.get('schema_version')} but this xbg reads {SCHEMA_VERSION}",
+                source=str(path),
+            )
+
+    @property
+    def spec(self) -> RobotSpec:
+        return robot_spec(self.header["robot"])
+
+    @property
+    def image_size(self) -> int:
+        return int(self.header["image_size"])
+
+    @cached_property
+    def episodes(self) -> list[Episode]:
+        folder = self.root / EPISODES_DIR
+        return [Episode(p) for p in sorted(folder.iterdir()) if p.is_dir() and not p.name.startswith(TMP_PREFIX)]
+
+    def episode(self, episode_id: str) -> Episode:
+        for ep in self.episodes:
+            if ep.episode_id == episode_id:
+                return ep
+        raise DataError(f"no episode {episode_id!r}", source=str(self.root))
+
+    def unfinished(self) -> list[Path]:
+        """Temp dirs of writers that never finished (killed or still running)."""
+        return sorted((self.root / EPISODES_DIR).glob(TMP_PREFIX + "*"))
+
+    def __iter__(self) -> Iterator[Episode]:
+        return iter(self.episodes)
+
+    def __len__(self) -> int:
+        return len(self.episodes)
