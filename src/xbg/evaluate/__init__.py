@@ -1,0 +1,1 @@
+"""Closed-loop evaluation in the simulator, offline metrics on real data, reports."""
