@@ -1,0 +1,57 @@
+"""One closed-loop trial's result: what the evaluator keeps after scoring a rollout."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+SUCCESS = "success"
+FAILURE_REASONS: tuple[str, ...] = (
+    "no_response",
+    "wrong_behaviour",
+    "incomplete",
+    "dropped_payload",
+    "false_trigger",
+)
+"""The failure reasons the paper distinguishes (§IV-B), plus false triggers on idle scenes."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrialResult:
+    """Scored outcome of one trial.
+
+    ``reason`` is ``"success"`` or one of ``FAILURE_REASONS`` (a simulator predicate may
+    report a more specific string; it is kept verbatim). ``response_time_s`` is the time
+    from the human's cue to the robot's first correct response, ``None`` if it never
+    responded. ``frames`` holds a few head-camera thumbnails, u8 (h, w, 3) RGB, for the
+    report's frame strip; empty when not recorded.
+    """
+
+    behaviour: str
+    seed: int
+    success: bool
+    reason: str
+    response_time_s: float | None
+    duration_s: float
+    policy: str
+    appearance: str = "heldout"
+    frames: tuple[np.ndarray, ...] = field(default=(), repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.success != (self.reason == SUCCESS):
+            raise ValueError(f"trial {self.behaviour}/{self.seed}: success={self.success} but reason={self.reason!r}")
+
+    def to_json(self) -> dict[str, Any]:
+        """The per-trial row of the report (frames are not serialised into the JSON)."""
+        return {
+            "behaviour": self.behaviour,
+            "seed": self.seed,
+            "success": self.success,
+            "reason": self.reason,
+            "response_time_s": self.response_time_s,
+            "duration_s": self.duration_s,
+            "policy": self.policy,
+            "appearance": self.appearance,
+        }
