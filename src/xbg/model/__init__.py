@@ -1,0 +1,7 @@
+"""The XBG network: YOLOv8n RGB backbone, depth CNN, fusion, proprio MLP, LSTM; checkpoints."""
+
+from xbg.model.backbone import BackboneConfig, YoloBackbone
+from xbg.model.config import ModelConfig, model_preset
+from xbg.model.xbg_net import XBGNet, count_parameters
+
+__all__ = ["BackboneConfig", "ModelConfig", "XBGNet", "YoloBackbone", "count_parameters", "model_preset"]

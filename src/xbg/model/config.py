@@ -1,0 +1,101 @@
+"""Network configuration and the two presets: ``paper`` (the authors' XBGdv2_2) and ``small``.
+
+``small`` is NOT the paper's network: a CPU quick-start with 96x96 images, a narrower depth
+CNN and width 128. At 96x96 the maps are 3x3, so the fusion convolution's kernel is the map
+size (3) rather than 7; in every preset ``fusion_kernel = image_size // 32``, which collapses
+the map to 1x1 exactly as the paper's 7x7 kernel does at 224x224.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from xbg.model.backbone import BACKBONE_STRIDE, BackboneConfig
+from xbg.model.depth_cnn import PAPER_DEPTH_CHANNELS
+from xbg.spec.errors import CheckpointError
+
+Variant = Literal["rgbd", "rgb", "depth"]
+VARIANTS: tuple[str, ...] = ("rgbd", "rgb", "depth")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ModelConfig:
+    """Every hyper-parameter of ``XBGNet``.
+
+    Args:
+        variant: "rgbd" (paper), "rgb" (no depth branch) or "depth" (no YOLO backbone).
+        preset: label of the preset this came from ("paper", "small" or "custom").
+        image_size: square input size in px, a multiple of 32.
+        state_dim: proprioceptive features per step (32).
+        target_dim: outputs (24: 21 joint positions + 3 walking values, z-scored).
+        hidden: width of the proprio MLP, the fusion conv output, the LSTM and the head (512).
+        depth_channels: the 7 conv widths of the depth CNN.
+        drop_rate: dropout before the LSTM and before the head (0.15).
+        backbone: YOLOv8n initialisation and freezing.
+    """
+
+    variant: Variant = "rgbd"
+    preset: str = "paper"
+    image_size: int = 224
+    state_dim: int = 32
+    target_dim: int = 24
+    hidden: int = 512
+    depth_channels: tuple[int, ...] = PAPER_DEPTH_CHANNELS
+    drop_rate: float = 0.15
+    backbone: BackboneConfig = BackboneConfig()
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
+        if self.image_size % BACKBONE_STRIDE or self.image_size < BACKBONE_STRIDE:
+            raise ValueError(f"image_size must be a positive multiple of 32, got {self.image_size}")
+
+    @property
+    def uses_rgb(self) -> bool:
+        return self.variant in ("rgbd", "rgb")
+
+    @property
+    def uses_depth(self) -> bool:
+        return self.variant in ("rgbd", "depth")
+
+    @property
+    def map_size(self) -> int:
+        """Side of the RGB / depth feature maps (7 at 224 px)."""
+        return self.image_size // BACKBONE_STRIDE
+
+    @property
+    def feature_dim(self) -> int:
+        """Per-frame feature size fed to the LSTM: fused maps + proprio (1024)."""
+        return 2 * self.hidden
+
+    def to_json(self) -> dict[str, Any]:
+        obj = dataclasses.asdict(self)
+        obj["depth_channels"] = list(self.depth_channels)
+        return obj
+
+    @classmethod
+    def from_json(cls, obj: dict[str, Any]) -> ModelConfig:
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(obj) - known)
+        if unknown:
+            raise CheckpointError(f"model config has unknown keys {unknown}; known: {sorted(known)}")
+        args = dict(obj)
+        args["backbone"] = BackboneConfig(**args.get("backbone", {}))
+        if "depth_channels" in args:
+            args["depth_channels"] = tuple(args["depth_channels"])
+        return cls(**args)
+
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "small": {"image_size": 96, "hidden": 128, "depth_channels": (8, 8, 16, 16, 32, 32, 64)},
+}
+
+
+def model_preset(name: str, **overrides: Any) -> ModelConfig:
+    """The named preset with ``overrides`` applied (e.g. ``variant="rgb"``)."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; choose from {sorted(PRESETS)}")
+    return ModelConfig(**{"preset": name, **PRESETS[name], **overrides})

@@ -1,0 +1,36 @@
+"""Depth branch: the reference's depth CNN "v3" (xbg-reference.md §4.2).
+
+Seven 3x3 convolutions (stride 1, padding 1, bias), ReLU after every conv, 2x2 max-pool
+after the ReLU of convs 2, 4, 5, 6 and 7, so the map shrinks by 32:
+(N, 1, 224, 224) depth in [0, 1] (4 m clamp) -> (N, 256, 7, 7). 581,600 parameters with
+the paper's channels (32, 32, 64, 64, 128, 128, 256).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+PAPER_DEPTH_CHANNELS = (32, 32, 64, 64, 128, 128, 256)
+POOL_AFTER = (1, 3, 4, 5, 6)  # zero-based conv indices followed by a 2x2 max-pool
+
+
+class DepthCNN(nn.Module):
+    """(N, 1, H, W) depth in [0, 1] -> (N, channels[-1], H/32, W/32)."""
+
+    def __init__(self, channels: tuple[int, ...] = PAPER_DEPTH_CHANNELS) -> None:
+        super().__init__()
+        if len(channels) != 7:
+            raise ValueError(f"depth CNN needs 7 conv widths, got {channels}")
+        layers: list[nn.Module] = []
+        c_in = 1
+        for i, c_out in enumerate(channels):
+            layers += [nn.Conv2d(c_in, c_out, 3, 1, padding=1), nn.ReLU(inplace=True)]
+            if i in POOL_AFTER:
+                layers.append(nn.MaxPool2d(2, 2))
+            c_in = c_out
+        self.layers = nn.Sequential(*layers)
+        self.out_channels = channels[-1]
+
+    def forward(self, depth: torch.Tensor) -> torch.Tensor:
+        return self.layers(depth)

@@ -1,0 +1,124 @@
+"""The XBG network (the authors' ``XBGdv2_2`` and its two ablations), xbg-reference.md §4.3.
+
+Per frame: YOLOv8n backbone (RGB) and depth CNN give two (256, 7, 7) maps; they are stacked
+to (512, 7, 7) and a 7x7 conv (no padding) + ReLU fuses them to ``hidden`` (512) values; the
+32-dim state passes an MLP 32 -> 512 -> 512 (ReLU); the two are concatenated to 1024.
+Over the window: Dropout(0.15) -> LSTM(1024 -> 512) -> last step -> Dropout -> 512 -> 512
+(ReLU) -> 24. Trainable parameters: rgbd 17,131,512; rgb 10,127,384; depth 10,708,984.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from xbg.model.backbone import BACKBONE_CHANNELS, YoloBackbone
+from xbg.model.config import ModelConfig
+from xbg.model.depth_cnn import DepthCNN
+
+
+class XBGNet(nn.Module):
+    """RGB-D + proprioception -> LSTM -> z-scored joint positions and walking values."""
+
+    def __init__(self, config: ModelConfig) -> None:
+        super().__init__()
+        self.config = config
+        h = config.hidden
+        fused_in = 0
+        self.backbone: YoloBackbone | None = None
+        self.depth_cnn: DepthCNN | None = None
+        if config.uses_rgb:
+            self.backbone = YoloBackbone(config.backbone)
+            fused_in += BACKBONE_CHANNELS
+        if config.uses_depth:
+            self.depth_cnn = DepthCNN(config.depth_channels)
+            fused_in += self.depth_cnn.out_channels
+        # Kernel = map size: collapses the map to 1x1, as the paper's 7x7 kernel at 224 px.
+        self.fusion = nn.Conv2d(fused_in, h, kernel_size=config.map_size)
+        self.proprio = nn.Sequential(
+            nn.Linear(config.state_dim, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU()
+        )
+        self.drop_in = nn.Dropout(config.drop_rate)
+        self.lstm = nn.LSTM(config.feature_dim, h, num_layers=1, batch_first=True)
+        self.head = nn.Sequential(
+            nn.Dropout(config.drop_rate), nn.Linear(h, h), nn.ReLU(), nn.Linear(h, config.target_dim)
+        )
+
+    def rgb_features(self, rgb: torch.Tensor) -> torch.Tensor:
+        """Backbone maps: (N, 3, H, W) in [0, 1] -> (N, 256, H/32, W/32)."""
+        if self.backbone is None:
+            raise ValueError(f"variant {self.config.variant!r} has no RGB backbone")
+        return self.backbone(rgb)
+
+    def encode_frames(
+        self,
+        rgb: torch.Tensor | None,
+        depth: torch.Tensor | None,
+        state: torch.Tensor,
+        *,
+        rgb_features: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """Everything before the LSTM, per frame.
+
+        Args:
+            rgb: (N, 3, H, W) float in [0, 1]; ignored (may be None) for "depth" or when
+                ``rgb_features`` is given.
+            depth: (N, 1, H, W) float in [0, 1] (4 m clamp); ignored (may be None) for "rgb".
+            state: (N, S) z-scored proprioception.
+            rgb_features: optional precomputed backbone maps (N, 256, H/32, W/32), e.g. from
+                the training feature cache of a frozen backbone.
+
+        Returns:
+            (N, 2 * hidden) features (1024 for the paper's network).
+        """
+        maps = []
+        if self.config.uses_rgb:
+            if rgb_features is None:
+                if rgb is None:
+                    raise ValueError("rgb is required for variants with an RGB branch")
+                rgb_features = self.rgb_features(rgb)
+            maps.append(rgb_features)
+        if self.depth_cnn is not None:
+            if depth is None:
+                raise ValueError("depth is required for variants with a depth branch")
+            maps.append(self.depth_cnn(depth))
+        stacked = maps[0] if len(maps) == 1 else torch.cat(maps, dim=1)
+        fused = torch.relu(self.fusion(stacked)).flatten(1)
+        return torch.cat([fused, self.proprio(state)], dim=1)
+
+    def temporal(self, features: torch.Tensor) -> torch.Tensor:
+        """(B, T, 2 * hidden) per-frame features -> (B, Y) from the LSTM's last step."""
+        out, _ = self.lstm(self.drop_in(features))
+        return self.head(out[:, -1])
+
+    def forward(
+        self,
+        rgb: torch.Tensor | None,
+        depth: torch.Tensor | None,
+        state: torch.Tensor,
+        *,
+        rgb_features: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """(B, T, 3, H, W) rgb, (B, T, 1, H, W) depth, (B, T, S) state -> (B, Y) z-scored.
+
+        ``rgb_features`` (B, T, 256, h, w) replaces ``rgb`` when given.
+        """
+        b, t = state.shape[:2]
+
+        def frames(x: torch.Tensor | None) -> torch.Tensor | None:
+            return None if x is None else x.reshape(b * t, *x.shape[2:])
+
+        feats = self.encode_frames(
+            None if rgb_features is not None or not self.config.uses_rgb else frames(rgb),
+            frames(depth) if self.config.uses_depth else None,
+            frames(state),  # type: ignore[arg-type]
+            rgb_features=frames(rgb_features),
+        )
+        return self.temporal(feats.reshape(b, t, -1))
+
+
+def count_parameters(model: nn.Module) -> tuple[int, int]:
+    """(trainable, frozen) parameter counts."""
+    trainable = sum(p.numel() for p in model.parameters() if p.requires_grad)
+    frozen = sum(p.numel() for p in model.parameters() if not p.requires_grad)
+    return trainable, frozen

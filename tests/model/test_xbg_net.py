@@ -1,0 +1,78 @@
+"""XBGNet: exact parameter counts of the paper's three variants, shapes, and the runtime split."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from xbg.model.config import ModelConfig, model_preset
+from xbg.model.xbg_net import XBGNet, count_parameters
+
+PAPER_COUNTS = {  # trainable, frozen (xbg-reference.md §4.3-4.4)
+    "rgbd": (17_131_512, 1_272_656),
+    "rgb": (10_127_384, 1_272_656),
+    "depth": (10_708_984, 0),
+}
+
+
+@pytest.mark.parametrize("variant", ["rgbd", "rgb", "depth"])
+def test_paper_parameter_counts_and_shapes(variant: str) -> None:
+    torch.manual_seed(0)
+    model = XBGNet(model_preset("paper", variant=variant)).eval()
+    assert count_parameters(model) == PAPER_COUNTS[variant]
+    with torch.no_grad():
+        # One window of 2 steps at 224 px keeps the full network cheap on CPU.
+        feats = model.encode_frames(torch.rand(2, 3, 224, 224), torch.rand(2, 1, 224, 224), torch.randn(2, 32))
+        out = model.temporal(feats.reshape(1, 2, -1))
+    assert feats.shape == (2, 1024)
+    assert out.shape == (1, 24)
+
+
+@pytest.mark.parametrize("variant", ["rgbd", "rgb", "depth"])
+def test_forward_equals_temporal_of_encode_frames(variant: str) -> None:
+    torch.manual_seed(0)
+    model = XBGNet(model_preset("small", variant=variant)).eval()
+    b, t, s = 2, 5, 96
+    rgb, depth, state = torch.rand(b, t, 3, s, s), torch.rand(b, t, 1, s, s), torch.randn(b, t, 32)
+    with torch.no_grad():
+        out = model(rgb, depth, state)
+        split = model.temporal(
+            model.encode_frames(rgb.flatten(0, 1), depth.flatten(0, 1), state.flatten(0, 1)).reshape(b, t, -1)
+        )
+    assert out.shape == (b, 24)
+    assert torch.equal(out, split)
+
+
+def test_variants_ignore_the_missing_modality() -> None:
+    torch.manual_seed(0)
+    rgb_only = XBGNet(model_preset("small", variant="rgb")).eval()
+    depth_only = XBGNet(model_preset("small", variant="depth")).eval()
+    rgb, depth, state = torch.rand(1, 3, 3, 96, 96), torch.rand(1, 3, 1, 96, 96), torch.randn(1, 3, 32)
+    with torch.no_grad():
+        assert torch.equal(rgb_only(rgb, None, state), rgb_only(rgb, depth, state))
+        assert torch.equal(depth_only(None, depth, state), depth_only(rgb, depth, state))
+
+
+def test_precomputed_rgb_features_give_the_same_output() -> None:
+    torch.manual_seed(0)
+    model = XBGNet(model_preset("small")).eval()
+    rgb, depth, state = torch.rand(2, 3, 3, 96, 96), torch.rand(2, 3, 1, 96, 96), torch.randn(2, 3, 32)
+    with torch.no_grad():
+        feats = model.rgb_features(rgb.flatten(0, 1)).reshape(2, 3, 256, 3, 3)
+        assert torch.allclose(model(None, depth, state, rgb_features=feats), model(rgb, depth, state), atol=1e-6)
+
+
+def test_small_preset_fusion_kernel_is_the_map_size() -> None:
+    config = model_preset("small")
+    assert config.image_size == 96 and config.map_size == 3
+    assert XBGNet(config).fusion.kernel_size == (3, 3)
+
+
+def test_config_json_round_trip() -> None:
+    config = model_preset("small", variant="rgb")
+    assert ModelConfig.from_json(config.to_json()) == config
+
+
+def test_image_size_must_be_a_multiple_of_32() -> None:
+    with pytest.raises(ValueError, match="multiple of 32"):
+        ModelConfig(image_size=100)
