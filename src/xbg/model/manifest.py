@@ -1,0 +1,95 @@
+"""Artefact directories with a sha256 manifest, written atomically.
+
+A directory artefact (checkpoint, training state) is written to a temporary sibling, every
+file and the directory are fsynced, and it is renamed into place, so a reader sees the old
+or the new directory, never a half-written one. ``manifest.json`` lists the sha256 and size
+of every other file; ``verify_manifest`` is the first thing a loader does.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from xbg.dataset.atomic import fsync_dir, fsync_tree
+from xbg.spec.errors import CheckpointError
+
+MANIFEST = "manifest.json"
+MANIFEST_FORMAT = "xbg-manifest-1"
+
+
+def sha256_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def write_dir_atomic(final: Path, files: dict[str, bytes]) -> Path:
+    """Write ``files`` (name -> content) plus a manifest as the directory ``final``.
+
+    An existing ``final`` is replaced: the new directory is complete and fsynced before the
+    old one is moved aside and removed.
+    """
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp"))
+    try:
+        entries: dict[str, dict[str, Any]] = {}
+        for name, data in files.items():
+            if "/" in name or name == MANIFEST:
+                raise ValueError(f"invalid artefact file name {name!r}")
+            (tmp / name).write_bytes(data)
+            entries[name] = {"sha256": hashlib.sha256(data).hexdigest(), "size": len(data)}
+        manifest = {"format": MANIFEST_FORMAT, "files": entries}
+        (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+        fsync_tree(tmp)
+        old = None
+        if final.exists():
+            old = final.parent / f".{final.name}.old-{os.getpid()}"
+            os.replace(final, old)
+        os.replace(tmp, final)
+        fsync_dir(final.parent)
+        if old is not None:
+            shutil.rmtree(old)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return final
+
+
+def verify_manifest(root: Path, *, required: tuple[str, ...] = ()) -> dict[str, dict[str, Any]]:
+    """Check every file listed in ``root/manifest.json`` (size, then sha256).
+
+    Raises:
+        CheckpointError: missing directory, manifest, listed or required file; a size or
+            hash mismatch (truncation, flipped byte).
+    """
+    root = Path(root)
+    path = root / MANIFEST
+    if not path.is_file():
+        raise CheckpointError(f"{root}: no {MANIFEST}; not an xbg artefact directory (or it is incomplete)")
+    try:
+        manifest = json.loads(path.read_text())
+        entries: dict[str, dict[str, Any]] = manifest["files"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise CheckpointError(f"{path}: unreadable manifest ({exc})") from None
+    for name in required:
+        if name not in entries:
+            raise CheckpointError(f"{path}: required file {name!r} is not listed")
+    for name, entry in entries.items():
+        file = root / name
+        if not file.is_file():
+            raise CheckpointError(f"{file}: listed in the manifest but missing")
+        size = file.stat().st_size
+        if size != entry["size"]:
+            raise CheckpointError(f"{file}: size {size} bytes, manifest says {entry['size']} (truncated or replaced)")
+        if sha256_file(file) != entry["sha256"]:
+            raise CheckpointError(f"{file}: sha256 does not match the manifest (corrupted)")
+    return entries
