@@ -1,0 +1,103 @@
+"""Policies the evaluator can run in closed loop, behind one small interface.
+
+A policy sees the same 30 Hz observation the robot's runtime sees and answers 21 joint
+references [rad] and the 3 walking values in [-1, 1]. Baselines that need no training live
+here (frozen, always-wave); the trained checkpoint (``checkpoint_policy``) and the scripted
+oracle (``sim_adapter``) live beside the packages they wrap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from xbg.spec.robot import RobotSpec
+
+Command = tuple[np.ndarray, np.ndarray]
+"""``(joint_ref_rad (21,), walk_goal (3,))``."""
+
+
+class Policy(Protocol):
+    """A closed-loop controller. ``reset`` starts a trial; ``act`` answers one 30 Hz tick.
+
+    ``reset`` gets the scene and the environment: only a privileged policy (the scripted
+    oracle) may use them; a learned policy must ignore both.
+    """
+
+    name: str
+
+    def reset(self, *, scene: Any, env: Any) -> None: ...
+
+    def act(self, obs: Any) -> Command: ...
+
+
+class FrozenPolicy:
+    """Holds the pose measured at the first tick and never walks: must score 0 % (no response)."""
+
+    name = "frozen"
+
+    def __init__(self, spec: RobotSpec) -> None:
+        self._spec = spec
+        self._hold: np.ndarray | None = None
+
+    def reset(self, *, scene: Any, env: Any) -> None:
+        self._hold = None
+
+    def act(self, obs: Any) -> Command:
+        if self._hold is None:
+            self._hold = np.asarray(obs.joint_pos_rad, np.float64).copy()
+        return self._hold.copy(), np.zeros(self._spec.n_walk)
+
+
+@dataclass(frozen=True, kw_only=True)
+class WaveConfig:
+    """Right-arm wave: the arm raised beside the head, the forearm swinging sideways.
+
+    Angles in rad for the XBG joint names; ``swing`` joints oscillate by ``amplitude_rad``
+    around their raised value at ``frequency_hz``. The arm is raised over ``raise_s``.
+    """
+
+    raised_rad: tuple[tuple[str, float], ...] = (
+        ("r_shoulder_pitch", -1.6), ("r_shoulder_roll", 0.5), ("r_shoulder_yaw", 0.0), ("r_elbow", 1.3),
+    )  # fmt: skip
+    swing: tuple[str, ...] = ("r_shoulder_yaw",)
+    amplitude_rad: float = 0.4
+    frequency_hz: float = 1.2
+    raise_s: float = 0.6
+    dt_s: float = 1.0 / 30.0
+
+
+class AlwaysWavePolicy:
+    """Waves from the first tick, whatever it sees: succeeds on handwave, falsely triggers on idle."""
+
+    name = "always_wave"
+
+    def __init__(self, spec: RobotSpec, config: WaveConfig = WaveConfig()) -> None:
+        self._spec = spec
+        self._config = config
+        self._start: np.ndarray | None = None
+        self._tick = 0
+        lo, hi = spec.limits_rad()
+        self._lo, self._hi = lo, hi
+
+    def reset(self, *, scene: Any, env: Any) -> None:
+        self._start, self._tick = None, 0
+
+    def act(self, obs: Any) -> Command:
+        c = self._config
+        if self._start is None:
+            self._start = np.asarray(obs.joint_pos_rad, np.float64).copy()
+        t_s = self._tick * c.dt_s
+        self._tick += 1
+        # Blend from the start pose so the first command is the measured pose (no jump).
+        blend = min(1.0, t_s / c.raise_s)
+        ref = self._start.copy()
+        for name, value in c.raised_rad:
+            i = self._spec.joint_names.index(name)
+            ref[i] = (1 - blend) * self._start[i] + blend * value
+        for name in c.swing:
+            i = self._spec.joint_names.index(name)
+            ref[i] += blend * c.amplitude_rad * np.sin(2 * np.pi * c.frequency_hz * t_s)
+        return np.clip(ref, self._lo, self._hi), np.zeros(self._spec.n_walk)
