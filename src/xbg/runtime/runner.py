@@ -1,0 +1,195 @@
+"""The policy runner: one object shared by closed-loop evaluation and the robot.
+
+It owns the network, the normaliser and a per-frame feature cache. Each new 30 Hz camera
+frame is preprocessed exactly as in training and encoded once (``XBGNet.encode_frames``:
+YOLO + depth CNN + fusion + proprio MLP); every tick the LSTM (``XBGNet.temporal``) runs
+over the 16 cached steps 3 frames (0.1 s) apart, newest included. A tick therefore costs one
+frame's CNNs plus a 16-step LSTM, and equals a batch forward of the same window.
+
+Warm-up: until 46 frames (16 steps spanning 45 frames) are cached, ``push`` returns None,
+which the loop turns into HOLD; it never extrapolates from a short window. A camera gap of
+more than ``max_gap_frames`` periods (or a stamp going backwards) empties the cache, as a gap
+starts a new segment in the dataset and windows never cross segments.
+
+The fed-back state is ``[8 low-passed currents, 21 measured joints, 3 walking values]``.
+The walking values are the goal actually *sent* on the previous tick, after the gate's
+clip / dead-band / slew (0 during HOLD): training sees the operator command that was
+applied to the robot at that frame, and the gate's output is what was applied here.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import torch
+
+from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
+from xbg.dataset.stats import NormStats
+from xbg.spec.errors import CheckpointError
+from xbg.spec.robot import RobotSpec
+from xbg.spec.timing import TIMING
+
+if TYPE_CHECKING:
+    from xbg.model.xbg_net import XBGNet
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunnerConfig:
+    """Window geometry and numerics of the runner (defaults = training)."""
+
+    steps: int = TIMING.window_steps
+    stride_frames: int = TIMING.stride_frames
+    camera_hz: float = TIMING.camera_hz
+    depth_clamp_mm: float = TIMING.depth_clamp_mm
+    max_gap_frames: float = 2.5
+    """A camera stamp more than this many periods after the previous one restarts warm-up."""
+    bf16: bool = False
+    """Run the network under bf16 autocast (CPU AMX / CUDA); outputs are returned in fp32."""
+    device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.stride_frames < 1:
+            raise ValueError("steps and stride_frames must be >= 1")
+
+    @property
+    def frames_needed(self) -> int:
+        """Cached frames a full window spans (46 by default)."""
+        return self.stride_frames * (self.steps - 1) + 1
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunnerFrame:
+    """The inputs of one tick, in the backend's native image size.
+
+    Attributes:
+        time_s: camera capture stamp [s].
+        rgb: uint8 (H, W, 3) RGB. depth_mm: uint16 (H, W) millimetres.
+        motor_current: (8,) low-passed currents. joint_pos_rad: (21,) measured [rad].
+        walk_goal: (3,) walking goal sent on the previous tick, in [-1, 1].
+    """
+
+    time_s: float
+    rgb: np.ndarray
+    depth_mm: np.ndarray
+    motor_current: np.ndarray
+    joint_pos_rad: np.ndarray
+    walk_goal: np.ndarray
+
+
+@dataclass(frozen=True, kw_only=True)
+class PreparedFrame:
+    """A frame at model size. ``rgb`` (1, 3, S, S) f32 [0, 1], ``depth`` (1, 1, S, S) f32 [0, 1],
+    ``state`` (1, 32) z-scored; ``rgb_u8`` (S, S, 3) and ``depth_mm`` (S, S) are the crops
+    (the dataset's stored form, for recording)."""
+
+    time_s: float
+    rgb: torch.Tensor
+    depth: torch.Tensor
+    state: torch.Tensor
+    rgb_u8: np.ndarray
+    depth_mm: np.ndarray
+
+
+class PolicyRunner:
+    """Streams frames through a cached-feature XBGNet; see the module docstring."""
+
+    def __init__(self, model: XBGNet, stats: NormStats, spec: RobotSpec, *, config: RunnerConfig | None = None) -> None:
+        self.config = config or RunnerConfig()
+        self.spec = spec
+        mc = model.config
+        if mc.state_dim != spec.state_dim or mc.target_dim != spec.target_dim:
+            raise CheckpointError(
+                f"model maps {mc.state_dim} -> {mc.target_dim} features, robot {spec.name!r} needs "
+                f"{spec.state_dim} -> {spec.target_dim}"
+            )
+        stats.check_names(spec.state_names, source="checkpoint stats")
+        self.model = model.to(self.config.device).eval()
+        self.image_size = mc.image_size
+        self.stats = stats
+        tgt = stats.target_slice(spec)
+        self._out_mean = stats.mean[tgt].astype(np.float64)
+        self._out_std = stats.std[tgt].astype(np.float64)
+        self._cache: deque[torch.Tensor] = deque(maxlen=self.config.frames_needed)
+        self._last_time_s: float | None = None
+        self._last_output: np.ndarray | None = None
+
+    @classmethod
+    def from_checkpoint(cls, path: Path, *, spec: RobotSpec | None = None, config: RunnerConfig | None = None) -> PolicyRunner:
+        """Load a manifest-verified checkpoint (pickles and corrupted files are refused)."""
+        from xbg.model.checkpoint import load_checkpoint
+        from xbg.spec.robot import robot_spec
+
+        cfg = config or RunnerConfig()
+        ckpt = load_checkpoint(Path(path), expected_spec=spec, device=cfg.device)
+        return cls(ckpt.model, ckpt.stats, spec or robot_spec(ckpt.info["robot"]), config=cfg)
+
+    # -- per tick ----------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget every cached frame: the next ``frames_needed`` pushes are warm-up."""
+        self._cache.clear()
+        self._last_time_s = None
+        self._last_output = None
+
+    @property
+    def cached_frames(self) -> int:
+        return len(self._cache)
+
+    def preprocess(self, frame: RunnerFrame) -> PreparedFrame:
+        """Training preprocessing: resize shorter side + centre crop, depth 4 m clamp, z-score."""
+        s = self.image_size
+        rgb_u8 = resize_crop_rgb(np.asarray(frame.rgb), s)
+        depth_mm = resize_crop_depth(np.asarray(frame.depth_mm), s)
+        state = np.concatenate([
+            np.asarray(frame.motor_current, np.float64).reshape(-1),
+            np.asarray(frame.joint_pos_rad, np.float64).reshape(-1),
+            np.asarray(frame.walk_goal, np.float64).reshape(-1),
+        ])
+        if state.shape != (self.spec.state_dim,):
+            raise ValueError(f"state has {state.shape[0]} features, expected {self.spec.state_dim}")
+        dev = self.config.device
+        rgb = torch.from_numpy(rgb_u8).permute(2, 0, 1)[None].to(dev, torch.float32) / 255.0
+        depth = torch.from_numpy(depth_unit(depth_mm, self.config.depth_clamp_mm))[None, None].to(dev)
+        z = torch.from_numpy(self.stats.state(state))[None].to(dev)
+        return PreparedFrame(time_s=float(frame.time_s), rgb=rgb, depth=depth, state=z, rgb_u8=rgb_u8, depth_mm=depth_mm)
+
+    @torch.inference_mode()
+    def infer(self, prepared: PreparedFrame) -> np.ndarray | None:
+        """Cache this frame's features; (24,) de-normalised target or None during warm-up.
+
+        A frame with the same stamp as the previous one (a repeated camera frame) is not
+        cached again: the previous output is returned, so the window keeps its 0.1 s steps.
+        """
+        t = prepared.time_s
+        last = self._last_time_s
+        if last is not None and t == last:
+            return None if self._last_output is None else self._last_output.copy()
+        if last is not None and (t < last or t - last > self.config.max_gap_frames / self.config.camera_hz):
+            self.reset()
+        try:
+            with self._autocast():
+                feature = self.model.encode_frames(prepared.rgb, prepared.depth, prepared.state)[0]
+            self._cache.append(feature)
+            self._last_time_s = t
+            if len(self._cache) < self.config.frames_needed:
+                return None
+            window = torch.stack(list(self._cache)[:: self.config.stride_frames])[None]
+            with self._autocast():
+                z = self.model.temporal(window)
+        except Exception:
+            self.reset()  # a half-updated cache would misalign every later window
+            raise
+        out = z[0].float().cpu().numpy().astype(np.float64) * self._out_std + self._out_mean
+        self._last_output = out
+        return out.copy()
+
+    def push(self, frame: RunnerFrame) -> np.ndarray | None:
+        """``infer(preprocess(frame))``: (24,) ``[joint_pos_rad 21, walk 3]`` or None (warm-up)."""
+        return self.infer(self.preprocess(frame))
+
+    def _autocast(self) -> torch.autocast:
+        device_type = "cuda" if self.config.device.startswith("cuda") else "cpu"
+        return torch.autocast(device_type, dtype=torch.bfloat16, enabled=self.config.bf16)

@@ -1,0 +1,121 @@
+"""The streaming runner equals a batch forward of the same window, with training preprocessing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from rt_helpers import SPEC, TINY_IMAGE, tiny_model, tiny_stats
+from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
+from xbg.runtime.runner import PolicyRunner, RunnerConfig, RunnerFrame
+from xbg.spec.errors import CheckpointError
+
+DT = 1.0 / 30.0
+
+
+def _frames(n: int, seed: int = 0) -> list[RunnerFrame]:
+    rng = np.random.default_rng(seed)
+    return [
+        RunnerFrame(
+            time_s=i * DT,
+            rgb=rng.integers(0, 256, (60, 80, 3), dtype=np.uint8),
+            depth_mm=rng.integers(0, 6000, (60, 80), dtype=np.uint16),
+            motor_current=rng.normal(0, 1, SPEC.n_currents),
+            joint_pos_rad=rng.normal(0, 0.3, SPEC.n_joints),
+            walk_goal=rng.uniform(-1, 1, SPEC.n_walk),
+        )
+        for i in range(n)
+    ]
+
+
+def _batch_reference(model: torch.nn.Module, frames: list[RunnerFrame], last: int) -> np.ndarray:
+    """Independent batch forward of the window ending at frame ``last`` (training layout)."""
+    stats = tiny_stats()
+    idx = [last - 3 * (15 - i) for i in range(16)]
+    rgb = np.stack([resize_crop_rgb(frames[i].rgb, TINY_IMAGE) for i in idx]).transpose(0, 3, 1, 2)
+    depth = np.stack([depth_unit(resize_crop_depth(frames[i].depth_mm, TINY_IMAGE)) for i in idx])[:, None]
+    state = np.stack([
+        np.concatenate([frames[i].motor_current, frames[i].joint_pos_rad, frames[i].walk_goal]) for i in idx
+    ])
+    with torch.no_grad():
+        z = model(
+            torch.from_numpy(rgb)[None].float() / 255.0,
+            torch.from_numpy(depth)[None],
+            torch.from_numpy(stats.state(state))[None],
+        )[0].numpy()
+    return z.astype(np.float64) * stats.std[8:] + stats.mean[8:]
+
+
+@pytest.mark.parametrize("variant", ["rgbd", "depth"])
+def test_streaming_equals_batch_forward(variant: str) -> None:
+    model = tiny_model(variant=variant)
+    runner = PolicyRunner(model, tiny_stats(), SPEC)
+    frames = _frames(52)
+    outputs = [runner.push(f) for f in frames]
+    assert all(o is None for o in outputs[:45]), "warm-up must HOLD until 46 frames exist"
+    for last in range(45, 52):
+        got = outputs[last]
+        assert got is not None and got.shape == (24,)
+        np.testing.assert_allclose(got, _batch_reference(model, frames, last), rtol=0, atol=1e-5)
+
+
+def test_repeated_stamp_is_not_cached_twice_and_gap_restarts_warmup() -> None:
+    runner = PolicyRunner(tiny_model(), tiny_stats(), SPEC)
+    frames = _frames(47)
+    for f in frames[:46]:
+        out = runner.push(f)
+    assert out is not None and runner.cached_frames == 46
+    again = runner.push(frames[45])  # same stamp: the camera repeated its frame
+    np.testing.assert_array_equal(again, out)
+    assert runner.cached_frames == 46
+    late = frames[46]
+    gap = RunnerFrame(**{**late.__dict__, "time_s": late.time_s + 3 * DT})  # 4 periods later
+    assert runner.push(gap) is None and runner.cached_frames == 1
+
+
+def test_exception_in_encode_resets_cache() -> None:
+    model = tiny_model()
+    runner = PolicyRunner(model, tiny_stats(), SPEC)
+    frames = _frames(10)
+    for f in frames[:5]:
+        runner.push(f)
+    bad = RunnerFrame(**{**frames[5].__dict__, "joint_pos_rad": np.zeros(20)})
+    with pytest.raises(ValueError, match="features"):
+        runner.push(bad)
+    original = model.encode_frames
+
+    def boom(*args: object, **kwargs: object) -> torch.Tensor:
+        raise RuntimeError("simulated CUDA OOM")
+
+    model.encode_frames = boom  # type: ignore[method-assign]
+    with pytest.raises(RuntimeError):
+        runner.push(frames[6])
+    assert runner.cached_frames == 0
+    model.encode_frames = original  # type: ignore[method-assign]
+
+
+def test_bf16_autocast_stays_close_to_fp32() -> None:
+    model = tiny_model()
+    fp32 = PolicyRunner(model, tiny_stats(), SPEC)
+    bf16 = PolicyRunner(model, tiny_stats(), SPEC, config=RunnerConfig(bf16=True))
+    for f in _frames(46):
+        a, b = fp32.push(f), bf16.push(f)
+    assert a is not None and b is not None and np.isfinite(b).all()
+    # bf16 has 8 mantissa bits; outputs are de-normalised by std <= 1.5
+    np.testing.assert_allclose(b, a, atol=0.1)
+
+
+def test_layout_mismatch_is_refused() -> None:
+    stats = tiny_stats()
+    from xbg.dataset.stats import NormStats
+
+    swapped = NormStats(names=tuple(reversed(stats.names)), mean=stats.mean, std=stats.std, n_frames=1, episodes=())
+    with pytest.raises(Exception, match="names"):
+        PolicyRunner(tiny_model(), swapped, SPEC)
+    from xbg.model.config import model_preset
+    from xbg.model.xbg_net import XBGNet
+
+    wrong = XBGNet(model_preset("small", image_size=32, hidden=8, depth_channels=(2,) * 7, target_dim=23))
+    with pytest.raises(CheckpointError, match="23"):
+        PolicyRunner(wrong, stats, SPEC)
