@@ -1,0 +1,63 @@
+"""``xbg ingest LOG_DIR OUT_DATASET``: robot-logger recordings -> episodes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "ingest",
+        help="ingest bipedal-locomotion-framework robot-logger recordings into an episode dataset",
+        description="Each selection becomes one episode; a bad one is rejected by name and the "
+        "others are still written. Exit status 1 if any selection was rejected.",
+    )
+    p.add_argument("log_dir", type=Path, help="folder of <rec>/<rec>.mat recordings (or one recording)")
+    p.add_argument("out", type=Path, help="output dataset directory (created or appended to)")
+    p.add_argument("--record", action="append", default=[], metavar="NAME@START@END[:BEHAVIOUR]",
+                   help="record selection in seconds (repeatable); default: every recording, whole")
+    p.add_argument("--records", type=Path, help="YAML list of {record: NAME@START@END, behaviour: ...}")
+    p.add_argument("--behaviour", help="behaviour label for selections that do not name one")
+    p.add_argument("--robot", default="ergocub", help="robot spec (default ergocub)")
+    p.add_argument("--image-size", type=int, default=224)
+    p.add_argument("--state-sampling", choices=["interpolate", "latest"], default="interpolate",
+                   help="joint state at each frame time: linear interpolation or latest sample")
+    p.add_argument("--walk-before-first", choices=["zero", "drop"], default="zero",
+                   help="frames before the first walking-goal sample: zero-filled or dropped (reference)")
+    p.add_argument("--workers", type=int, default=2, help="PNG decoding threads")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from xbg.ingest.convert import IngestConfig
+    from xbg.ingest.ingest import ingest
+    from xbg.ingest.records import RecordSelection, load_records_file
+    from xbg.ingest.sync import SyncConfig
+    from xbg.spec.errors import XbgError
+    from xbg.spec.robot import robot_spec
+
+    try:
+        selections = [RecordSelection.parse(r, behaviour=args.behaviour) for r in args.record]
+        if args.records:
+            selections += load_records_file(args.records)
+        selections = [s if s.behaviour else replace(s, behaviour=args.behaviour) for s in selections]
+        config = IngestConfig(
+            sync=SyncConfig(state_sampling=args.state_sampling, walk_before_first=args.walk_before_first),
+            workers=args.workers,
+        )
+        result = ingest(
+            args.log_dir, args.out, spec=robot_spec(args.robot), selections=selections or None,
+            image_size=args.image_size, config=config, behaviour=args.behaviour,
+            on_episode=lambda ep, status: print(f"{ep}: {status}", flush=True),
+        )  # fmt: skip
+    except XbgError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{len(result.written)} episode(s) written to {args.out}, {len(result.rejected)} rejected")
+    for ep, reason in result.rejected.items():
+        print(f"rejected {ep}: {reason}", file=sys.stderr)
+    return 0 if result.ok else 1

@@ -1,0 +1,126 @@
+"""``WindowDataset``: window index -> dict of tensors, streamed from the episode store.
+
+Item (T = steps, H = W = dataset image size)::
+
+    rgb      uint8   (T, 3, H, W)  RGB order; float conversion and augmentation happen on
+                                   the training device, batched
+    depth    float32 (T, 1, H, W)  depth clamped at ``depth_clamp_mm`` and divided by it
+    state    float32 (T, 32)       [currents, joint positions, walking goal], z-scored
+    target   float32 (24,)         [joint positions, walking goal] ``lookahead`` steps after
+                                   the newest input, z-scored with the same statistics
+    frames   int64   (T,)          frame indices of the inputs (for feature caches)
+    episode  int64   ()            index into ``episode_ids``
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import zarr
+from torch.utils.data import Dataset as TorchDataset
+
+from xbg.dataset.image import depth_unit
+from xbg.dataset.reader import Dataset, Episode
+from xbg.dataset.stats import NormStats, state_array
+from xbg.spec.errors import DataError
+from xbg.spec.timing import TIMING
+from xbg.windows.index import target_frame, window_frames, window_index
+
+
+@dataclass(frozen=True, kw_only=True)
+class WindowConfig:
+    """Window geometry in 30 Hz frames (see ``xbg.windows.index``)."""
+
+    steps: int = TIMING.window_steps
+    stride: int = TIMING.stride_frames
+    lookahead_steps: int = TIMING.lookahead_steps
+    depth_clamp_mm: float = TIMING.depth_clamp_mm
+
+    @classmethod
+    def with_lookahead_s(cls, lookahead_s: float, **kw: object) -> WindowConfig:
+        """Lookahead given in seconds, rounded to whole 10 Hz steps."""
+        stride = int(kw.get("stride", TIMING.stride_frames))  # type: ignore[call-overload]
+        steps = round(lookahead_s * TIMING.camera_hz / stride)
+        return cls(lookahead_steps=steps, **kw)  # type: ignore[arg-type]
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.stride < 1 or self.lookahead_steps < 0 or self.depth_clamp_mm <= 0:
+            raise ValueError(f"invalid window geometry {self}")
+
+
+def read_frames(array: zarr.Array, frames: np.ndarray) -> np.ndarray:
+    """Frames ``frames`` of a per-frame array. One chunk read per frame is ~8x faster than
+    zarr's orthogonal selection for 16 scattered frames (measured, zarr 3.1)."""
+    return np.stack([np.asarray(array[int(k)]) for k in frames])
+
+
+class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
+    """Windows of the episodes ``episode_ids`` of ``dataset``; images stream from disk."""
+
+    def __init__(
+        self, dataset: Dataset, episode_ids: list[str], stats: NormStats, config: WindowConfig | None = None
+    ) -> None:
+        self.dataset = dataset
+        self.config = config or WindowConfig()
+        self.stats = stats
+        stats.check_names(dataset.spec.state_names, source=str(dataset.root))
+        self.episodes: list[Episode] = [dataset.episode(e) for e in episode_ids]
+        self.episode_ids = list(episode_ids)
+        # The small per-frame vectors are loaded once (32 floats a frame); images stay on disk.
+        self._state = [stats.state(state_array(ep)) for ep in self.episodes]
+        self.index = window_index(
+            [ep.load("segment") for ep in self.episodes],
+            steps=self.config.steps,
+            stride=self.config.stride,
+            lookahead=self.config.lookahead_steps,
+        )
+        self._target = slice(dataset.spec.n_currents, dataset.spec.state_dim)
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        e, last = (int(v) for v in self.index[i])
+        ep = self.episodes[e]
+        frames = window_frames(last, steps=self.config.steps, stride=self.config.stride)
+        tgt = int(target_frame(last, stride=self.config.stride, lookahead=self.config.lookahead_steps))
+        rgb = read_frames(ep["rgb"], frames)
+        depth = read_frames(ep["depth_mm"], frames)
+        return {
+            "rgb": torch.from_numpy(np.ascontiguousarray(rgb.transpose(0, 3, 1, 2))),
+            "depth": torch.from_numpy(depth_unit(depth, self.config.depth_clamp_mm)[:, None]),
+            "state": torch.from_numpy(self._state[e][frames]),
+            "target": torch.from_numpy(self._state[e][tgt, self._target]),
+            "frames": torch.from_numpy(frames.astype(np.int64)),
+            "episode": torch.tensor(e, dtype=torch.int64),
+        }
+
+
+def split_episodes(dataset: Dataset, *, val_fraction: float, seed: int) -> tuple[list[str], list[str]]:
+    """Deterministic train/validation split **by episode** (never by window).
+
+    Stratified by behaviour label where labels exist, so each behaviour with >= 2 episodes
+    keeps at least one in training and, when ``val_fraction > 0``, one in validation.
+    """
+    if not 0.0 <= val_fraction < 1.0:
+        raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
+    by_label: dict[str, list[str]] = {}
+    for ep in dataset.episodes:
+        by_label.setdefault(str(ep.meta.get("behaviour", "unknown")), []).append(ep.episode_id)
+    if not by_label:
+        raise DataError("dataset has no episodes", source=str(dataset.root))
+    rng = np.random.default_rng(seed)
+    train, val = [], []
+    for label in sorted(by_label):
+        ids = sorted(by_label[label])
+        rng.shuffle(ids)
+        n_val = int(round(val_fraction * len(ids)))
+        if val_fraction > 0 and len(ids) >= 2:
+            n_val = min(max(n_val, 1), len(ids) - 1)
+        else:
+            n_val = 0 if len(ids) < 2 else n_val
+        val += ids[:n_val]
+        train += ids[n_val:]
+    return sorted(train), sorted(val)

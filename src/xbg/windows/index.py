@@ -1,0 +1,62 @@
+"""The pure window index function (numpy only), exhaustively tested.
+
+Timing at the 30 Hz camera clock, ``stride`` = 3 frames (10 Hz), ``steps`` = 16,
+``lookahead`` = 10 steps::
+
+    frame   l-45  l-42  ...  l-3   l     ...   l+30
+    input    x     x    ...   x    x                  16 steps, every 3rd frame
+    target                                      y     lookahead 10 steps = 30 frames = 1.0 s
+
+``l`` (the newest input frame) takes every frame value for which the whole span
+``[l - stride*(steps-1), l + stride*lookahead]`` lies inside one segment of one episode, so
+all three phases of the 10 Hz subsampling are samples and no window crosses an episode
+boundary or a gap.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def window_index(segments: Sequence[np.ndarray], *, steps: int, stride: int, lookahead: int) -> np.ndarray:
+    """All windows of all episodes.
+
+    Args:
+        segments: per episode, the (T_e,) segment id of every frame (non-decreasing).
+        steps, stride, lookahead: window geometry in steps and frames per step.
+
+    Returns:
+        int64 (N, 2): rows ``(episode_index, last_frame)`` in episode then frame order.
+    """
+    if steps < 1 or stride < 1 or lookahead < 0:
+        raise ValueError(f"need steps >= 1, stride >= 1, lookahead >= 0; got {steps}, {stride}, {lookahead}")
+    back = stride * (steps - 1)
+    ahead = stride * lookahead
+    rows = []
+    for e, seg in enumerate(segments):
+        seg = np.asarray(seg)
+        if seg.ndim != 1:
+            raise ValueError(f"episode {e}: segment ids must be 1-D, got shape {seg.shape}")
+        if len(seg) and np.any(np.diff(seg) < 0):
+            raise ValueError(f"episode {e}: segment ids must be non-decreasing")
+        # Boundaries of contiguous runs of equal segment id.
+        starts = np.flatnonzero(np.concatenate([[True], seg[1:] != seg[:-1]])) if len(seg) else np.zeros(0, int)
+        ends = np.concatenate([starts[1:], [len(seg)]]) if len(seg) else np.zeros(0, int)
+        for s, t in zip(starts, ends, strict=True):
+            last = np.arange(s + back, t - ahead)
+            if len(last):
+                rows.append(np.stack([np.full(len(last), e), last], axis=1))
+    if not rows:
+        return np.zeros((0, 2), np.int64)
+    return np.concatenate(rows).astype(np.int64)
+
+
+def window_frames(last_frame: int | np.ndarray, *, steps: int, stride: int) -> np.ndarray:
+    """Input frame indices (steps,) of the window ending at ``last_frame``, oldest first."""
+    return np.asarray(last_frame)[..., None] - stride * np.arange(steps - 1, -1, -1)
+
+
+def target_frame(last_frame: int | np.ndarray, *, stride: int, lookahead: int) -> np.ndarray:
+    return np.asarray(last_frame) + stride * lookahead
