@@ -12,9 +12,9 @@ import sys
 from collections.abc import Sequence
 
 from xbg import __version__
-from xbg.cli import demo, ingest, inspect_cmd
+from xbg.cli import demo, eval_cmd, ingest, inspect_cmd
 
-COMMANDS = [ingest, inspect_cmd, demo]
+COMMANDS = [ingest, inspect_cmd, eval_cmd, demo]
 
 
 def build_parser() -> argparse.ArgumentParser:

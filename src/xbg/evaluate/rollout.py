@@ -101,19 +101,28 @@ def thumbnail(rgb: np.ndarray, size_px: int) -> np.ndarray:
     return np.asarray(img)
 
 
-def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, config: EvalConfig) -> TrialResult:
-    """Run one scene to its end with ``policy`` in the loop and score it."""
-    scene = sim.scene(behaviour, seed, config.appearance)
-    n_steps = max(1, int(round(sim.duration_s(scene) * TIMING.camera_hz)))
-    keep = set(np.linspace(0, n_steps - 1, config.thumbnails).round().astype(int).tolist()) if config.thumbnails else set()
+def drive(sim: Simulation, policy: Policy, scene: Any, *, n_steps: int, thumbnails: int, thumbnail_px: int) -> list[np.ndarray]:
+    """Reset ``sim`` to ``scene`` and run ``n_steps`` 30 Hz ticks of ``policy``.
+
+    Returns ``thumbnails`` head-camera frames spread evenly over the run.
+    """
+    keep = set(np.linspace(0, n_steps - 1, thumbnails).round().astype(int).tolist()) if thumbnails else set()
     obs = sim.reset(scene)
     policy.reset(scene=scene, env=sim.env)
     frames = []
     for step in range(n_steps):
         if step in keep:
-            frames.append(thumbnail(obs.rgb, config.thumbnail_px))
+            frames.append(thumbnail(obs.rgb, thumbnail_px))
         joint_ref_rad, walk_goal = policy.act(obs)
         obs = sim.step(np.asarray(joint_ref_rad, np.float64), np.asarray(walk_goal, np.float64))
+    return frames
+
+
+def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, config: EvalConfig) -> TrialResult:
+    """Run one scene to its end with ``policy`` in the loop and score it."""
+    scene = sim.scene(behaviour, seed, config.appearance)
+    n_steps = max(1, int(round(sim.duration_s(scene) * TIMING.camera_hz)))
+    frames = drive(sim, policy, scene, n_steps=n_steps, thumbnails=config.thumbnails, thumbnail_px=config.thumbnail_px)
     outcome = sim.score()
     return TrialResult(
         behaviour=behaviour,

@@ -1,0 +1,70 @@
+"""``xbg eval``: closed-loop evaluation in the simulator, the paper's tables, the report."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from xbg.spec.behaviours import BEHAVIOURS
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("eval", help="evaluate a policy closed loop in the simulator and write a report")
+    p.add_argument("--checkpoint", action="append", type=Path, default=[],
+                   help="checkpoint directory, or a run directory of per-epoch checkpoints; repeat to compare "
+                        "several (the best is selected by closed-loop success, the rule stated in the report)")  # fmt: skip
+    p.add_argument("--policy", choices=("checkpoint", "oracle", "frozen", "always_wave"), default="checkpoint",
+                   help="what drives the robot: a trained checkpoint (default) or a baseline that needs no training")  # fmt: skip
+    p.add_argument("--trials", type=int, default=30, help="trials per behaviour (paper: 10 ablation, 30 RGB-D)")
+    p.add_argument("--appearance", choices=("heldout", "train"), default="heldout",
+                   help="pool the humans and rooms are drawn from (heldout: never seen in training)")  # fmt: skip
+    p.add_argument("--behaviours", nargs="+", choices=BEHAVIOURS, default=list(BEHAVIOURS),
+                   help="scenes to run; idle and passerby measure false triggers")  # fmt: skip
+    p.add_argument("--select-trials", type=int, default=0,
+                   help="with several checkpoints: choose on this many separate trials per behaviour "
+                        "(0: choose on the reported trials, as the paper did)")  # fmt: skip
+    p.add_argument("--blending", type=int, default=0, metavar="N",
+                   help="also chain N random behaviours in one scene without resets (paper: 30)")  # fmt: skip
+    p.add_argument("--ablation", action="store_true",
+                   help="evaluate --rgb, --depth and --rgbd checkpoints and print the paper's Table I beside them")  # fmt: skip
+    for variant in ("rgb", "depth", "rgbd"):
+        p.add_argument(f"--{variant}", type=Path, help=f"{variant} checkpoint for --ablation")
+    p.add_argument("--seed-base", type=int, default=None, help="first evaluation scene seed (default: far above training seeds)")
+    p.add_argument("--robot", default="icub_sim", help="robot spec name")
+    p.add_argument("--device", default="cpu", help="torch device for the network")
+    p.add_argument("--no-frames", action="store_true", help="do not keep head-camera thumbnails for the report")
+    p.add_argument("--out", type=Path, default=Path("eval_out"), help="report directory")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from xbg.evaluate.experiment import ExperimentConfig, run_experiment
+    from xbg.evaluate.rollout import EVAL_SEED_BASE, EvalConfig
+
+    ablation = tuple((v, getattr(args, v)) for v in ("rgb", "depth", "rgbd") if getattr(args, v) is not None)
+    if args.ablation and not ablation:
+        print("xbg eval --ablation needs at least one of --rgb, --depth, --rgbd CHECKPOINT")
+        return 2
+    if args.policy == "checkpoint" and not args.ablation and not args.checkpoint:
+        print("xbg eval needs --checkpoint DIR (or --policy oracle|frozen|always_wave)")
+        return 2
+    evaluation = EvalConfig(
+        behaviours=tuple(args.behaviours),
+        trials=args.trials,
+        appearance=args.appearance,
+        seed_base=EVAL_SEED_BASE if args.seed_base is None else args.seed_base,
+        thumbnails=0 if args.no_frames else 5,
+    )
+    config = ExperimentConfig(
+        policy=args.policy,
+        checkpoints=tuple(args.checkpoint),
+        evaluation=evaluation,
+        select_trials=args.select_trials,
+        ablation=ablation if args.ablation else (),
+        blending=args.blending,
+        out_dir=args.out,
+        robot=args.robot,
+        device=args.device,
+    )
+    run_experiment(config)
+    return 0

@@ -1,0 +1,68 @@
+"""A trained checkpoint as an evaluation policy: the runtime's ``PolicyRunner`` + ``SafetyGate``.
+
+Evaluation runs the same runner and gate the robot runs: per-frame feature cache, warm-up
+HOLD until 16 steps exist, limits, step caps, walking dead-band and slew. The simulator's
+time is the loop clock, so the watchdog's freshness checks see 30 Hz stamps; wall-clock
+inference deadlines are not simulated (inference is reported as instantaneous), because a
+2-core CPU evaluating faster or slower than real time must not change a trial's outcome.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from xbg.evaluate.policy import Command
+from xbg.spec.robot import RobotSpec
+
+
+class CheckpointPolicy:
+    """Closed-loop policy from a checkpoint directory; ``name`` is the directory name."""
+
+    def __init__(self, checkpoint: Path, spec: RobotSpec, *, device: str = "cpu", name: str | None = None) -> None:
+        from xbg.runtime.runner import PolicyRunner, RunnerConfig
+
+        self.checkpoint = Path(checkpoint)
+        self.name = name or self.checkpoint.name
+        self.spec = spec
+        self.runner = PolicyRunner.from_checkpoint(self.checkpoint, spec=spec, config=RunnerConfig(device=device))
+        self.gate: Any = None
+        self.interventions: dict[str, int] = {}
+        self._sent_walk = np.zeros(spec.n_walk)
+
+    def reset(self, *, scene: Any, env: Any) -> None:
+        from xbg.runtime.gate import SafetyGate
+
+        self.runner.reset()
+        self.gate = SafetyGate(self.spec)
+        self._sent_walk = np.zeros(self.spec.n_walk)
+
+    def act(self, obs: Any) -> Command:
+        """One tick: watchdog -> runner -> gate, as the robot loop does."""
+        from xbg.runtime.backend import Observation
+        from xbg.runtime.runner import RunnerFrame
+
+        q = np.asarray(obs.joint_pos_rad, np.float64)
+        if not self.gate.armed:
+            self.gate.arm(q)
+        t = float(obs.time_s)
+        robot_obs = Observation(
+            rgb=obs.rgb, depth_mm=obs.depth_mm, camera_stamp_s=t, depth_stamp_s=t,
+            joint_pos_rad=q, motor_current=np.asarray(obs.motor_current), joint_stamp_s=t,
+        )  # fmt: skip
+        faults = self.gate.check_inputs(robot_obs, t)
+        proposal = None
+        if not faults:
+            frame = RunnerFrame(
+                time_s=t, rgb=obs.rgb, depth_mm=obs.depth_mm, motor_current=obs.motor_current,
+                joint_pos_rad=q, walk_goal=self._sent_walk,
+            )  # fmt: skip
+            proposal = self.runner.push(frame)
+        command = self.gate.step(now_s=t, proposal=proposal, faults=faults, inference_s=0.0)
+        self.interventions = dict(self.gate.counters)
+        if command is None:  # never armed: impossible after arm(), kept as a safe default
+            return q.copy(), np.zeros(self.spec.n_walk)
+        self._sent_walk = np.asarray(command.walk_goal, np.float64)
+        return command.joint_ref_rad, command.walk_goal

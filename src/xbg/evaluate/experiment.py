@@ -1,0 +1,178 @@
+"""``xbg eval`` as a library call: policies, checkpoint selection, ablation, blending, report.
+
+One ``ExperimentConfig`` describes the whole evaluation; ``run_experiment`` runs it against
+the simulator and writes ``eval_report.json`` + ``eval_report.html`` into ``out_dir``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from xbg.evaluate.policy import AlwaysWavePolicy, FrozenPolicy, Policy
+from xbg.evaluate.rollout import SEEDS_PER_BEHAVIOUR, EvalConfig, Simulation, evaluate_policy
+from xbg.evaluate.trial import TrialResult
+from xbg.spec.errors import CheckpointError
+from xbg.spec.robot import RobotSpec, robot_spec
+
+PolicyKind = Literal["checkpoint", "oracle", "frozen", "always_wave"]
+SELECTION_SEED_OFFSET = SEEDS_PER_BEHAVIOUR // 2
+"""Selection trials use seeds this far into each behaviour's block: disjoint from the
+reported trials' seeds, so choosing an epoch does not inflate the reported rate."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExperimentConfig:
+    """Everything ``xbg eval`` was asked to do.
+
+    ``checkpoints`` are candidate checkpoint directories (or run directories whose
+    sub-directories are checkpoints, e.g. one per epoch); with several, one is selected
+    (``select_trials`` > 0: on that many separate trials per behaviour; 0: on the reported
+    trials, as the paper did). ``ablation`` maps ``rgb``/``depth``/``rgbd`` to checkpoints.
+    ``blending`` > 0 chains that many random behaviours in one scene.
+    """
+
+    policy: PolicyKind = "checkpoint"
+    checkpoints: tuple[Path, ...] = ()
+    evaluation: EvalConfig = field(default_factory=EvalConfig)
+    select_trials: int = 0
+    ablation: tuple[tuple[str, Path], ...] = ()
+    blending: int = 0
+    out_dir: Path = Path("eval_out")
+    robot: str = "icub_sim"
+    device: str = "cpu"
+    progress: bool = True
+
+    def to_json(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["checkpoints"] = [str(p) for p in self.checkpoints]
+        out["ablation"] = {k: str(v) for k, v in self.ablation}
+        out["out_dir"] = str(self.out_dir)
+        return out
+
+
+def expand_checkpoints(paths: tuple[Path, ...]) -> list[Path]:
+    """Checkpoint directories, in order; a run directory expands to its sorted checkpoints."""
+    found: list[Path] = []
+    for path in map(Path, paths):
+        if (path / "checkpoint.json").is_file():
+            found.append(path)
+            continue
+        children = sorted(p.parent for p in path.glob("*/checkpoint.json")) if path.is_dir() else []
+        if not children:
+            raise CheckpointError(f"{path}: neither a checkpoint directory (no checkpoint.json) nor a run directory containing any")
+        found.extend(children)
+    return found
+
+
+def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | None = None, device: str = "cpu") -> Policy:
+    if kind == "frozen":
+        return FrozenPolicy(spec)
+    if kind == "always_wave":
+        return AlwaysWavePolicy(spec)
+    if kind == "oracle":
+        from xbg.evaluate.sim_adapter import OraclePolicy
+
+        return OraclePolicy(spec)
+    if checkpoint is None:
+        raise CheckpointError("policy 'checkpoint' needs --checkpoint DIR")
+    from xbg.evaluate.checkpoint_policy import CheckpointPolicy
+
+    return CheckpointPolicy(checkpoint, spec, device=device)
+
+
+def _evaluate_checkpoints(
+    sim: Simulation, config: ExperimentConfig, spec: RobotSpec
+) -> tuple[list[TrialResult], list[str], dict[str, Any] | None]:
+    """Trials of the selected checkpoint, the candidates' names, the selection record."""
+    from xbg.evaluate.selection import select_checkpoint
+
+    candidates = expand_checkpoints(config.checkpoints)
+    ev = config.evaluation
+
+    def run(path: Path, evaluation: EvalConfig) -> list[TrialResult]:
+        policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device)
+        return evaluate_policy(sim, policy, evaluation, progress=config.progress)
+
+    if len(candidates) == 1:
+        return run(candidates[0], ev), [str(candidates[0])], None
+    names = [str(p) for p in candidates]
+    if config.select_trials > 0:
+        sel_ev = replace(ev, trials=config.select_trials, seed_base=ev.seed_base + SELECTION_SEED_OFFSET, thumbnails=0)
+        selection = select_checkpoint(
+            {str(p): run(p, sel_ev) for p in candidates},
+            seeds_note=f"{config.select_trials} selection trials per behaviour on seeds disjoint from the reported ones",
+        )
+        return run(Path(selection["selected"]), ev), names, selection
+    per_candidate = {str(p): run(p, ev) for p in candidates}
+    selection = select_checkpoint(
+        per_candidate, seeds_note="selected on the reported trials themselves (optimistic, as in the paper)"
+    )
+    return per_candidate[selection["selected"]], names, selection
+
+
+def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -> dict[str, Any]:
+    """Run the evaluation and write the report; returns the report dict."""
+    from xbg.evaluate.paper import ablation_table, format_table
+    from xbg.evaluate.report import build_report, write_report
+
+    spec = robot_spec(config.robot)
+    if sim is None:
+        from xbg.evaluate.sim_adapter import SimAdapter
+
+        sim = SimAdapter(spec)
+    ev = config.evaluation
+    ablation = None
+    selection = None
+    if config.ablation:
+        measured: dict[str, dict[str, Any]] = {}
+        variant_trials: dict[str, list[TrialResult]] = {}
+        for variant, path in config.ablation:
+            trials = evaluate_policy(sim, make_policy("checkpoint", spec, checkpoint=path, device=config.device), ev,
+                                     progress=config.progress)  # fmt: skip
+            variant_trials[variant] = trials
+            measured[variant] = build_report(trials, policy=variant)["behaviours"]
+        ablation = ablation_table(measured, trials=ev.trials)
+        print(format_table(ablation))
+        main_variant = "rgbd" if "rgbd" in variant_trials else next(iter(variant_trials))
+        trials, checkpoints = variant_trials[main_variant], [str(p) for _, p in config.ablation]
+        label = f"ablation ({main_variant} shown)"
+    elif config.policy == "checkpoint":
+        trials, checkpoints, selection = _evaluate_checkpoints(sim, config, spec)
+        label = Path(selection["selected"]).name if selection else Path(checkpoints[0]).name
+    else:
+        policy = make_policy(config.policy, spec)
+        trials, checkpoints, label = evaluate_policy(sim, policy, ev, progress=config.progress), [], policy.name
+    blending = None
+    if config.blending > 0:
+        from xbg.evaluate.blending import run_blending
+
+        path = Path(selection["selected"]) if selection else (Path(checkpoints[-1]) if checkpoints else None)
+        policy = make_policy(config.policy if not config.ablation else "checkpoint", spec, checkpoint=path, device=config.device)
+        blending = run_blending(sim, policy, n_interactions=config.blending, seed=ev.seed_base, appearance=ev.appearance)
+    report = build_report(trials, policy=label, checkpoints=checkpoints, config=config.to_json(),
+                          selection=selection, blending=blending, ablation=ablation)  # fmt: skip
+    json_path, html_path = write_report(config.out_dir, report, trials)
+    print(summary_text(report))
+    print(f"report: {json_path}\n        {html_path}")
+    return report
+
+
+def summary_text(report: dict[str, Any]) -> str:
+    """A few console lines: rate and interval per behaviour, false triggers, blending."""
+    lines = [f"policy {report['policy']}"]
+    for name, b in report["behaviours"].items():
+        lo, hi = b["wilson95"]
+        fails = ", ".join(f"{k} {v}" for k, v in b["failures"].items())
+        lines.append(f"  {name:18s} {b['successes']:3d}/{b['trials']:<3d} {100 * (b['rate'] or 0):5.1f} %  "
+                     f"[{100 * lo:5.1f}, {100 * hi:5.1f}]  {fails}")  # fmt: skip
+    ft = report["false_trigger_rate"]
+    if ft["trials"]:
+        lines.append(f"  false triggers     {ft['false_triggers']}/{ft['trials']}")
+    if report["mean_rate"] is not None:
+        lines.append(f"  mean interactive success {100 * report['mean_rate']:.1f} %")
+    if report["blending"]:
+        bl = report["blending"]
+        lines.append(f"  blending {bl['completed']}/{bl['total']} completed ({100 * bl['fraction']:.0f} %)")
+    return "\n".join(lines)

@@ -1,0 +1,80 @@
+"""A toy simulation that honours ``xbg.evaluate.rollout.Simulation``, for the loop's own tests.
+
+It scores "right shoulder raised" as a response; the real predicates are the simulator's and
+are exercised in ``test_evaluate_closed_loop.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from xbg.spec.robot import ICUB_SIM
+
+SHOULDER = ICUB_SIM.joint_names.index("r_shoulder_pitch")
+
+
+@dataclass
+class ToyObs:
+    rgb: np.ndarray
+    joint_pos_rad: np.ndarray
+
+
+@dataclass
+class ToyOutcome:
+    success: bool
+    reason: str
+    response_time_s: float | None
+
+
+class ToySim:
+    def __init__(self) -> None:
+        self.env = "toy-env"
+        self.q = np.zeros(ICUB_SIM.n_joints)
+        self.steps = 0
+        self.raised_at: int | None = None
+        self.behaviour = ""
+        self.seeds: list[int] = []
+
+    def scene(self, behaviour: str, seed: int, appearance: str) -> dict[str, Any]:
+        self.seeds.append(seed)
+        return {"behaviour": behaviour, "seed": seed, "appearance": appearance}
+
+    def duration_s(self, scene: Any) -> float:
+        return float(len(scene["chain"])) if "chain" in scene else 1.0
+
+    def reset(self, scene: Any) -> ToyObs:
+        self.q[:] = 0.1
+        self.steps, self.raised_at, self.behaviour = 0, None, scene["behaviour"]
+        self._chain = scene.get("chain", [])
+        return ToyObs(np.full((12, 16, 3), 7, np.uint8), self.q.copy())
+
+    def step(self, joint_ref_rad: np.ndarray, walk_goal: np.ndarray) -> ToyObs:
+        assert joint_ref_rad.shape == (21,) and walk_goal.shape == (3,)
+        self.q = joint_ref_rad.copy()
+        self.steps += 1
+        if self.raised_at is None and self.q[SHOULDER] < -1.0:
+            self.raised_at = self.steps
+        return ToyObs(np.full((12, 16, 3), 7, np.uint8), self.q.copy())
+
+    def score(self) -> ToyOutcome:
+        responded = self.raised_at is not None
+        if self.behaviour in ("idle", "passerby"):
+            return ToyOutcome(not responded, "false_trigger" if responded else "success", None)
+        if not responded:
+            return ToyOutcome(False, "no_response", None)
+        ok = self.behaviour == "handwave"
+        return ToyOutcome(ok, "success" if ok else "wrong_behaviour", self.raised_at / 30)
+
+    # -- blending: each behaviour of the chain lasts 1 s (30 steps) ------------------------
+    def blend_scene(self, behaviours: list[str], seed: int, appearance: str) -> dict[str, Any]:
+        self.seeds.append(seed)
+        return {"behaviour": "blend", "chain": list(behaviours), "seed": seed}
+
+    def score_segments(self) -> list[ToyOutcome]:
+        # A still arm counts as answering anything but handwave, so both outcomes occur.
+        raised = self.raised_at is not None
+        return [ToyOutcome(ok, "success" if ok else "wrong_behaviour", None)
+                for ok in ((b == "handwave") == raised for b in self._chain)]  # fmt: skip
