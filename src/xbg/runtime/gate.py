@@ -63,6 +63,7 @@ class SafetyGate:
         self._fault_since_s: float | None = None
         self._good_cycles = 0
         self._write_failed = False
+        self._just_armed = False
 
     # -- lifecycle -------------------------------------------------------------------------
     def arm(self, measured_rad: np.ndarray) -> None:
@@ -74,6 +75,7 @@ class SafetyGate:
         self._last_walk = np.zeros(self.spec.n_walk)
         self._fault_since_s = None
         self._good_cycles = self.config.resume_cycles
+        self._just_armed = self.config.on("start_ramp")
         self.watchdog.reset()
         self.mode = HOLD
         log.info("gate armed at cycle %d", self.cycle)
@@ -145,6 +147,10 @@ class SafetyGate:
         if self.config.on("resume_hysteresis") and self._good_cycles < self.config.resume_cycles:
             self._count("resume_wait")
             return self._hold(("resume_wait",))
+        if self._just_armed:
+            # The first command after (re-)arming is the measured position itself (R-05).
+            self._just_armed = False
+            return self._hold(("armed",))
         if proposal is None:
             self.mode = HOLD
             return self._hold(("no_proposal",))
@@ -156,6 +162,11 @@ class SafetyGate:
         self._count("write_failed")
         self._write_failed = True
         return self._hold(("write_failed",))
+
+    def stop_command(self) -> Command | None:
+        """The last command of a session: last safe joint targets, walking goal 0."""
+        self._last_walk = np.zeros(self.spec.n_walk)
+        return self._hold(("stop",))
 
     def write_ok(self) -> None:
         self._write_failed = False

@@ -1,0 +1,188 @@
+"""The control loop: read -> watchdog -> preprocess -> inference -> gate -> write, at 30 Hz.
+
+One owner of time (``Pacer``), one gate, one policy, one backend. Nothing raised by the
+backend or the policy escapes a tick (R-13): a failed read HOLDs, a failed inference HOLDs
+the same cycle, a failed write HOLDs every part. The loop ends on the stop flag (signals),
+on ``duration_s`` or ``max_ticks``, and always finishes by sending zero walk + HOLD and
+finalising the recorder (R-14).
+
+Arming: the gate is armed on the first tick with valid, fresh inputs (starting ``xbg run``
+is the operator's arm action); after a disarm, ``arm_request()`` is polled each tick and
+re-arms from the measured position when it returns True.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from xbg.runtime.backend import Backend, Observation
+from xbg.runtime.clock import Clock, Pacer, PacerConfig
+from xbg.runtime.gate import Command, SafetyGate
+from xbg.runtime.recorder import SessionRecorder
+from xbg.runtime.runner import RunnerFrame
+from xbg.runtime.stop import StopFlag
+
+log = logging.getLogger(__name__)
+
+
+class Policy(Protocol):
+    """What the loop needs from ``PolicyRunner`` (fakes in tests implement the same)."""
+
+    def preprocess(self, frame: RunnerFrame) -> Any: ...
+
+    def infer(self, prepared: Any) -> np.ndarray | None: ...
+
+
+@dataclass(frozen=True, kw_only=True)
+class LoopConfig:
+    rate_hz: float = 30.0
+    duration_s: float | None = None
+    max_ticks: int | None = None
+    status_every_s: float = 1.0
+    max_consecutive_overruns: int = 3
+    """This many overrun ticks in a row -> HOLD (R-12)."""
+
+
+@dataclass(kw_only=True)
+class LoopReport:
+    ticks: int = 0
+    stop_reason: str = ""
+    modes: dict[str, int] = field(default_factory=dict)
+    counters: dict[str, int] = field(default_factory=dict)
+    timing: dict[str, float] = field(default_factory=dict)
+    episode: str | None = None
+    commands: int = 0
+
+
+def run_loop(
+    backend: Backend,
+    policy: Policy,
+    gate: SafetyGate,
+    *,
+    clock: Clock,
+    config: LoopConfig | None = None,
+    stop: StopFlag | None = None,
+    recorder: SessionRecorder | None = None,
+    arm_request: Callable[[], bool] = lambda: False,
+    status: Callable[[str], None] = log.info,
+    on_command: Callable[[Command], None] | None = None,
+) -> LoopReport:
+    """Drive ``backend`` with ``policy`` through ``gate`` until stopped; see module docstring."""
+    cfg = config or LoopConfig()
+    stop = stop or StopFlag()
+    pacer = Pacer(clock, PacerConfig(rate_hz=cfg.rate_hz))
+    report = LoopReport()
+    walk_sent = np.zeros(gate.spec.n_walk)
+    ever_armed = False
+    start_s = clock.now_s()
+    next_status_s = start_s + cfg.status_every_s
+    try:
+        while True:
+            if stop.requested:
+                report.stop_reason = stop.reason
+                break
+            if cfg.max_ticks is not None and report.ticks >= cfg.max_ticks:
+                report.stop_reason = "max_ticks"
+                break
+            if cfg.duration_s is not None and clock.now_s() - start_s >= cfg.duration_s:
+                report.stop_reason = "duration"
+                break
+            now = pacer.begin()
+            obs, faults = _read(backend, pacer)
+            faults = gate.check_inputs(obs, now) + faults
+            if pacer.consecutive_overruns >= cfg.max_consecutive_overruns:
+                faults.append("overruns")
+            if obs is not None and not faults and not gate.armed and (not ever_armed or arm_request()):
+                gate.arm(obs.joint_pos_rad)
+                ever_armed = True
+            proposal = None
+            if obs is not None and not faults and gate.armed:
+                proposal, policy_faults = _infer(policy, obs, walk_sent, pacer, recorder, report.ticks)
+                faults += policy_faults
+            with pacer.stage("gate"):
+                cmd = gate.step(now_s=clock.now_s(), proposal=proposal, faults=faults, inference_s=pacer.elapsed_s())
+            with pacer.stage("write"):
+                _write(backend, gate, cmd, report)
+            walk_sent = np.zeros(gate.spec.n_walk) if cmd is None else cmd.walk_goal
+            if cmd is not None and on_command is not None:
+                on_command(cmd)
+            report.modes[gate.mode] = report.modes.get(gate.mode, 0) + 1
+            report.ticks += 1
+            if clock.now_s() >= next_status_s:
+                status(_status_line(clock.now_s() - start_s, pacer, gate))
+                next_status_s += cfg.status_every_s
+            pacer.end()
+    finally:
+        final = gate.stop_command()
+        if final is not None:
+            _write(backend, gate, final, report)
+        if recorder is not None:
+            path = recorder.close(stop_reason=report.stop_reason or "exception")
+            report.episode = None if path is None else str(path)
+        report.counters = dict(gate.counters)
+        report.timing = pacer.summary()
+    return report
+
+
+def _read(backend: Backend, pacer: Pacer) -> tuple[Observation | None, list[str]]:
+    with pacer.stage("read"):
+        try:
+            return backend.read(), []
+        except Exception as exc:  # any middleware failure is a HOLD, never a crash (R-13)
+            log.warning("read failed at tick %d: %s", pacer.ticks, exc)
+            return None, ["read_exception"]
+
+
+def _infer(
+    policy: Policy, obs: Observation, walk_sent: np.ndarray, pacer: Pacer, recorder: SessionRecorder | None, tick: int
+) -> tuple[np.ndarray | None, list[str]]:
+    frame = RunnerFrame(
+        time_s=obs.camera_stamp_s, rgb=obs.rgb, depth_mm=obs.depth_mm, motor_current=obs.motor_current,
+        joint_pos_rad=obs.joint_pos_rad, walk_goal=walk_sent,
+    )  # fmt: skip
+    try:
+        with pacer.stage("preprocess"):
+            prepared = policy.preprocess(frame)
+        with pacer.stage("inference"):
+            proposal = policy.infer(prepared)
+    except Exception:
+        log.exception("inference failed at tick %d", tick)
+        return None, ["inference_exception"]
+    if recorder is not None:
+        try:
+            recorder.add(tick, frame, prepared)
+        except Exception:  # a recorder problem must not stop the robot
+            log.exception("recording failed at tick %d", tick)
+    return proposal, []
+
+
+def _write(backend: Backend, gate: SafetyGate, cmd: Command | None, report: LoopReport) -> None:
+    if cmd is None:
+        return
+    try:
+        backend.send(cmd.joint_ref_rad, cmd.walk_goal)
+        gate.write_ok()
+        report.commands += 1
+    except Exception as exc:
+        log.warning("write failed at cycle %d: %s", gate.cycle, exc)
+        hold = gate.write_failed()
+        if hold is not None:
+            try:  # one immediate attempt to put every part into HOLD (R-07)
+                backend.send(hold.joint_ref_rad, hold.walk_goal)
+            except Exception as again:
+                log.warning("HOLD write failed too: %s", again)
+
+
+def _status_line(t_s: float, pacer: Pacer, gate: SafetyGate) -> str:
+    s = pacer.summary()
+    top = ", ".join(f"{k} {v}" for k, v in gate.counters.most_common(4))
+    return (
+        f"t={t_s:6.1f}s rate={s.get('rate_hz', 0.0):5.1f}Hz latency p50={s.get('latency_p50_ms', 0.0):5.1f}ms "
+        f"p99={s.get('latency_p99_ms', 0.0):5.1f}ms overruns={int(s['overruns'])} mode={gate.mode} "
+        f"interventions={gate.interventions()}" + (f" ({top})" if top else "")
+    )
