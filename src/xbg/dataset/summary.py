@@ -16,7 +16,7 @@ def episode_summary(ep: Episode) -> dict[str, Any]:
     labels, counts = np.unique(ep.load("behaviour_id"), return_counts=True)
     ranges = {}
     for name in RANGE_FIELDS:
-        x = ep.load(name)
+        x = ep.load(name).astype(np.float64)
         ranges[name] = {"min": x.min(axis=0).round(4).tolist(), "max": x.max(axis=0).round(4).tolist()}
     depth_mid = np.asarray(ep["depth_mm"][ep.n_frames // 2])
     return {

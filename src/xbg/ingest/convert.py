@@ -122,10 +122,18 @@ def synchronise(rec: Recording, spec: RobotSpec, config: IngestConfig) -> Synced
             )  # fmt: skip
     q = pos.columns(spec.joint_names, source=source)
     currents_raw = cur.columns(spec.current_joints, source=source)
-    finite = np.isfinite(currents_raw).all(axis=1)
-    if not finite.all():
-        k = int(np.argmax(~finite))
-        raise DataError("NaN or Inf in motor currents", source=source, frame=None, field=f"{L.MOTOR_CURRENTS} sample {k}")
+    # Any non-finite sample of a used column rejects the recording, even one that no frame
+    # would interpolate from: the filter state would carry it forward, and it means the log
+    # is broken there.
+    for ch, values, names in ((pos, q, spec.joint_names), (cur, currents_raw, spec.current_joints)):
+        bad = ~np.isfinite(values)
+        if bad.any():
+            r, c = (int(v) for v in np.argwhere(bad)[0])
+            frame = int(np.searchsorted(cam.timestamps_s, ch.timestamps_s[r]))
+            raise DataError(
+                f"NaN or Inf in {ch.path}/{names[c]} at state sample {r} (t = {ch.timestamps_s[r]:.3f} s)",
+                source=source, frame=frame, field=ch.path,
+            )  # fmt: skip
     currents = CausalLowpass(spec.n_currents).filter(currents_raw)
     walk_t = walk = None
     if L.WALK_GOAL in rec.channels:

@@ -51,8 +51,11 @@ def bytes_to_tensors(data: bytes, *, source: Path) -> dict[str, torch.Tensor]:
     from safetensors import SafetensorError
     from safetensors.torch import load
 
-    if data[:1] == b"\x80" or data[:2] == b"PK":
-        raise CheckpointError(f"{source}: is a pickle / torch.save file; only safetensors is accepted")
+    # safetensors: u64 little-endian header length, then a JSON header starting with "{".
+    header_len = int.from_bytes(data[:8], "little") if len(data) >= 9 else -1
+    if not (0 < header_len <= len(data) - 8 and data[8:9] == b"{"):
+        looks_like = "a pickle / torch.save file" if data[:1] == b"\x80" or data[:2] == b"PK" else "not safetensors"
+        raise CheckpointError(f"{source}: {looks_like}; only safetensors is accepted (never unpickled)")
     try:
         return load(data)
     except (SafetensorError, ValueError, RuntimeError) as exc:

@@ -43,6 +43,18 @@ class XBGNet(nn.Module):
         self.head = nn.Sequential(
             nn.Dropout(config.drop_rate), nn.Linear(h, h), nn.ReLU(), nn.Linear(h, config.target_dim)
         )
+        self.memory_format = torch.contiguous_format
+
+    def set_channels_last(self, enabled: bool = True) -> XBGNet:
+        """Store conv weights and feed image frames as NHWC (faster convolutions on CPU and GPU).
+
+        A speed setting only: outputs are the same up to float rounding.
+        """
+        self.memory_format = torch.channels_last if enabled else torch.contiguous_format
+        for module in self.modules():
+            if isinstance(module, nn.Conv2d):
+                module.to(memory_format=self.memory_format)
+        return self
 
     def rgb_features(self, rgb: torch.Tensor) -> torch.Tensor:
         """Backbone maps: (N, 3, H, W) in [0, 1] -> (N, 256, H/32, W/32)."""
@@ -106,7 +118,10 @@ class XBGNet(nn.Module):
         b, t = state.shape[:2]
 
         def frames(x: torch.Tensor | None) -> torch.Tensor | None:
-            return None if x is None else x.reshape(b * t, *x.shape[2:])
+            if x is None:
+                return None
+            x = x.reshape(b * t, *x.shape[2:])
+            return x.contiguous(memory_format=self.memory_format) if x.dim() == 4 else x
 
         feats = self.encode_frames(
             None if rgb_features is not None or not self.config.uses_rgb else frames(rgb),

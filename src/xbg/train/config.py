@@ -1,0 +1,150 @@
+"""Training configuration: one frozen dataclass composed of the model, window and augmentation
+configs, read from a YAML file (plain data, no code) with command-line overrides on top.
+
+Defaults are the paper's: Adam, lr 3e-4, batch 64, 20 epochs, MSE on z-scored targets.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from xbg.model.backbone import BackboneConfig
+from xbg.model.config import ModelConfig, model_preset
+from xbg.train.augment import AugmentConfig
+from xbg.windows.dataset import WindowConfig
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrainConfig:
+    """Everything ``xbg.train.loop.train`` needs.
+
+    Args:
+        dataset: episode dataset directory.
+        out: run directory (``epoch_<k>/`` checkpoints, ``last/`` resumable state, metrics).
+        model, window, augment: component configs.
+        epochs, batch_size, lr: paper defaults 20, 64, 3e-4 (batch = windows per process).
+        val_fraction: share of episodes held out for validation (split by episode).
+        seed: seeds the split, the model init, the sampler, dropout and augmentation.
+        precision: "auto" = bf16 autocast where the device supports it, else fp32.
+        channels_last: NHWC convolutions.
+        compile: wrap the model in ``torch.compile``.
+        feature_cache: "auto" caches per-frame backbone features when the backbone is a fixed
+            function (frozen, BN eval) and augmentation is off; "off" recomputes them.
+        cache_dtype: storage type of cached features (float32 keeps the loss identical).
+        device: "auto" (cuda if available), "cpu" or "cuda".
+        num_workers: DataLoader worker processes.
+        max_steps: stop (and save ``last/``) after this many optimiser steps in total.
+        progress, tensorboard: tqdm bar and TensorBoard event files.
+    """
+
+    dataset: str = ""
+    out: str = "runs/xbg"
+    model: ModelConfig = ModelConfig()
+    window: WindowConfig = WindowConfig()
+    augment: AugmentConfig = AugmentConfig()
+    epochs: int = 20
+    batch_size: int = 64
+    lr: float = 3e-4
+    val_fraction: float = 0.2
+    seed: int = 0
+    precision: Literal["auto", "fp32", "bf16"] = "auto"
+    channels_last: bool = True
+    compile: bool = False
+    feature_cache: Literal["auto", "off"] = "auto"
+    cache_dtype: Literal["float32", "bfloat16", "float16"] = "float32"
+    device: str = "auto"
+    num_workers: int = 0
+    max_steps: int | None = None
+    progress: bool = True
+    tensorboard: bool = True
+
+    def __post_init__(self) -> None:
+        if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0:
+            raise ValueError(f"need epochs >= 1, batch_size >= 1, lr > 0; got {self.epochs}, {self.batch_size}, {self.lr}")
+        if self.precision not in ("auto", "fp32", "bf16"):
+            raise ValueError(f"precision must be auto, fp32 or bf16, got {self.precision!r}")
+        if self.feature_cache not in ("auto", "off"):
+            raise ValueError(f"feature_cache must be auto or off, got {self.feature_cache!r}")
+
+    @property
+    def uses_feature_cache(self) -> bool:
+        return (
+            self.feature_cache == "auto"
+            and self.model.uses_rgb
+            and self.model.backbone.frozen_bn
+            and not self.augment.enabled
+        )
+
+    def to_json(self) -> dict[str, Any]:
+        obj = dataclasses.asdict(self)
+        obj["model"] = self.model.to_json()
+        return obj
+
+    @classmethod
+    def from_json(cls, obj: dict[str, Any]) -> TrainConfig:
+        return config_from_dict(obj)
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        return dataclasses.replace(self, **changes)
+
+
+def _check_keys(section: str, obj: dict[str, Any], cls: type) -> None:
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(obj) - known)
+    if unknown:
+        raise ValueError(f"config section {section!r}: unknown keys {unknown}; known: {sorted(known)}")
+
+
+def _model_from_dict(obj: dict[str, Any]) -> ModelConfig:
+    obj = dict(obj)
+    preset = obj.pop("preset", "paper")
+    _check_keys("model", obj, ModelConfig)
+    backbone = BackboneConfig(**obj.pop("backbone", {}))
+    if "depth_channels" in obj:
+        obj["depth_channels"] = tuple(obj["depth_channels"])
+    return model_preset(preset, backbone=backbone, **obj)
+
+
+def config_from_dict(obj: dict[str, Any]) -> TrainConfig:
+    """Build a ``TrainConfig`` from nested plain data (YAML or JSON); unknown keys are errors."""
+    obj = dict(obj)
+    _check_keys("train", obj, TrainConfig)
+    if "model" in obj:
+        obj["model"] = _model_from_dict(obj["model"])
+    if "window" in obj:
+        _check_keys("window", obj["window"], WindowConfig)
+        obj["window"] = WindowConfig(**obj["window"])
+    if "augment" in obj:
+        _check_keys("augment", obj["augment"], AugmentConfig)
+        obj["augment"] = AugmentConfig(**obj["augment"])
+    return TrainConfig(**obj)
+
+
+def load_config(path: Path | None, overrides: dict[str, Any] | None = None) -> TrainConfig:
+    """Read a YAML config (or the defaults when ``path`` is None) and apply nested ``overrides``.
+
+    ``overrides`` use the same nesting, e.g. ``{"epochs": 2, "model": {"variant": "rgb"}}``.
+    """
+    import yaml
+
+    base: dict[str, Any] = {}
+    if path is not None:
+        loaded = yaml.safe_load(Path(path).read_text())
+        if not isinstance(loaded, dict):
+            raise ValueError(f"{path}: expected a mapping at the top level")
+        base = loaded
+    for key, value in (overrides or {}).items():
+        if isinstance(value, dict):
+            section = dict(base.get(key) or {})
+            for sub_key, sub_value in value.items():
+                if isinstance(sub_value, dict):
+                    section[sub_key] = {**(section.get(sub_key) or {}), **sub_value}
+                else:
+                    section[sub_key] = sub_value
+            base[key] = section
+        else:
+            base[key] = value
+    return config_from_dict(base)

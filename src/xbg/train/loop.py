@@ -1,0 +1,220 @@
+"""The training loop, top to bottom: data, model, resume, epochs of steps, validation,
+checkpoints. One function for every variant (rgbd / rgb / depth) and preset.
+
+Single process: ``xbg train --config configs/paper.yaml``. Several GPUs (DDP, one process per
+GPU, ``DistributedSampler`` with ``set_epoch``):
+``torchrun --standalone --nproc_per_node=2 -m xbg.cli.main train --config configs/paper.yaml``.
+The batch size is per process; rank 0 validates and writes every file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import time
+from contextlib import nullcontext
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.distributed as dist
+import torch.nn.functional as F
+from torch.utils.data import DataLoader, DistributedSampler
+
+from xbg.dataset.atomic import write_bytes_atomic, write_json_atomic
+from xbg.dataset.reader import Dataset
+from xbg.dataset.stats import compute_stats
+from xbg.model.checkpoint import save_checkpoint
+from xbg.model.xbg_net import XBGNet
+from xbg.spec.errors import DataError, XbgError
+from xbg.train.augment import RgbAugment
+from xbg.train.batch import to_model_inputs
+from xbg.train.config import TrainConfig
+from xbg.train.feature_cache import FeatureCache
+from xbg.train.metrics import MetricsLog
+from xbg.train.state import Position, load_train_state, restore_rng, save_train_state
+from xbg.train.validate import validate
+from xbg.windows.dataset import WindowDataset, split_episodes
+
+# Settings that may change between a run and its resumption without changing the result.
+RESUMABLE_CHANGES = ("epochs", "max_steps", "progress", "tensorboard", "num_workers")
+
+
+class TrainingError(XbgError):
+    """Training cannot continue (non-finite loss, incompatible resume, empty data)."""
+
+
+def pick_device(name: str, local_rank: int) -> torch.device:
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda":
+        return torch.device("cuda", local_rank)
+    return torch.device(name)
+
+
+def autocast_dtype(precision: str, device: torch.device) -> torch.dtype | None:
+    """bf16 when asked for, or when "auto" and the device has fast bf16 (AMX / AVX512-BF16 / GPU)."""
+    if precision == "fp32":
+        return None
+    if precision == "bf16":
+        return torch.bfloat16
+    if device.type == "cuda":
+        return torch.bfloat16 if torch.cuda.is_bf16_supported() else None
+    fast = getattr(torch.cpu, "_is_amx_tile_supported", lambda: False)() or getattr(
+        torch.cpu, "_is_avx512_bf16_supported", lambda: False
+    )()
+    return torch.bfloat16 if fast else None
+
+
+def train(config: TrainConfig, *, resume: bool = False) -> Path:
+    """Train ``config.model`` on ``config.dataset``; returns the run directory."""
+    # --- processes and devices -------------------------------------------------------------
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group(backend="nccl" if torch.cuda.is_available() else "gloo")
+    rank = dist.get_rank() if world > 1 else 0
+    device = pick_device(config.device, int(os.environ.get("LOCAL_RANK", "0")))
+    if device.type == "cuda":
+        torch.cuda.set_device(device)
+    amp_dtype = autocast_dtype(config.precision, device)
+    run_dir = Path(config.out)
+    run_dir.mkdir(parents=True, exist_ok=True)
+
+    # --- data: split by episode, statistics from the training episodes only ----------------
+    dataset = Dataset(Path(config.dataset))
+    spec = dataset.spec
+    train_ids, val_ids = split_episodes(dataset, val_fraction=config.val_fraction, seed=config.seed)
+    stats = compute_stats([dataset.episode(e) for e in train_ids], spec)
+    train_set = WindowDataset(dataset, train_ids, stats, config.window)
+    val_set = WindowDataset(dataset, val_ids, stats, config.window) if val_ids else None
+    if len(train_set) == 0:
+        raise DataError("no training windows (episodes shorter than one window + lookahead?)", source=str(dataset.root))
+    if config.model.state_dim != spec.state_dim or config.model.target_dim != spec.target_dim:
+        raise TrainingError(f"model dims {config.model.state_dim}/{config.model.target_dim} != robot {spec.state_dim}/{spec.target_dim}")
+
+    # --- model, optimiser, augmentation, RNG ------------------------------------------------
+    random.seed(config.seed)
+    np.random.seed(config.seed)
+    torch.manual_seed(config.seed)
+    model = XBGNet(config.model).to(device)
+    if config.channels_last:
+        model.set_channels_last()
+    params = [p for p in model.parameters() if p.requires_grad]
+    optimizer = torch.optim.Adam(params, lr=config.lr)
+    augment = RgbAugment(config.augment, image_size=config.model.image_size) if config.augment.enabled else None
+    aug_generator = torch.Generator().manual_seed(config.seed + 1)
+    position, history = Position(epoch=0, step_in_epoch=0, global_step=0), []
+
+    # --- resume: model, optimiser, every RNG, sampler position ------------------------------
+    if resume and (run_dir / "last").exists():
+        state = load_train_state(run_dir / "last")
+        saved = {k: v for k, v in state.config.items() if k not in RESUMABLE_CHANGES}
+        wanted = {k: v for k, v in config.to_json().items() if k not in RESUMABLE_CHANGES}
+        if saved != wanted:
+            diff = sorted(k for k in wanted if saved.get(k) != wanted[k])
+            raise TrainingError(f"{run_dir / 'last'}: cannot resume with a different config (changed: {diff})")
+        model.load_state_dict(state.model_state)
+        optimizer.load_state_dict(state.optimizer_state)
+        restore_rng(state.rng, aug_generator)
+        position, history = state.position, state.history
+
+    step_model: torch.nn.Module = model
+    if world > 1:
+        step_model = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device] if device.type == "cuda" else None)
+    if config.compile:
+        step_model = torch.compile(step_model)  # type: ignore[assignment]
+    cache = FeatureCache(dtype=getattr(torch, config.cache_dtype), device=device) if config.uses_feature_cache else None
+    metrics = MetricsLog(run_dir, tensorboard=config.tensorboard and rank == 0, history=history)
+    summary_base: dict[str, Any] = {
+        "backbone_init": config.model.backbone.weights or ("none" if config.model.uses_rgb else "n/a"),
+        "backbone_trainable": config.model.backbone.trainable,
+        "backbone_bn": config.model.backbone.bn,
+        "dataset_image_size": dataset.image_size,
+        "resized_to": config.model.image_size if dataset.image_size != config.model.image_size else None,
+        "precision": "fp32" if amp_dtype is None else "bf16-autocast",
+        "feature_cache": cache is not None,
+        "world_size": world,
+    }
+    if rank == 0:
+        import yaml
+
+        write_json_atomic(run_dir / "config.json", {**config.to_json(), "resolved": summary_base})
+        write_bytes_atomic(run_dir / "config.yaml", yaml.safe_dump(config.to_json(), sort_keys=False).encode())
+    ckpt_args: dict[str, Any] = {"stats": stats, "spec": spec, "train_episodes": train_ids, "val_episodes": val_ids}
+
+    def save_last(pos: Position, summary: dict[str, Any]) -> None:
+        if rank == 0:
+            save_train_state(run_dir / "last", model=model, optimizer=optimizer, aug_generator=aug_generator,
+                             position=pos, history=metrics.history, config=config.to_json(),
+                             checkpoint={**ckpt_args, "epoch": pos.epoch, "summary": summary})
+
+    # --- epochs ---------------------------------------------------------------------------
+    from tqdm import tqdm
+
+    sampler = DistributedSampler(train_set, num_replicas=world, rank=rank, shuffle=True, seed=config.seed)
+    global_step = position.global_step
+    for epoch in range(position.epoch, config.epochs):
+        sampler.set_epoch(epoch)
+        order = list(sampler)
+        skip = position.step_in_epoch if epoch == position.epoch else 0
+        loader = DataLoader(train_set, batch_size=config.batch_size, sampler=order[skip * config.batch_size :],
+                            num_workers=config.num_workers, pin_memory=device.type == "cuda")
+        n_steps = math.ceil(len(order) / config.batch_size)
+        bar = tqdm(loader, total=n_steps, initial=skip, desc=f"epoch {epoch}", unit="batch",
+                   disable=not config.progress or rank != 0, dynamic_ncols=True)
+        model.train()
+        step_in_epoch, loss_sum, n_windows, t_start = skip, 0.0, 0, time.perf_counter()
+        for batch in bar:
+            if config.max_steps is not None and global_step >= config.max_steps:
+                break
+            inputs = to_model_inputs(batch, device=device, image_size=config.model.image_size)
+            rgb = inputs["rgb"] if config.model.uses_rgb else None
+            if augment is not None and rgb is not None:
+                rgb = augment(rgb, generator=aug_generator)
+            features = None
+            amp = torch.autocast(device.type, dtype=amp_dtype) if amp_dtype is not None else nullcontext()
+            with amp:
+                if cache is not None and rgb is not None:
+                    ids = [train_ids[int(e)] for e in batch["episode"]]
+                    features = cache.features(rgb, episode_ids=ids, frames=batch["frames"], compute=model.rgb_features)
+                    rgb = None
+                pred = step_model(rgb, inputs["depth"], inputs["state"], rgb_features=features)
+            loss = F.mse_loss(pred.float(), inputs["target"])
+            if not torch.isfinite(loss):
+                raise TrainingError(f"non-finite loss at epoch {epoch}, step {step_in_epoch} (global {global_step})")
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            global_step += 1
+            step_in_epoch += 1
+            loss_sum += loss.item() * len(pred)
+            n_windows += len(pred)
+            rate = n_windows * world / (time.perf_counter() - t_start)
+            bar.set_postfix(loss=f"{loss.item():.4f}", windows_s=f"{rate:.2f}")
+            if rank == 0:
+                metrics.step(global_step, loss=loss.item(), samples_per_s=rate)
+        bar.close()
+        if step_in_epoch < n_steps:  # stopped by max_steps: save where we are and leave
+            save_last(Position(epoch=epoch, step_in_epoch=step_in_epoch, global_step=global_step),
+                      {**summary_base, "stopped_at_step": global_step})
+            metrics.close()
+            return run_dir
+
+        # --- end of epoch: validation per output group, checkpoint kept for every epoch -----
+        row: dict[str, Any] = {"epoch": epoch, "global_step": global_step,
+                               "train_loss": loss_sum / max(n_windows, 1),
+                               "windows_per_s": n_windows * world / (time.perf_counter() - t_start)}
+        if rank == 0 and val_set is not None:
+            row.update(validate(model, val_set, val_ids, spec=spec, device=device, batch_size=config.batch_size,
+                                amp_dtype=amp_dtype, cache=cache, image_size=config.model.image_size))
+        if rank == 0:
+            metrics.epoch(row)
+            summary = {**summary_base, **row}
+            save_checkpoint(run_dir / f"epoch_{epoch}", model, epoch=epoch, summary=summary, **ckpt_args)
+            save_last(Position(epoch=epoch + 1, step_in_epoch=0, global_step=global_step), summary)
+        if world > 1:
+            dist.barrier()
+    metrics.close()
+    return run_dir
