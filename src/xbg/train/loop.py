@@ -160,7 +160,10 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
         order = list(sampler)
         skip = position.step_in_epoch if epoch == position.epoch else 0
         loader = DataLoader(train_set, batch_size=config.batch_size, sampler=order[skip * config.batch_size :],
-                            num_workers=config.num_workers, pin_memory=device.type == "cuda")
+                            num_workers=config.num_workers, pin_memory=device.type == "cuda",
+                            # Own generator: creating the iterator must not draw from the global
+                            # RNG, or a resumed run would drift from an uninterrupted one.
+                            generator=torch.Generator().manual_seed(config.seed + epoch))
         n_steps = math.ceil(len(order) / config.batch_size)
         bar = tqdm(loader, total=n_steps, initial=skip, desc=f"epoch {epoch}", unit="batch",
                    disable=not config.progress or rank != 0, dynamic_ncols=True)

@@ -32,7 +32,7 @@ def validate(
     model.eval()
     sq_sum = torch.zeros(spec.target_dim, dtype=torch.float64)
     n = 0
-    loader = DataLoader(dataset, batch_size=batch_size, shuffle=False)
+    loader = DataLoader(dataset, batch_size=batch_size, shuffle=False, generator=torch.Generator().manual_seed(0))
     with torch.no_grad():
         for batch in loader:
             inputs = to_model_inputs(batch, device=device, image_size=image_size)

@@ -1,0 +1,82 @@
+"""The training loop on a tiny generated dataset: checkpoints, metrics, exact resume, cache."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+import torch
+from safetensors.torch import load_file
+
+from train_tiny_data import make_dataset, tiny_config
+from xbg.model.checkpoint import load_checkpoint
+from xbg.train.augment import AugmentConfig
+from xbg.train.loop import TrainingError, train
+from xbg.train.state import load_train_state
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return make_dataset(tmp_path_factory.mktemp("data") / "ds")
+
+
+def _weights(run: Path) -> dict[str, torch.Tensor]:
+    return load_file(str(run / "last" / "model.safetensors"))
+
+
+def test_two_steps_write_a_resumable_state(dataset: Path, tmp_path: Path) -> None:
+    run = train(tiny_config(dataset, tmp_path / "run", max_steps=2))
+    state = load_train_state(run / "last")
+    assert state.position.global_step == 2 and state.position.epoch == 0 and state.position.step_in_epoch == 2
+    assert (run / "config.json").is_file() and (run / "config.yaml").is_file()
+
+
+def test_epochs_write_evaluable_checkpoints_and_metrics(dataset: Path, tmp_path: Path) -> None:
+    run = train(tiny_config(dataset, tmp_path / "run", epochs=2, batch_size=16, tensorboard=True))
+    rows = list(csv.DictReader((run / "metrics.csv").open()))
+    assert [int(r["epoch"]) for r in rows] == [0, 1]
+    for key in ("train_loss", "val_loss", "val_arms", "val_head_torso", "val_walk"):
+        assert all(float(r[key]) >= 0 for r in rows)
+    loaded = load_checkpoint(run / "epoch_1")
+    assert loaded.info["epoch"] == 1
+    assert loaded.info["summary"]["resized_to"] == 64 and loaded.info["summary"]["dataset_image_size"] == 32
+    assert set(loaded.info["val_episodes"]).isdisjoint(loaded.info["train_episodes"])
+    assert (run / "epoch_0").is_dir() and any((run / "tensorboard").iterdir())
+
+
+@pytest.mark.parametrize("augment", [False, True])
+def test_resume_after_2_steps_equals_4_uninterrupted(dataset: Path, tmp_path: Path, augment: bool) -> None:
+    # batch 24 -> 3 steps per epoch, so the resumed run crosses an epoch end (validation, checkpoint).
+    changes = {"epochs": 2, "batch_size": 24, "augment": AugmentConfig(enabled=augment, p=0.5)}
+    straight = train(tiny_config(dataset, tmp_path / "a", max_steps=4, **changes))
+    train(tiny_config(dataset, tmp_path / "b", max_steps=2, **changes))
+    resumed = train(tiny_config(dataset, tmp_path / "b", max_steps=4, **changes), resume=True)
+    a, b = _weights(straight), _weights(resumed)
+    assert a.keys() == b.keys()
+    for key in a:
+        assert torch.allclose(a[key], b[key], atol=1e-6, rtol=0), key
+    assert load_train_state(resumed / "last").position.global_step == 4
+
+
+def test_resume_with_another_config_is_refused(dataset: Path, tmp_path: Path) -> None:
+    train(tiny_config(dataset, tmp_path / "run", max_steps=1))
+    with pytest.raises(TrainingError, match="lr"):
+        train(tiny_config(dataset, tmp_path / "run", max_steps=2, lr=1e-3), resume=True)
+
+
+def test_feature_cache_gives_the_same_training(dataset: Path, tmp_path: Path) -> None:
+    cached_cfg = tiny_config(dataset, tmp_path / "cached", max_steps=3)
+    assert cached_cfg.uses_feature_cache
+    cached = train(cached_cfg)
+    plain = train(tiny_config(dataset, tmp_path / "plain", max_steps=3, feature_cache="off"))
+    a, b = _weights(cached), _weights(plain)
+    for key in a:
+        assert torch.allclose(a[key], b[key], atol=1e-5, rtol=1e-4), key
+
+
+@pytest.mark.parametrize("variant", ["rgb", "depth"])
+def test_ablation_variants_train(dataset: Path, tmp_path: Path, variant: str) -> None:
+    base = tiny_config(dataset, tmp_path / "run")
+    run = train(base.replace(model=base.model.__class__(**{**base.model.__dict__, "variant": variant}), max_steps=1))
+    assert load_train_state(run / "last").position.global_step == 1
