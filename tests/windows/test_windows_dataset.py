@@ -1,0 +1,94 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from xbg.dataset import Dataset, EpisodeWriter, compute_stats, create_dataset
+from xbg.dataset.stats import state_array
+from xbg.spec import ERGOCUB
+from xbg.spec.errors import DataError
+from xbg.windows.dataset import WindowConfig, WindowDataset, split_episodes
+
+
+def _episode(root: Path, name: str, n: int, behaviour: str, gap_at: int | None = None) -> None:
+    k = np.arange(n)
+    rgb = np.zeros((n, 8, 8, 3), np.uint8)
+    rgb[..., 0] = (k % 256)[:, None, None]
+    rgb[..., 1] = 7
+    seg = np.zeros(n, np.int32) if gap_at is None else (k >= gap_at).astype(np.int32)
+    with EpisodeWriter(root, name, spec=ERGOCUB, meta={"behaviour": behaviour}) as w:
+        w.append_many({
+            "timestamp_s": k / 30.0, "rgb": rgb,
+            "depth_mm": np.broadcast_to((k * 50 % 6000).astype(np.uint16)[:, None, None], (n, 8, 8)).copy(),
+            "joint_pos_rad": np.tile(k[:, None] * 1e-3, (1, 21)), "motor_current": np.tile(k[:, None] * 0.01, (1, 8)),
+            "walk_goal": np.tile(np.sin(k / 10.0)[:, None], (1, 3)), "segment": seg,
+        })  # fmt: skip
+
+
+@pytest.fixture
+def dataset(tmp_path: Path) -> Dataset:
+    create_dataset(tmp_path, ERGOCUB, image_size=8)
+    _episode(tmp_path, "a", 120, "walk")
+    _episode(tmp_path, "b", 200, "walk", gap_at=100)
+    _episode(tmp_path, "c", 90, "handwave")
+    _episode(tmp_path, "d", 90, "handwave")
+    return Dataset(tmp_path)
+
+
+def test_items_have_documented_shapes_and_values(dataset: Dataset) -> None:
+    ids = ["a", "b"]
+    stats = compute_stats([dataset.episode(i) for i in ids], ERGOCUB)
+    wds = WindowDataset(dataset, ids, stats)
+    assert len(wds) == (120 - 75) + 2 * (100 - 75)
+    item = wds[7]
+    assert item["rgb"].shape == (16, 3, 8, 8) and item["rgb"].dtype == torch.uint8
+    assert item["depth"].shape == (16, 1, 8, 8) and item["depth"].dtype == torch.float32
+    assert item["state"].shape == (16, 32) and item["target"].shape == (24,)
+    frames = item["frames"].numpy()
+    assert frames.tolist() == list(range(7, 7 + 46, 3))
+    np.testing.assert_array_equal(item["rgb"][:, 0, 0, 0].numpy(), frames % 256)  # R channel first
+    assert torch.all(item["rgb"][:, 1] == 7)
+    np.testing.assert_allclose(item["depth"][:, 0, 0, 0].numpy(), np.minimum(frames * 50 % 6000, 4000) / 4000)
+    raw = state_array(dataset.episode("a"))
+    np.testing.assert_allclose(item["state"].numpy(), (raw[frames] - stats.mean) / stats.std, rtol=1e-5, atol=1e-6)
+    target_frame = frames[-1] + 30
+    np.testing.assert_allclose(item["target"].numpy(), ((raw[target_frame] - stats.mean) / stats.std)[8:], rtol=1e-5, atol=1e-6)
+
+
+def test_windows_never_cross_the_gap(dataset: Dataset) -> None:
+    stats = compute_stats(dataset.episodes, ERGOCUB)
+    wds = WindowDataset(dataset, ["b"], stats)
+    for i in range(len(wds)):
+        item = wds[i]
+        first, tgt = int(item["frames"][0]), int(item["frames"][-1]) + 30
+        assert (tgt < 100) or (first >= 100)
+
+
+def test_lookahead_in_seconds_and_depth_clamp_parameter(dataset: Dataset) -> None:
+    cfg = WindowConfig.with_lookahead_s(0.5, depth_clamp_mm=6000.0)
+    assert cfg.lookahead_steps == 5
+    stats = compute_stats(dataset.episodes, ERGOCUB)
+    wds = WindowDataset(dataset, ["a"], stats, cfg)
+    assert len(wds) == 120 - 45 - 15
+    item = wds[40]
+    frames = item["frames"].numpy()
+    np.testing.assert_allclose(item["depth"][:, 0, 0, 0].numpy(), (frames * 50 % 6000) / 6000, atol=1e-6)
+
+
+def test_stats_from_another_layout_are_refused(dataset: Dataset) -> None:
+    stats = compute_stats(dataset.episodes, ERGOCUB)
+    bad = type(stats)(names=stats.names[::-1], mean=stats.mean, std=stats.std, n_frames=1, episodes=())
+    with pytest.raises(DataError, match="names"):
+        WindowDataset(dataset, ["a"], bad)
+
+
+def test_split_is_by_episode_stratified_and_deterministic(dataset: Dataset) -> None:
+    train, val = split_episodes(dataset, val_fraction=0.5, seed=3)
+    assert sorted(train + val) == ["a", "b", "c", "d"] and not set(train) & set(val)
+    labels = {e.episode_id: e.meta["behaviour"] for e in dataset.episodes}
+    assert {labels[e] for e in val} == {"walk", "handwave"} == {labels[e] for e in train}
+    assert split_episodes(dataset, val_fraction=0.5, seed=3) == (train, val)
+    assert split_episodes(dataset, val_fraction=0.0, seed=3) == (["a", "b", "c", "d"], [])

@@ -1,0 +1,69 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from xbg.windows.index import target_frame, window_frames, window_index
+
+
+def brute_force(segments: list[np.ndarray], steps: int, stride: int, lookahead: int) -> set[tuple[int, int]]:
+    out = set()
+    for e, seg in enumerate(segments):
+        for last in range(len(seg)):
+            span = list(window_frames(last, steps=steps, stride=stride)) + [
+                int(target_frame(last, stride=stride, lookahead=lookahead))
+            ]
+            if min(span) >= 0 and max(span) < len(seg) and len({int(seg[k]) for k in span}) == 1:
+                # every frame between first and target is in the same segment too
+                if len(set(seg[min(span) : max(span) + 1].tolist())) == 1:
+                    out.add((e, last))
+    return out
+
+
+segments_strategy = st.lists(
+    st.lists(st.integers(0, 3), min_size=0, max_size=90).map(lambda xs: np.cumsum(np.asarray(xs, int) == 0).astype(np.int32) if xs else np.zeros(0, np.int32)),
+    min_size=1,
+    max_size=4,
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(segments=segments_strategy, steps=st.integers(1, 6), stride=st.integers(1, 4), lookahead=st.integers(0, 5))
+def test_index_equals_brute_force_and_never_crosses(segments, steps, stride, lookahead) -> None:
+    idx = window_index(segments, steps=steps, stride=stride, lookahead=lookahead)
+    assert idx.dtype == np.int64 and idx.shape[1] == 2
+    assert {tuple(map(int, r)) for r in idx} == brute_force(segments, steps, stride, lookahead)
+    assert len({tuple(r) for r in idx.tolist()}) == len(idx)  # no duplicates
+    for e, last in idx:
+        seg = segments[e]
+        first = last - stride * (steps - 1)
+        tgt = last + stride * lookahead
+        assert 0 <= first and tgt < len(seg) and seg[first] == seg[tgt]
+
+
+def test_reference_geometry_counts() -> None:
+    # One 10 s segment at 30 Hz: lasts from 45 to 300-1-30 -> 225 windows, all 3 phases.
+    idx = window_index([np.zeros(300, np.int32)], steps=16, stride=3, lookahead=10)
+    assert len(idx) == 300 - 45 - 30 and idx[0, 1] == 45 and idx[-1, 1] == 269
+    assert {int(v) % 3 for v in idx[:, 1]} == {0, 1, 2}
+    frames = window_frames(45, steps=16, stride=3)
+    assert frames[0] == 0 and frames[-1] == 45 and np.all(np.diff(frames) == 3)
+    assert target_frame(45, stride=3, lookahead=10) == 75
+
+
+def test_gap_splits_windows() -> None:
+    seg = np.array([0] * 100 + [1] * 100, np.int32)
+    idx = window_index([seg], steps=16, stride=3, lookahead=10)
+    assert len(idx) == 2 * (100 - 45 - 30)
+    assert not np.any((idx[:, 1] - 45 < 100) & (idx[:, 1] + 30 >= 100))
+
+
+def test_too_short_episode_has_no_window_and_bad_args_raise() -> None:
+    assert len(window_index([np.zeros(75, np.int32)], steps=16, stride=3, lookahead=10)) == 0
+    assert len(window_index([np.zeros(76, np.int32)], steps=16, stride=3, lookahead=10)) == 1
+    with pytest.raises(ValueError):
+        window_index([np.zeros(10)], steps=0, stride=3, lookahead=1)
+    with pytest.raises(ValueError, match="non-decreasing"):
+        window_index([np.array([1, 0])], steps=1, stride=1, lookahead=0)
