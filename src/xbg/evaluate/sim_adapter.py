@@ -1,0 +1,89 @@
+"""The simulator bound to the evaluator's ``Simulation`` protocol, and the scripted oracle.
+
+This is the only module of ``xbg.evaluate`` that imports ``xbg.sim``: scenes come from
+``Scene.sample``, the world from ``SimEnv``, scores from the simulator's success predicates
+applied to the env's ``TrialLog``, and the oracle is the simulator's teleoperator ``Expert``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from xbg.evaluate.policy import Command
+from xbg.spec.robot import RobotSpec
+from xbg.spec.timing import TIMING
+
+
+class SimAdapter:
+    """``Simulation`` over one reusable ``SimEnv`` (compiled models and cameras are cached).
+
+    ``image_size`` is the rendered head-camera size; use the size the training
+    demonstrations were generated at, so the policy sees the same pixels.
+    """
+
+    def __init__(self, spec: RobotSpec, *, image_size: int = TIMING.image_size, render: bool = True) -> None:
+        from xbg.sim.env import SimEnv
+
+        self.spec = spec
+        self._env = SimEnv(image_size=image_size, render=render, spec=spec)
+        self._scene: Any = None
+
+    @property
+    def env(self) -> Any:
+        return self._env
+
+    def scene(self, behaviour: str, seed: int, appearance: str) -> Any:
+        from xbg.sim.scene import Scene
+
+        return Scene.sample(behaviour, seed, appearance)  # type: ignore[arg-type]
+
+    def duration_s(self, scene: Any) -> float:
+        return float(scene.duration_s)
+
+    def reset(self, scene: Any) -> Any:
+        self._scene = scene
+        return self._env.reset(scene)
+
+    def step(self, joint_ref_rad: np.ndarray, walk_goal: np.ndarray) -> Any:
+        return self._env.step(joint_ref_rad, walk_goal)
+
+    def score(self) -> Any:
+        from xbg.sim.predicates import score
+
+        return score(self._scene, self._env.trial_log())
+
+    # -- blending ----------------------------------------------------------------------------
+    def blend_scene(self, behaviours: Sequence[str], seed: int, appearance: str) -> Any:
+        from xbg.sim.scene import Scene
+
+        return Scene.chain(list(behaviours), seed, appearance)  # type: ignore[attr-defined]
+
+    def score_segments(self) -> list[Any]:
+        from xbg.sim.predicates import score_segments
+
+        return list(score_segments(self._scene, self._env.trial_log()))
+
+    def close(self) -> None:
+        self._env.close()
+
+
+class OraclePolicy:
+    """The simulator's scripted teleoperator, with privileged access to the scene."""
+
+    name = "oracle"
+
+    def __init__(self, spec: RobotSpec) -> None:
+        self.spec = spec
+        self._expert: Any = None
+
+    def reset(self, *, scene: Any, env: Any) -> None:
+        from xbg.sim.expert import Expert
+
+        self._expert = Expert(env, scene)
+
+    def act(self, obs: Any) -> Command:
+        joint_ref_rad, walk_goal = self._expert.act(obs)
+        return np.asarray(joint_ref_rad, np.float64), np.asarray(walk_goal, np.float64)
