@@ -32,6 +32,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--seed-base", type=int, default=None, help="first evaluation scene seed (default: far above training seeds)")
     p.add_argument("--robot", default="icub_sim", help="robot spec name")
     p.add_argument("--device", default="cpu", help="torch device for the network")
+    p.add_argument("--image-size", type=int, default=None,
+                   help="rendered head-camera size in px (default: the checkpoint's input size, else 224)")  # fmt: skip
     p.add_argument("--no-frames", action="store_true", help="do not keep head-camera thumbnails for the report")
     p.add_argument("--out", type=Path, default=Path("eval_out"), help="report directory")
     p.set_defaults(func=run)
@@ -65,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
         out_dir=args.out,
         robot=args.robot,
         device=args.device,
+        image_size=args.image_size,
     )
     run_experiment(config)
     return 0

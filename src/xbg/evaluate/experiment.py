@@ -42,6 +42,8 @@ class ExperimentConfig:
     out_dir: Path = Path("eval_out")
     robot: str = "icub_sim"
     device: str = "cpu"
+    image_size: int | None = None
+    """Rendered head-camera size; None = the first checkpoint's model input size (else 224)."""
     progress: bool = True
 
     def to_json(self) -> dict[str, Any]:
@@ -64,6 +66,21 @@ def expand_checkpoints(paths: tuple[Path, ...]) -> list[Path]:
             raise CheckpointError(f"{path}: neither a checkpoint directory (no checkpoint.json) nor a run directory containing any")
         found.extend(children)
     return found
+
+
+def render_size(config: ExperimentConfig) -> int:
+    """The head-camera size to render: as asked, else what the first checkpoint's model takes."""
+    import json
+
+    from xbg.spec.timing import TIMING
+
+    if config.image_size is not None:
+        return config.image_size
+    paths = list(config.checkpoints) + [p for _, p in config.ablation]
+    if paths:
+        info = json.loads((expand_checkpoints((paths[0],))[0] / "checkpoint.json").read_text())
+        return int(info["model"]["image_size"])
+    return TIMING.image_size
 
 
 def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | None = None, device: str = "cpu") -> Policy:
@@ -121,7 +138,7 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
     if sim is None:
         from xbg.evaluate.sim_adapter import SimAdapter
 
-        sim = SimAdapter(spec)
+        sim = SimAdapter(spec, image_size=render_size(config))
     ev = config.evaluation
     ablation = None
     selection = None
