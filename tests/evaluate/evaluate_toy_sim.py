@@ -55,7 +55,7 @@ class ToySim:
         assert joint_ref_rad.shape == (21,) and walk_goal.shape == (3,)
         self.q = joint_ref_rad.copy()
         self.steps += 1
-        if self.raised_at is None and self.q[SHOULDER] < -1.0:
+        if self.raised_at is None and self.q[SHOULDER] < -0.8:
             self.raised_at = self.steps
         return ToyObs(np.full((12, 16, 3), 7, np.uint8), self.q.copy())
 

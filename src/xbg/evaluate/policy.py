@@ -53,19 +53,21 @@ class FrozenPolicy:
 
 @dataclass(frozen=True, kw_only=True)
 class WaveConfig:
-    """Right-arm wave: the arm raised beside the head, the forearm swinging sideways.
+    """Right-arm wave: the arm raised beside the head, swinging about the shoulder yaw.
 
     Angles in rad for the XBG joint names; ``swing`` joints oscillate by ``amplitude_rad``
-    around their raised value at ``frequency_hz``. The arm is raised over ``raise_s``.
+    around their raised value at ``frequency_hz``; the arm is raised over ``raise_s``. The
+    defaults are the simulator expert's wave (60 deg pitch/roll, 90 deg elbow, 25 deg at 1.2 Hz).
     """
 
     raised_rad: tuple[tuple[str, float], ...] = (
-        ("r_shoulder_pitch", -1.6), ("r_shoulder_roll", 0.5), ("r_shoulder_yaw", 0.0), ("r_elbow", 1.3),
+        ("r_shoulder_pitch", float(np.deg2rad(-60.0))), ("r_shoulder_roll", float(np.deg2rad(60.0))),
+        ("r_shoulder_yaw", 0.0), ("r_elbow", float(np.deg2rad(90.0))),
     )  # fmt: skip
     swing: tuple[str, ...] = ("r_shoulder_yaw",)
-    amplitude_rad: float = 0.4
+    amplitude_rad: float = float(np.deg2rad(25.0))
     frequency_hz: float = 1.2
-    raise_s: float = 0.6
+    raise_s: float = 0.9
     dt_s: float = 1.0 / 30.0
 
 

@@ -71,19 +71,21 @@ class SimAdapter:
 
 
 class OraclePolicy:
-    """The simulator's scripted teleoperator, with privileged access to the scene."""
+    """The simulator's scripted teleoperator, with privileged access to the scene and world."""
 
     name = "oracle"
 
     def __init__(self, spec: RobotSpec) -> None:
         self.spec = spec
         self._expert: Any = None
+        self._env: Any = None
 
     def reset(self, *, scene: Any, env: Any) -> None:
         from xbg.sim.expert import Expert
 
-        self._expert = Expert(env, scene)
+        self._expert = Expert(scene, spec=self.spec)
+        self._env = env
 
     def act(self, obs: Any) -> Command:
-        joint_ref_rad, walk_goal = self._expert.act(obs)
+        joint_ref_rad, walk_goal = self._expert.act(self._env)
         return np.asarray(joint_ref_rad, np.float64), np.asarray(walk_goal, np.float64)
