@@ -1,0 +1,55 @@
+"""The baseline policies in the real simulator, scored by its own success predicates.
+
+Rendering is off (none of these policies looks at the images), so no GL context is needed:
+the oracle scores ~100 %, the frozen policy 0 % with "no_response", and a policy that always
+waves succeeds on handwave but triggers falsely on idle scenes.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("xbg.sim.predicates", reason="the simulator's success predicates have not landed")
+
+from xbg.evaluate.policy import AlwaysWavePolicy, FrozenPolicy  # noqa: E402
+from xbg.evaluate.report import build_report  # noqa: E402
+from xbg.evaluate.rollout import EvalConfig, evaluate_policy  # noqa: E402
+from xbg.evaluate.sim_adapter import OraclePolicy, SimAdapter  # noqa: E402
+from xbg.spec.behaviours import BEHAVIOURS, INTERACTIVE  # noqa: E402
+from xbg.spec.robot import ICUB_SIM  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def sim() -> SimAdapter:
+    return SimAdapter(ICUB_SIM, image_size=32, render=False)
+
+
+def _report(sim: SimAdapter, policy: object, behaviours: tuple[str, ...], trials: int) -> dict:
+    config = EvalConfig(behaviours=behaviours, trials=trials, thumbnails=0)
+    return build_report(evaluate_policy(sim, policy, config, progress=False), policy="t")  # type: ignore[arg-type]
+
+
+@pytest.mark.slow
+def test_oracle_succeeds_everywhere(sim: SimAdapter) -> None:
+    report = _report(sim, OraclePolicy(ICUB_SIM), BEHAVIOURS, trials=2)
+    for name in INTERACTIVE:
+        assert report["behaviours"][name]["rate"] == 1.0, (name, report["behaviours"][name]["failures"])
+    assert report["false_trigger_rate"]["false_triggers"] == 0
+
+
+def test_frozen_policy_scores_zero_with_no_response(sim: SimAdapter) -> None:
+    report = _report(sim, FrozenPolicy(ICUB_SIM), INTERACTIVE, trials=1)
+    for name in INTERACTIVE:
+        b = report["behaviours"][name]
+        assert b["rate"] == 0.0
+        assert "no_response" in b["failures"], (name, b["failures"])
+    assert report["mean_rate"] == 0.0
+
+
+def test_always_wave_scores_on_wave_and_triggers_on_idle(sim: SimAdapter) -> None:
+    report = _report(sim, AlwaysWavePolicy(ICUB_SIM), ("handwave", "handshake", "idle"), trials=2)
+    assert report["behaviours"]["handwave"]["rate"] == 1.0, report["behaviours"]["handwave"]["failures"]
+    assert report["behaviours"]["handshake"]["rate"] == 0.0
+    assert report["behaviours"]["idle"]["failures"] == {"false_trigger": 2}
+    assert report["false_trigger_rate"]["rate"] == 1.0
