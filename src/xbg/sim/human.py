@@ -22,7 +22,6 @@ from xbg.sim.world import HUMAN_PREFIX, PAYLOAD_SIZE_M
 ROOT_HEIGHT_M = 0.89  # pelvis above the floor at scale 1
 FRAME_DT_S = 1.0 / 30.0
 SPINE = ("lowerbackrx", "upperbackrx", "thoraxrx")
-ARM = ("clavicle{s}", "humerusrz", "humerusry", "humerusrx", "radiusrx")
 SHAKE_POINT_ROBOT_M = (0.25, -0.06, 0.86)
 """Where the human offers its right hand, in the robot frame (x forward, y left, z up)."""
 OFFER_POINT_ROBOT_M = (0.22, 0.0, 0.82)
@@ -64,7 +63,10 @@ class HumanPuppet:
         self.root_dof = int(root.dofadr[0])
         self.human_qpos = np.arange(self.root_adr, self.root_adr + 7 + 56)
         self.human_dof = np.arange(self.root_dof, self.root_dof + 6 + 56)
-        self.chain = IkChain.from_joints(model, [HUMAN_PREFIX + j for j in SPINE] + _arm_joints("r") + _arm_joints("l"))
+        self.chain = IkChain.from_joints(
+            model, [HUMAN_PREFIX + j for j in SPINE] + _arm_joints("r") + _arm_joints("l"),
+            stiffness={"back": 20.0, "thorax": 20.0, "clavicle": 30.0},
+        )  # the spine and clavicles bend only when the arms cannot reach
         self.palms = [model.site(HUMAN_PREFIX + "rpalm").id, model.site(HUMAN_PREFIX + "lpalm").id]
         self.q = {name: int(model.joint(HUMAN_PREFIX + name).qposadr[0]) for name in (
             "lfemurrx", "rfemurrx", "ltibiarx", "rtibiarx", "upperneckry", "headry", "lowerbackrx")}  # fmt: skip
@@ -93,7 +95,8 @@ class HumanPuppet:
         # Rest posture: arms hanging, solved once from the T-pose, then the IK's preferred pose.
         rest = self._rest_targets(0.0, walking=False)
         for _ in range(10):
-            solve_site_positions(self.model, data, self.palms, rest, self.chain, config=IkConfig(iterations=5))
+            solve_site_positions(self.model, data, self.palms, rest, self.chain, q_pref_rad=self.model.qpos0[self.chain.qpos_adr],
+                                 config=IkConfig(iterations=5, posture_weight=0.002))  # fmt: skip
         self.q_pref = data.qpos[self.chain.qpos_adr].copy()
         if first.uses_payload:
             self._grab_box(data, self._carry_point())

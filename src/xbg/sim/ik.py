@@ -29,15 +29,18 @@ class IkChain:
     dof_adr: np.ndarray
     lo_rad: np.ndarray
     hi_rad: np.ndarray
+    stiffness: np.ndarray  # per-joint multiplier of the posture pull (1 = nominal)
 
     @staticmethod
-    def from_joints(model: mujoco.MjModel, names: list[str]) -> IkChain:
+    def from_joints(model: mujoco.MjModel, names: list[str], stiffness: dict[str, float] | None = None) -> IkChain:
         ids = [model.joint(n).id for n in names]
         ranges = model.jnt_range[ids]
         limited = model.jnt_limited[ids].astype(bool)
         lo = np.where(limited, ranges[:, 0], -np.pi)
         hi = np.where(limited, ranges[:, 1], np.pi)
-        return IkChain(qpos_adr=model.jnt_qposadr[ids].copy(), dof_adr=model.jnt_dofadr[ids].copy(), lo_rad=lo, hi_rad=hi)
+        stiff = np.asarray([next((v for k, v in (stiffness or {}).items() if k in n), 1.0) for n in names])
+        return IkChain(qpos_adr=model.jnt_qposadr[ids].copy(), dof_adr=model.jnt_dofadr[ids].copy(), lo_rad=lo,
+                       hi_rad=hi, stiffness=stiff)  # fmt: skip
 
 
 def solve_site_positions(
@@ -72,10 +75,11 @@ def solve_site_positions(
             jac[3 * k : 3 * k + 3] = jacp[:, chain.dof_adr]
         q = data.qpos[chain.qpos_adr]
         # Minimise |J dq - e|^2 + damping |dq|^2 + w |q + dq - q_pref|^2.
-        h = jac.T @ jac + (cfg.damping + cfg.posture_weight) * np.eye(n)
+        w = cfg.posture_weight * chain.stiffness
+        h = jac.T @ jac + np.diag(cfg.damping + w)
         g = jac.T @ e
         if q_pref_rad is not None:
-            g = g + cfg.posture_weight * (q_pref_rad - q)
+            g = g + w * (q_pref_rad - q)
         dq = np.clip(np.linalg.solve(h, g), -cfg.max_step_rad, cfg.max_step_rad)
         data.qpos[chain.qpos_adr] = np.clip(q + dq, chain.lo_rad, chain.hi_rad)
     mujoco.mj_kinematics(model, data)

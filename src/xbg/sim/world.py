@@ -69,7 +69,7 @@ def _add_room(spec: mujoco.MjSpec) -> None:
                    rgba=[0.55, 0.55, 0.5, 1], contype=1, conaffinity=1, friction=[1.0, 0.01, 0.001])  # fmt: skip
     for i, (x, y, sx, sy) in enumerate([(ROOM_HALF_M, 0, 0.05, ROOM_HALF_M), (-ROOM_HALF_M, 0, 0.05, ROOM_HALF_M),
                                         (0, ROOM_HALF_M, ROOM_HALF_M, 0.05), (0, -ROOM_HALF_M, ROOM_HALF_M, 0.05)]):
-        world.add_geom(name=f"wall{i}", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[x, y, 1.5], size=[sx, sy, 1.5],
+        world.add_geom(name=f"wall{i}", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[x, y, 2.5], size=[sx, sy, 2.5],
                        rgba=[0.8, 0.8, 0.75, 1], contype=1, conaffinity=1)  # fmt: skip
     world.add_light(name="key", pos=[1.5, 0.5, 3.0], dir=[0, 0, -1], diffuse=[0.7, 0.7, 0.7], castshadow=False)
     world.add_light(name="fill", pos=[-1.0, -2.0, 2.5], dir=[0.3, 0.6, -0.7], diffuse=[0.3, 0.3, 0.3], castshadow=False)

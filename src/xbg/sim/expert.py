@@ -1,0 +1,155 @@
+"""The teleoperator expert: a scripted operator with privileged access to the scene.
+
+It reacts like a human operator (a reaction delay of 0.3-0.7 s drawn per scene), moves the
+arms along minimum-jerk profiles (joint space for the wave and the reception posture,
+damped least-squares IK on MuJoCo Jacobians to reach the human's hand), looks at the person
+with the neck and follows a walking person at 1-2 m. It commands the robot only through the
+learned policy's interface: ``act(env) -> (joint_ref_rad (21,), walk_goal (3,))`` at 30 Hz.
+It reads the env's model and data (privileged), never writes them: IK runs on its own MjData.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from xbg.sim.env import SimEnv, rest_pose_rad
+from xbg.sim.ik import IkChain, IkConfig, solve_site_positions
+from xbg.sim.min_jerk import min_jerk
+from xbg.sim.scene import Scene, Segment
+from xbg.spec.robot import ICUB_SIM, RobotSpec
+
+WAVE_POSE_DEG = {"shoulder_pitch": -60.0, "shoulder_roll": 60.0, "shoulder_yaw": 0.0, "elbow": 90.0}
+RECEIVE_POSE_DEG = {"shoulder_pitch": -50.0, "shoulder_roll": 12.0, "shoulder_yaw": 0.0, "elbow": 42.0, "wrist_roll": 0.0}
+WAVE_YAW_AMP_DEG = 25.0
+WAVE_HZ = 1.2
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExpertConfig:
+    reaction_s: tuple[float, float] = (0.3, 0.7)
+    move_s: float = 0.9  # minimum-jerk duration of an arm move
+    follow_m: float = 1.3  # distance the operator keeps to a walking person
+    gaze_gain: float = 0.8  # fraction of the bearing the neck turns
+    gaze_tau_s: float = 0.3
+
+
+class Expert:
+    def __init__(self, scene: Scene, *, spec: RobotSpec = ICUB_SIM, config: ExpertConfig | None = None) -> None:
+        self.scene = scene
+        self.spec = spec
+        self.config = cfg = config or ExpertConfig()
+        rng = np.random.default_rng([scene.seed, 2])
+        self.delay_s = float(rng.uniform(*cfg.reaction_s))
+        self.rest = rest_pose_rad(spec)
+        self.j = {name: i for i, name in enumerate(spec.joint_names)}
+        self._ik_data: mujoco.MjData | None = None
+        self._last_ref = self.rest.copy()
+        self._arm_from = self.rest.copy()  # pose at the start of the current arm move
+        self._arm_mode = "rest"
+        self._arm_since = -1.0
+        self._gaze = np.zeros(3)
+
+    # -- joint-space helpers --------------------------------------------------------------------
+    def _arm_pose(self, base: np.ndarray, sides: tuple[str, ...], table: dict[str, float]) -> np.ndarray:
+        q = base.copy()
+        for side in sides:
+            for joint, deg in table.items():
+                q[self.j[f"{side}_{joint}"]] = np.deg2rad(deg)
+        return q
+
+    def _mode(self, seg: Segment, t: float) -> str:
+        """What the arms should be doing at time ``t`` (the operator's intent, delayed)."""
+        d = self.delay_s
+        if seg.behaviour == "handwave" and seg.cue_s + d <= t < seg.cue_s + seg.gesture_s + d:
+            return "wave"
+        if seg.behaviour == "handshake" and seg.cue_s + d <= t < seg.cue_s + 1.0 + seg.gesture_s + d:
+            return "shake"
+        if seg.uses_payload and t >= seg.cue_s + d:
+            if seg.takeback_s > 0 and t >= seg.takeback_s + 2.6 + d:
+                return "rest"
+            return "receive"
+        return "rest"
+
+    def _target(self, env: SimEnv, seg: Segment, mode: str, t: float) -> np.ndarray:
+        if mode == "wave":
+            sides = ("l", "r") if seg.hand == "both" else (("r",) if seg.hand == "right" else ("l",))
+            q = self._arm_pose(self.rest, sides, WAVE_POSE_DEG)
+            osc = np.deg2rad(WAVE_YAW_AMP_DEG) * np.sin(2 * np.pi * WAVE_HZ * max(t - self._arm_since - 0.6, 0.0))
+            for side in sides:
+                q[self.j[f"{side}_shoulder_yaw"]] += osc * min_jerk((t - self._arm_since - 0.3) / 0.6)
+            return q
+        if mode == "receive":
+            return self._arm_pose(self.rest, ("l", "r"), RECEIVE_POSE_DEG)
+        if mode == "shake":
+            return self._reach_human_hand(env)
+        return self.rest.copy()
+
+    def _reach_human_hand(self, env: SimEnv) -> np.ndarray:
+        """IK of the right arm so the robot's right palm meets the human's right palm."""
+        m, d = env.model, env.data
+        assert m is not None and d is not None
+        if self._ik_data is None or self._ik_data.qpos.shape != d.qpos.shape:
+            self._ik_data = mujoco.MjData(m)
+            names = [self.spec.to_model_name(f"r_{j}") for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")]
+            self._chain = IkChain.from_joints(m, names)
+            self._chain_idx = [self.j[f"r_{j}"] for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")]
+            self._ik_q = np.deg2rad([-45.0, 20.0, 0.0, 50.0])
+        ik = self._ik_data
+        ik.qpos[:] = d.qpos
+        ik.qpos[self._chain.qpos_adr] = self._ik_q
+        target = d.site_xpos[env.human.palms[0]].copy()
+        solve_site_positions(m, ik, [m.site("r_palm").id], target[None], self._chain, q_pref_rad=np.deg2rad([-45.0, 20.0, 0.0, 50.0]),
+                             config=IkConfig(iterations=8, posture_weight=0.002))  # fmt: skip
+        self._ik_q = ik.qpos[self._chain.qpos_adr].copy()
+        q = self.rest.copy()
+        q[self._chain_idx] = self._ik_q
+        return q
+
+    # -- the operator -----------------------------------------------------------------------
+    def act(self, env: SimEnv) -> tuple[np.ndarray, np.ndarray]:
+        """The next command: joint references (21,) rad and walking goal (3,) in [-1, 1]."""
+        t = env.time_s + 1.0 / 30.0  # the command is applied during the coming frame
+        seg = self.scene.segment_at(t)
+        mode = self._mode(seg, t)
+        if mode != self._arm_mode:
+            self._arm_from = self._last_ref.copy()
+            self._arm_mode = mode
+            self._arm_since = t
+        goal_q = self._target(env, seg, mode, t)
+        w = min_jerk((t - self._arm_since) / self.config.move_s)
+        ref = self._arm_from + w * (goal_q - self._arm_from)
+        ref[:4] = self._gaze_ref(env)  # neck_pitch, neck_roll, neck_yaw, camera_tilt
+        self._last_ref = ref.copy()
+        return ref, self._walk_goal(env, seg, t)
+
+    def _human_in_robot_frame(self, env: SimEnv) -> np.ndarray:
+        pose = env.robot_pose
+        rel = env.human.xy - pose[:2]
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        return np.array([c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]])
+
+    def _gaze_ref(self, env: SimEnv) -> np.ndarray:
+        """[neck_pitch, neck_roll, neck_yaw, camera_tilt]: look at the person's face, smoothed."""
+        rel = self._human_in_robot_frame(env)
+        dist = max(float(np.hypot(*rel)), 0.3)
+        yaw = self.config.gaze_gain * float(np.arctan2(rel[1], rel[0]))
+        face_z = 1.5 * self.scene.appearance.human_scale
+        elevation = self.config.gaze_gain * float(np.arctan2(face_z - 0.97, dist))  # positive looks up
+        pitch = float(np.clip(elevation, np.deg2rad(-30), np.deg2rad(20)))
+        tilt = float(np.clip(elevation - pitch, np.deg2rad(-25), np.deg2rad(25)))  # the eyes do the rest
+        target = np.array([pitch, np.clip(yaw, np.deg2rad(-40), np.deg2rad(40)), tilt])
+        self._gaze += (1.0 - np.exp(-1.0 / 30.0 / self.config.gaze_tau_s)) * (target - self._gaze)
+        return np.array([self._gaze[0], 0.0, self._gaze[1], self._gaze[2]])
+
+    def _walk_goal(self, env: SimEnv, seg: Segment, t: float) -> np.ndarray:
+        if seg.walk_s <= 0 or t < seg.walk_start_s + self.delay_s:
+            return np.zeros(3)
+        rel = self._human_in_robot_frame(env)
+        dist = float(np.hypot(*rel))
+        bearing = float(np.arctan2(rel[1], rel[0]))
+        yaw = np.clip(1.5 * bearing, -1.0, 1.0)
+        speed = np.clip(0.9 * (dist - self.config.follow_m), 0.0, 0.5) * max(np.cos(bearing), 0.0)
+        return np.array([speed / self.spec.walk_goal_scaling[0], yaw, 0.0])
