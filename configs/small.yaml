@@ -1,0 +1,19 @@
+# CPU quick start. NOT the paper's network: 96 px images, width 128, narrower depth CNN,
+# fusion kernel 3 (= the 3x3 map size at 96 px). Backbone randomly initialised unless
+# `--backbone-weights` names a file from `xbg weights import`. Augmentation off so the
+# frozen-backbone feature cache is used (each frame's features computed once).
+dataset: ""
+out: runs/small
+model:
+  preset: small
+  variant: rgbd
+  backbone:
+    weights: null
+augment:
+  enabled: false
+epochs: 5
+batch_size: 16
+lr: 0.0003
+val_fraction: 0.2
+precision: auto
+feature_cache: auto

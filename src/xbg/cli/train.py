@@ -1,0 +1,94 @@
+"""``xbg train --config FILE.yaml [overrides]``: train the XBG network on an episode dataset.
+
+Multi-GPU: ``torchrun --standalone --nproc_per_node=N -m xbg.cli.main train --config ...``
+(batch size is per GPU).
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("train", help="train the XBG network (paper defaults: Adam 3e-4, batch 64, 20 epochs)")
+    p.add_argument("--config", default=None, help="YAML config (see configs/); flags below override it")
+    p.add_argument("--dataset", help="episode dataset directory")
+    p.add_argument("--out", help="run directory")
+    p.add_argument("--variant", choices=["rgbd", "rgb", "depth"])
+    p.add_argument("--preset", choices=["paper", "small"], help="small = 96 px CPU quick start, not the paper's network")
+    p.add_argument("--epochs", type=int)
+    p.add_argument("--batch-size", type=int)
+    p.add_argument("--lr", type=float)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--val-fraction", type=float)
+    p.add_argument("--max-steps", type=int, help="stop after this many optimiser steps (state saved in RUN/last)")
+    p.add_argument("--backbone-weights", help="YOLOv8n safetensors from `xbg weights import`, or 'none' (random init)")
+    p.add_argument("--backbone-trainable", action="store_true", default=None, help="fine-tune the backbone")
+    p.add_argument("--backbone-bn", choices=["eval", "train"], help="'train' reproduces the reference's BN drift")
+    p.add_argument("--augment", choices=["off", "frame", "window"], help="RGB augmentation, one draw per frame or window")
+    p.add_argument("--precision", choices=["auto", "fp32", "bf16"])
+    p.add_argument("--device", help="auto, cpu or cuda")
+    p.add_argument("--compile", action="store_true", default=None, help="torch.compile the model")
+    p.add_argument("--no-feature-cache", action="store_true", help="recompute frozen backbone features every step")
+    p.add_argument("--num-workers", type=int)
+    p.add_argument("--resume", action="store_true", help="continue from RUN/last (exact: model, optimiser, RNG, position)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run)
+
+
+def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """Nested config overrides from the flags that were given."""
+    out: dict[str, Any] = {}
+    for flag, key in (("dataset", "dataset"), ("out", "out"), ("epochs", "epochs"), ("batch_size", "batch_size"),
+                      ("lr", "lr"), ("seed", "seed"), ("val_fraction", "val_fraction"), ("max_steps", "max_steps"),
+                      ("precision", "precision"), ("device", "device"), ("compile", "compile"),
+                      ("num_workers", "num_workers")):
+        if getattr(args, flag) is not None:
+            out[key] = getattr(args, flag)
+    model: dict[str, Any] = {}
+    if args.variant:
+        model["variant"] = args.variant
+    if args.preset:
+        model["preset"] = args.preset
+    backbone: dict[str, Any] = {}
+    if args.backbone_weights is not None:
+        backbone["weights"] = None if args.backbone_weights.lower() == "none" else args.backbone_weights
+    if args.backbone_trainable:
+        backbone["trainable"] = True
+    if args.backbone_bn:
+        backbone["bn"] = args.backbone_bn
+    if backbone:
+        model["backbone"] = backbone
+    if model:
+        out["model"] = model
+    if args.augment:
+        out["augment"] = {"enabled": args.augment != "off", **({"per": args.augment} if args.augment != "off" else {})}
+    if args.no_feature_cache:
+        out["feature_cache"] = "off"
+    if args.no_progress:
+        out["progress"] = False
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from xbg.spec.errors import XbgError
+    from xbg.train.config import load_config
+    from xbg.train.loop import train
+
+    config = load_config(args.config, overrides_from_args(args))
+    if not config.dataset:
+        print("error: no dataset given (--dataset or `dataset:` in the config)")
+        return 2
+    if config.model.uses_rgb and config.model.backbone.weights is None:
+        print("note: YOLOv8n backbone randomly initialised (no weights file); the paper uses COCO weights "
+              "(convert once with `xbg weights import yolov8n.pt weights/yolov8n_backbone.safetensors`)")
+    if config.model.preset == "small":
+        print("note: preset 'small' is a reduced CPU network, not the paper's")
+    try:
+        run_dir = train(config, resume=args.resume)
+    except XbgError as exc:
+        print(f"error: {exc}")
+        return 2
+    print(f"run written to {run_dir} (checkpoints epoch_<k>/, resumable state last/, metrics.csv)")
+    return 0
