@@ -54,6 +54,12 @@ class ExperimentConfig:
         return out
 
 
+def _epoch(path: Path) -> int | None:
+    """``epoch_12`` -> 12; None for other names."""
+    name = path.name
+    return int(name[6:]) if name.startswith("epoch_") and name[6:].isdigit() else None
+
+
 def expand_checkpoints(paths: tuple[Path, ...]) -> list[Path]:
     """Checkpoint directories, in order; a run directory expands to its sorted checkpoints."""
     found: list[Path] = []
@@ -61,7 +67,10 @@ def expand_checkpoints(paths: tuple[Path, ...]) -> list[Path]:
         if (path / "checkpoint.json").is_file():
             found.append(path)
             continue
-        children = sorted(p.parent for p in path.glob("*/checkpoint.json")) if path.is_dir() else []
+        children = [p.parent for p in path.glob("*/checkpoint.json")] if path.is_dir() else []
+        epochs = sorted((c for c in children if _epoch(c) is not None), key=lambda c: _epoch(c) or 0)
+        # ``last/`` is the resumable copy of the newest state; it counts only without epochs.
+        children = epochs or sorted(children)
         if not children:
             raise CheckpointError(f"{path}: neither a checkpoint directory (no checkpoint.json) nor a run directory containing any")
         found.extend(children)
