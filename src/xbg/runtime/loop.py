@@ -92,9 +92,10 @@ def run_loop(
             if cfg.duration_s is not None and clock.now_s() - start_s >= cfg.duration_s:
                 report.stop_reason = "duration"
                 break
-            now = pacer.begin()
+            pacer.begin()
             obs, faults = _read(backend, pacer)
-            faults = gate.check_inputs(obs, now) + faults
+            # Ages are judged when the data is in hand, after the read itself took its time.
+            faults = gate.check_inputs(obs, clock.now_s()) + faults
             if pacer.consecutive_overruns >= cfg.max_consecutive_overruns:
                 faults.append("overruns")
             if obs is not None and not faults and not gate.armed and (not ever_armed or arm_request()):
