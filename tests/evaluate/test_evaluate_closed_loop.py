@@ -1,8 +1,9 @@
 """The baseline policies in the real simulator, scored by its own success predicates.
 
 Rendering is off (none of these policies looks at the images), so no GL context is needed:
-the oracle scores ~100 %, the frozen policy 0 % with "no_response", and a policy that always
-waves succeeds on handwave but triggers falsely on idle scenes.
+the oracle scores ~100 %, the frozen policy 0 % with "no_response" (or "dropped_payload" where
+the human lets go of the box onto arms that never came up), and a policy that answers every
+cue with a wave succeeds on handwave but triggers falsely on idle scenes.
 """
 
 from __future__ import annotations
@@ -31,10 +32,11 @@ def _report(sim: SimAdapter, policy: object, behaviours: tuple[str, ...], trials
 
 
 @pytest.mark.slow
-def test_oracle_succeeds_everywhere(sim: SimAdapter) -> None:
+def test_oracle_succeeds_nearly_everywhere(sim: SimAdapter) -> None:
     report = _report(sim, OraclePolicy(ICUB_SIM), BEHAVIOURS, trials=2)
-    for name in INTERACTIVE:
-        assert report["behaviours"][name]["rate"] == 1.0, (name, report["behaviours"][name]["failures"])
+    # ~100 %: the simulator's expert is specified at >= 98 %; allow one miss in these 10 trials.
+    assert report["mean_rate"] >= 0.9, {b: v["failures"] for b, v in report["behaviours"].items()}
+    assert min(report["behaviours"][b]["rate"] for b in INTERACTIVE) >= 0.5
     assert report["false_trigger_rate"]["false_triggers"] == 0
 
 
@@ -43,7 +45,8 @@ def test_frozen_policy_scores_zero_with_no_response(sim: SimAdapter) -> None:
     for name in INTERACTIVE:
         b = report["behaviours"][name]
         assert b["rate"] == 0.0
-        assert "no_response" in b["failures"], (name, b["failures"])
+        allowed = {"no_response", "dropped_payload"} if "payload" in name else {"no_response"}
+        assert set(b["failures"]) <= allowed, (name, b["failures"])
     assert report["mean_rate"] == 0.0
 
 

@@ -72,34 +72,45 @@ class WaveConfig:
 
 
 class AlwaysWavePolicy:
-    """Waves from the first tick, whatever it sees: succeeds on handwave, falsely triggers on idle."""
+    """Answers the human's first cue with a wave, whatever the cue asked, and keeps waving.
+
+    It is told *when* the cue comes (the scene's first ``cue_s`` plus ``reaction_s``; from
+    the start if the scene has no segments) but never *what* it asks: so it succeeds on
+    handwave, gives the wrong behaviour elsewhere and triggers falsely on idle scenes. Waving
+    from the very first tick instead would fail even handwave, whose predicate counts a wave
+    before the human's as a false trigger.
+    """
 
     name = "always_wave"
 
-    def __init__(self, spec: RobotSpec, config: WaveConfig = WaveConfig()) -> None:
+    def __init__(self, spec: RobotSpec, config: WaveConfig = WaveConfig(), *, reaction_s: float = 0.5) -> None:
         self._spec = spec
         self._config = config
+        self._reaction_s = reaction_s
         self._start: np.ndarray | None = None
+        self._start_s = 0.0
         self._tick = 0
-        lo, hi = spec.limits_rad()
-        self._lo, self._hi = lo, hi
+        self._lo, self._hi = spec.limits_rad()
 
     def reset(self, *, scene: Any, env: Any) -> None:
+        cues = [float(seg.cue_s) for seg in getattr(scene, "segments", ())]
+        self._start_s = min(cues) + self._reaction_s if cues else 0.0
         self._start, self._tick = None, 0
 
     def act(self, obs: Any) -> Command:
         c = self._config
         if self._start is None:
             self._start = np.asarray(obs.joint_pos_rad, np.float64).copy()
-        t_s = self._tick * c.dt_s
+        t_s = self._tick * c.dt_s - self._start_s  # time since the wave began
         self._tick += 1
-        # Blend from the start pose so the first command is the measured pose (no jump).
-        blend = min(1.0, t_s / c.raise_s)
         ref = self._start.copy()
-        for name, value in c.raised_rad:
-            i = self._spec.joint_names.index(name)
-            ref[i] = (1 - blend) * self._start[i] + blend * value
-        for name in c.swing:
-            i = self._spec.joint_names.index(name)
-            ref[i] += blend * c.amplitude_rad * np.sin(2 * np.pi * c.frequency_hz * t_s)
+        if t_s > 0:
+            # Blend from the start pose so the wave never jumps.
+            blend = min(1.0, t_s / c.raise_s)
+            for name, value in c.raised_rad:
+                i = self._spec.joint_names.index(name)
+                ref[i] = (1 - blend) * self._start[i] + blend * value
+            for name in c.swing:
+                i = self._spec.joint_names.index(name)
+                ref[i] += blend * c.amplitude_rad * np.sin(2 * np.pi * c.frequency_hz * t_s)
         return np.clip(ref, self._lo, self._hi), np.zeros(self._spec.n_walk)

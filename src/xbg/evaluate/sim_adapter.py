@@ -8,13 +8,29 @@ applied to the env's ``TrialLog``, and the oracle is the simulator's teleoperato
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from xbg.evaluate.policy import Command
+from xbg.evaluate.trial import SUCCESS
 from xbg.spec.robot import RobotSpec
 from xbg.spec.timing import TIMING
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrialOutcome:
+    """A predicate's outcome in the evaluator's vocabulary (the simulator says "ok" for success)."""
+
+    success: bool
+    reason: str
+    response_time_s: float | None
+
+
+def _outcome(sim_outcome: Any) -> TrialOutcome:
+    reason = SUCCESS if sim_outcome.reason == "ok" else str(sim_outcome.reason)
+    return TrialOutcome(success=bool(sim_outcome.success), reason=reason, response_time_s=sim_outcome.response_time_s)
 
 
 class SimAdapter:
@@ -50,10 +66,10 @@ class SimAdapter:
     def step(self, joint_ref_rad: np.ndarray, walk_goal: np.ndarray) -> Any:
         return self._env.step(joint_ref_rad, walk_goal)
 
-    def score(self) -> Any:
+    def score(self) -> TrialOutcome:
         from xbg.sim.predicates import score
 
-        return score(self._scene, self._env.trial_log())
+        return _outcome(score(self._scene, self._env.trial_log()))
 
     # -- blending ----------------------------------------------------------------------------
     def blend_scene(self, behaviours: Sequence[str], seed: int, appearance: str) -> Any:
@@ -61,10 +77,12 @@ class SimAdapter:
 
         return Scene.chain(list(behaviours), seed, appearance)  # type: ignore[attr-defined]
 
-    def score_segments(self) -> list[Any]:
-        from xbg.sim.predicates import score_segments
+    def score_segments(self) -> list[TrialOutcome]:
+        """One outcome per segment (interaction) of the scene run since the last reset."""
+        from xbg.sim.predicates import score
 
-        return list(score_segments(self._scene, self._env.trial_log()))
+        outcome = score(self._scene, self._env.trial_log())
+        return [_outcome(o) for o in (outcome.segments or (outcome,))]
 
     def close(self) -> None:
         self._env.close()

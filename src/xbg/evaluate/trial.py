@@ -14,8 +14,10 @@ FAILURE_REASONS: tuple[str, ...] = (
     "incomplete",
     "dropped_payload",
     "false_trigger",
+    "late",
 )
-"""The failure reasons the paper distinguishes (§IV-B), plus false triggers on idle scenes."""
+"""The failure reasons the paper distinguishes (§IV-B), false triggers on idle scenes, and
+``late`` (the right response, more than the simulator's deadline after the cue)."""
 
 
 @dataclass(frozen=True, kw_only=True)
