@@ -31,7 +31,7 @@ WAVE_HZ = 1.2
 class ExpertConfig:
     reaction_s: tuple[float, float] = (0.3, 0.7)
     move_s: float = 0.9  # minimum-jerk duration of an arm move
-    follow_m: float = 1.3  # distance the operator keeps to a walking person
+    follow_m: float = 0.9  # distance the operator keeps to a walking person
     gaze_gain: float = 0.8  # fraction of the bearing the neck turns
     gaze_tau_s: float = 0.3
 

@@ -22,9 +22,9 @@ from xbg.sim.world import HUMAN_PREFIX, PAYLOAD_SIZE_M
 ROOT_HEIGHT_M = 0.89  # pelvis above the floor at scale 1
 FRAME_DT_S = 1.0 / 30.0
 SPINE = ("lowerbackrx", "upperbackrx", "thoraxrx")
-SHAKE_POINT_ROBOT_M = (0.25, -0.06, 0.86)
+SHAKE_POINT_ROBOT_M = (0.29, -0.05, 0.86)
 """Where the human offers its right hand, in the robot frame (x forward, y left, z up)."""
-OFFER_POINT_ROBOT_M = (0.22, 0.0, 0.82)
+OFFER_POINT_ROBOT_M = (0.25, 0.0, 0.82)
 """Where the human holds the payload centre before releasing it, robot frame."""
 
 
@@ -65,7 +65,7 @@ class HumanPuppet:
         self.human_dof = np.arange(self.root_dof, self.root_dof + 6 + 56)
         self.chain = IkChain.from_joints(
             model, [HUMAN_PREFIX + j for j in SPINE] + _arm_joints("r") + _arm_joints("l"),
-            stiffness={"back": 20.0, "thorax": 20.0, "clavicle": 30.0},
+            stiffness={"back": 10.0, "thorax": 10.0, "clavicle": 5.0},
         )  # the spine and clavicles bend only when the arms cannot reach
         self.palms = [model.site(HUMAN_PREFIX + "rpalm").id, model.site(HUMAN_PREFIX + "lpalm").id]
         self.q = {name: int(model.joint(HUMAN_PREFIX + name).qposadr[0]) for name in (
@@ -73,7 +73,7 @@ class HumanPuppet:
         self.grip_mocap = int(model.body("grip").mocapid[0])
         self.weld = model.equality("payload_grip").id
         self.payload_adr = int(model.joint("payload").qposadr[0])
-        self.ik_config = IkConfig(iterations=4, posture_weight=0.05)
+        self.ik_config = IkConfig(iterations=4, posture_weight=0.005)
         self.q_pref = np.zeros(len(self.chain.qpos_adr))
 
     # -- setup ---------------------------------------------------------------------------------
@@ -159,6 +159,7 @@ class HumanPuppet:
         self.anchor = np.asarray(robot_pose, np.float64).copy()
         self.seg_from = self.xy.copy()
         self.takeback_from = None
+        self.walk_started = False
         if seg.start_s > 0.0:
             if seg.uses_payload and not self.box_held:
                 self._grab_box(data, self._carry_point())  # the box appears in the hands (documented)
@@ -174,12 +175,14 @@ class HumanPuppet:
         walking = False
         if seg.walk_s > 0 and t >= seg.walk_start_s:
             e = t - seg.walk_start_s
-            if e < 0.01:
+            if not self.walk_started:
+                self.walk_started = True
+                self.walk_turn_from = self.heading
                 self.walk_heading = _wrap(self._face_robot(robot_pose) + np.pi + seg.walk_heading_rad)
             turn_s, total = 0.8, 0.8 + seg.walk_s
             away = self.walk_heading + seg.walk_turn_rate_rad_s * max(e - turn_s, 0.0)
             if e < turn_s:
-                start = self._face_robot(robot_pose)
+                start = self.walk_turn_from
                 self.heading = _wrap(start + min_jerk(e / turn_s) * _wrap(away - start))
                 walking = True
             elif e < total:

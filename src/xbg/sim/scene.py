@@ -147,11 +147,14 @@ def _polar(rng: np.random.Generator, r: tuple[float, float], angle_deg: float) -
 def _sample_segment(rng: np.random.Generator, name: str, *, start_s: float, first: bool) -> Segment:
     length = EPISODE_S[name]
     start_xy = _polar(rng, (1.5, 3.0), 45.0) if first else None
-    stand_r = {"handwave": (1.4, 2.2), "handshake": (0.78, 0.86), "payload_reception": (0.62, 0.68),
-               "walk": (1.2, 1.6), "walk_with_payload": (0.62, 0.68), "idle": (1.5, 2.8),
+    stand_r = {"handwave": (1.4, 2.2), "handshake": (0.58, 0.64), "payload_reception": (0.58, 0.63),
+               "walk": (1.2, 1.6), "walk_with_payload": (0.58, 0.63), "idle": (1.5, 2.8),
                "passerby": (1.5, 3.0)}[name]  # fmt: skip
     close = name in ("handshake", "payload_reception", "walk_with_payload")
     stand_xy = _polar(rng, stand_r, 4.0 if close else 15.0)
+    if name == "handshake":
+        # People shaking right hands stand offset to each other's right (robot's right = -y).
+        stand_xy = (stand_xy[0], stand_xy[1] - 0.15)
     delay = float(rng.uniform(0.3, 1.2))
     dist = 2.0 if start_xy is None else float(np.hypot(start_xy[0] - stand_xy[0], start_xy[1] - stand_xy[1]))
     approach_s = float(np.clip(dist / rng.uniform(0.6, 1.0), 1.0, 4.0))
