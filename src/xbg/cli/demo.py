@@ -1,4 +1,4 @@
-"""``xbg demo``: the embedded default, end to end (placeholder until the simulator lands)."""
+"""``xbg demo``: the embedded default, end to end (simulate -> train ``small`` -> evaluate -> report)."""
 
 from __future__ import annotations
 
@@ -6,12 +6,24 @@ import argparse
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("demo", help="run the whole system on its embedded default")
+    p = sub.add_parser("demo", help="run the whole system on its embedded default (<= 30 min on 2 CPU cores)")
     p.add_argument("--out", default="demo_out", help="output directory")
+    p.add_argument("--episodes", type=int, default=None, help="demonstrations per behaviour (default 4)")
+    p.add_argument("--epochs", type=int, default=None, help="training epochs (default 3)")
+    p.add_argument("--trials", type=int, default=None, help="evaluation trials per scene type (default 4)")
+    p.add_argument("--paper", action="store_true", help="print the paper-scale command sequence (GPU) and exit")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from xbg.demo import run_demo
+    from dataclasses import replace
 
-    return run_demo(args.out)
+    from xbg.demo import PAPER_COMMANDS, DemoConfig, run_demo
+
+    if args.paper:
+        print(PAPER_COMMANDS, end="")
+        return 0
+    config = DemoConfig()
+    changes = {"episodes_per_behaviour": args.episodes, "epochs": args.epochs, "trials": args.trials}
+    config = replace(config, **{k: v for k, v in changes.items() if v is not None})
+    return run_demo(args.out, config)

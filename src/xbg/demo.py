@@ -1,0 +1,140 @@
+"""``make demo`` / ``xbg demo``: the whole system, end to end, on a 2-core CPU in <= 30 min.
+
+Stages (each a library call, each with a progress bar):
+1. generate a small demonstration set in the simulator (the scripted teleoperator, humans
+   from the ``train`` appearance pool, small images);
+2. train the ``small`` preset (NOT the paper's network: 96 px images, narrower layers);
+3. evaluate the final checkpoint closed loop on fresh seeded scenes with humans from the
+   ``heldout`` pool, idle/passer-by scenes included, and write the report.
+
+The paper-scale experiment needs a GPU; its command sequence is ``PAPER_COMMANDS`` below
+(``xbg demo --paper`` prints it).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from xbg.spec.behaviours import BEHAVIOURS
+
+PAPER_COMMANDS = """\
+# Paper scale (GPU machine). 100 min of demonstrations = 180,000 frames at 30 Hz:
+# ~14 min per behaviour over the 7 scene types is 61 episodes of ~14 s each.
+xbg sim generate --behaviours all --episodes 61 --seed 0 --workers 16 data/sim_paper
+# The full RGB-D network, 20 epochs, batch 64, Adam 3e-4 (one GPU; torchrun for several):
+xbg train --config configs/paper.yaml --set dataset=data/sim_paper --set out=runs/paper_rgbd
+# The ablation variants:
+xbg train --config configs/paper.yaml --set dataset=data/sim_paper --set out=runs/paper_rgb --set model.variant=rgb
+xbg train --config configs/paper.yaml --set dataset=data/sim_paper --set out=runs/paper_depth --set model.variant=depth
+# Every epoch evaluated, selected on separate trials, reported on 30 fresh held-out trials:
+xbg eval --checkpoint runs/paper_rgbd --select-trials 10 --trials 30 --appearance heldout --blending 30 --out eval/paper_rgbd
+# Table I side by side with the paper (10 trials, as the paper):
+xbg eval --ablation --rgb runs/paper_rgb/epoch_19 --depth runs/paper_depth/epoch_19 --rgbd runs/paper_rgbd/epoch_19 --trials 10 --out eval/ablation
+"""
+
+
+@dataclass(frozen=True, kw_only=True)
+class DemoConfig:
+    """Sizes of the embedded default, chosen to fit 30 minutes on 2 CPU cores.
+
+    ``train_behaviours`` are generated ``episodes_per_behaviour`` times each; evaluation runs
+    ``trials`` trials of each of ``eval_behaviours``. ``max_steps`` caps training (tests).
+    """
+
+    train_behaviours: tuple[str, ...] = BEHAVIOURS
+    episodes_per_behaviour: int = 4
+    image_size: int = 96
+    epochs: int = 3
+    batch_size: int = 32
+    max_steps: int | None = None
+    model_overrides: dict[str, Any] = field(default_factory=dict)
+    eval_behaviours: tuple[str, ...] = BEHAVIOURS
+    trials: int = 4
+    seed: int = 0
+    workers: int = 2
+    progress: bool = True
+
+
+def _stage(name: str, times: dict[str, float], t0: float) -> None:
+    times[name] = round(time.perf_counter() - t0, 1)
+    print(f"[demo] {name} done in {times[name]:.0f} s", flush=True)
+
+
+def generate_stage(out: Path, config: DemoConfig) -> Path:
+    from xbg.sim.generate import GenerateConfig, generate
+
+    dataset = out / "dataset"
+    generate(GenerateConfig(
+        out=dataset, behaviours=config.train_behaviours, episodes=config.episodes_per_behaviour,
+        seed=config.seed, workers=config.workers, image_size=config.image_size, appearance="train",
+        progress=config.progress,
+    ))  # fmt: skip
+    return dataset
+
+
+def train_stage(dataset: Path, out: Path, config: DemoConfig) -> Path:
+    from xbg.model.config import model_preset
+    from xbg.train.config import TrainConfig
+    from xbg.train.loop import train
+
+    model = model_preset("small", image_size=config.image_size, **config.model_overrides)
+    train_config = TrainConfig(
+        dataset=str(dataset), out=str(out / "run"), model=model, epochs=config.epochs,
+        batch_size=config.batch_size, max_steps=config.max_steps, seed=config.seed,
+        progress=config.progress, tensorboard=False, num_workers=0,
+    )  # fmt: skip
+    return train(train_config)
+
+
+def eval_stage(run_dir: Path, out: Path, config: DemoConfig) -> dict[str, Any]:
+    from xbg.evaluate.experiment import ExperimentConfig, expand_checkpoints, run_experiment
+    from xbg.evaluate.rollout import EvalConfig
+
+    # Only the newest checkpoint: evaluating every epoch (the paper's selection) does not
+    # fit the demo's budget; the report states which checkpoint was evaluated.
+    checkpoint = expand_checkpoints((run_dir,))[-1]
+    experiment = ExperimentConfig(
+        policy="checkpoint", checkpoints=(checkpoint,),
+        evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
+        out_dir=out / "eval", image_size=config.image_size, progress=config.progress,
+    )  # fmt: skip
+    return run_experiment(experiment)
+
+
+def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
+    """Generate -> train -> evaluate -> report, into ``out_dir``; returns the exit code 0."""
+    config = config or DemoConfig()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    times: dict[str, float] = {}
+    t_all = time.perf_counter()
+    t0 = time.perf_counter()
+    print(f"[demo] 1/3 generating {config.episodes_per_behaviour} episodes x {len(config.train_behaviours)} behaviours", flush=True)
+    dataset = generate_stage(out, config)
+    _stage("generate", times, t0)
+    t0 = time.perf_counter()
+    print("[demo] 2/3 training the 'small' preset (not the paper's network)", flush=True)
+    run_dir = train_stage(dataset, out, config)
+    _stage("train", times, t0)
+    t0 = time.perf_counter()
+    print(f"[demo] 3/3 evaluating closed loop: {config.trials} held-out trials per scene type", flush=True)
+    report = eval_stage(run_dir, out, config)
+    _stage("eval", times, t0)
+    times["total"] = round(time.perf_counter() - t_all, 1)
+    from xbg.dataset.atomic import write_json_atomic
+
+    summary = {
+        "wall_time_s": times,
+        "config": {**asdict(replace(config, model_overrides={})), "model_overrides": config.model_overrides},
+        "mean_rate": report["mean_rate"],
+        "false_trigger_rate": report["false_trigger_rate"]["rate"],
+        "rates": {b: v["rate"] for b, v in report["behaviours"].items()},
+        "report": str(out / "eval" / "eval_report.html"),
+    }
+    write_json_atomic(out / "demo_summary.json", json.loads(json.dumps(summary, default=str)))
+    print(f"[demo] finished in {times['total'] / 60:.1f} min. Open {out / 'eval' / 'eval_report.html'}", flush=True)
+    return 0
