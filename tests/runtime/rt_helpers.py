@@ -12,11 +12,11 @@ from xbg.runtime.backend import Observation
 from xbg.spec.robot import ICUB_SIM, RobotSpec
 
 SPEC = ICUB_SIM
-TINY_IMAGE = 64
+TINY_IMAGE = 32
 
 
 def tiny_model(seed: int = 0, variant: str = "rgbd") -> XBGNet:
-    """A real XBGNet at 64 px, width 16: fast on CPU, every branch exercised."""
+    """A real XBGNet at 32 px (1x1 maps), width 16: fast on CPU, every branch exercised."""
     torch.manual_seed(seed)
     config = model_preset("small", variant=variant, image_size=TINY_IMAGE, hidden=16, depth_channels=(4, 4, 4, 4, 4, 4, 8))
     return XBGNet(config).eval()

@@ -19,12 +19,34 @@ DT = CFG.dt_s
 SEQ = 50
 EXAMPLES = 220  # 220 sequences x 50 outputs = 11,000 generated outputs per run (R-01: >= 10,000)
 
-_nasty = st.sampled_from([np.nan, np.inf, -np.inf, 1e30, -1e30, 0.0, -0.0, 1e-300])
-_value = st.one_of(_nasty, st.floats(-10, 10, allow_nan=False), st.floats(allow_nan=True, allow_infinity=True))
-_output = st.one_of(
-    arrays(np.float64, 24, elements=_value),
-    arrays(np.float64, st.sampled_from([0, 1, 23, 25, 48]), elements=_value),  # wrong length
-)
+KINDS = ("finite", "nan_some", "nan_all", "inf", "huge", "beyond_limits", "jump", "wrong_length", "mixed")
+
+
+def _adversarial(kind: str, seed: int, scale: float) -> np.ndarray:
+    """One generated network output of the given kind (hypothesis picks kind, seed, scale)."""
+    rng = np.random.default_rng(seed)
+    out = np.concatenate([LO + rng.random(21) * (HI - LO), rng.uniform(-1, 1, 3)])
+    if kind == "nan_some":
+        out[rng.integers(0, 24, rng.integers(1, 6))] = np.nan
+    elif kind == "nan_all":
+        out[:] = np.nan
+    elif kind == "inf":
+        out[rng.integers(0, 24, rng.integers(1, 24))] = np.inf * rng.choice([-1, 1])
+    elif kind == "huge":
+        out = rng.choice([-1.0, 1.0], 24) * 10.0 ** rng.uniform(3, 300, 24)
+    elif kind == "beyond_limits":
+        out[:21] = np.where(rng.random(21) < 0.5, LO - scale, HI + scale)
+        out[21:] *= 1 + 10 * scale
+    elif kind == "jump":
+        out[:21] += rng.choice([-1.0, 1.0], 21) * scale * 5
+    elif kind == "wrong_length":
+        out = rng.normal(0, scale, int(rng.choice([0, 1, 23, 25, 48])))
+    elif kind == "mixed":
+        out[rng.random(24) < 0.3] = rng.choice([np.nan, np.inf, -np.inf, 1e30, -1e30, -0.0])
+    return out
+
+
+_output = st.builds(_adversarial, st.sampled_from(KINDS), st.integers(0, 2**32 - 1), st.floats(0.0, 2.0))
 
 
 def _armed_gate(q0: np.ndarray) -> SafetyGate:

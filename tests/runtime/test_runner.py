@@ -61,7 +61,7 @@ def test_streaming_equals_batch_forward(variant: str) -> None:
 
 
 def test_repeated_stamp_is_not_cached_twice_and_gap_restarts_warmup() -> None:
-    runner = PolicyRunner(tiny_model(), tiny_stats(), SPEC)
+    runner = PolicyRunner(tiny_model(variant="depth"), tiny_stats(), SPEC)
     frames = _frames(47)
     for f in frames[:46]:
         out = runner.push(f)
@@ -75,7 +75,7 @@ def test_repeated_stamp_is_not_cached_twice_and_gap_restarts_warmup() -> None:
 
 
 def test_exception_in_encode_resets_cache() -> None:
-    model = tiny_model()
+    model = tiny_model(variant="depth")
     runner = PolicyRunner(model, tiny_stats(), SPEC)
     frames = _frames(10)
     for f in frames[:5]:
@@ -96,7 +96,7 @@ def test_exception_in_encode_resets_cache() -> None:
 
 
 def test_bf16_autocast_stays_close_to_fp32() -> None:
-    model = tiny_model()
+    model = tiny_model(variant="depth")
     fp32 = PolicyRunner(model, tiny_stats(), SPEC)
     bf16 = PolicyRunner(model, tiny_stats(), SPEC, config=RunnerConfig(bf16=True))
     for f in _frames(46):
