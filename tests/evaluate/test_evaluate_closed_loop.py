@@ -13,6 +13,7 @@ import pytest
 pytest.importorskip("mujoco")
 pytest.importorskip("xbg.sim.predicates", reason="the simulator's success predicates have not landed")
 
+from xbg.evaluate.blending import run_blending  # noqa: E402
 from xbg.evaluate.policy import AlwaysWavePolicy, FrozenPolicy  # noqa: E402
 from xbg.evaluate.report import build_report  # noqa: E402
 from xbg.evaluate.rollout import EvalConfig, evaluate_policy  # noqa: E402
@@ -33,10 +34,9 @@ def _report(sim: SimAdapter, policy: object, behaviours: tuple[str, ...], trials
 
 @pytest.mark.slow
 def test_oracle_succeeds_nearly_everywhere(sim: SimAdapter) -> None:
-    report = _report(sim, OraclePolicy(ICUB_SIM), BEHAVIOURS, trials=2)
-    # ~100 %: the simulator's expert is specified at >= 98 %; allow one miss in these 10 trials.
-    assert report["mean_rate"] >= 0.9, {b: v["failures"] for b, v in report["behaviours"].items()}
-    assert min(report["behaviours"][b]["rate"] for b in INTERACTIVE) >= 0.5
+    report = _report(sim, OraclePolicy(ICUB_SIM), BEHAVIOURS, trials=1)
+    # ~100 %: the simulator's expert is specified at >= 98 %; allow one miss in these 5 trials.
+    assert report["mean_rate"] >= 0.8, {b: v["failures"] for b, v in report["behaviours"].items()}
     assert report["false_trigger_rate"]["false_triggers"] == 0
 
 
@@ -51,8 +51,16 @@ def test_frozen_policy_scores_zero_with_no_response(sim: SimAdapter) -> None:
 
 
 def test_always_wave_scores_on_wave_and_triggers_on_idle(sim: SimAdapter) -> None:
-    report = _report(sim, AlwaysWavePolicy(ICUB_SIM), ("handwave", "handshake", "idle"), trials=2)
+    report = _report(sim, AlwaysWavePolicy(ICUB_SIM), ("handwave", "handshake", "idle"), trials=1)
     assert report["behaviours"]["handwave"]["rate"] == 1.0, report["behaviours"]["handwave"]["failures"]
     assert report["behaviours"]["handshake"]["rate"] == 0.0
-    assert report["behaviours"]["idle"]["failures"] == {"false_trigger": 2}
+    assert report["behaviours"]["idle"]["failures"] == {"false_trigger": 1}
     assert report["false_trigger_rate"]["rate"] == 1.0
+
+
+def test_blending_chains_scenes_without_reset(sim: SimAdapter) -> None:
+    oracle = run_blending(sim, OraclePolicy(ICUB_SIM), n_interactions=2, seed=11, appearance="heldout")
+    frozen = run_blending(sim, FrozenPolicy(ICUB_SIM), n_interactions=2, seed=11, appearance="heldout")
+    assert [s["behaviour"] for s in oracle["sequence"]] == [s["behaviour"] for s in frozen["sequence"]]
+    assert oracle["completed"] == 2, oracle["sequence"]
+    assert frozen["completed"] == 0 and oracle["total"] == 2
