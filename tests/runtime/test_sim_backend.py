@@ -1,0 +1,76 @@
+"""The simulator backend under the real loop and gate (needs an OpenGL context)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+from rt_fakes import ScriptedPolicy, target
+from rt_helpers import tiny_model, tiny_stats
+from xbg.runtime.clock import FakeClock
+from xbg.runtime.gate import SafetyGate
+from xbg.runtime.loop import LoopConfig, run_loop
+from xbg.runtime.runner import PolicyRunner
+from xbg.spec.robot import ICUB_SIM
+
+pytestmark = pytest.mark.gl
+LO, HI = ICUB_SIM.limits_rad()
+
+
+@pytest.fixture(scope="module")
+def backend_factory() -> Iterator[object]:
+    sim = pytest.importorskip("xbg.runtime.sim_backend")
+    from xbg.sim.render import RenderUnavailable
+
+    made = []
+
+    def make(clock: FakeClock) -> object:
+        try:
+            b = sim.SimBackend.create(behaviour="handwave", seed=3, clock=clock, image_size=32)
+        except RenderUnavailable as exc:
+            pytest.skip(f"no GL context: {exc}")
+        made.append(b)
+        return b
+
+    yield make
+    for b in made:
+        b.close()
+
+
+def test_read_returns_training_conventions_and_loop_clock_stamps(backend_factory) -> None:  # type: ignore[no-untyped-def]
+    clock = FakeClock(7.0)
+    b = backend_factory(clock)
+    first = b.read()
+    assert first.rgb.dtype == np.uint8 and first.rgb.shape == (32, 32, 3) and first.depth_mm.dtype == np.uint16
+    assert first.camera_stamp_s == 7.0 and float(first.extra["sim_time_s"]) == 0.0
+    b.send(first.joint_pos_rad, np.zeros(3))
+    clock.advance(1 / 30)
+    second = b.read()
+    assert float(second.extra["sim_time_s"]) == pytest.approx(1 / 30) and second.camera_stamp_s == clock.now_s()
+
+
+def test_adversarial_policy_on_the_sim_stays_in_envelope(backend_factory) -> None:  # type: ignore[no-untyped-def]
+    clock = FakeClock(0.0)
+    b = backend_factory(clock)
+    policy = ScriptedPolicy(clock, lambda k: target(HI + 0.5, (np.nan, 5.0, -5.0)) if k % 2 else np.full(24, -1e30))
+    sent: list[np.ndarray] = []
+    report = run_loop(b, policy, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=40),
+                      status=lambda s: None, on_command=lambda c: sent.append(np.concatenate([c.joint_ref_rad, c.walk_goal])))
+    cmds = np.stack(sent)
+    assert report.ticks == 40 and np.isfinite(cmds).all()
+    assert (cmds[:, :21] >= LO + 0.05 - 1e-9).all() and (cmds[:, :21] <= HI - 0.05 + 1e-9).all()
+    assert (np.abs(cmds[:, 21:]) <= 1).all()
+
+
+def test_runner_drives_the_sim_after_warmup(backend_factory) -> None:  # type: ignore[no-untyped-def]
+    clock = FakeClock(0.0)
+    b = backend_factory(clock)
+    runner = PolicyRunner(tiny_model(), tiny_stats(), ICUB_SIM)
+    modes: list[str] = []
+    report = run_loop(b, runner, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=60),
+                      status=lambda s: None, on_command=lambda c: modes.append(c.mode))
+    # frames 0..45 (46 frames = 16 steps 3 apart) exist first at tick 45
+    assert all(m != "ACTIVE" for m in modes[:45]), "commands before the 16-step window existed"
+    assert modes[45:] == ["ACTIVE"] * 15, f"modes after warm-up {modes[45:]}"
