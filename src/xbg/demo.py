@@ -26,14 +26,14 @@ PAPER_COMMANDS = """\
 # ~14 min per behaviour over the 7 scene types is 61 episodes of ~14 s each.
 xbg sim generate --behaviours all --episodes 61 --seed 0 --workers 16 data/sim_paper
 # The full RGB-D network, 20 epochs, batch 64, Adam 3e-4 (one GPU; torchrun for several):
-xbg train --config configs/paper.yaml --set dataset=data/sim_paper --set out=runs/paper_rgbd
+xbg train --config configs/paper.yaml --dataset data/sim_paper --out runs/paper_rgbd
 # The ablation variants:
-xbg train --config configs/paper.yaml --set dataset=data/sim_paper --set out=runs/paper_rgb --set model.variant=rgb
-xbg train --config configs/paper.yaml --set dataset=data/sim_paper --set out=runs/paper_depth --set model.variant=depth
+xbg train --config configs/paper.yaml --dataset data/sim_paper --out runs/paper_rgb --variant rgb
+xbg train --config configs/paper.yaml --dataset data/sim_paper --out runs/paper_depth --variant depth
 # Every epoch evaluated, selected on separate trials, reported on 30 fresh held-out trials:
-xbg eval --checkpoint runs/paper_rgbd --select-trials 10 --trials 30 --appearance heldout --blending 30 --out eval/paper_rgbd
+xbg eval --checkpoint runs/paper_rgbd --select-trials 10 --trials 30 --appearance heldout --blending 30 --device cuda --out eval/paper_rgbd
 # Table I side by side with the paper (10 trials, as the paper):
-xbg eval --ablation --rgb runs/paper_rgb/epoch_19 --depth runs/paper_depth/epoch_19 --rgbd runs/paper_rgbd/epoch_19 --trials 10 --out eval/ablation
+xbg eval --ablation --rgb runs/paper_rgb/epoch_19 --depth runs/paper_depth/epoch_19 --rgbd runs/paper_rgbd/epoch_19 --trials 10 --device cuda --out eval/ablation
 """
 
 
@@ -56,6 +56,8 @@ class DemoConfig:
     trials: int = 4
     seed: int = 0
     workers: int = 2
+    eval_threads: int = 1
+    """torch threads while evaluating: batch-1 ticks of the small net are fastest on one."""
     progress: bool = True
 
 
@@ -102,7 +104,14 @@ def eval_stage(run_dir: Path, out: Path, config: DemoConfig) -> dict[str, Any]:
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
         out_dir=out / "eval", image_size=config.image_size, progress=config.progress,
     )  # fmt: skip
-    return run_experiment(experiment)
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(config.eval_threads)
+    try:
+        return run_experiment(experiment)
+    finally:
+        torch.set_num_threads(before)
 
 
 def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:

@@ -34,6 +34,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--device", default="cpu", help="torch device for the network")
     p.add_argument("--image-size", type=int, default=None,
                    help="rendered head-camera size in px (default: the checkpoint's input size, else 224)")  # fmt: skip
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch CPU threads (batch-1 ticks of a small net run best on 1 on a busy CPU)")  # fmt: skip
     p.add_argument("--no-frames", action="store_true", help="do not keep head-camera thumbnails for the report")
     p.add_argument("--out", type=Path, default=Path("eval_out"), help="report directory")
     p.set_defaults(func=run)
@@ -69,5 +71,9 @@ def run(args: argparse.Namespace) -> int:
         device=args.device,
         image_size=args.image_size,
     )
+    if args.threads is not None:
+        import torch
+
+        torch.set_num_threads(args.threads)
     run_experiment(config)
     return 0

@@ -31,6 +31,7 @@ class CheckpointPolicy:
         self.gate: Any = None
         self.interventions: dict[str, int] = {}
         self._sent_walk = np.zeros(spec.n_walk)
+        self._first_tick = True
 
     def reset(self, *, scene: Any, env: Any) -> None:
         from xbg.runtime.gate import SafetyGate
@@ -38,6 +39,7 @@ class CheckpointPolicy:
         self.runner.reset()
         self.gate = SafetyGate(self.spec)
         self._sent_walk = np.zeros(self.spec.n_walk)
+        self._first_tick = True
 
     def act(self, obs: Any) -> Command:
         """One tick: watchdog -> runner -> gate, as the robot loop does."""
@@ -45,8 +47,11 @@ class CheckpointPolicy:
         from xbg.runtime.runner import RunnerFrame
 
         q = np.asarray(obs.joint_pos_rad, np.float64)
-        if not self.gate.armed:
+        if self._first_tick:
+            # Armed once per trial, from the measured pose. A later disarm (faults for too
+            # long) is not undone: on the robot only the operator re-arms.
             self.gate.arm(q)
+            self._first_tick = False
         t = float(obs.time_s)
         robot_obs = Observation(
             rgb=obs.rgb, depth_mm=obs.depth_mm, camera_stamp_s=t, depth_stamp_s=t,
@@ -62,7 +67,7 @@ class CheckpointPolicy:
             proposal = self.runner.push(frame)
         command = self.gate.step(now_s=t, proposal=proposal, faults=faults, inference_s=0.0)
         self.interventions = dict(self.gate.counters)
-        if command is None:  # never armed: impossible after arm(), kept as a safe default
+        if command is None:  # nothing to hold (start ramp switched off): stay where measured
             return q.copy(), np.zeros(self.spec.n_walk)
         self._sent_walk = np.asarray(command.walk_goal, np.float64)
         return command.joint_ref_rad, command.walk_goal

@@ -1,0 +1,78 @@
+"""A checkpoint drives the simulated robot through the runtime's runner and safety gate."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("xbg.sim.predicates", reason="the simulator's success predicates have not landed")
+
+import torch  # noqa: E402
+
+from xbg.dataset.stats import NormStats  # noqa: E402
+from xbg.evaluate.checkpoint_policy import CheckpointPolicy  # noqa: E402
+from xbg.evaluate.rollout import EvalConfig, run_trial  # noqa: E402
+from xbg.evaluate.sim_adapter import SimAdapter  # noqa: E402
+from xbg.model.checkpoint import save_checkpoint  # noqa: E402
+from xbg.model.config import ModelConfig  # noqa: E402
+from xbg.model.xbg_net import XBGNet  # noqa: E402
+from xbg.sim.env import rest_pose_rad  # noqa: E402
+from xbg.spec.robot import ICUB_SIM  # noqa: E402
+
+
+def _untrained_checkpoint(path: Path) -> Path:
+    torch.manual_seed(0)
+    model = XBGNet(ModelConfig(preset="custom", image_size=32, hidden=16, depth_channels=(4, 4, 4, 4, 4, 4, 8)))
+    n = ICUB_SIM.state_dim
+    mean = np.concatenate([np.zeros(8), rest_pose_rad(ICUB_SIM), np.zeros(3)])
+    stats = NormStats(names=ICUB_SIM.state_names, mean=mean, std=np.full(n, 0.01), n_frames=1, episodes=("none",))
+    return save_checkpoint(path, model, stats=stats, spec=ICUB_SIM, epoch=0, train_episodes=[], val_episodes=[], summary={})
+
+
+def _rendering_sim() -> SimAdapter:
+    """A rendering simulator (the gate rejects all-black frames), or skip without GL."""
+    sim = SimAdapter(ICUB_SIM, image_size=32, render=True)
+    try:
+        sim.reset(sim.scene("idle", 0, "heldout"))
+    except Exception as exc:  # no EGL/OSMesa context on this machine
+        pytest.skip(f"no OpenGL context: {exc}")
+    return sim
+
+
+@pytest.fixture
+def one_torch_thread() -> object:
+    """Batch-1 ticks of a tiny net: one thread avoids OpenMP spin-waiting on a shared CPU."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.mark.gl
+@pytest.mark.usefixtures("one_torch_thread")
+def test_checkpoint_policy_runs_closed_loop_inside_the_gate(tmp_path: Path) -> None:
+    policy = CheckpointPolicy(_untrained_checkpoint(tmp_path / "ck"), ICUB_SIM)
+    sim = _rendering_sim()
+    seen: list[tuple[np.ndarray, np.ndarray]] = []
+    act = policy.act
+
+    def spy(obs: object) -> tuple[np.ndarray, np.ndarray]:
+        q, w = act(obs)
+        seen.append((np.array(q), np.array(w)))
+        return q, w
+
+    policy.act = spy  # type: ignore[method-assign]
+    result = run_trial(sim, policy, behaviour="idle", seed=123, config=EvalConfig(trials=1, thumbnails=0))
+    assert result.policy == "ck" and result.reason in ("success", "false_trigger")
+    q = np.stack([s[0] for s in seen])
+    lo, hi = ICUB_SIM.limits_rad()
+    assert np.all(np.isfinite(q)) and np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
+    # Warm-up: the first 45 ticks HOLD at the measured start pose, then the network acts,
+    # each tick moving no more than the gate's step cap.
+    assert np.allclose(q[:45], q[0])
+    cap = policy.gate.config.vel_fraction * np.asarray(ICUB_SIM.vel_max_rad_s) * policy.gate.config.dt_s
+    assert np.all(np.abs(np.diff(q, axis=0)) <= cap + 1e-9)
+    assert not np.allclose(q[45:], q[0]) and policy.gate.mode == "ACTIVE"
