@@ -22,6 +22,8 @@ from xbg.model.xbg_net import XBGNet  # noqa: E402
 from xbg.sim.env import rest_pose_rad  # noqa: E402
 from xbg.spec.robot import ICUB_SIM  # noqa: E402
 
+from evaluate_torch_threads import one_torch_thread  # noqa: E402, F401
+
 
 def _untrained_checkpoint(path: Path) -> Path:
     torch.manual_seed(0)
@@ -40,15 +42,6 @@ def _rendering_sim() -> SimAdapter:
     except Exception as exc:  # no EGL/OSMesa context on this machine
         pytest.skip(f"no OpenGL context: {exc}")
     return sim
-
-
-@pytest.fixture
-def one_torch_thread() -> object:
-    """Batch-1 ticks of a tiny net: one thread avoids OpenMP spin-waiting on a shared CPU."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 @pytest.mark.gl

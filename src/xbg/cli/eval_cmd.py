@@ -29,6 +29,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="evaluate --rgb, --depth and --rgbd checkpoints and print the paper's Table I beside them")  # fmt: skip
     for variant in ("rgb", "depth", "rgbd"):
         p.add_argument(f"--{variant}", type=Path, help=f"{variant} checkpoint for --ablation")
+    p.add_argument("--offline", type=Path, metavar="DATASET",
+                   help="no simulator: open-loop metrics of --checkpoint on DATASET's held-out episodes "
+                        "(the checkpoint's validation split unless --episodes is given)")  # fmt: skip
+    p.add_argument("--episodes", nargs="+", default=None, help="episode ids for --offline")
     p.add_argument("--seed-base", type=int, default=None, help="first evaluation scene seed (default: far above training seeds)")
     p.add_argument("--robot", default="icub_sim", help="robot spec name")
     p.add_argument("--device", default="cpu", help="torch device for the network")
@@ -45,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     from xbg.evaluate.experiment import ExperimentConfig, run_experiment
     from xbg.evaluate.rollout import EVAL_SEED_BASE, EvalConfig
 
+    if args.offline is not None:
+        return _offline(args)
     ablation = tuple((v, getattr(args, v)) for v in ("rgb", "depth", "rgbd") if getattr(args, v) is not None)
     if args.ablation and not ablation:
         print("xbg eval --ablation needs at least one of --rgb, --depth, --rgbd CHECKPOINT")
@@ -76,4 +82,21 @@ def run(args: argparse.Namespace) -> int:
 
         torch.set_num_threads(args.threads)
     run_experiment(config)
+    return 0
+
+
+def _offline(args: argparse.Namespace) -> int:
+    from xbg.dataset.atomic import write_json_atomic
+    from xbg.evaluate.offline_predict import offline_metrics
+
+    if len(args.checkpoint) != 1:
+        print("xbg eval --offline needs exactly one --checkpoint DIR")
+        return 2
+    result = offline_metrics(args.checkpoint[0], args.offline, episode_ids=args.episodes, device=args.device)
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(args.out / "offline_report.json", result)
+    for group, err in result["overall"]["groups"].items():
+        print(f"  {group:11s} MAE {err['mae']:.4f}  RMSE {err['rmse']:.4f}")
+    print(f"  onset delay median {result['overall']['onset_delay_s']['median']} s")
+    print(f"report: {args.out / 'offline_report.json'}")
     return 0
