@@ -32,7 +32,7 @@ class ExpertConfig:
     reaction_s: tuple[float, float] = (0.3, 0.7)
     move_s: float = 0.9  # minimum-jerk duration of an arm move
     follow_m: float = 0.9  # distance the operator keeps to a walking person
-    gaze_gain: float = 0.8  # fraction of the bearing the neck turns
+    gaze_gain: float = 0.85  # fraction of the bearing the neck turns
     gaze_tau_s: float = 0.3
 
 
@@ -132,12 +132,26 @@ class Expert:
         return np.array([c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]])
 
     def _gaze_ref(self, env: SimEnv) -> np.ndarray:
-        """[neck_pitch, neck_roll, neck_yaw, camera_tilt]: look at the person's face, smoothed."""
-        rel = self._human_in_robot_frame(env)
-        dist = max(float(np.hypot(*rel)), 0.3)
-        yaw = self.config.gaze_gain * float(np.arctan2(rel[1], rel[0]))
-        face_z = 1.5 * self.scene.appearance.human_scale
-        elevation = self.config.gaze_gain * float(np.arctan2(face_z - 0.97, dist))  # positive looks up
+        """[neck_pitch, neck_roll, neck_yaw, camera_tilt]: look at the person's upper body, or
+        at the hands / the box during a hand-over (as an operator watches the contact), smoothed."""
+        d = env.data
+        assert d is not None
+        pose = env.robot_pose
+        seg = self.scene.segment_at(env.time_s)
+        if self._arm_mode == "shake":
+            point = d.site_xpos[env.human.palms[0]].copy()
+        elif self._arm_mode == "receive" and (seg.walk_s == 0 or env.time_s < seg.walk_start_s):
+            box = d.qpos[env.payload_adr : env.payload_adr + 3]
+            chest = np.array([*env.human.xy, 1.15 * self.scene.appearance.human_scale])
+            point = 0.6 * box + 0.4 * chest  # the box and the person who hands it over
+        else:
+            point = np.array([*env.human.xy, 1.15 * self.scene.appearance.human_scale])
+        eye = d.cam_xpos[env.model.camera("head_cam").id]  # type: ignore[union-attr]
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        rel = point - eye
+        fwd, left = c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]
+        yaw = self.config.gaze_gain * float(np.arctan2(left, max(fwd, 0.05)))
+        elevation = self.config.gaze_gain * float(np.arctan2(rel[2], max(np.hypot(fwd, left), 0.05)))
         pitch = float(np.clip(elevation, np.deg2rad(-30), np.deg2rad(20)))
         tilt = float(np.clip(elevation - pitch, np.deg2rad(-25), np.deg2rad(25)))  # the eyes do the rest
         target = np.array([pitch, np.clip(yaw, np.deg2rad(-40), np.deg2rad(40)), tilt])

@@ -73,7 +73,7 @@ def _add_room(spec: mujoco.MjSpec) -> None:
                        rgba=[0.8, 0.8, 0.75, 1], contype=1, conaffinity=1)  # fmt: skip
     world.add_light(name="key", pos=[1.5, 0.5, 3.0], dir=[0, 0, -1], diffuse=[0.7, 0.7, 0.7], castshadow=False)
     world.add_light(name="fill", pos=[-1.0, -2.0, 2.5], dir=[0.3, 0.6, -0.7], diffuse=[0.3, 0.3, 0.3], castshadow=False)
-    world.add_camera(name="side_cam", pos=[1.2, -3.2, 1.4], xyaxes=[1, 0, 0, 0, 0.3, 1], fovy=60)
+    world.add_camera(name="side_cam", pos=[0.8, -2.4, 1.4], xyaxes=[1, 0, 0, 0, 0.35, 1], fovy=55)
     for i in range(N_CLUTTER):
         body = world.add_body(name=f"clutter{i}", mocap=True, pos=[4.0, 3.0 - i, 0.4])
         body.add_geom(name=f"clutter{i}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.3, 0.4],
@@ -107,16 +107,19 @@ def build_world_spec(config: WorldConfig) -> mujoco.MjSpec:
     spec = build_robot_spec()
     spec.option.timestep = PHYSICS_DT_S
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.visual.quality.offsamples = 0
-    spec.visual.global_.offwidth = 640
-    spec.visual.global_.offheight = 480
-    spec.visual.map.znear = 0.01
     _add_room(spec)
     _add_payload(spec)
     _add_passerby(spec)
     human = _human_spec(config.human_scale)
     frame = spec.worldbody.add_frame(pos=[2.0, 0, 0])
+    human.visual.map.znear = 0.001  # times stat.extent (25 m): 2.5 cm, the box on the forearms is close
+    human.visual.map.zfar = 1.0  # 25 m, beyond the room
     frame.attach_body(human.worldbody.first_body(), HUMAN_PREFIX, "")
+    spec.visual.quality.offsamples = 0
+    spec.visual.global_.offwidth = 640
+    spec.visual.global_.offheight = 480
+    spec.visual.map.znear = 0.001
+    spec.visual.map.zfar = 1.0
     return spec
 
 
