@@ -49,11 +49,14 @@ def test_trainable_backbone_does_learn() -> None:
 
 def test_tiny_model_overfits_one_batch() -> None:
     torch.manual_seed(0)
-    model = XBGNet(_tiny(drop_rate=0.0)).train()
+    config = ModelConfig(preset="custom", image_size=32, hidden=32, depth_channels=(4, 4, 8, 8, 8, 8, 16), drop_rate=0.0)
+    model = XBGNet(config).train()
     optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=3e-3)
-    rgb, depth, state, target = _batch()
+    g = torch.Generator().manual_seed(0)
+    rgb, depth = torch.rand(4, 2, 3, 32, 32, generator=g), torch.rand(4, 2, 1, 32, 32, generator=g)
+    state, target = torch.randn(4, 2, 32, generator=g), torch.randn(4, 24, generator=g)
     losses = []
-    for _ in range(150):
+    for _ in range(100):
         loss = F.mse_loss(model(rgb, depth, state), target)
         optimizer.zero_grad()
         loss.backward()

@@ -1,0 +1,17 @@
+"""Tiny tensors run fastest on one thread: with two OpenMP threads on a shared 2-core machine
+the per-op barriers dominate (measured: 17 ms vs 280 ms for one tiny training step)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+import torch
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread() -> Iterator[None]:
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
