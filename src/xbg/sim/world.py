@@ -112,14 +112,13 @@ def build_world_spec(config: WorldConfig) -> mujoco.MjSpec:
     _add_passerby(spec)
     human = _human_spec(config.human_scale)
     frame = spec.worldbody.add_frame(pos=[2.0, 0, 0])
-    human.visual.map.znear = 0.001  # times stat.extent (25 m): 2.5 cm, the box on the forearms is close
-    human.visual.map.zfar = 1.0  # 25 m, beyond the room
+    for part in (spec, human):  # the same on both, or attaching warns of a conflict
+        part.visual.quality.offsamples = 0
+        part.visual.global_.offwidth = 640
+        part.visual.global_.offheight = 480
+        part.visual.map.znear = 0.001  # times stat.extent (25 m): 2.5 cm, the box on the forearms is close
+        part.visual.map.zfar = 1.0  # 25 m, beyond the room
     frame.attach_body(human.worldbody.first_body(), HUMAN_PREFIX, "")
-    spec.visual.quality.offsamples = 0
-    spec.visual.global_.offwidth = 640
-    spec.visual.global_.offheight = 480
-    spec.visual.map.znear = 0.001
-    spec.visual.map.zfar = 1.0
     return spec
 
 

@@ -1,0 +1,66 @@
+"""``xbg sim``: generate expert demonstrations in the simulator, or render a scene to a video."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("sim", help="simulated HRI world: generate demonstrations, view scenes")
+    cmds = p.add_subparsers(dest="sim_command", required=True, metavar="SIM_COMMAND")
+    g = cmds.add_parser("generate", help="write expert demonstrations as a dataset (or robot-logger recordings)")
+    g.add_argument("out", metavar="OUT_DATASET", help="dataset directory (created or extended)")
+    g.add_argument("--behaviours", default="all", help="'all' or a comma list of behaviour names")
+    g.add_argument("--episodes", type=int, default=1, help="episodes per behaviour (sequence scenes with --scene sequence)")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--workers", type=int, default=1, help="worker processes")
+    g.add_argument("--image-size", type=int, default=224, help="head-camera image size in px (224; 96 for the small demo)")
+    g.add_argument("--appearance", choices=("train", "heldout"), default="train", help="pool of humans and rooms")
+    g.add_argument("--scene", choices=("single", "sequence"), default="single", help="one behaviour per episode, or a chain")
+    g.add_argument("--format", choices=("zarr", "blf"), default="zarr", help="episode dataset, or robot-logger .mat + PNG")
+    g.set_defaults(func=run_generate)
+    v = cmds.add_parser("view", help="render head camera + third-person view of the expert in one scene")
+    v.add_argument("out", metavar="OUT_VIDEO", help=".gif (pillow) or .mp4 (needs PyAV)")
+    v.add_argument("--behaviour", default="handwave", help="a behaviour name or 'sequence'")
+    v.add_argument("--seed", type=int, default=0)
+    v.add_argument("--appearance", choices=("train", "heldout"), default="train")
+    v.add_argument("--image-size", type=int, default=224)
+    v.add_argument("--every", type=int, default=2, help="keep every n-th 30 Hz frame")
+    v.set_defaults(func=run_view)
+
+
+def run_generate(args: argparse.Namespace) -> int:
+    import time
+
+    from xbg.sim.generate import GenerateConfig, generate_dataset
+    from xbg.spec.behaviours import BEHAVIOURS
+
+    names = BEHAVIOURS if args.behaviours == "all" else tuple(b.strip() for b in args.behaviours.split(",") if b.strip())
+    config = GenerateConfig(
+        behaviours=names, episodes=args.episodes, seed=args.seed, workers=args.workers, image_size=args.image_size,
+        appearance=args.appearance, scene=args.scene, format=args.format,
+    )  # fmt: skip
+    start = time.perf_counter()
+    results = generate_dataset(args.out, config)
+    elapsed = time.perf_counter() - start
+    frames = sum(r["frames"] for r in results)
+    ok = sum(bool(r["success"]) for r in results)
+    print(f"wrote {len(results)} episodes, {frames} frames in {elapsed:.1f} s ({frames / max(elapsed, 1e-9):.1f} frames/s); "
+          f"expert succeeded in {ok}/{len(results)}")  # fmt: skip
+    for r in results:
+        if not r["success"]:
+            print(f"  expert failed: {r['episode_id']} ({r['reason']})")
+    return 0
+
+
+def run_view(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from xbg.sim.scene import Scene
+    from xbg.sim.view import render_episode, write_video
+
+    scene = Scene.sample(args.behaviour, args.seed, appearance=args.appearance)
+    frames = render_episode(scene, image_size=args.image_size, every=args.every)
+    path = write_video(frames, Path(args.out), fps=30.0 / args.every)
+    print(f"wrote {path} ({len(frames)} frames, {scene.duration_s:.1f} s of {args.behaviour})")
+    return 0
