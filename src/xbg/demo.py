@@ -116,6 +116,10 @@ def eval_stage(run_dir: Path, out: Path, config: DemoConfig) -> dict[str, Any]:
 
 def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     """Generate -> train -> evaluate -> report, into ``out_dir``; returns the exit code 0."""
+    import os
+
+    # Headless rendering (the Makefile exports it too); must be set before mujoco loads.
+    os.environ.setdefault("MUJOCO_GL", "egl")
     config = config or DemoConfig()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

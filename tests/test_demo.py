@@ -1,0 +1,44 @@
+"""The one-command demo end to end at toy size: 2 episodes -> 2 training steps -> 1 trial."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("xbg.sim.generate", reason="the simulator's demonstration generator has not landed")
+
+from xbg.demo import PAPER_COMMANDS, DemoConfig, run_demo  # noqa: E402
+
+TINY = DemoConfig(
+    train_behaviours=("handwave",), episodes_per_behaviour=2, image_size=32, epochs=1, batch_size=4, max_steps=2,
+    model_overrides={"hidden": 16, "depth_channels": (4, 4, 4, 4, 4, 4, 8)},
+    eval_behaviours=("handwave",), trials=1, workers=1, progress=False,
+)  # fmt: skip
+
+
+@pytest.mark.gl
+@pytest.mark.slow
+def test_demo_runs_end_to_end(tmp_path: Path) -> None:
+    assert run_demo(tmp_path, TINY) == 0
+    summary = json.loads((tmp_path / "demo_summary.json").read_text())
+    assert set(summary["wall_time_s"]) == {"generate", "train", "eval", "total"}
+    report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
+    assert report["behaviours"]["handwave"]["trials"] == 1
+    assert report["config"]["evaluation"]["appearance"] == "heldout"
+    assert (tmp_path / "eval" / "eval_report.html").read_text().startswith("<!DOCTYPE html>")
+    assert len(list((tmp_path / "dataset" / "episodes").iterdir())) == 2
+
+
+def test_paper_commands_name_registered_subcommands() -> None:
+    from xbg.cli.main import build_parser
+
+    parser = build_parser()
+    for line in PAPER_COMMANDS.splitlines():
+        if line.startswith("xbg "):
+            argv = line.split()[1:]
+            if argv[0] in ("sim",):
+                continue  # the simulator's own sub-commands are checked by its tests
+            parser.parse_args(argv)  # raises SystemExit on an unknown flag
