@@ -83,6 +83,7 @@ def test_exception_in_encode_resets_cache() -> None:
     bad = RunnerFrame(**{**frames[5].__dict__, "joint_pos_rad": np.zeros(20)})
     with pytest.raises(ValueError, match="features"):
         runner.push(bad)
+    model = runner.model  # the runner's own (channels-last) copy
     original = model.encode_frames
 
     def boom(*args: object, **kwargs: object) -> torch.Tensor:
@@ -95,15 +96,17 @@ def test_exception_in_encode_resets_cache() -> None:
     model.encode_frames = original  # type: ignore[method-assign]
 
 
-def test_bf16_autocast_stays_close_to_fp32() -> None:
-    model = tiny_model(variant="depth")
+@pytest.mark.parametrize("variant", ["rgbd", "depth"])
+def test_bf16_stays_close_to_fp32_and_leaves_the_model_alone(variant: str) -> None:
+    model = tiny_model(variant=variant)
     fp32 = PolicyRunner(model, tiny_stats(), SPEC)
     bf16 = PolicyRunner(model, tiny_stats(), SPEC, config=RunnerConfig(bf16=True))
     for f in _frames(46):
         a, b = fp32.push(f), bf16.push(f)
     assert a is not None and b is not None and np.isfinite(b).all()
     # bf16 has 8 mantissa bits; outputs are de-normalised by std <= 1.5
-    np.testing.assert_allclose(b, a, atol=0.1)
+    np.testing.assert_allclose(b, a, atol=0.05)
+    assert all(p.dtype == torch.float32 for p in model.parameters()), "the caller's model was converted"
 
 
 def test_layout_mismatch_is_refused() -> None:

@@ -19,6 +19,7 @@ applied to the robot at that frame, and the gate's output is what was applied he
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,7 +49,11 @@ class RunnerConfig:
     max_gap_frames: float = 2.5
     """A camera stamp more than this many periods after the previous one restarts warm-up."""
     bf16: bool = False
-    """Run the network under bf16 autocast (CPU AMX / CUDA); outputs are returned in fp32."""
+    """Keep the convolutional part (YOLO backbone, depth CNN, fusion conv) in bf16 weights and
+    activations; the proprio MLP, LSTM and head stay fp32 (AMX CPUs, CUDA). bf16 weights
+    rather than autocast: autocast would re-cast the 12.8 M-weight fusion conv every tick."""
+    channels_last: bool = True
+    """NHWC memory layout for the convolutions (oneDNN's fast path; ~1.3x on this CPU in fp32)."""
     device: str = "cpu"
 
     def __post_init__(self) -> None:
@@ -107,7 +112,9 @@ class PolicyRunner:
                 f"{spec.state_dim} -> {spec.target_dim}"
             )
         stats.check_names(spec.state_names, source="checkpoint stats")
-        self.model = model.to(self.config.device).eval()
+        self.model = _prepare_model(model, self.config)
+        self._image_dtype = torch.bfloat16 if self.config.bf16 else torch.float32
+        self._layout = torch.channels_last if self.config.channels_last else torch.contiguous_format
         self.image_size = mc.image_size
         self.stats = stats
         tgt = stats.target_slice(spec)
@@ -153,6 +160,8 @@ class PolicyRunner:
         dev = self.config.device
         rgb = torch.from_numpy(rgb_u8).permute(2, 0, 1)[None].to(dev, torch.float32) / 255.0
         depth = torch.from_numpy(depth_unit(depth_mm, self.config.depth_clamp_mm))[None, None].to(dev)
+        rgb = rgb.to(self._image_dtype).contiguous(memory_format=self._layout)
+        depth = depth.to(self._image_dtype).contiguous(memory_format=self._layout)
         z = torch.from_numpy(self.stats.state(state))[None].to(dev)
         return PreparedFrame(time_s=float(frame.time_s), rgb=rgb, depth=depth, state=z, rgb_u8=rgb_u8, depth_mm=depth_mm)
 
@@ -170,15 +179,13 @@ class PolicyRunner:
         if last is not None and (t < last or t - last > self.config.max_gap_frames / self.config.camera_hz):
             self.reset()
         try:
-            with self._autocast():
-                feature = self.model.encode_frames(prepared.rgb, prepared.depth, prepared.state)[0]
+            feature = self.model.encode_frames(prepared.rgb, prepared.depth, prepared.state)[0].float()
             self._cache.append(feature)
             self._last_time_s = t
             if len(self._cache) < self.config.frames_needed:
                 return None
             window = torch.stack(list(self._cache)[:: self.config.stride_frames])[None]
-            with self._autocast():
-                z = self.model.temporal(window)
+            z = self.model.temporal(window)
         except Exception:
             self.reset()  # a half-updated cache would misalign every later window
             raise
@@ -190,6 +197,20 @@ class PolicyRunner:
         """``infer(preprocess(frame))``: (24,) ``[joint_pos_rad 21, walk 3]`` or None (warm-up)."""
         return self.infer(self.preprocess(frame))
 
-    def _autocast(self) -> torch.autocast:
-        device_type = "cuda" if self.config.device.startswith("cuda") else "cpu"
-        return torch.autocast(device_type, dtype=torch.bfloat16, enabled=self.config.bf16)
+
+def _prepare_model(model: XBGNet, config: RunnerConfig) -> XBGNet:
+    """The model on ``config.device`` in eval mode, with the requested layout and precision.
+
+    A copy is made when the layout or precision changes, so the caller's model is untouched.
+    """
+    if config.bf16 or config.channels_last:
+        model = copy.deepcopy(model)
+    model = model.to(config.device).eval()
+    if config.channels_last:
+        model = model.to(memory_format=torch.channels_last)
+    if config.bf16:
+        for name in ("backbone", "depth_cnn", "fusion"):
+            part = getattr(model, name, None)
+            if part is not None:
+                part.to(torch.bfloat16)
+    return model
