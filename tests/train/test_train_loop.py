@@ -67,13 +67,18 @@ def test_resume_with_another_config_is_refused(dataset: Path, tmp_path: Path) ->
 
 
 def test_feature_cache_gives_the_same_training(dataset: Path, tmp_path: Path) -> None:
-    cached_cfg = tiny_config(dataset, tmp_path / "cached", max_steps=3)
+    # One full epoch (3 steps of 24 windows), so the on-disk cache is written after it.
+    changes = {"batch_size": 24, "feature_cache_dir": str(tmp_path / "features")}
+    cached_cfg = tiny_config(dataset, tmp_path / "cached", **changes)
     assert cached_cfg.uses_feature_cache
     cached = train(cached_cfg)
-    plain = train(tiny_config(dataset, tmp_path / "plain", max_steps=3, feature_cache="off"))
-    a, b = _weights(cached), _weights(plain)
+    assert any((tmp_path / "features").iterdir())
+    from_disk = train(tiny_config(dataset, tmp_path / "from_disk", **changes))
+    plain = train(tiny_config(dataset, tmp_path / "plain", batch_size=24, feature_cache="off"))
+    a, b, c = _weights(cached), _weights(plain), _weights(from_disk)
     for key in a:
         assert torch.allclose(a[key], b[key], atol=1e-5, rtol=1e-4), key
+        assert torch.allclose(c[key], b[key], atol=1e-5, rtol=1e-4), key
 
 
 @pytest.mark.parametrize("variant", ["rgb", "depth"])

@@ -31,6 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--device", help="auto, cpu or cuda")
     p.add_argument("--compile", action="store_true", default=None, help="torch.compile the model")
     p.add_argument("--no-feature-cache", action="store_true", help="recompute frozen backbone features every step")
+    p.add_argument("--feature-cache-dir", help="save/load frozen-backbone features here, shared between runs")
     p.add_argument("--num-workers", type=int)
     p.add_argument("--resume", action="store_true", help="continue from RUN/last (exact: model, optimiser, RNG, position)")
     p.add_argument("--no-progress", action="store_true")
@@ -43,7 +44,7 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     for flag, key in (("dataset", "dataset"), ("out", "out"), ("epochs", "epochs"), ("batch_size", "batch_size"),
                       ("lr", "lr"), ("seed", "seed"), ("val_fraction", "val_fraction"), ("max_steps", "max_steps"),
                       ("precision", "precision"), ("device", "device"), ("compile", "compile"),
-                      ("num_workers", "num_workers")):
+                      ("num_workers", "num_workers"), ("feature_cache_dir", "feature_cache_dir")):
         if getattr(args, flag) is not None:
             out[key] = getattr(args, flag)
     model: dict[str, Any] = {}

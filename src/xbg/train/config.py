@@ -34,6 +34,8 @@ class TrainConfig:
         feature_cache: "auto" caches per-frame backbone features when the backbone is a fixed
             function (frozen, BN eval) and augmentation is off; "off" recomputes them.
         cache_dtype: storage type of cached features (float32 keeps the loss identical).
+        feature_cache_dir: optional directory where the cache is saved after the first epoch
+            and loaded at start (keyed by the backbone weights), shared between runs.
         device: "auto" (cuda if available), "cpu" or "cuda".
         num_workers: DataLoader worker processes.
         max_steps: stop (and save ``last/``) after this many optimiser steps in total.
@@ -55,6 +57,7 @@ class TrainConfig:
     compile: bool = False
     feature_cache: Literal["auto", "off"] = "auto"
     cache_dtype: Literal["float32", "bfloat16", "float16"] = "float32"
+    feature_cache_dir: str | None = None
     device: str = "auto"
     num_workers: int = 0
     max_steps: int | None = None

@@ -32,14 +32,14 @@ from xbg.spec.errors import DataError, XbgError
 from xbg.train.augment import RgbAugment
 from xbg.train.batch import to_model_inputs
 from xbg.train.config import TrainConfig
-from xbg.train.feature_cache import FeatureCache
+from xbg.train.feature_cache import FeatureCache, cache_key
 from xbg.train.metrics import MetricsLog
 from xbg.train.state import Position, load_train_state, restore_rng, save_train_state
 from xbg.train.validate import validate
 from xbg.windows.dataset import WindowDataset, split_episodes
 
 # Settings that may change between a run and its resumption without changing the result.
-RESUMABLE_CHANGES = ("epochs", "max_steps", "progress", "tensorboard", "num_workers")
+RESUMABLE_CHANGES = ("epochs", "max_steps", "progress", "tensorboard", "num_workers", "feature_cache_dir")
 
 
 class TrainingError(XbgError):
@@ -126,6 +126,10 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     if config.compile:
         step_model = torch.compile(step_model)  # type: ignore[assignment]
     cache = FeatureCache(dtype=getattr(torch, config.cache_dtype), device=device) if config.uses_feature_cache else None
+    cache_key_ = ""
+    if cache is not None and config.feature_cache_dir and model.backbone is not None:
+        cache_key_ = cache_key(model.backbone, image_size=config.model.image_size, dtype=cache.dtype)
+        cache.load(Path(config.feature_cache_dir), cache_key_)
     metrics = MetricsLog(run_dir, tensorboard=config.tensorboard and rank == 0, history=history)
     summary_base: dict[str, Any] = {
         "backbone_init": config.model.backbone.weights or ("none" if config.model.uses_rgb else "n/a"),
@@ -217,6 +221,8 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
             summary = {**summary_base, **row}
             save_checkpoint(run_dir / f"epoch_{epoch}", model, epoch=epoch, summary=summary, **ckpt_args)
             save_last(Position(epoch=epoch + 1, step_in_epoch=0, global_step=global_step), summary)
+            if cache is not None and cache_key_ and cache.misses and epoch == position.epoch:  # all frames seen
+                cache.save(Path(config.feature_cache_dir or ""), cache_key_)
         if world > 1:
             dist.barrier()
     metrics.close()
