@@ -7,10 +7,7 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("mujoco")
-pytest.importorskip("xbg.sim.generate", reason="the simulator's demonstration generator has not landed")
-
-from xbg.demo import PAPER_COMMANDS, DemoConfig, run_demo  # noqa: E402
+from xbg.demo import PAPER_COMMANDS, DemoConfig, run_demo
 
 TINY = DemoConfig(
     train_behaviours=("handwave",), episodes_per_behaviour=2, image_size=32, epochs=1, batch_size=4, max_steps=2,
@@ -22,6 +19,8 @@ TINY = DemoConfig(
 @pytest.mark.gl
 @pytest.mark.slow
 def test_demo_runs_end_to_end(tmp_path: Path) -> None:
+    pytest.importorskip("mujoco")
+    pytest.importorskip("xbg.sim.generate", reason="the simulator's demonstration generator has not landed")
     assert run_demo(tmp_path, TINY) == 0
     summary = json.loads((tmp_path / "demo_summary.json").read_text())
     assert set(summary["wall_time_s"]) == {"generate", "train", "eval", "total"}

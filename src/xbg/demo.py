@@ -92,6 +92,16 @@ def train_stage(dataset: Path, out: Path, config: DemoConfig) -> Path:
     return train(train_config)
 
 
+def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
+    """Refuse to evaluate on a scene seed that generated a training demonstration."""
+    from xbg.dataset.reader import Dataset
+    from xbg.evaluate.rollout import EVAL_SEED_BASE, check_disjoint, eval_seed
+
+    training = [int(ep.meta["seed"]) for ep in Dataset(dataset).episodes if "seed" in ep.meta]
+    evaluation = [eval_seed(b, i, base=EVAL_SEED_BASE) for b in config.eval_behaviours for i in range(config.trials)]
+    check_disjoint(evaluation, training)
+
+
 def eval_stage(run_dir: Path, out: Path, config: DemoConfig) -> dict[str, Any]:
     from xbg.evaluate.experiment import ExperimentConfig, expand_checkpoints, run_experiment
     from xbg.evaluate.rollout import EvalConfig
@@ -99,6 +109,7 @@ def eval_stage(run_dir: Path, out: Path, config: DemoConfig) -> dict[str, Any]:
     # Only the newest checkpoint: evaluating every epoch (the paper's selection) does not
     # fit the demo's budget; the report states which checkpoint was evaluated.
     checkpoint = expand_checkpoints((run_dir,))[-1]
+    check_eval_seeds_unseen(out / "dataset", config)
     experiment = ExperimentConfig(
         policy="checkpoint", checkpoints=(checkpoint,),
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
