@@ -32,16 +32,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 def run_generate(args: argparse.Namespace) -> int:
     import time
 
-    from xbg.sim.generate import GenerateConfig, generate_dataset
+    from xbg.sim.generate import GenerateConfig, generate
     from xbg.spec.behaviours import BEHAVIOURS
 
     names = BEHAVIOURS if args.behaviours == "all" else tuple(b.strip() for b in args.behaviours.split(",") if b.strip())
     config = GenerateConfig(
-        behaviours=names, episodes=args.episodes, seed=args.seed, workers=args.workers, image_size=args.image_size,
+        out=args.out, behaviours=names, episodes=args.episodes, seed=args.seed, workers=args.workers, image_size=args.image_size,
         appearance=args.appearance, scene=args.scene, format=args.format,
     )  # fmt: skip
     start = time.perf_counter()
-    results = generate_dataset(args.out, config)
+    results = generate(config)
     elapsed = time.perf_counter() - start
     frames = sum(r["frames"] for r in results)
     ok = sum(bool(r["success"]) for r in results)

@@ -25,8 +25,10 @@ from xbg.spec.robot import ICUB_SIM
 
 @dataclass(frozen=True, kw_only=True)
 class GenerateConfig:
-    """``episodes`` is per behaviour (or the number of sequence scenes when ``scene="sequence"``)."""
+    """``out`` is the dataset directory (created or extended; episodes already there are kept);
+    ``episodes`` is per behaviour (or the number of sequence scenes when ``scene="sequence"``)."""
 
+    out: Path | str
     behaviours: tuple[str, ...] = BEHAVIOURS
     episodes: int = 1
     seed: int = 0
@@ -35,6 +37,7 @@ class GenerateConfig:
     appearance: str = "train"
     scene: str = "single"  # "single" or "sequence"
     format: str = "zarr"  # "zarr" or "blf"
+    progress: bool = True
 
     def __post_init__(self) -> None:
         unknown = set(self.behaviours) - set(BEHAVIOURS)
@@ -136,14 +139,16 @@ def _worker(args: tuple[str, EpisodeJob, int, str]) -> dict[str, Any]:
     return write_episode(Path(root), job, image_size=image_size, appearance=appearance)
 
 
-def generate_dataset(root: Path, config: GenerateConfig, *, progress: bool = True) -> list[dict[str, Any]]:
-    """Write every job of ``config`` into the dataset at ``root`` (created if needed)."""
+def generate(config: GenerateConfig) -> list[dict[str, Any]]:
+    """Write every episode of ``config`` into ``config.out``; one summary dict per new episode."""
     from tqdm import tqdm
 
+    root = Path(config.out)
+    progress = config.progress
     if config.format == "blf":
         from xbg.sim.blf_export import generate_blf
 
-        return generate_blf(Path(root), config, progress=progress)
+        return generate_blf(root, config)
     create_dataset(Path(root), ICUB_SIM, image_size=config.image_size)
     todo = [j for j in jobs(config) if not (Path(root) / "episodes" / j.episode_id).exists()]
     args = [(str(root), j, config.image_size, config.appearance) for j in todo]
