@@ -1,0 +1,61 @@
+"""Scenes: seeded, within the documented ranges, appearance pools disjoint."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from xbg.sim import appearance as ap
+from xbg.sim.scene import EPISODE_S, Scene
+from xbg.spec.behaviours import BEHAVIOURS
+
+
+@pytest.mark.parametrize("behaviour", [*BEHAVIOURS, "sequence"])
+def test_same_seed_same_scene_and_json_round_trip(behaviour: str) -> None:
+    a, b = Scene.sample(behaviour, 11), Scene.sample(behaviour, 11)
+    assert a == b
+    assert a != Scene.sample(behaviour, 12)
+    assert json.loads(json.dumps(a.to_json()))["seed"] == 11
+
+
+def test_start_positions_and_timeline_are_in_range() -> None:
+    for seed in range(40):
+        for behaviour in BEHAVIOURS:
+            scene = Scene.sample(behaviour, seed)
+            seg = scene.segments[0]
+            assert seg.start_xy_m is not None
+            if behaviour != "passerby":
+                r = np.hypot(*seg.start_xy_m)
+                assert 1.5 - 1e-9 <= r <= 3.0 + 1e-9
+                assert abs(np.degrees(np.arctan2(seg.start_xy_m[1], seg.start_xy_m[0]))) <= 45.0 + 1e-9
+            assert scene.duration_s >= EPISODE_S[behaviour] - 1e-9
+            assert seg.start_s <= seg.approach_start_s <= seg.cue_s < scene.duration_s
+            if seg.uses_payload:
+                assert seg.cue_s < seg.release_s < scene.duration_s
+
+
+def test_sequence_chains_segments_back_to_back() -> None:
+    scene = Scene.sample("sequence", 5)
+    assert len(scene.segments) >= 3
+    for prev, nxt in zip(scene.segments, scene.segments[1:], strict=False):
+        assert nxt.start_s == pytest.approx(prev.end_s)
+        assert nxt.start_xy_m is None  # starts where the previous segment left the person
+    assert scene.segment_at(scene.segments[1].start_s + 0.01) is scene.segments[1]
+
+
+def test_train_and_heldout_pools_share_nothing() -> None:
+    train, held = ap._POOLS["train"], ap._POOLS["heldout"]
+    for a, b in zip(train, held, strict=True):
+        assert not set(a) & set(b)
+    look = Scene.sample("handwave", 3, appearance="heldout").appearance
+    assert look.pool == "heldout" and look.human_scale in ap._HELDOUT_SCALES
+    assert look.shirt_rgb in ap._HELDOUT_CLOTHES and look.skin_rgb in ap._HELDOUT_SKIN
+
+
+def test_unknown_names_are_refused() -> None:
+    with pytest.raises(ValueError, match="unknown behaviour"):
+        Scene.sample("dance", 0)
+    with pytest.raises(ValueError, match="unknown appearance pool"):
+        ap.Appearance.sample(np.random.default_rng(0), "nope")
