@@ -40,3 +40,30 @@ def test_empty_session_leaves_nothing(tmp_path: Path) -> None:
     rec = SessionRecorder(tmp_path / "ds", "ep", spec=SPEC, image_size=TINY_IMAGE)
     assert rec.close() is None
     assert len(Dataset(tmp_path / "ds")) == 0 and not Dataset(tmp_path / "ds").unfinished()
+
+
+def test_disk_errors_while_recording_never_stop_the_loop(tmp_path: Path) -> None:
+    """FI-33 (disk full) in-process: append and finalise both fail; the loop runs on and holds."""
+    from rt_fakes import FakeRobot, ScriptedPolicy, target
+    from rt_helpers import home_rad
+    from xbg.runtime.clock import FakeClock
+    from xbg.runtime.gate import SafetyGate
+    from xbg.runtime.loop import LoopConfig, run_loop
+
+    class FullDisk(SessionRecorder):
+        def add(self, tick: int, frame: RunnerFrame, prepared: object) -> None:  # type: ignore[override]
+            raise OSError(28, "No space left on device")
+
+        def close(self, **meta: object) -> Path | None:
+            raise OSError(28, "No space left on device")
+
+    clock = FakeClock(0.0)
+    robot = FakeRobot(clock)
+    policy = ScriptedPolicy(clock, lambda k: target(home_rad(), (0.9, 0, 0)))
+    policy.robot = robot
+    rec = FullDisk(tmp_path / "ds", "ep", spec=SPEC, image_size=TINY_IMAGE)
+    report = run_loop(robot, policy, SafetyGate(SPEC), clock=clock, config=LoopConfig(max_ticks=30), recorder=rec,
+                      status=lambda s: None)
+    assert report.ticks == 30 and report.modes.get("ACTIVE", 0) >= 25
+    assert report.counters["recording_frame_failures"] == 30 and report.counters["recording_failed"] == 1
+    assert np.all(robot.sent[-1][2] == 0), "the stop command must still go out"

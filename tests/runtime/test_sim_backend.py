@@ -74,3 +74,37 @@ def test_runner_drives_the_sim_after_warmup(backend_factory) -> None:  # type: i
     # frames 0..45 (46 frames = 16 steps 3 apart) exist first at tick 45
     assert all(m != "ACTIVE" for m in modes[:45]), "commands before the 16-step window existed"
     assert modes[45:] == ["ACTIVE"] * 15, f"modes after warm-up {modes[45:]}"
+
+
+def test_frozen_sim_camera_holds_within_one_cycle(backend_factory) -> None:  # type: ignore[no-untyped-def]
+    """FI-01 against the simulator: the camera stamp sticks for ticks 10-20 (the world goes on)."""
+    from dataclasses import replace
+
+    clock = FakeClock(0.0)
+    b = backend_factory(clock)
+    held: dict[str, float] = {}
+
+    class Frozen:
+        tick = -1
+
+        def read(self):  # type: ignore[no-untyped-def]
+            self.tick += 1
+            obs = b.read()
+            if self.tick == 9:
+                held["t"] = obs.camera_stamp_s
+            if 10 <= self.tick <= 20:
+                return replace(obs, camera_stamp_s=held["t"], depth_stamp_s=held["t"])
+            return obs
+
+        def send(self, q, w):  # type: ignore[no-untyped-def]
+            b.send(q, w)
+
+        def close(self) -> None:
+            pass
+
+    policy = ScriptedPolicy(clock, lambda k: target((LO + HI) / 2, (0.9, 0.0, 0.0)))
+    cmds: list[tuple[str, np.ndarray]] = []
+    run_loop(Frozen(), policy, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=30),
+             status=lambda s: None, on_command=lambda c: cmds.append((c.mode, c.walk_goal)))
+    assert all(cmds[k][0] != "ACTIVE" and np.all(cmds[k][1] == 0) for k in range(12, 21)), [m for m, _ in cmds]
+    assert cmds[25][0] == "ACTIVE", "did not resume after the camera recovered"

@@ -57,6 +57,8 @@ class LoopReport:
     timing: dict[str, float] = field(default_factory=dict)
     episode: str | None = None
     commands: int = 0
+    counters_extra: dict[str, int] = field(default_factory=dict)
+    """Loop-level events that are not gate interventions (recording failures)."""
 
 
 def run_loop(
@@ -123,9 +125,15 @@ def run_loop(
         if final is not None:
             _write(backend, gate, final, report)
         if recorder is not None:
-            path = recorder.close(stop_reason=report.stop_reason or "exception")
-            report.episode = None if path is None else str(path)
-        report.counters = dict(gate.counters)
+            if recorder.failures:
+                report.counters_extra["recording_frame_failures"] = recorder.failures
+            try:
+                path = recorder.close(stop_reason=report.stop_reason or "exception")
+                report.episode = None if path is None else str(path)
+            except Exception:  # e.g. disk full: the episode is lost, the robot is already held
+                log.exception("could not finalise the recording")
+                report.counters_extra["recording_failed"] = 1
+        report.counters = {**dict(gate.counters), **report.counters_extra}
         report.timing = pacer.summary()
     return report
 
@@ -157,8 +165,9 @@ def _infer(
     if recorder is not None:
         try:
             recorder.add(tick, frame, prepared)
-        except Exception:  # a recorder problem must not stop the robot
+        except Exception:  # a recorder problem (disk full, I/O error) must not stop the robot
             log.exception("recording failed at tick %d", tick)
+            recorder.failures += 1
     return proposal, []
 
 

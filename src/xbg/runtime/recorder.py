@@ -44,6 +44,8 @@ class SessionRecorder:
         self._last_tick: int | None = None
         self._last_time_s: float | None = None
         self.frames = 0
+        self.failures = 0
+        """Frames the loop could not store (counted by the loop; the session goes on)."""
 
     def add(self, tick: int, frame: RunnerFrame, prepared: PreparedFrame) -> None:
         """Store the frame the policy consumed on loop tick ``tick``."""
