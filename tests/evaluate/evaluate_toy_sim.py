@@ -6,7 +6,7 @@ are exercised in ``test_evaluate_closed_loop.py``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -20,6 +20,9 @@ SHOULDER = ICUB_SIM.joint_names.index("r_shoulder_pitch")
 class ToyObs:
     rgb: np.ndarray
     joint_pos_rad: np.ndarray
+    time_s: float = 0.0
+    depth_mm: np.ndarray = field(default_factory=lambda: np.full((12, 16), 1500, np.uint16))
+    motor_current: np.ndarray = field(default_factory=lambda: np.zeros(8))
 
 
 @dataclass
@@ -57,7 +60,7 @@ class ToySim:
         self.steps += 1
         if self.raised_at is None and self.q[SHOULDER] < -0.8:
             self.raised_at = self.steps
-        return ToyObs(np.full((12, 16, 3), 7, np.uint8), self.q.copy())
+        return ToyObs(np.full((12, 16, 3), 7, np.uint8), self.q.copy(), time_s=self.steps / 30)
 
     def score(self) -> ToyOutcome:
         responded = self.raised_at is not None

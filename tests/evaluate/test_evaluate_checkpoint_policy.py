@@ -10,28 +10,14 @@ import pytest
 pytest.importorskip("mujoco")
 pytest.importorskip("xbg.sim.predicates", reason="the simulator's success predicates have not landed")
 
-import torch  # noqa: E402
-
-from xbg.dataset.stats import NormStats  # noqa: E402
 from xbg.evaluate.checkpoint_policy import CheckpointPolicy  # noqa: E402
 from xbg.evaluate.rollout import EvalConfig, run_trial  # noqa: E402
 from xbg.evaluate.sim_adapter import SimAdapter  # noqa: E402
-from xbg.model.checkpoint import save_checkpoint  # noqa: E402
-from xbg.model.config import ModelConfig  # noqa: E402
-from xbg.model.xbg_net import XBGNet  # noqa: E402
 from xbg.sim.env import rest_pose_rad  # noqa: E402
 from xbg.spec.robot import ICUB_SIM  # noqa: E402
 
+from evaluate_tiny_checkpoint import tiny_checkpoint  # noqa: E402
 from evaluate_torch_threads import one_torch_thread  # noqa: E402, F401
-
-
-def _untrained_checkpoint(path: Path) -> Path:
-    torch.manual_seed(0)
-    model = XBGNet(ModelConfig(preset="custom", image_size=32, hidden=16, depth_channels=(4, 4, 4, 4, 4, 4, 8)))
-    n = ICUB_SIM.state_dim
-    mean = np.concatenate([np.zeros(8), rest_pose_rad(ICUB_SIM), np.zeros(3)])
-    stats = NormStats(names=ICUB_SIM.state_names, mean=mean, std=np.full(n, 0.01), n_frames=1, episodes=("none",))
-    return save_checkpoint(path, model, stats=stats, spec=ICUB_SIM, epoch=0, train_episodes=[], val_episodes=[], summary={})
 
 
 def _rendering_sim() -> SimAdapter:
@@ -47,7 +33,7 @@ def _rendering_sim() -> SimAdapter:
 @pytest.mark.gl
 @pytest.mark.usefixtures("one_torch_thread")
 def test_checkpoint_policy_runs_closed_loop_inside_the_gate(tmp_path: Path) -> None:
-    policy = CheckpointPolicy(_untrained_checkpoint(tmp_path / "ck"), ICUB_SIM)
+    policy = CheckpointPolicy(tiny_checkpoint(tmp_path / "ck", rest_rad=rest_pose_rad(ICUB_SIM)), ICUB_SIM)
     sim = _rendering_sim()
     seen: list[tuple[np.ndarray, np.ndarray]] = []
     act = policy.act

@@ -12,6 +12,8 @@ from xbg.evaluate.experiment import ExperimentConfig, expand_checkpoints, run_ex
 from xbg.evaluate.rollout import EvalConfig
 from xbg.spec.errors import CheckpointError
 
+from evaluate_tiny_checkpoint import tiny_checkpoint
+from evaluate_torch_threads import one_torch_thread  # noqa: F401
 from evaluate_toy_sim import ToySim
 
 
@@ -43,3 +45,20 @@ def test_expand_checkpoints(tmp_path: Path) -> None:
     assert [p.name for p in expand_checkpoints((tmp_path / "stopped",))] == ["last"]
     with pytest.raises(CheckpointError, match="checkpoint.json"):
         expand_checkpoints((tmp_path,))
+
+
+@pytest.mark.usefixtures("one_torch_thread")
+def test_ablation_prints_table_one_beside_the_paper(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    ablation = tuple((v, tiny_checkpoint(tmp_path / v, variant=v)) for v in ("rgb", "depth", "rgbd"))
+    config = ExperimentConfig(
+        ablation=ablation, evaluation=EvalConfig(behaviours=("handwave",), trials=1, thumbnails=0),
+        out_dir=tmp_path / "out", progress=False,
+    )  # fmt: skip
+    report = run_experiment(config, sim=ToySim())
+    measured = [r for r in report["ablation"]["rows"] if r["source"] == "measured"]
+    assert [r["variant"] for r in measured] == ["rgb", "depth", "rgbd"]
+    # One toy second is all warm-up (the runner needs 46 frames): every variant holds still.
+    assert all(r["rates"] == {"handwave": 0.0} for r in measured)
+    assert report["checkpoints"] == [str(p) for _, p in ablation]
+    out = capsys.readouterr().out
+    assert "RGB-D (paper, 30 trials)" in out and "Depth (sim, 1 trials)" in out
