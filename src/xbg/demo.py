@@ -48,9 +48,10 @@ class DemoConfig:
     train_behaviours: tuple[str, ...] = BEHAVIOURS
     episodes_per_behaviour: int = 4
     image_size: int = 96
-    epochs: int = 3
-    batch_size: int = 32
-    max_steps: int | None = None
+    epochs: int = 1
+    batch_size: int = 16
+    max_steps: int | None = 400
+    """~0.8 epoch of 28 episodes: measured ~2 s per step of 16 windows on the shared 2-core CPU."""
     model_overrides: dict[str, Any] = field(default_factory=dict)
     eval_behaviours: tuple[str, ...] = BEHAVIOURS
     trials: int = 4

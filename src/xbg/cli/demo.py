@@ -9,7 +9,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p = sub.add_parser("demo", help="run the whole system on its embedded default (<= 30 min on 2 CPU cores)")
     p.add_argument("--out", default="demo_out", help="output directory")
     p.add_argument("--episodes", type=int, default=None, help="demonstrations per behaviour (default 4)")
-    p.add_argument("--epochs", type=int, default=None, help="training epochs (default 3)")
+    p.add_argument("--epochs", type=int, default=None, help="training epochs (default 1, capped by --max-steps)")
+    p.add_argument("--max-steps", type=int, default=None, help="training steps cap (default 400)")
     p.add_argument("--trials", type=int, default=None, help="evaluation trials per scene type (default 4)")
     p.add_argument("--paper", action="store_true", help="print the paper-scale command sequence (GPU) and exit")
     p.set_defaults(func=run)
@@ -24,6 +25,7 @@ def run(args: argparse.Namespace) -> int:
         print(PAPER_COMMANDS, end="")
         return 0
     config = DemoConfig()
-    changes = {"episodes_per_behaviour": args.episodes, "epochs": args.epochs, "trials": args.trials}
+    changes = {"episodes_per_behaviour": args.episodes, "epochs": args.epochs, "trials": args.trials,
+               "max_steps": args.max_steps}
     config = replace(config, **{k: v for k, v in changes.items() if v is not None})
     return run_demo(args.out, config)
