@@ -73,23 +73,31 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
+    import os
+
     from xbg.spec.errors import XbgError
     from xbg.train.config import load_config
     from xbg.train.loop import train
 
-    config = load_config(args.config, overrides_from_args(args))
+    try:
+        config = load_config(args.config, overrides_from_args(args))
+    except (OSError, ValueError, TypeError) as exc:
+        print(f"error: bad config {args.config or '(defaults)'}: {exc}")
+        return 2
     if not config.dataset:
         print("error: no dataset given (--dataset or `dataset:` in the config)")
         return 2
-    if config.model.uses_rgb and config.model.backbone.weights is None:
+    quiet = os.environ.get("RANK", "0") != "0"  # under torchrun only rank 0 talks
+    if config.model.uses_rgb and config.model.backbone.weights is None and not quiet:
         print("note: YOLOv8n backbone randomly initialised (no weights file); the paper uses COCO weights "
               "(convert once with `xbg weights import yolov8n.pt weights/yolov8n_backbone.safetensors`)")
-    if config.model.preset == "small":
+    if config.model.preset == "small" and not quiet:
         print("note: preset 'small' is a reduced CPU network, not the paper's")
     try:
         run_dir = train(config, resume=args.resume)
     except XbgError as exc:
         print(f"error: {exc}")
         return 2
-    print(f"run written to {run_dir} (checkpoints epoch_<k>/, resumable state last/, metrics.csv)")
+    if not quiet:
+        print(f"run written to {run_dir} (checkpoints epoch_<k>/, resumable state last/, metrics.csv)")
     return 0

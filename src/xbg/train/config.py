@@ -108,6 +108,8 @@ def _model_from_dict(obj: dict[str, Any]) -> ModelConfig:
     backbone = BackboneConfig(**obj.pop("backbone", {}))
     if "depth_channels" in obj:
         obj["depth_channels"] = tuple(obj["depth_channels"])
+    if preset == "custom":  # every field given explicitly (e.g. a resolved config)
+        return ModelConfig(preset=preset, backbone=backbone, **obj)
     return model_preset(preset, backbone=backbone, **obj)
 
 
