@@ -1,0 +1,51 @@
+"""The teleoperator expert succeeds through the 21 + 3 interface, scored by the predicates."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from xbg.sim.env import SimEnv
+from xbg.sim.expert import Expert
+from xbg.sim.predicates import Outcome, score
+from xbg.sim.scene import Scene
+from xbg.spec.behaviours import BEHAVIOURS
+
+
+def _run(env: SimEnv, scene: Scene) -> Outcome:
+    env.reset(scene)
+    expert = Expert(scene)
+    for _ in range(scene.n_frames - 1):
+        q, walk = expert.act(env)
+        assert q.shape == (21,) and walk.shape == (3,)
+        assert np.all(np.abs(walk) <= 1.0)
+        env.step(q, walk)
+    return score(scene, env.trial_log())
+
+
+@pytest.mark.parametrize("behaviour", BEHAVIOURS)
+def test_expert_succeeds(behaviour: str) -> None:
+    env = SimEnv(render=False)  # scoring needs poses only: no rendering
+    outcome = _run(env, Scene.sample(behaviour, 100))
+    assert outcome.success, outcome
+    assert 0.3 <= 1.0 * (Expert(Scene.sample(behaviour, 100)).delay_s) <= 0.7
+
+
+@pytest.mark.slow
+def test_expert_succeeds_in_sequence_scenes() -> None:
+    env = SimEnv(render=False)
+    for seed in (1, 2):
+        outcome = _run(env, Scene.sample("sequence", seed))
+        assert outcome.success and len(outcome.segments) >= 3, outcome
+
+
+def test_doing_nothing_fails_every_interactive_behaviour() -> None:
+    """The predicates are not trivially satisfied: a robot that stands still fails."""
+    env = SimEnv(render=False)
+    for behaviour in ("handshake", "payload_reception"):
+        scene = Scene.sample(behaviour, 100)
+        env.reset(scene)
+        for _ in range(scene.n_frames - 1):
+            env.step(env.q_ref, np.zeros(3))
+        outcome = score(scene, env.trial_log())
+        assert not outcome.success and outcome.reason in ("no_response", "dropped_payload"), (behaviour, outcome)
