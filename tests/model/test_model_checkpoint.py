@@ -129,3 +129,13 @@ def test_atomic_replace_leaves_no_temporaries(tmp_path: Path) -> None:
     _save(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ckpt"]
     assert (path / MANIFEST).is_file()
+
+
+def test_degenerate_normaliser_std_is_an_error(tmp_path: Path) -> None:
+    _, path = _save(tmp_path)
+    info = json.loads((path / "checkpoint.json").read_text())
+    info["stats"]["std"][3] = 0.0
+    files = {MODEL_FILE: (path / MODEL_FILE).read_bytes(), "checkpoint.json": json.dumps(info).encode()}
+    write_dir_atomic(path, files)
+    with pytest.raises(CheckpointError, match="statistics"):
+        load_checkpoint(path)
