@@ -27,6 +27,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     v.add_argument("--image-size", type=int, default=224)
     v.add_argument("--every", type=int, default=2, help="keep every n-th 30 Hz frame")
     v.set_defaults(func=run_view)
+    c = cmds.add_parser("check-expert", help="success rate of the scripted teleoperator per behaviour (no rendering)")
+    c.add_argument("--behaviours", default="all", help="'all' (every behaviour and 'sequence') or a comma list")
+    c.add_argument("--seeds", type=int, default=10, help="scenes per behaviour")
+    c.add_argument("--first-seed", type=int, default=0)
+    c.add_argument("--appearance", choices=("train", "heldout"), default="train")
+    c.set_defaults(func=run_check_expert)
 
 
 def run_generate(args: argparse.Namespace) -> int:
@@ -64,3 +70,19 @@ def run_view(args: argparse.Namespace) -> int:
     path = write_video(frames, Path(args.out), fps=30.0 / args.every)
     print(f"wrote {path} ({len(frames)} frames, {scene.duration_s:.1f} s of {args.behaviour})")
     return 0
+
+
+def run_check_expert(args: argparse.Namespace) -> int:
+    import json
+
+    from xbg.sim.expert_check import ExpertCheckConfig, check_expert
+    from xbg.spec.behaviours import BEHAVIOURS
+
+    names = (*BEHAVIOURS, "sequence") if args.behaviours == "all" else tuple(b.strip() for b in args.behaviours.split(","))
+    report = check_expert(ExpertCheckConfig(behaviours=names, seeds=args.seeds, first_seed=args.first_seed,
+                                            appearance=args.appearance))  # fmt: skip
+    for name in names:
+        r = report[name]
+        print(f"{name:18s} {r['success_rate'] * 100:5.1f} % of {r['trials']}  {r['reasons']}")
+    print(json.dumps(report))
+    return 0 if all(report[n]["success_rate"] >= 0.98 for n in names) else 1
