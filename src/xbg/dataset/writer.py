@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import zarr
+from zarr.codecs import BloscCodec
 
 from xbg import __version__
 from xbg.dataset.atomic import fsync_dir, fsync_tree, write_json_atomic
@@ -93,6 +94,13 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def _codec(dtype: str) -> BloscCodec:
+    """LZ4 in Blosc: for camera frames ~3x faster to write and ~2.5x faster to read than
+    zarr's default zstd at ~10 % more bytes (measured on 224x224 camera-like frames)."""
+    shuffle = "bitshuffle" if np.dtype(dtype).itemsize > 1 else "noshuffle"
+    return BloscCodec(cname="lz4", clevel=5, shuffle=shuffle)
+
+
 class EpisodeWriter:
     """Write one episode: ``append`` frames, then ``close`` (or use as a context manager).
 
@@ -139,6 +147,7 @@ class EpisodeWriter:
                 shards=(SHARD_FRAMES, *f.shape),
                 dtype=f.dtype,
                 fill_value=0,
+                compressors=_codec(f.dtype),
             )
             for name, f in self.fields.items()
         }

@@ -166,10 +166,14 @@ def _frames(rec: Recording, frames: np.ndarray, size: int, workers: int) -> Iter
             raise DataError(f"depth shape {depth.shape}, expected {expected[:2]} (aligned to RGB)", source=source, frame=k, field="depth")
         return resize_crop_rgb(rgb, size), resize_crop_depth(depth, size)
 
+    chunks = [[int(k) for k in frames[s : s + CHUNK_FRAMES]] for s in range(0, len(frames), CHUNK_FRAMES)]
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-        for start in range(0, len(frames), CHUNK_FRAMES):
-            out = list(pool.map(load, [int(k) for k in frames[start : start + CHUNK_FRAMES]]))
-            yield np.stack([o[0] for o in out]), np.stack([o[1] for o in out])
+        # Keep the next chunk decoding while the caller writes this one.
+        pending = [pool.submit(load, k) for k in chunks[0]]
+        for i in range(len(chunks)):
+            done = [f.result() for f in pending]
+            pending = [pool.submit(load, k) for k in chunks[i + 1]] if i + 1 < len(chunks) else []
+            yield np.stack([o[0] for o in done]), np.stack([o[1] for o in done])
 
 
 def ingest_selection(
