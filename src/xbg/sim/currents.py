@@ -27,14 +27,17 @@ class MotorCurrentModel:
         self.rng = rng
         self.filter = CausalLowpass(n_channels)
         self.latest = np.zeros(n_channels)
+        self.latest_raw = np.zeros(n_channels)
 
     def reset(self) -> None:
         self.filter.reset()
         self.latest[:] = 0.0
+        self.latest_raw[:] = 0.0
 
     def sample(self, torque_nm: np.ndarray) -> np.ndarray:
         """One 100 Hz sample from (C,) torques in N m; returns the filtered (C,) current in A."""
         raw = self.config.amp_per_nm * np.asarray(torque_nm, np.float64)
         raw = raw + self.config.noise_a * self.rng.standard_normal(raw.shape)
+        self.latest_raw = raw
         self.latest = self.filter.filter(raw[None])[0]
         return self.latest.copy()

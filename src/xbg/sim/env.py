@@ -106,6 +106,8 @@ class SimEnv:
         self.frame = 0
         self._substep = 0
         self.recorder = TrialRecorder()
+        # 100 Hz robot-logger style samples: (time_s, joint positions (21,), raw currents (8,)).
+        self.state_samples: list[tuple[float, np.ndarray, np.ndarray]] = []
         self._update_passerby(0.0)
         mujoco.mj_forward(m, d)
         if self.render_enabled and sc.appearance.human_scale not in self._cameras:
@@ -178,7 +180,7 @@ class SimEnv:
         self.human.update(d, t_next, self.robot_pose)
         self.human_qpos = d.qpos[self.human.human_qpos].copy()
         self._update_passerby(t_next)
-        for _ in range(SUBSTEPS):
+        for k in range(SUBSTEPS):
             vel = self.walking.advance(PHYSICS_DT_S)
             roll, pitch = self.walking.head_sway_rad()
             ctrl = self.q_ref.copy()
@@ -192,6 +194,8 @@ class SimEnv:
             self._substep += 1
             if self._substep % CURRENT_EVERY == 0:
                 self.currents.sample(d.actuator_force[self.current_act])
+                t_sample = self.time_s + (k + 1) * PHYSICS_DT_S
+                self.state_samples.append((t_sample, d.qpos[self.q_adr].copy(), self.currents.latest_raw.copy()))
         d.qpos[self.human.human_qpos] = self.human_qpos
         d.qvel[self.human.human_dof] = 0.0
         mujoco.mj_kinematics(m, d)
