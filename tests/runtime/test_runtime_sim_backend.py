@@ -108,3 +108,31 @@ def test_frozen_sim_camera_holds_within_one_cycle(backend_factory) -> None:  # t
              status=lambda s: None, on_command=lambda c: cmds.append((c.mode, c.walk_goal)))
     assert all(cmds[k][0] != "ACTIVE" and np.all(cmds[k][1] == 0) for k in range(12, 21)), [m for m, _ in cmds]
     assert cmds[25][0] == "ACTIVE", "did not resume after the camera recovered"
+
+
+def test_slow_tick_on_the_sim_is_not_a_dropped_frame(backend_factory) -> None:  # type: ignore[no-untyped-def]
+    """A 200 ms stall of the loop (an overrun) does not restart warm-up: the paused world lost
+    no frame, so the runner keeps its 46 cached frames (a reset would leave 10 by tick 60)."""
+    clock = FakeClock(0.0)
+    b = backend_factory(clock)
+    runner = PolicyRunner(tiny_model(), tiny_stats(), ICUB_SIM)
+
+    class Stall:
+        tick = -1
+
+        def read(self):  # type: ignore[no-untyped-def]
+            self.tick += 1
+            if self.tick == 50:
+                clock.advance(0.2)
+            return b.read()
+
+        def send(self, q, w):  # type: ignore[no-untyped-def]
+            b.send(q, w)
+
+        def close(self) -> None:
+            pass
+
+    modes: list[str] = []
+    run_loop(Stall(), runner, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=60),
+             status=lambda s: None, on_command=lambda c: modes.append(c.mode))
+    assert modes[49] == "ACTIVE" and "ACTIVE" in modes[50:55] and runner.cached_frames == 46

@@ -40,6 +40,10 @@ class Observation:
     joint_stamp_s: float
     camera_ok: bool = True
     joint_ok: bool = True
+    frame_time_s: float | None = None
+    """The camera's own frame time, used for the window geometry (``None``: ``camera_stamp_s``).
+    The simulator sets its world time: the world pauses while the loop is late, so a slow
+    tick is not a dropped frame there, while on the robot it is."""
     extra: dict[str, np.ndarray] = field(default_factory=dict)
     """Backend-specific arrays to record (e.g. simulator state)."""
 

@@ -151,7 +151,7 @@ def _infer(
     policy: Policy, obs: Observation, walk_sent: np.ndarray, pacer: Pacer, recorder: SessionRecorder | None, tick: int
 ) -> tuple[np.ndarray | None, list[str]]:
     frame = RunnerFrame(
-        time_s=obs.camera_stamp_s, rgb=obs.rgb, depth_mm=obs.depth_mm, motor_current=obs.motor_current,
+        time_s=obs.camera_stamp_s if obs.frame_time_s is None else obs.frame_time_s, rgb=obs.rgb, depth_mm=obs.depth_mm, motor_current=obs.motor_current,
         joint_pos_rad=obs.joint_pos_rad, walk_goal=walk_sent,
     )  # fmt: skip
     try:

@@ -2,7 +2,9 @@
 
 ``read`` advances the world by one 30 Hz frame with the last command sent (the command of
 tick k acts during [k, k+1]) and returns the new observation, stamped with the loop clock
-when the render finished; the very first read returns the reset frame. ``send`` only stores
+when the render finished (the watchdog's view) and carrying the world time as
+``frame_time_s`` (the runner's window geometry: the world waits for a late loop, so a slow
+tick drops no frame); the very first read returns the reset frame. ``send`` only stores
 the command, so physics and rendering are timed as the "read" stage, like a camera +
 encoder read on the robot. The simulator's images are already RGB and uint16 millimetres.
 The fed-back walking value is the loop's own sent goal (see ``runner``); the simulator's
@@ -47,6 +49,7 @@ class SimBackend:
             rgb=sim_obs.rgb, depth_mm=sim_obs.depth_mm, camera_stamp_s=t, depth_stamp_s=t,
             joint_pos_rad=np.asarray(sim_obs.joint_pos_rad, np.float64),
             motor_current=np.asarray(sim_obs.motor_current, np.float64), joint_stamp_s=t,
+            frame_time_s=float(sim_obs.time_s),
             extra={"sim_time_s": np.asarray(sim_obs.time_s), "sim_walk_goal": np.asarray(sim_obs.walk_goal)},
         )  # fmt: skip
 
