@@ -101,8 +101,12 @@ def run_loop(
             if pacer.consecutive_overruns >= cfg.max_consecutive_overruns:
                 faults.append("overruns")
             if obs is not None and not faults and not gate.armed and (not ever_armed or arm_request()):
-                gate.arm(obs.joint_pos_rad)
-                ever_armed = True
+                try:
+                    gate.arm(obs.joint_pos_rad)
+                    ever_armed = True
+                except Exception as exc:  # e.g. NaN joints with input validation switched off
+                    log.warning("cannot arm at tick %d: %s", report.ticks, exc)
+                    faults.append("arm_failed")
             proposal = None
             if obs is not None and not faults and gate.armed:
                 proposal, policy_faults = _infer(policy, obs, walk_sent, pacer, recorder, report.ticks)
