@@ -122,7 +122,10 @@ def _evaluate_checkpoints(
         return evaluate_policy(sim, policy, evaluation, progress=config.progress)
 
     if len(candidates) == 1:
-        return run(candidates[0], ev), [str(candidates[0])], None
+        only = str(candidates[0])
+        selection = {"rule": "one checkpoint given: no selection", "seeds": None,
+                     "candidates": [{"checkpoint": only}], "selected": only}  # fmt: skip
+        return run(candidates[0], ev), [only], selection
     names = [str(p) for p in candidates]
     if config.select_trials > 0:
         sel_ev = replace(ev, trials=config.select_trials, seed_base=ev.seed_base + SELECTION_SEED_OFFSET, thumbnails=0)
@@ -167,6 +170,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
     elif config.policy == "checkpoint":
         trials, checkpoints, selection = _evaluate_checkpoints(sim, config, spec)
         label = Path(selection["selected"]).name if selection else Path(checkpoints[0]).name
+        if label in ("last",) or label.startswith("epoch_"):
+            label = f"{Path(selection['selected'] if selection else checkpoints[0]).parent.name}/{label}"
     else:
         policy = make_policy(config.policy, spec)
         trials, checkpoints, label = evaluate_policy(sim, policy, ev, progress=config.progress), [], policy.name
