@@ -70,7 +70,7 @@ class SafetyGate:
         """Start (or restart) from the measured position: the first command equals it (R-05)."""
         q = np.asarray(measured_rad, np.float64)
         if q.shape != (self.spec.n_joints,) or not np.isfinite(q).all():
-            raise DataError(f"cannot arm from measured joints of shape {q.shape} with non-finite values", field="joint_pos_rad")
+            raise DataError(f"cannot arm from measured joints of shape {q.shape} or non-finite", field="joint_pos_rad")
         self._last_q = q.copy() if self.config.on("start_ramp") else None
         self._last_walk = np.zeros(self.spec.n_walk)
         self._fault_since_s = None
@@ -123,7 +123,8 @@ class SafetyGate:
         """
         self.cycle += 1
         faults = list(faults)
-        if proposal is not None and self.config.on("deadline") and inference_s > self.config.inference_deadline_s:
+        late = inference_s > self.config.inference_deadline_s
+        if proposal is not None and self.config.on("deadline") and late:
             faults.append("deadline_missed")
             proposal = None
         if proposal is not None:
@@ -185,7 +186,8 @@ class SafetyGate:
         self._last_walk = np.zeros(self.spec.n_walk)
         if self._last_q is None:
             return None
-        return Command(joint_ref_rad=self._last_q.copy(), walk_goal=self._last_walk.copy(), mode=self.mode, reasons=reasons)
+        q, walk = self._last_q.copy(), self._last_walk.copy()
+        return Command(joint_ref_rad=q, walk_goal=walk, mode=self.mode, reasons=reasons)
 
     def _active(self, proposal: np.ndarray) -> Command:
         cfg = self.config

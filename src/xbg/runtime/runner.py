@@ -102,7 +102,9 @@ class PreparedFrame:
 class PolicyRunner:
     """Streams frames through a cached-feature XBGNet; see the module docstring."""
 
-    def __init__(self, model: XBGNet, stats: NormStats, spec: RobotSpec, *, config: RunnerConfig | None = None) -> None:
+    def __init__(
+        self, model: XBGNet, stats: NormStats, spec: RobotSpec, *, config: RunnerConfig | None = None
+    ) -> None:
         self.config = config or RunnerConfig()
         self.spec = spec
         mc = model.config
@@ -125,7 +127,9 @@ class PolicyRunner:
         self._last_output: np.ndarray | None = None
 
     @classmethod
-    def from_checkpoint(cls, path: Path, *, spec: RobotSpec | None = None, config: RunnerConfig | None = None) -> PolicyRunner:
+    def from_checkpoint(
+        cls, path: Path, *, spec: RobotSpec | None = None, config: RunnerConfig | None = None
+    ) -> PolicyRunner:
         """Load a manifest-verified checkpoint (pickles and corrupted files are refused)."""
         from xbg.model.checkpoint import load_checkpoint
         from xbg.spec.robot import robot_spec
@@ -163,7 +167,9 @@ class PolicyRunner:
         rgb = rgb.to(self._image_dtype).contiguous(memory_format=self._layout)
         depth = depth.to(self._image_dtype).contiguous(memory_format=self._layout)
         z = torch.from_numpy(self.stats.state(state))[None].to(dev)
-        return PreparedFrame(time_s=float(frame.time_s), rgb=rgb, depth=depth, state=z, rgb_u8=rgb_u8, depth_mm=depth_mm)
+        return PreparedFrame(
+            time_s=float(frame.time_s), rgb=rgb, depth=depth, state=z, rgb_u8=rgb_u8, depth_mm=depth_mm
+        )
 
     @torch.inference_mode()
     def infer(self, prepared: PreparedFrame) -> np.ndarray | None:

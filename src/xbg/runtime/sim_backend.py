@@ -34,7 +34,9 @@ class SimBackend:
         self.frames = 0
 
     @classmethod
-    def create(cls, *, behaviour: str, seed: int, clock: Clock, appearance: str = "train", image_size: int = 224) -> SimBackend:
+    def create(
+        cls, *, behaviour: str, seed: int, clock: Clock, appearance: str = "train", image_size: int = 224
+    ) -> SimBackend:
         scene = Scene.sample(behaviour, seed, appearance)  # type: ignore[arg-type]
         return cls(SimEnv(scene, image_size=image_size), scene, clock=clock)
 
@@ -56,7 +58,8 @@ class SimBackend:
     def send(self, joint_ref_rad: np.ndarray, walk_goal: np.ndarray) -> None:
         q = np.asarray(joint_ref_rad, np.float64)
         w = np.asarray(walk_goal, np.float64)
-        if q.shape != (self.spec.n_joints,) or w.shape != (self.spec.n_walk,) or not (np.isfinite(q).all() and np.isfinite(w).all()):
+        finite = np.isfinite(q).all() and np.isfinite(w).all()
+        if q.shape != (self.spec.n_joints,) or w.shape != (self.spec.n_walk,) or not finite:
             raise BackendWriteError(f"refusing command of shapes {q.shape}, {w.shape} with non-finite values")
         self._joint_ref_rad = q.copy()
         self._walk_goal = w.copy()

@@ -26,7 +26,9 @@ class StopFlag:
 
 
 @contextmanager
-def stop_on_signals(flag: StopFlag, signals: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM)) -> Iterator[StopFlag]:
+def stop_on_signals(
+    flag: StopFlag, signals: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM)
+) -> Iterator[StopFlag]:
     """Route ``signals`` to ``flag.request`` inside the block; restore the old handlers after."""
 
     def handler(signum: int, _frame: FrameType | None) -> None:

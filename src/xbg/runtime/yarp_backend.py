@@ -129,24 +129,27 @@ class CurrentSampler:
 class YarpBackend:
     """``Backend`` for ergoCub; see the module docstring for every conversion."""
 
-    def __init__(self, clock: Clock, *, spec: RobotSpec = ERGOCUB, config: YarpConfig | None = None, start_threads: bool = True) -> None:
+    def __init__(
+        self, clock: Clock, *, spec: RobotSpec = ERGOCUB, config: YarpConfig | None = None, start_threads: bool = True
+    ) -> None:
         self.yarp = yarp = import_yarp()
         self.clock = clock
         self.spec = spec
         self.config = cfg = config or YarpConfig()
         yarp.Network.init()
         p = cfg.local_prefix
-        self._rgb_in = self._open(yarp.BufferedPortImageRgb(), f"{p}/rgbImage:i", cfg.rgb_port, cfg.rgb_carrier, reader=True)
-        self._depth_in = self._open(yarp.BufferedPortImageFloat(), f"{p}/depthImage:i", cfg.depth_port, cfg.depth_carrier, reader=True)
-        self._goal_out = self._open(yarp.BufferedPortBottle(), f"{p}/goal:o", cfg.goal_port, cfg.command_carrier, reader=False)
-        self._joints_out = self._open(yarp.BufferedPortBottle(), f"{p}/joints:o", cfg.joints_port, cfg.command_carrier, reader=False)
+        self._rgb_in = self._open(yarp.BufferedPortImageRgb(), f"{p}/rgbImage:i", cfg.rgb_port, cfg.rgb_carrier, True)
+        self._depth_in = self._open(yarp.BufferedPortImageFloat(), f"{p}/depthImage:i", cfg.depth_port, cfg.depth_carrier, True)
+        self._goal_out = self._open(yarp.BufferedPortBottle(), f"{p}/goal:o", cfg.goal_port, cfg.command_carrier, False)
+        self._joints_out = self._open(yarp.BufferedPortBottle(), f"{p}/joints:o", cfg.joints_port, cfg.command_carrier, False)
         self._driver = self._control_board()
         self._encoders = self._driver.viewIEncodersTimed()
         self._current_iface = self._driver.viewICurrentControl()
         n = spec.n_joints
         self._q_deg, self._t_s = yarp.Vector(n), yarp.Vector(n)
         self._currents = yarp.Vector(n)
-        self.sampler = CurrentSampler(self._read_currents, n, [spec.joint_names.index(j) for j in spec.current_joints], cfg.current_rate_hz)
+        current_idx = [spec.joint_names.index(j) for j in spec.current_joints]
+        self.sampler = CurrentSampler(self._read_currents, n, current_idx, cfg.current_rate_hz)
         self._rgb: np.ndarray | None = None
         self._depth_mm: np.ndarray | None = None
         self._rgb_stamp_s = self._depth_stamp_s = -np.inf
@@ -156,13 +159,14 @@ class YarpBackend:
             self.sampler.start()
 
     # -- setup ---------------------------------------------------------------------------------
-    def _open(self, port: Any, local: str, remote: str, carrier: str, *, reader: bool) -> Any:
+    def _open(self, port: Any, local: str, remote: str, carrier: str, reader: bool) -> Any:
+        """Open ``local`` and connect it from (reader) or to (writer) ``remote``."""
         if not port.open(local):
             raise BackendUnavailableError(f"cannot open YARP port {local}")
         src, dst = (remote, local) if reader else (local, remote)
         if not self.yarp.Network.connect(src, dst, carrier):
             port.close()
-            raise BackendUnavailableError(f"cannot connect {src} -> {dst} (carrier {carrier}); is the remote running?")
+            raise BackendUnavailableError(f"cannot connect {src} -> {dst} ({carrier}); is the remote running?")
         return port
 
     def _control_board(self) -> Any:
@@ -181,7 +185,9 @@ class YarpBackend:
         prop.put("remoteControlBoards", boards.get(0))
         driver = yarp.PolyDriver(prop)
         if not driver.isValid():
-            raise BackendUnavailableError(f"cannot open the remote control board remapper for {cfg.remote_boards} of /{cfg.robot_name}")
+            raise BackendUnavailableError(
+                f"cannot open the remote control board remapper for {cfg.remote_boards} of /{cfg.robot_name}"
+            )
         return driver
 
     def _read_currents(self) -> tuple[bool, np.ndarray]:
@@ -240,8 +246,9 @@ class YarpBackend:
     def send(self, joint_ref_rad: np.ndarray, walk_goal: np.ndarray) -> None:
         q = np.asarray(joint_ref_rad, np.float64)
         w = np.asarray(walk_goal, np.float64)
-        if q.shape != (self.spec.n_joints,) or w.shape != (3,) or not (np.isfinite(q).all() and np.isfinite(w).all()):
-            raise BackendWriteError(f"refusing a command of shapes {q.shape}, {w.shape} or with non-finite values")
+        finite = np.isfinite(q).all() and np.isfinite(w).all()
+        if q.shape != (self.spec.n_joints,) or w.shape != (3,) or not finite:
+            raise BackendWriteError(f"refusing a command of shapes {q.shape}, {w.shape} or non-finite")
         goal = self._goal_out.prepare()
         goal.clear()
         for v in w:
