@@ -89,3 +89,35 @@ def contact_sheet(rows: list[tuple[str, list[np.ndarray]]], path: Path) -> Path:
     sheet.save(buf, format="PNG")
     write_bytes_atomic(Path(path), buf.getvalue())
     return Path(path)
+
+
+def behaviour_sheet(path: Path, *, seed: int = 0, image_size: int = 224, appearance: str = "train") -> Path:
+    """A PNG with one row per behaviour (scene seed ``seed + row``): head-camera frames before,
+    at and after the cue."""
+    from xbg.spec.behaviours import BEHAVIOURS
+
+    rows = []
+    for k, behaviour in enumerate(BEHAVIOURS):
+        # seed + k: the appearance is drawn first from the seed, so equal seeds look alike.
+        scene = Scene.sample(behaviour, seed + k, appearance=appearance)  # type: ignore[arg-type]
+        seg = scene.segments[0]
+        env = SimEnv(image_size=image_size)
+        obs = env.reset(scene)
+        expert = Expert(scene)
+        later = seg.release_s + 1.5 if seg.release_s else seg.cue_s + 3.0
+        if seg.walk_s:
+            later = seg.walk_start_s + 3.0
+        wanted = [1.0, seg.cue_s + 0.5, seg.cue_s + 2.0, min(later, scene.duration_s - 0.1)]
+        if behaviour in ("idle", "passerby"):
+            wanted = [scene.duration_s * f for f in (0.15, 0.4, 0.6, 0.85)]
+        frames_at = sorted({int(round(t * 30)) for t in wanted})
+        picked = []
+        for i in range(1, scene.n_frames):
+            obs = env.step(*expert.act(env))
+            if i in frames_at:
+                picked.append(obs.rgb)
+            if len(picked) == len(frames_at):
+                break
+        env.close()
+        rows.append((behaviour, picked))
+    return contact_sheet(rows, path)

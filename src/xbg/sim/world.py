@@ -114,6 +114,8 @@ def build_world_spec(config: WorldConfig) -> mujoco.MjSpec:
     frame = spec.worldbody.add_frame(pos=[2.0, 0, 0])
     for part in (spec, human):  # the same on both, or attaching warns of a conflict
         part.visual.quality.offsamples = 0
+        part.visual.quality.numslices = 14  # coarser capsules: fewer triangles for llvmpipe
+        part.visual.quality.numstacks = 8
         part.visual.global_.offwidth = 640
         part.visual.global_.offheight = 480
         part.visual.map.znear = 0.001  # times stat.extent (25 m): 2.5 cm, the box on the forearms is close
