@@ -120,14 +120,17 @@ def run(
     arm_request: Callable[[], bool] = lambda: False,
     clock: FakeClock | None = None,
 ) -> Trace:
-    """Run the real loop and gate against the fakes for ``ticks`` ticks; one command per tick."""
+    """Run the real loop and gate against the fakes for ``ticks`` ticks; one command per tick.
+
+    The deadline-guard thread is off here (it is tested on its own, deterministically), so
+    every write comes from the loop thread."""
     clock = clock or FakeClock(100.0)
     robot = FakeRobot(clock, q0_rad=q0_rad, obs_fault=obs_fault, write_fault=write_fault)
     policy = ScriptedPolicy(clock, script, slow_s=slow_s, boom=boom)
     policy.robot = robot
     gate = SafetyGate(SPEC, config)
     trace = Trace(report=LoopReport(), robot=robot, gate=gate)
-    trace.report = run_loop(robot, policy, gate, clock=clock, config=LoopConfig(max_ticks=ticks),
+    trace.report = run_loop(robot, policy, gate, clock=clock, config=LoopConfig(max_ticks=ticks, guard_deadline_s=None),
                             arm_request=arm_request, status=lambda s: None, on_command=trace.commands.append)
     return trace
 

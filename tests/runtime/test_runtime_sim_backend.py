@@ -133,6 +133,6 @@ def test_slow_tick_on_the_sim_is_not_a_dropped_frame(backend_factory) -> None:  
             pass
 
     modes: list[str] = []
-    run_loop(Stall(), runner, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=60),
+    run_loop(Stall(), runner, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=60, guard_deadline_s=None),
              status=lambda s: None, on_command=lambda c: modes.append(c.mode))
     assert modes[49] == "ACTIVE" and "ACTIVE" in modes[50:55] and runner.cached_frames == 46

@@ -164,6 +164,14 @@ class SafetyGate:
         self._write_failed = True
         return self._hold(("write_failed",))
 
+    def hold_command(self) -> Command | None:
+        """The HOLD command as of now (last safe joint targets, walking 0), without changing
+        any state: what a watchdog sends if this cycle never completes."""
+        if self._last_q is None:
+            return None
+        zero = np.zeros(self.spec.n_walk)
+        return Command(joint_ref_rad=self._last_q.copy(), walk_goal=zero, mode=HOLD, reasons=("deadline_guard",))
+
     def stop_command(self) -> Command | None:
         """The last command of a session: last safe joint targets, walking goal 0."""
         self._last_walk = np.zeros(self.spec.n_walk)

@@ -14,7 +14,8 @@ re-arms from the measured position when it returns True.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -22,6 +23,7 @@ import numpy as np
 
 from xbg.runtime.backend import Backend, Observation
 from xbg.runtime.clock import Clock, Pacer, PacerConfig
+from xbg.runtime.deadline_guard import DeadlineGuard
 from xbg.runtime.gate import Command, SafetyGate
 from xbg.runtime.recorder import SessionRecorder
 from xbg.runtime.runner import RunnerFrame
@@ -46,6 +48,9 @@ class LoopConfig:
     status_every_s: float = 1.0
     max_consecutive_overruns: int = 3
     """This many overrun ticks in a row -> HOLD (R-12)."""
+    guard_deadline_s: float | None = 0.100
+    """A tick still running after this long gets a HOLD sent by ``DeadlineGuard``'s thread
+    (hung inference); None disables the thread."""
 
 
 @dataclass(kw_only=True)
@@ -83,63 +88,94 @@ def run_loop(
     ever_armed = False
     start_s = clock.now_s()
     next_status_s = start_s + cfg.status_every_s
-    try:
-        while True:
-            if stop.requested:
-                report.stop_reason = stop.reason
-                break
-            if cfg.max_ticks is not None and report.ticks >= cfg.max_ticks:
-                report.stop_reason = "max_ticks"
-                break
-            if cfg.duration_s is not None and clock.now_s() - start_s >= cfg.duration_s:
-                report.stop_reason = "duration"
-                break
-            pacer.begin()
-            obs, faults = _read(backend, pacer)
-            # Ages are judged when the data is in hand, after the read itself took its time.
-            faults = gate.check_inputs(obs, clock.now_s()) + faults
-            if pacer.consecutive_overruns >= cfg.max_consecutive_overruns:
-                faults.append("overruns")
-            if obs is not None and not faults and not gate.armed and (not ever_armed or arm_request()):
+    guard = DeadlineGuard(backend, clock, deadline_s=cfg.guard_deadline_s or 0.0)
+    with guard if cfg.guard_deadline_s is not None else _no_guard():
+        try:
+            while True:
+                if stop.requested:
+                    report.stop_reason = stop.reason
+                    break
+                if cfg.max_ticks is not None and report.ticks >= cfg.max_ticks:
+                    report.stop_reason = "max_ticks"
+                    break
+                if cfg.duration_s is not None and clock.now_s() - start_s >= cfg.duration_s:
+                    report.stop_reason = "duration"
+                    break
+                guard.begin(pacer.begin(), gate.hold_command())
+                cmd, walk_sent, ever_armed = _tick(
+                    backend, policy, gate, pacer, guard, recorder, report, walk_sent, ever_armed, arm_request, cfg
+                )
+                guard.end()
+                if cmd is not None and on_command is not None:
+                    on_command(cmd)
+                report.modes[gate.mode] = report.modes.get(gate.mode, 0) + 1
+                report.ticks += 1
+                if clock.now_s() >= next_status_s:
+                    status(_status_line(clock.now_s() - start_s, pacer, gate))
+                    next_status_s += cfg.status_every_s
+                pacer.end()
+        finally:
+            guard.end()
+            final = gate.stop_command()
+            if final is not None:
+                _write(backend, gate, final, report, guard)
+            if recorder is not None:
+                if recorder.failures:
+                    report.counters_extra["recording_frame_failures"] = recorder.failures
                 try:
-                    gate.arm(obs.joint_pos_rad)
-                    ever_armed = True
-                except Exception as exc:  # e.g. NaN joints with input validation switched off
-                    log.warning("cannot arm at tick %d: %s", report.ticks, exc)
-                    faults.append("arm_failed")
-            proposal = None
-            if obs is not None and not faults and gate.armed:
-                proposal, policy_faults = _infer(policy, obs, walk_sent, pacer, recorder, report.ticks)
-                faults += policy_faults
-            with pacer.stage("gate"):
-                cmd = gate.step(now_s=clock.now_s(), proposal=proposal, faults=faults, inference_s=pacer.elapsed_s())
-            with pacer.stage("write"):
-                _write(backend, gate, cmd, report)
-            walk_sent = np.zeros(gate.spec.n_walk) if cmd is None else cmd.walk_goal
-            if cmd is not None and on_command is not None:
-                on_command(cmd)
-            report.modes[gate.mode] = report.modes.get(gate.mode, 0) + 1
-            report.ticks += 1
-            if clock.now_s() >= next_status_s:
-                status(_status_line(clock.now_s() - start_s, pacer, gate))
-                next_status_s += cfg.status_every_s
-            pacer.end()
-    finally:
-        final = gate.stop_command()
-        if final is not None:
-            _write(backend, gate, final, report)
-        if recorder is not None:
-            if recorder.failures:
-                report.counters_extra["recording_frame_failures"] = recorder.failures
-            try:
-                path = recorder.close(stop_reason=report.stop_reason or "exception")
-                report.episode = None if path is None else str(path)
-            except Exception:  # e.g. disk full: the episode is lost, the robot is already held
-                log.exception("could not finalise the recording")
-                report.counters_extra["recording_failed"] = 1
-        report.counters = {**dict(gate.counters), **report.counters_extra}
-        report.timing = pacer.summary()
+                    path = recorder.close(stop_reason=report.stop_reason or "exception")
+                    report.episode = None if path is None else str(path)
+                except Exception:  # e.g. disk full: the episode is lost, the robot is already held
+                    log.exception("could not finalise the recording")
+                    report.counters_extra["recording_failed"] = 1
+            if guard.fired:
+                report.counters_extra["deadline_guard_holds"] = guard.fired
+            report.counters = {**dict(gate.counters), **report.counters_extra}
+            report.timing = pacer.summary()
     return report
+
+
+def _tick(
+    backend: Backend,
+    policy: Policy,
+    gate: SafetyGate,
+    pacer: Pacer,
+    guard: DeadlineGuard,
+    recorder: SessionRecorder | None,
+    report: LoopReport,
+    walk_sent: np.ndarray,
+    ever_armed: bool,
+    arm_request: Callable[[], bool],
+    cfg: LoopConfig,
+) -> tuple[Command | None, np.ndarray, bool]:
+    """One tick: read, watchdog, (arm), policy, gate, write. Returns (command, walk sent, armed)."""
+    clock = pacer.clock
+    obs, faults = _read(backend, pacer)
+    # Ages are judged when the data is in hand, after the read itself took its time.
+    faults = gate.check_inputs(obs, clock.now_s()) + faults
+    if pacer.consecutive_overruns >= cfg.max_consecutive_overruns:
+        faults.append("overruns")
+    if obs is not None and not faults and not gate.armed and (not ever_armed or arm_request()):
+        try:
+            gate.arm(obs.joint_pos_rad)
+            ever_armed = True
+        except Exception as exc:  # e.g. NaN joints with input validation switched off
+            log.warning("cannot arm at tick %d: %s", report.ticks, exc)
+            faults.append("arm_failed")
+    proposal = None
+    if obs is not None and not faults and gate.armed:
+        proposal, policy_faults = _infer(policy, obs, walk_sent, pacer, recorder, report.ticks)
+        faults += policy_faults
+    with pacer.stage("gate"):
+        cmd = gate.step(now_s=clock.now_s(), proposal=proposal, faults=faults, inference_s=pacer.elapsed_s())
+    with pacer.stage("write"):
+        _write(backend, gate, cmd, report, guard)
+    return cmd, (np.zeros(gate.spec.n_walk) if cmd is None else cmd.walk_goal), ever_armed
+
+
+@contextmanager
+def _no_guard() -> Iterator[None]:
+    yield
 
 
 def _read(backend: Backend, pacer: Pacer) -> tuple[Observation | None, list[str]]:
@@ -175,9 +211,14 @@ def _infer(
     return proposal, []
 
 
-def _write(backend: Backend, gate: SafetyGate, cmd: Command | None, report: LoopReport) -> None:
+def _write(backend: Backend, gate: SafetyGate, cmd: Command | None, report: LoopReport, guard: DeadlineGuard) -> None:
     if cmd is None:
         return
+    with guard.write_lock:
+        _send(backend, gate, cmd, report)
+
+
+def _send(backend: Backend, gate: SafetyGate, cmd: Command, report: LoopReport) -> None:
     try:
         backend.send(cmd.joint_ref_rad, cmd.walk_goal)
         gate.write_ok()
