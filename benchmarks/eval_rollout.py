@@ -1,0 +1,78 @@
+"""Closed-loop evaluation speed: simulated seconds per wall second of one trial.
+
+Measured in one run, on the same scenes (handwave and idle, seeds 900000000 and 905000000):
+
+* ``oracle``: the simulator and its scripted expert alone, rendering the head camera at
+  96 px (the baseline: what a trial costs without a network);
+* ``checkpoint``: the ``small`` preset (96 px, random weights: speed does not depend on them)
+  through the runtime's ``PolicyRunner`` + ``SafetyGate``, one torch thread.
+
+The ratio says how much the network adds to a trial; ``realtime_factor`` > 1 means a trial
+runs faster than the 30 Hz wall clock. The last line is one JSON object.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from xbg.dataset.stats import NormStats  # noqa: E402
+from xbg.evaluate.checkpoint_policy import CheckpointPolicy  # noqa: E402
+from xbg.evaluate.rollout import EvalConfig, eval_seed, run_trial  # noqa: E402
+from xbg.evaluate.sim_adapter import OraclePolicy, SimAdapter  # noqa: E402
+from xbg.model.checkpoint import save_checkpoint  # noqa: E402
+from xbg.model.config import model_preset  # noqa: E402
+from xbg.model.xbg_net import XBGNet  # noqa: E402
+from xbg.spec.robot import ICUB_SIM  # noqa: E402
+
+SCENES = (("handwave", eval_seed("handwave", 0)), ("idle", eval_seed("idle", 0)))
+
+
+def _small_checkpoint(root: Path) -> Path:
+    torch.manual_seed(0)
+    model = XBGNet(model_preset("small"))
+    n = ICUB_SIM.state_dim
+    stats = NormStats(names=ICUB_SIM.state_names, mean=np.zeros(n), std=np.ones(n), n_frames=1, episodes=("none",))
+    return save_checkpoint(root / "small", model, stats=stats, spec=ICUB_SIM, epoch=0, train_episodes=[],
+                           val_episodes=[], summary={})  # fmt: skip
+
+
+def _measure(sim: SimAdapter, policy: object) -> dict[str, float]:
+    sim_s = wall_s = 0.0
+    for behaviour, seed in SCENES:
+        t0 = time.perf_counter()
+        result = run_trial(sim, policy, behaviour=behaviour, seed=seed, config=EvalConfig(trials=1, thumbnails=0))  # type: ignore[arg-type]
+        wall_s += time.perf_counter() - t0
+        sim_s += result.duration_s
+    return {"sim_s": round(sim_s, 2), "wall_s": round(wall_s, 2), "realtime_factor": round(sim_s / wall_s, 3)}
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    sim = SimAdapter(ICUB_SIM, image_size=96)
+    sim.reset(sim.scene("idle", 0, "heldout"))  # compile the world and open the GL context once
+    with tempfile.TemporaryDirectory() as tmp:
+        policy = CheckpointPolicy(_small_checkpoint(Path(tmp)), ICUB_SIM)
+        oracle = _measure(sim, OraclePolicy(ICUB_SIM))
+        network = _measure(sim, policy)
+    result = {
+        "benchmark": "eval_rollout",
+        "torch_threads": 1,
+        "image_px": 96,
+        "oracle": oracle,
+        "checkpoint_small": network,
+        "checkpoint_over_oracle_wall": round(network["wall_s"] / oracle["wall_s"], 3),
+    }
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
