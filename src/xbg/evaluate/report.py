@@ -104,4 +104,6 @@ def write_report(out_dir: Path, report: dict[str, Any], trials: Sequence[TrialRe
     html_path = out_dir / "eval_report.html"
     write_json_atomic(json_path, report)
     write_bytes_atomic(html_path, render_html(report, trials).encode("utf-8"))
+    for path in (json_path, html_path):
+        path.chmod(0o644)  # the temp file behind the atomic write is private (0600)
     return json_path, html_path
