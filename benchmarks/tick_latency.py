@@ -14,6 +14,8 @@ The network has random weights (latency does not depend on their values) at the 
 shapes (``model_preset("paper")``: 224 px, hidden 512, 18.4 M parameters). FLOPs per tick
 come from ``torch.utils.flop_counter`` (multiply-add = 2 FLOPs). The last line is one JSON
 object. Targets (issue 5): cached p99 <= 33 ms per tick and >= 15x faster than recompute.
+One torch thread by default (``xbg run``'s default): on this shared 2-core CPU two OpenMP
+threads spin against the other processes and were several times slower (``--threads 2``).
 """
 
 from __future__ import annotations
@@ -133,7 +135,8 @@ def main() -> None:
     parser.add_argument("--recompute-ticks", type=int, default=6, help="timed reference ticks per precision")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
     parser.add_argument("--no-channels-last", action="store_true", help="keep NCHW layout (for comparison)")
-    parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
+    parser.add_argument("--threads", type=int, default=1,
+                        help="torch CPU threads (default 1, as xbg run; 0: torch's choice)")  # fmt: skip
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)

@@ -40,6 +40,9 @@ class SessionConfig:
     episode_id: str | None = None
     device: str = "cpu"
     bf16: bool = False
+    torch_threads: int | None = 1
+    """Intra-op threads for the network. 1 by default: on a shared 2-core CPU, 2 OpenMP
+    threads made ticks ~8x slower (benchmarks/tick_latency.py); None keeps torch's choice."""
     loop: LoopConfig = field(default_factory=LoopConfig)
     gate: GateConfig = field(default_factory=GateConfig)
     yarp: YarpConfig = field(default_factory=YarpConfig)
@@ -76,6 +79,10 @@ def run_session(
     """Load, connect, run until stopped; the recorder (if any) is finalised on every exit."""
     clock = clock or MonotonicClock()
     spec = robot_spec(config.robot_name)
+    if config.torch_threads is not None:
+        import torch
+
+        torch.set_num_threads(config.torch_threads)
     runner = PolicyRunner.from_checkpoint(config.checkpoint, spec=spec,
                                           config=RunnerConfig(device=config.device, bf16=config.bf16))  # fmt: skip
     gate = SafetyGate(spec, config.gate)
