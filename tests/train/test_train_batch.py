@@ -1,0 +1,38 @@
+"""Batch preparation (uint8 -> [0, 1], resize on the device) and the output groups."""
+
+from __future__ import annotations
+
+import torch
+
+from xbg.spec.robot import ERGOCUB
+from xbg.train.batch import to_model_inputs
+from xbg.train.groups import output_groups
+
+
+def _batch(size: int) -> dict[str, torch.Tensor]:
+    return {
+        "rgb": torch.full((2, 3, 3, size, size), 255, dtype=torch.uint8),
+        "depth": torch.full((2, 3, 1, size, size), 0.5),
+        "state": torch.zeros(2, 3, 32), "target": torch.zeros(2, 24),
+        "frames": torch.zeros(2, 3, dtype=torch.int64), "episode": torch.zeros(2, dtype=torch.int64),
+    }  # fmt: skip
+
+
+def test_same_size_is_only_converted() -> None:
+    out = to_model_inputs(_batch(32), device=torch.device("cpu"), image_size=32)
+    assert out["rgb"].dtype == torch.float32 and torch.all(out["rgb"] == 1.0)
+    assert torch.equal(out["depth"], _batch(32)["depth"])
+
+
+def test_other_size_is_resized_keeping_values() -> None:
+    out = to_model_inputs(_batch(32), device=torch.device("cpu"), image_size=64)
+    assert out["rgb"].shape == (2, 3, 3, 64, 64) and out["depth"].shape == (2, 3, 1, 64, 64)
+    # A constant image stays constant through an antialiased bilinear resize.
+    assert torch.allclose(out["rgb"], torch.ones(1)) and torch.allclose(out["depth"], torch.full((1,), 0.5))
+
+
+def test_output_groups_partition_the_targets() -> None:
+    groups = output_groups(ERGOCUB)
+    assert {k: len(v) for k, v in groups.items()} == {"arms": 14, "head_torso": 7, "walk": 3}
+    assert sorted(i for idx in groups.values() for i in idx) == list(range(ERGOCUB.target_dim))
+    assert all(ERGOCUB.target_names[i].startswith("walk/") for i in groups["walk"])
