@@ -4,7 +4,8 @@ One owner of time (``Pacer``), one gate, one policy, one backend. Nothing raised
 backend or the policy escapes a tick (R-13): a failed read HOLDs, a failed inference HOLDs
 the same cycle, a failed write HOLDs every part. The loop ends on the stop flag (signals),
 on ``duration_s`` or ``max_ticks``, and always finishes by sending zero walk + HOLD and
-finalising the recorder (R-14).
+finalising the recorder (R-14). A tick that hangs (a forward pass that never returns) is
+covered by ``DeadlineGuard``'s thread, which sends the HOLD command while it hangs.
 
 Arming: the gate is armed on the first tick with valid, fresh inputs (starting ``xbg run``
 is the operator's arm action); after a disarm, ``arm_request()`` is polled each tick and
@@ -190,8 +191,9 @@ def _read(backend: Backend, pacer: Pacer) -> tuple[Observation | None, list[str]
 def _infer(
     policy: Policy, obs: Observation, walk_sent: np.ndarray, pacer: Pacer, recorder: SessionRecorder | None, tick: int
 ) -> tuple[np.ndarray | None, list[str]]:
+    frame_time_s = obs.camera_stamp_s if obs.frame_time_s is None else obs.frame_time_s
     frame = RunnerFrame(
-        time_s=obs.camera_stamp_s if obs.frame_time_s is None else obs.frame_time_s, rgb=obs.rgb, depth_mm=obs.depth_mm, motor_current=obs.motor_current,
+        time_s=frame_time_s, rgb=obs.rgb, depth_mm=obs.depth_mm, motor_current=obs.motor_current,
         joint_pos_rad=obs.joint_pos_rad, walk_goal=walk_sent,
     )  # fmt: skip
     try:
