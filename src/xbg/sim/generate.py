@@ -11,6 +11,7 @@ its own EGL context), each writing whole episodes atomically.
 from __future__ import annotations
 
 import multiprocessing
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -153,6 +154,8 @@ def generate(config: GenerateConfig) -> list[dict[str, Any]]:
     todo = [j for j in jobs(config) if not (Path(root) / "episodes" / j.episode_id).exists()]
     args = [(str(root), j, config.image_size, config.appearance) for j in todo]
     results: list[dict[str, Any]] = []
+    # A thread lock: tqdm's default multiprocessing lock leaks a semaphore with "spawn" pools.
+    tqdm.set_lock(threading.RLock())
     bar = tqdm(total=len(args), unit="episode", disable=not progress)
     if config.workers == 1:
         for a in args:
