@@ -93,7 +93,7 @@ class HumanPuppet:
         data.qpos[self.human_qpos] = self.model.qpos0[self.human_qpos]
         self._pose_root(data, walking=False)
         # Rest posture: arms hanging, solved once from the T-pose, then the IK's preferred pose.
-        rest = self._rest_targets(0.0, walking=False)
+        rest = self._rest_targets(walking=False)
         for _ in range(10):
             solve_site_positions(self.model, data, self.palms, rest, self.chain, q_pref_rad=self.model.qpos0[self.chain.qpos_adr],
                                  config=IkConfig(iterations=5, posture_weight=0.002))  # fmt: skip
@@ -138,7 +138,8 @@ class HumanPuppet:
     def _carry_point(self) -> np.ndarray:
         return self._human_point(0.34 * self.scale, 0.0, 0.98 * self.scale)
 
-    def _rest_targets(self, swing: float, *, walking: bool) -> np.ndarray:
+    def _rest_targets(self, *, walking: bool) -> np.ndarray:
+        """(2, 3) world targets of [right, left] palm: hanging by the hips, swinging when walking."""
         s = self.scale
         a = 0.08 * np.sin(self.gait_phase) if walking else 0.0
         return np.stack([self._human_point(0.06 * s - a, -0.2 * s, 0.8 * s), self._human_point(0.06 * s + a, 0.2 * s, 0.8 * s)])
@@ -233,7 +234,7 @@ class HumanPuppet:
 
     def _pose_arms(self, data: mujoco.MjData, seg: Segment, t: float, robot_pose: np.ndarray, *, walking: bool) -> None:
         s = self.scale
-        rest = self._rest_targets(0.0, walking=walking)
+        rest = self._rest_targets(walking=walking)
         targets = rest.copy()
         if seg.behaviour == "handwave" and t >= seg.cue_s:
             e = t - seg.cue_s

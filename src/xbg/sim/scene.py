@@ -41,6 +41,9 @@ class Segment:
     """One behaviour of the human, from ``start_s`` for ``duration_s`` seconds.
 
     Unused fields for a behaviour keep their defaults. ``hand`` is "left", "right" or "both".
+    Times are absolute (episode seconds): ``cue_s`` the request, ``release_s`` / ``takeback_s``
+    the payload hand-over and take-back (0 = none), ``beckon_s`` / ``walk_start_s`` the beckon
+    and the walk-away of the walking behaviours (``walk_s`` seconds at ``walk_speed_m_s``).
     Human positions ``start_xy_m`` / ``stand_xy_m`` are where the person starts and where it
     stops to interact; ``None`` start = wherever the previous segment left it.
     """
