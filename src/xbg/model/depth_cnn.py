@@ -1,7 +1,8 @@
 """Depth branch: the reference's depth CNN "v3" (xbg-reference.md §4.2).
 
 Seven 3x3 convolutions (stride 1, padding 1, bias), ReLU after every conv, 2x2 max-pool
-after the ReLU of convs 2, 4, 5, 6 and 7, so the map shrinks by 32:
+after the ReLU of convs 2, 4, 5, 6 and 7 (computed as pool then ReLU: identical), so the map
+shrinks by 32:
 (N, 1, 224, 224) depth in [0, 1] (4 m clamp) -> (N, 256, 7, 7). 581,600 parameters with
 the paper's channels (32, 32, 64, 64, 128, 128, 256).
 """
@@ -25,9 +26,14 @@ class DepthCNN(nn.Module):
         layers: list[nn.Module] = []
         c_in = 1
         for i, c_out in enumerate(channels):
-            layers += [nn.Conv2d(c_in, c_out, 3, 1, padding=1), nn.ReLU(inplace=True)]
+            layers.append(nn.Conv2d(c_in, c_out, 3, 1, padding=1))
+            # ReLU and max-pool commute exactly (ReLU is monotonic), so the pool runs first and
+            # the ReLU, forward and backward, touches a 4x smaller map: the same function and
+            # gradients as the reference's conv -> ReLU -> pool, ~10 % less step time on CPU.
             if i in POOL_AFTER:
-                layers.append(nn.MaxPool2d(2, 2))
+                layers += [nn.MaxPool2d(2, 2), nn.ReLU(inplace=True)]
+            else:
+                layers.append(nn.ReLU(inplace=True))
             c_in = c_out
         self.layers = nn.Sequential(*layers)
         self.out_channels = channels[-1]

@@ -1,0 +1,40 @@
+"""Depth CNN v3: parameter count, output shape, and exact equality with the reference order
+conv -> ReLU -> pool (the module pools before the ReLU, which commutes)."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from xbg.model.depth_cnn import POOL_AFTER, DepthCNN
+
+
+def _reference_order(model: DepthCNN) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    convs = [m for m in model.layers if isinstance(m, nn.Conv2d)]
+    for i, conv in enumerate(convs):
+        layers += [conv, nn.ReLU()]
+        if i in POOL_AFTER:
+            layers.append(nn.MaxPool2d(2, 2))
+    return nn.Sequential(*layers)
+
+
+def test_parameter_count_and_shape() -> None:
+    model = DepthCNN()
+    assert sum(p.numel() for p in model.parameters()) == 581_600
+    with torch.no_grad():
+        assert model(torch.rand(1, 1, 224, 224)).shape == (1, 256, 7, 7)
+
+
+def test_same_outputs_and_gradients_as_conv_relu_pool() -> None:
+    torch.manual_seed(0)
+    model = DepthCNN((4, 4, 8, 8, 8, 8, 16))
+    reference = _reference_order(model)
+    x = torch.rand(2, 1, 64, 64)
+    out = model(x)
+    out_ref = reference(x)
+    assert torch.equal(out, out_ref)
+    g = torch.randn_like(out)
+    grads = torch.autograd.grad(out, list(model.parameters()), g)
+    grads_ref = torch.autograd.grad(out_ref, list(model.parameters()), g)
+    assert all(torch.equal(a, b) for a, b in zip(grads, grads_ref, strict=True))
