@@ -5,9 +5,10 @@ the variants interleaved round robin so that a shared CPU's load affects them al
 - reference: a straightforward re-implementation of the authors' step: per window, decode
   its 16 RGB + 16 depth PNGs with PIL (224 px, already resized: cheaper than the reference's
   640x480 decode + resize, so this favours the baseline) and convert to float; the frozen
-  YOLOv8n recomputed every step with BatchNorm in train mode; fp32; Adam.
-- xbg fp32 / bf16: uint8 windows converted on the device, BN eval, channels_last,
-  backbone recomputed, fp32 or bf16 autocast.
+  YOLOv8n recomputed every step with BatchNorm in train mode; depth CNN in the reference's
+  conv -> ReLU -> pool order; NCHW; fp32; Adam.
+- xbg fp32 / bf16: uint8 windows converted on the device, BN eval, channels_last, depth CNN
+  pooling before its ReLUs (exactly equivalent), backbone recomputed, fp32 or bf16 autocast.
 - xbg bf16 + feature cache: backbone features taken from the cache (the steady state when
   augmentation is off) plus the amortised cost of computing each frame's features once: a
   frame is used by 16 windows x 3 phases = 48 windows, so 1/48 of a backbone pass over the
@@ -34,6 +35,7 @@ from PIL import Image
 
 from xbg.model.backbone import BackboneConfig
 from xbg.model.config import model_preset
+from xbg.model.depth_cnn import POOL_AFTER
 from xbg.model.xbg_net import XBGNet
 
 FRAME_REUSE = 48  # windows that contain a given frame: 16 steps x 3 phases
@@ -118,6 +120,13 @@ def main() -> None:
     steps: dict[str, Callable[[], None]] = {}
     if not args.skip_reference:
         ref, ref_opt = make_model("train")
+        # The reference's layer order conv -> ReLU -> pool (xbg pools first; same function).
+        assert ref.depth_cnn is not None
+        convs = [m for m in ref.depth_cnn.layers if isinstance(m, torch.nn.Conv2d)]
+        ref.depth_cnn.layers = torch.nn.Sequential(*[
+            layer for i, conv in enumerate(convs)
+            for layer in ([conv, torch.nn.ReLU(inplace=True)] + ([torch.nn.MaxPool2d(2, 2)] if i in POOL_AFTER else []))
+        ])
 
         def reference_step() -> None:
             windows = [decode_window(r, d) for r, d in pngs]
