@@ -4,7 +4,8 @@ checkpoints. One function for every variant (rgbd / rgb / depth) and preset.
 Single process: ``xbg train --config configs/paper.yaml``. Several GPUs (DDP, one process per
 GPU, ``DistributedSampler`` with ``set_epoch``):
 ``torchrun --standalone --nproc_per_node=2 -m xbg.cli.main train --config configs/paper.yaml``.
-The batch size is per process; rank 0 validates and writes every file.
+The batch size is per process; rank 0 validates and writes every file (its ``train_loss`` is
+the mean over its own shard). Checked on CPU with the gloo backend and 2 processes.
 """
 
 from __future__ import annotations
