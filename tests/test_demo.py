@@ -1,4 +1,8 @@
-"""The one-command demo end to end at toy size: 2 episodes -> 2 training steps -> 1 trial."""
+"""The one-command demo end to end at toy size: 2 episodes -> 2 training steps -> 1 trial.
+
+Idle scenes (9 s, the shortest) keep it fast; what is checked is that every stage runs and
+hands its product to the next.
+"""
 
 from __future__ import annotations
 
@@ -10,9 +14,9 @@ import pytest
 from xbg.demo import PAPER_COMMANDS, DemoConfig, run_demo
 
 TINY = DemoConfig(
-    train_behaviours=("handwave",), episodes_per_behaviour=2, image_size=32, epochs=1, batch_size=4, max_steps=2,
+    train_behaviours=("idle",), episodes_per_behaviour=2, image_size=32, epochs=1, batch_size=4, max_steps=2,
     model_overrides={"hidden": 16, "depth_channels": (4, 4, 4, 4, 4, 4, 8)},
-    eval_behaviours=("handwave",), trials=1, workers=1, progress=False,
+    eval_behaviours=("idle",), trials=1, workers=1, progress=False,
 )  # fmt: skip
 
 
@@ -25,7 +29,7 @@ def test_demo_runs_end_to_end(tmp_path: Path) -> None:
     summary = json.loads((tmp_path / "demo_summary.json").read_text())
     assert set(summary["wall_time_s"]) == {"generate", "train", "eval", "total"}
     report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
-    assert report["behaviours"]["handwave"]["trials"] == 1
+    assert report["behaviours"]["idle"]["trials"] == 1
     assert report["config"]["evaluation"]["appearance"] == "heldout"
     assert (tmp_path / "eval" / "eval_report.html").read_text().startswith("<!DOCTYPE html>")
     assert len(list((tmp_path / "dataset" / "episodes").iterdir())) == 2
