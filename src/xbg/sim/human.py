@@ -93,11 +93,20 @@ class HumanPuppet:
         data.qpos[self.human_qpos] = self.model.qpos0[self.human_qpos]
         self._pose_root(data, walking=False)
         # Rest posture: arms hanging, solved once from the T-pose, then the IK's preferred pose.
+        n = len(SPINE)
+        c = self.chain
+        self.arm_chain = IkChain(qpos_adr=c.qpos_adr[n:], dof_adr=c.dof_adr[n:], lo_rad=c.lo_rad[n:], hi_rad=c.hi_rad[n:],
+                                 stiffness=c.stiffness[n:])  # fmt: skip
+        # Rest posture: arms hanging, solved once from the T-pose; its arm configuration (with
+        # an upright spine) is the IK's preferred pose afterwards. Solving from the T-pose with
+        # the whole chain lands in an arm configuration from which the reaches converge.
         rest = self._rest_targets(walking=False)
         for _ in range(10):
-            solve_site_positions(self.model, data, self.palms, rest, self.chain, q_pref_rad=self.model.qpos0[self.chain.qpos_adr],
+            solve_site_positions(self.model, data, self.palms, rest, c, q_pref_rad=self.model.qpos0[c.qpos_adr],
                                  config=IkConfig(iterations=5, posture_weight=0.002))  # fmt: skip
-        self.q_pref = data.qpos[self.chain.qpos_adr].copy()
+        self.q_pref = data.qpos[c.qpos_adr].copy()
+        self.q_pref[:n] = 0.0
+        data.qpos[c.qpos_adr[:n]] = 0.0
         if first.uses_payload:
             self._grab_box(data, self._carry_point())
         else:
@@ -142,7 +151,8 @@ class HumanPuppet:
         """(2, 3) world targets of [right, left] palm: hanging by the hips, swinging when walking."""
         s = self.scale
         a = 0.08 * np.sin(self.gait_phase) if walking else 0.0
-        return np.stack([self._human_point(0.06 * s - a, -0.2 * s, 0.8 * s), self._human_point(0.06 * s + a, 0.2 * s, 0.8 * s)])
+        # Hands by the hips, elbows slightly bent (a straight arm would reach 0.80 * s).
+        return np.stack([self._human_point(0.1 * s - a, -0.2 * s, 0.86 * s), self._human_point(0.1 * s + a, 0.2 * s, 0.86 * s)])
 
     # -- per tick ------------------------------------------------------------------------------
     def update(self, data: mujoco.MjData, time_s: float, robot_pose: np.ndarray) -> HumanState:
@@ -259,7 +269,19 @@ class HumanPuppet:
             targets[0] = rest[0] + w * (beckon - rest[0])
         if seg.uses_payload:
             targets = self._payload(data, seg, t, robot_pose, targets)
-        solve_site_positions(self.model, data, self.palms, targets, self.chain, q_pref_rad=self.q_pref, config=self.ik_config)
+        # The spine bends only for the close reaches (hand or box to the robot); otherwise it
+        # straightens and the arms alone follow the gesture, so the posture stays natural.
+        reach = (seg.behaviour == "handshake" and t >= seg.cue_s) or (
+            seg.uses_payload and (self.box_held or t < seg.release_s + 1.0 or 0 < seg.takeback_s <= t)
+        )
+        n_spine = len(SPINE)
+        if reach:
+            solve_site_positions(self.model, data, self.palms, targets, self.chain, q_pref_rad=self.q_pref, config=self.ik_config)
+        else:
+            spine = self.chain.qpos_adr[:n_spine]
+            data.qpos[spine] = 0.85 * data.qpos[spine] + 0.15 * self.q_pref[:n_spine]
+            solve_site_positions(self.model, data, self.palms, targets, self.arm_chain, q_pref_rad=self.q_pref[n_spine:],
+                                 config=self.ik_config)  # fmt: skip
 
     def _payload(self, data: mujoco.MjData, seg: Segment, t: float, robot_pose: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """Carry, offer, release and (payload_reception) take back the box; returns palm targets."""
