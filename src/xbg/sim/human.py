@@ -9,6 +9,7 @@ of a request is fixed by the scene, so a late robot fails. Human frame: forward,
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import mujoco
@@ -67,6 +68,11 @@ class HumanPuppet:
             model, [HUMAN_PREFIX + j for j in SPINE] + _arm_joints("r") + _arm_joints("l"),
             stiffness={"back": 10.0, "thorax": 10.0, "clavicle": 5.0},
         )  # the spine and clavicles bend only when the arms cannot reach
+        # The CMU humerus ranges (set for its physics) keep the left hand below the head; the
+        # puppet is kinematic and the posture pull keeps the arms natural, so they are opened.
+        humerus = np.array(["humerus" in model.joint(int(j)).name for j in self._joint_ids(model)])
+        self.chain = dataclasses.replace(self.chain, lo_rad=np.where(humerus, -np.pi, self.chain.lo_rad),
+                                         hi_rad=np.where(humerus, np.pi, self.chain.hi_rad))  # fmt: skip
         self.palms = [model.site(HUMAN_PREFIX + "rpalm").id, model.site(HUMAN_PREFIX + "lpalm").id]
         self.q = {name: int(model.joint(HUMAN_PREFIX + name).qposadr[0]) for name in (
             "lfemurrx", "rfemurrx", "ltibiarx", "rtibiarx", "upperneckry", "headry", "lowerbackrx")}  # fmt: skip
@@ -75,6 +81,11 @@ class HumanPuppet:
         self.payload_adr = int(model.joint("payload").qposadr[0])
         self.ik_config = IkConfig(iterations=4, posture_weight=0.005)
         self.q_pref = np.zeros(len(self.chain.qpos_adr))
+
+    def _joint_ids(self, model: mujoco.MjModel) -> list[int]:
+        """Joint ids of the IK chain, in chain order."""
+        by_adr = {int(model.jnt_qposadr[j]): j for j in range(model.njnt)}
+        return [by_adr[int(a)] for a in self.chain.qpos_adr]
 
     # -- setup ---------------------------------------------------------------------------------
     def reset(self, data: mujoco.MjData, robot_pose: np.ndarray) -> None:
@@ -95,8 +106,6 @@ class HumanPuppet:
         # Rest posture: arms hanging, solved once from the T-pose, then the IK's preferred pose.
         n = len(SPINE)
         c = self.chain
-        self.arm_chain = IkChain(qpos_adr=c.qpos_adr[n:], dof_adr=c.dof_adr[n:], lo_rad=c.lo_rad[n:], hi_rad=c.hi_rad[n:],
-                                 stiffness=c.stiffness[n:])  # fmt: skip
         # Rest posture: arms hanging, solved once from the T-pose; its arm configuration (with
         # an upright spine) is the IK's preferred pose afterwards. Solving from the T-pose with
         # the whole chain lands in an arm configuration from which the reaches converge.
@@ -269,19 +278,9 @@ class HumanPuppet:
             targets[0] = rest[0] + w * (beckon - rest[0])
         if seg.uses_payload:
             targets = self._payload(data, seg, t, robot_pose, targets)
-        # The spine bends only for the close reaches (hand or box to the robot); otherwise it
-        # straightens and the arms alone follow the gesture, so the posture stays natural.
-        reach = (seg.behaviour == "handshake" and t >= seg.cue_s) or (
-            seg.uses_payload and (self.box_held or t < seg.release_s + 1.0 or 0 < seg.takeback_s <= t)
-        )
-        n_spine = len(SPINE)
-        if reach:
-            solve_site_positions(self.model, data, self.palms, targets, self.chain, q_pref_rad=self.q_pref, config=self.ik_config)
-        else:
-            spine = self.chain.qpos_adr[:n_spine]
-            data.qpos[spine] = 0.85 * data.qpos[spine] + 0.15 * self.q_pref[:n_spine]
-            solve_site_positions(self.model, data, self.palms, targets, self.arm_chain, q_pref_rad=self.q_pref[n_spine:],
-                                 config=self.ik_config)  # fmt: skip
+        # The whole chain, spine included: its preferred pose is upright and stiff (see the
+        # chain's stiffness), so it bends only when the arms alone cannot reach.
+        solve_site_positions(self.model, data, self.palms, targets, self.chain, q_pref_rad=self.q_pref, config=self.ik_config)
 
     def _payload(self, data: mujoco.MjData, seg: Segment, t: float, robot_pose: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """Carry, offer, release and (payload_reception) take back the box; returns palm targets."""

@@ -1,0 +1,49 @@
+"""The scripted human really performs its gestures (the policy has to see them)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from xbg.sim.env import SimEnv, rest_pose_rad
+from xbg.sim.human import SHAKE_POINT_ROBOT_M
+from xbg.sim.scene import Scene
+
+
+def _run(behaviour: str, seed: int, until_s: float) -> tuple[SimEnv, Scene]:
+    scene = Scene.sample(behaviour, seed)
+    env = SimEnv(scene, render=False)
+    env.reset()
+    for _ in range(int(until_s * 30)):
+        env.step(rest_pose_rad(), np.zeros(3))
+    return env, scene
+
+
+def test_waving_hand_rises_above_the_head_and_oscillates() -> None:
+    for seed in (0, 1, 2):
+        scene = Scene.sample("handwave", seed)
+        seg = scene.segments[0]
+        env, _ = _run("handwave", seed, seg.cue_s + seg.gesture_s)
+        log = env.trial_log()
+        during = log.window(seg.cue_s + 1.0, seg.cue_s + seg.gesture_s)
+        top = log.human_palm[during, :, 2].max(axis=1)
+        assert np.all(top > 1.4 * scene.appearance.human_scale), (seed, top.min())
+        side = 0 if seg.hand in ("right", "both") else 1
+        lateral = log.human_palm[during, side, 1]
+        assert np.ptp(lateral) > 0.1  # side to side
+
+
+def test_handshake_hand_reaches_the_meeting_point() -> None:
+    scene = Scene.sample("handshake", 3)
+    seg = scene.segments[0]
+    env, _ = _run("handshake", 3, seg.cue_s + 2.0)
+    palm = env.trial_log().human_palm[-1, 0]
+    assert np.linalg.norm(palm - np.asarray(SHAKE_POINT_ROBOT_M)) < 0.05
+
+
+def test_person_walks_away_from_the_robot() -> None:
+    scene = Scene.sample("walk", 4)
+    seg = scene.segments[0]
+    env, _ = _run("walk", 4, seg.walk_start_s + 0.8 + seg.walk_s)
+    log = env.trial_log()
+    start = np.linalg.norm(log.human_xy[log.window(seg.walk_start_s, seg.walk_start_s + 0.1)][0])
+    assert np.linalg.norm(log.human_xy[-1]) > start + 0.8 * seg.walk_speed_m_s * seg.walk_s
