@@ -20,7 +20,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     g.add_argument("--format", choices=("zarr", "blf"), default="zarr", help="episode dataset, or robot-logger .mat + PNG")
     g.set_defaults(func=run_generate)
     v = cmds.add_parser("view", help="render head camera + third-person view of the expert in one scene")
-    v.add_argument("out", metavar="OUT_VIDEO", help=".gif (pillow) or .mp4 (needs PyAV)")
+    v.add_argument("out", metavar="OUT_VIDEO", help=".gif (pillow), .mp4 (needs PyAV), or .png: head-camera frames of every behaviour")
     v.add_argument("--behaviour", default="handwave", help="a behaviour name or 'sequence'")
     v.add_argument("--seed", type=int, default=0)
     v.add_argument("--appearance", choices=("train", "heldout"), default="train")
@@ -65,6 +65,11 @@ def run_view(args: argparse.Namespace) -> int:
     from xbg.sim.scene import Scene
     from xbg.sim.view import render_episode, write_video
 
+    if Path(args.out).suffix == ".png":
+        from xbg.sim.view import behaviour_sheet
+
+        print(f"wrote {behaviour_sheet(Path(args.out), seed=args.seed, image_size=args.image_size, appearance=args.appearance)}")
+        return 0
     scene = Scene.sample(args.behaviour, args.seed, appearance=args.appearance)
     frames = render_episode(scene, image_size=args.image_size, every=args.every)
     path = write_video(frames, Path(args.out), fps=30.0 / args.every)
