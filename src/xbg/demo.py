@@ -50,11 +50,12 @@ class DemoConfig:
     image_size: int = 96
     epochs: int = 1
     batch_size: int = 16
-    max_steps: int | None = 400
-    """~0.8 epoch of 28 episodes: measured ~2 s per step of 16 windows on the shared 2-core CPU."""
+    max_steps: int | None = None
+    """One epoch of 28 episodes is 465 steps of 16 windows: measured 1.1 s (idle CPU, warm
+    feature cache) to 7 s (CPU shared with four other jobs) per step on 2 cores."""
     model_overrides: dict[str, Any] = field(default_factory=dict)
     eval_behaviours: tuple[str, ...] = BEHAVIOURS
-    trials: int = 4
+    trials: int = 3
     seed: int = 0
     workers: int = 2
     eval_threads: int = 1

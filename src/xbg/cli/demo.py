@@ -9,9 +9,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p = sub.add_parser("demo", help="run the whole system on its embedded default (<= 30 min on 2 CPU cores)")
     p.add_argument("--out", default="demo_out", help="output directory")
     p.add_argument("--episodes", type=int, default=None, help="demonstrations per behaviour (default 4)")
-    p.add_argument("--epochs", type=int, default=None, help="training epochs (default 1, capped by --max-steps)")
-    p.add_argument("--max-steps", type=int, default=None, help="training steps cap (default 400)")
-    p.add_argument("--trials", type=int, default=None, help="evaluation trials per scene type (default 4)")
+    p.add_argument("--epochs", type=int, default=None, help="training epochs (default 1)")
+    p.add_argument("--max-steps", type=int, default=None, help="cap on training steps (default: none)")
+    p.add_argument("--trials", type=int, default=None, help="evaluation trials per scene type (default 3)")
     p.add_argument("--paper", action="store_true", help="print the paper-scale command sequence (GPU) and exit")
     p.set_defaults(func=run)
 
