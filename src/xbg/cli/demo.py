@@ -6,7 +6,7 @@ import argparse
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("demo", help="run the whole system on its embedded default (<= 30 min on 2 CPU cores)")
+    p = sub.add_parser("demo", help="run the whole system on its embedded default (target: <= 30 min on 2 CPU cores)")
     p.add_argument("--out", default="demo_out", help="output directory")
     p.add_argument("--episodes", type=int, default=None, help="demonstrations per behaviour (default 4)")
     p.add_argument("--epochs", type=int, default=None, help="training epochs (default 1)")
