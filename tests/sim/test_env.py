@@ -98,3 +98,13 @@ def test_rendered_frames_show_the_person_at_the_right_depth(gl_context: None) ->
     person_mm = 1000.0 * np.hypot(*(env.human.xy - env.robot_pose[:2]))
     assert valid.min() < person_mm + 300.0  # something (the person) as near as the person is
     env.close()
+
+
+def test_icub_spec_limits_equal_the_loaded_urdf() -> None:
+    # camera_tilt is the eye-tilt hinge the simulator adds, so its range comes from the spec.
+    env = SimEnv(render=False)
+    env.reset(Scene.sample("idle", 0))
+    lo_u, hi_u = urdf_limits_rad(env.model)
+    lo_s, hi_s = ICUB_SIM.limits_rad()
+    np.testing.assert_allclose(lo_s, lo_u, atol=np.deg2rad(0.05))
+    np.testing.assert_allclose(hi_s, hi_u, atol=np.deg2rad(0.05))

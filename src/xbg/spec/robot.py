@@ -147,10 +147,10 @@ _ERGOCUB_VEL_DEG_S = {"neck": 50, "camera": 50, "torso": 120, "shoulder": 120, "
 # iCub (icub-models iCubGazeboV2_7) position limits, degrees, as in its URDF; the simulator
 # checks them against the model it loads. camera_tilt is the eye tilt added by the simulator.
 _ICUB_LIMITS_DEG = {
-    "neck_pitch": (-40, 30), "neck_roll": (-20, 20), "neck_yaw": (-45, 45),
+    "neck_pitch": (-40, 22), "neck_roll": (-20, 20), "neck_yaw": (-50, 50),
     "camera_tilt": (-30, 30),
     "torso_pitch": (-20, 70), "torso_roll": (-30, 30), "torso_yaw": (-50, 50),
-    "shoulder_pitch": (-95, 10), "shoulder_roll": (0, 160),
+    "shoulder_pitch": (-95.5, 10), "shoulder_roll": (0, 160.8),
     "shoulder_yaw": (-37, 80), "elbow": (15, 106),
     "wrist_roll": (-60, 60), "wrist_pitch": (-80, 25), "wrist_yaw": (-20, 25),
 }  # fmt: skip
@@ -160,7 +160,7 @@ def _part(joint: str) -> str:
     return joint[2:] if joint[:2] in ("l_", "r_") else joint
 
 
-def _limits(table: dict[str, tuple[int, int]]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+def _limits(table: dict[str, tuple[float, float]]) -> tuple[tuple[float, ...], tuple[float, ...]]:
     lo = _deg(*(table[_part(j)][0] for j in XBG_JOINTS))
     hi = _deg(*(table[_part(j)][1] for j in XBG_JOINTS))
     return lo, hi
