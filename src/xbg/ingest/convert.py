@@ -7,7 +7,6 @@ range is cut, exactly as the reference filters before ``merge_asof``.
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -16,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from xbg.dataset.atomic import sha256_file
 from xbg.dataset.image import resize_crop_depth, resize_crop_rgb
 from xbg.dataset.writer import EpisodeWriter
 from xbg.ingest import blf_layout as L
@@ -37,14 +37,6 @@ class IngestConfig:
     """Measured joints may exceed the spec limits by this much (calibration, overshoot)."""
     workers: int = 2
     """Threads decoding PNGs (PIL releases the GIL while decoding)."""
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 22), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _read_rgb(path: Path, source: str, frame: int) -> np.ndarray:

@@ -16,19 +16,11 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from xbg.dataset.atomic import fsync_dir, fsync_tree
+from xbg.dataset.atomic import fsync_dir, fsync_tree, sha256_file
 from xbg.spec.errors import CheckpointError
 
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "xbg-manifest-1"
-
-
-def sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def write_dir_atomic(final: Path, files: dict[str, bytes]) -> Path:
