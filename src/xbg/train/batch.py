@@ -2,8 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from contextlib import nullcontext
+from typing import Any
+
 import torch
 import torch.nn.functional as F
+
+from xbg.model.xbg_net import XBGNet
+from xbg.train.feature_cache import FeatureCache
 
 
 def to_model_inputs(
@@ -30,3 +37,38 @@ def to_model_inputs(
                               antialias=True, align_corners=False)
             out[key] = x.reshape(b, t, *x.shape[1:])
     return out
+
+
+def predict_batch(
+    model: XBGNet,
+    batch: dict[str, torch.Tensor],
+    *,
+    device: torch.device,
+    image_size: int,
+    amp_dtype: torch.dtype | None,
+    cache: FeatureCache | None,
+    episode_ids: list[str],
+    call: Callable[..., torch.Tensor] | None = None,
+    augment: Callable[..., torch.Tensor] | None = None,
+    generator: torch.Generator | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """One forward pass shared by training and validation: ``(pred, target)``, both (B, Y) f32.
+
+    ``call`` is what runs the network (the DDP/compiled wrapper in training; ``model``
+    itself by default). With a ``cache`` the frozen backbone's features of each
+    (episode, frame) come from it instead of the images; ``augment`` (training only) is
+    applied to the RGB frames before.
+    """
+    inputs = to_model_inputs(batch, device=device, image_size=image_size)
+    rgb = inputs["rgb"] if model.config.uses_rgb else None
+    if augment is not None and rgb is not None:
+        rgb = augment(rgb, generator=generator)
+    features = None
+    amp: Any = torch.autocast(device.type, dtype=amp_dtype) if amp_dtype is not None else nullcontext()
+    with amp:
+        if cache is not None and rgb is not None:
+            ids = [episode_ids[int(e)] for e in batch["episode"]]
+            features = cache.features(rgb, episode_ids=ids, frames=batch["frames"], compute=model.rgb_features)
+            rgb = None
+        pred = (call or model)(rgb, inputs["depth"], inputs["state"], rgb_features=features)
+    return pred.float(), inputs["target"]

@@ -14,7 +14,6 @@ import math
 import os
 import random
 import time
-from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +30,7 @@ from xbg.model.checkpoint import save_checkpoint
 from xbg.model.xbg_net import XBGNet
 from xbg.spec.errors import DataError, XbgError
 from xbg.train.augment import RgbAugment
-from xbg.train.batch import to_model_inputs
+from xbg.train.batch import predict_batch
 from xbg.train.config import TrainConfig
 from xbg.train.feature_cache import FeatureCache, cache_key
 from xbg.train.metrics import MetricsLog
@@ -177,19 +176,10 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
         for batch in bar:
             if config.max_steps is not None and global_step >= config.max_steps:
                 break
-            inputs = to_model_inputs(batch, device=device, image_size=config.model.image_size)
-            rgb = inputs["rgb"] if config.model.uses_rgb else None
-            if augment is not None and rgb is not None:
-                rgb = augment(rgb, generator=aug_generator)
-            features = None
-            amp = torch.autocast(device.type, dtype=amp_dtype) if amp_dtype is not None else nullcontext()
-            with amp:
-                if cache is not None and rgb is not None:
-                    ids = [train_ids[int(e)] for e in batch["episode"]]
-                    features = cache.features(rgb, episode_ids=ids, frames=batch["frames"], compute=model.rgb_features)
-                    rgb = None
-                pred = step_model(rgb, inputs["depth"], inputs["state"], rgb_features=features)
-            loss = F.mse_loss(pred.float(), inputs["target"])
+            pred, target = predict_batch(model, batch, device=device, image_size=config.model.image_size,
+                                         amp_dtype=amp_dtype, cache=cache, episode_ids=train_ids,
+                                         call=step_model, augment=augment, generator=aug_generator)
+            loss = F.mse_loss(pred, target)
             if not torch.isfinite(loss):
                 raise TrainingError(f"non-finite loss at epoch {epoch}, step {step_in_epoch} (global {global_step})")
             optimizer.zero_grad(set_to_none=True)
