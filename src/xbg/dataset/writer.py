@@ -95,9 +95,10 @@ def _pid_alive(pid: int) -> bool:
 
 
 def _codec(dtype: str) -> BloscCodec:
-    """LZ4 in Blosc: for camera frames ~3x faster to write and ~2.5x faster to read than
-    zarr's default zstd at ~10 % more bytes (measured on 224x224 camera-like frames)."""
-    shuffle = "bitshuffle" if np.dtype(dtype).itemsize > 1 else "noshuffle"
+    """LZ4 in Blosc, byte-shuffled for 16-bit depth. Per 224x224 camera-like frame (one run
+    on this project's CPU) against zarr's default zstd: RGB write 1.3 vs 2.5 ms, read 1.6 vs
+    1.9 ms; depth write 0.6 vs 1.4 ms, read 1.0 vs 1.6 ms (bitshuffle read 3.0 ms)."""
+    shuffle = "shuffle" if np.dtype(dtype).itemsize > 1 else "noshuffle"
     return BloscCodec(cname="lz4", clevel=5, shuffle=shuffle)
 
 
