@@ -3,8 +3,8 @@
 Writes a synthetic BLF recording (default 60 s; ``--duration-s 600`` for the issue's
 10-minute case, ~14 GB of PNGs) whose 640x480 frames carry camera-like texture (smooth
 gradients + sensor noise), so PNG sizes and decode cost are realistic, then ingests it
-twice in the same run: the baseline decodes frames serially (1 thread), the measured run
-uses ``--workers`` threads. Last line: JSON.
+twice in the same run: the baseline decodes frames serially in one process, the measured
+run uses ``--workers`` decoding processes. Last line: JSON.
 """
 
 from __future__ import annotations

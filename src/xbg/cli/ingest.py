@@ -26,7 +26,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="joint state at each frame time: linear interpolation or latest sample")
     p.add_argument("--walk-before-first", choices=["zero", "drop"], default="zero",
                    help="frames before the first walking-goal sample: zero-filled or dropped (reference)")
-    p.add_argument("--workers", type=int, default=2, help="PNG decoding threads")
+    p.add_argument("--workers", type=int, default=2, help="PNG decoding processes (1 = none)")
     p.set_defaults(func=run)
 
 

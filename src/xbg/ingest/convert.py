@@ -8,7 +8,8 @@ range is cut, exactly as the reference filters before ``merge_asof``.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from concurrent.futures import ThreadPoolExecutor
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,7 +37,7 @@ class IngestConfig:
     limit_tolerance_rad: float = 0.05
     """Measured joints may exceed the spec limits by this much (calibration, overshoot)."""
     workers: int = 2
-    """Threads decoding PNGs (PIL releases the GIL while decoding)."""
+    """Processes decoding PNGs (1 = decode in this process)."""
 
 
 def _read_rgb(path: Path, source: str, frame: int) -> np.ndarray:
@@ -140,27 +141,48 @@ def synchronise(rec: Recording, spec: RobotSpec, config: IngestConfig) -> Synced
     )  # fmt: skip
 
 
-def _frames(rec: Recording, frames: np.ndarray, size: int, workers: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """(rgb (n, s, s, 3), depth (n, s, s)) chunks in frame order, decoded by ``workers`` threads.
+@dataclass(frozen=True, kw_only=True)
+class _FrameLoader:
+    """Decode + resize one frame pair; picklable so worker processes can run it."""
 
+    rgb_dir: Path
+    depth_dir: Path
+    expected: tuple[int, ...]
+    first: int
+    size: int
+    source: str
+
+    def __call__(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        rgb = _read_rgb(self.rgb_dir / L.image_name(k), self.source, k)
+        depth = _read_depth(self.depth_dir / L.image_name(k), self.source, k)
+        if rgb.shape != self.expected:
+            raise DataError(f"RGB shape {rgb.shape}, expected {self.expected} like frame {self.first}",
+                            source=self.source, frame=k, field="rgb")  # fmt: skip
+        if depth.shape != self.expected[:2]:
+            raise DataError(f"depth shape {depth.shape}, expected {self.expected[:2]} (aligned to RGB)",
+                            source=self.source, frame=k, field="depth")  # fmt: skip
+        return resize_crop_rgb(rgb, self.size), resize_crop_depth(depth, self.size)
+
+
+def _frames(rec: Recording, frames: np.ndarray, size: int, workers: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """(rgb (n, s, s, 3), depth (n, s, s)) chunks in frame order.
+
+    PNG decoding dominates ingestion and scales with processes, not threads (measured: two
+    threads gave 1.2x), so ``workers > 1`` decodes in that many forked processes while this
+    one writes; the next chunk is always decoding while the caller writes the current one.
     Every frame must have the shape of the first one (RGB (H, W, 3), depth (H, W)).
     """
     source = str(rec.directory)
     k0 = int(frames[0])
-    expected = _read_rgb(rec.rgb_dir / L.image_name(k0), source, k0).shape
-
-    def load(k: int) -> tuple[np.ndarray, np.ndarray]:
-        rgb = _read_rgb(rec.rgb_dir / L.image_name(k), source, k)
-        depth = _read_depth(rec.depth_dir / L.image_name(k), source, k)
-        if rgb.shape != expected:
-            raise DataError(f"RGB shape {rgb.shape}, expected {expected} like frame {k0}", source=source, frame=k, field="rgb")
-        if depth.shape != expected[:2]:
-            raise DataError(f"depth shape {depth.shape}, expected {expected[:2]} (aligned to RGB)", source=source, frame=k, field="depth")
-        return resize_crop_rgb(rgb, size), resize_crop_depth(depth, size)
-
+    load = _FrameLoader(rgb_dir=rec.rgb_dir, depth_dir=rec.depth_dir, first=k0, size=size, source=source,
+                        expected=_read_rgb(rec.rgb_dir / L.image_name(k0), source, k0).shape)  # fmt: skip
     chunks = [[int(k) for k in frames[s : s + CHUNK_FRAMES]] for s in range(0, len(frames), CHUNK_FRAMES)]
-    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-        # Keep the next chunk decoding while the caller writes this one.
+    if workers <= 1:
+        for ks in chunks:
+            done = [load(k) for k in ks]
+            yield np.stack([o[0] for o in done]), np.stack([o[1] for o in done])
+        return
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
         pending = [pool.submit(load, k) for k in chunks[0]]
         for i in range(len(chunks)):
             done = [f.result() for f in pending]
