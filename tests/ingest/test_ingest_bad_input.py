@@ -56,6 +56,10 @@ CASES = {
         lambda rec: _dataset(rec, BAD, lambda g: _rewrite(g, f"{L.JOINT_POSITIONS}/data", lambda d: _nan(d, 150, 10))),
         r"frame \d+, field 'joints_state/positions': NaN or Inf in joints_state/positions/l_elbow at state sample 150",
     ),
+    "nan_walk_goal": (
+        lambda rec: _dataset(rec, BAD, lambda g: _rewrite(g, f"{L.WALK_GOAL}/data", lambda d: _nan(d, 5, 1))),
+        r"field 'joypad': NaN or Inf in joypad/yaw_rate at state sample 5",
+    ),
     "joint_outside_limits": (
         lambda rec: _dataset(rec, BAD, lambda g: _rewrite(g, f"{L.JOINT_POSITIONS}/data", lambda d: _set(d, 150, 10, 3.0))),
         r"frame \d+, field 'joint_pos_rad'.*l_elbow = 3\.000 rad outside limits",

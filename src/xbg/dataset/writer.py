@@ -7,6 +7,7 @@ time, so memory stays bounded for arbitrarily long episodes.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import uuid
@@ -56,8 +57,6 @@ def create_dataset(root: Path, spec: RobotSpec, *, image_size: int = TIMING.imag
     (root / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
     path = root / "dataset.json"
     if path.exists():
-        import json
-
         existing = json.loads(path.read_text())
         for key in ("schema_version", "robot", "joint_names", "image_size"):
             if existing.get(key) != header[key]:
@@ -250,8 +249,6 @@ class EpisodeWriter:
 
 
 def _read_header(root: Path) -> dict[str, Any]:
-    import json
-
     path = Path(root) / "dataset.json"
     if not path.exists():
         raise DataError("not a dataset (no dataset.json); create it with create_dataset()", source=str(root))

@@ -77,11 +77,6 @@ def _select_range(synced: Synced, sel: RecordSelection, t0: float) -> np.ndarray
 
 def _check_state(synced: Synced, spec: RobotSpec, tol: float, source: str) -> None:
     lo, hi = spec.limits_rad()
-    for name, arr in (("joint_pos_rad", synced.joint_pos), ("motor_current", synced.current), ("walk_goal", synced.walk)):
-        bad = ~np.isfinite(arr)
-        if bad.any():
-            r, c = np.argwhere(bad)[0]
-            raise DataError("NaN or Inf in logged state", source=source, frame=int(synced.frame[r]), field=f"{name}[{c}]")
     out = (synced.joint_pos < lo - tol) | (synced.joint_pos > hi + tol)
     if out.any():
         r, c = np.argwhere(out)[0]
@@ -115,10 +110,20 @@ def synchronise(rec: Recording, spec: RobotSpec, config: IngestConfig) -> Synced
             )  # fmt: skip
     q = pos.columns(spec.joint_names, source=source)
     currents_raw = cur.columns(spec.current_joints, source=source)
+    walk_ch = rec.channels.get(L.WALK_GOAL)
+    walk_t = walk = None
+    if walk_ch is not None:
+        check_increasing(walk_ch.timestamps_s, source=source, field_name=L.WALK_GOAL)
+        if walk_ch.data.shape[1] != 3:
+            raise DataError(f"expected 3 walking-goal values, got {walk_ch.data.shape[1]}", source=source, field=L.WALK_GOAL)
+        walk_t, walk = walk_ch.timestamps_s, walk_ch.data
     # Any non-finite sample of a used column rejects the recording, even one that no frame
     # would interpolate from: the filter state would carry it forward, and it means the log
     # is broken there.
-    for ch, values, names in ((pos, q, spec.joint_names), (cur, currents_raw, spec.current_joints)):
+    used = [(pos, q, spec.joint_names), (cur, currents_raw, spec.current_joints)]
+    if walk_ch is not None:
+        used.append((walk_ch, walk_ch.data, spec.walk_names))
+    for ch, values, names in used:
         bad = ~np.isfinite(values)
         if bad.any():
             r, c = (int(v) for v in np.argwhere(bad)[0])
@@ -128,13 +133,6 @@ def synchronise(rec: Recording, spec: RobotSpec, config: IngestConfig) -> Synced
                 source=source, frame=frame, field=ch.path,
             )  # fmt: skip
     currents = CausalLowpass(spec.n_currents).filter(currents_raw)
-    walk_t = walk = None
-    if L.WALK_GOAL in rec.channels:
-        ch = rec.channels[L.WALK_GOAL]
-        check_increasing(ch.timestamps_s, source=source, field_name=L.WALK_GOAL)
-        if ch.data.shape[1] != 3:
-            raise DataError(f"expected 3 walking-goal values, got {ch.data.shape[1]}", source=source, field=L.WALK_GOAL)
-        walk_t, walk = ch.timestamps_s, ch.data
     return sync_to_camera(
         camera_t=cam.timestamps_s, state_t=pos.timestamps_s, joint_pos=q, current=currents,
         walk_t=walk_t, walk=walk, config=config.sync, source=source,
@@ -232,7 +230,6 @@ def ingest_selection(
         ),
         "extra_png_files": {k: max(0, v - n_cam) for k, v in n_png.items()},
         "segments": int(synced.segment[-1] + 1),
-        "nan_values": 0,
     })  # fmt: skip
     meta = {
         "behaviour": sel.behaviour or "unknown",
