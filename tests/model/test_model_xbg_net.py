@@ -76,3 +76,21 @@ def test_config_json_round_trip() -> None:
 def test_image_size_must_be_a_multiple_of_32() -> None:
     with pytest.raises(ValueError, match="multiple of 32"):
         ModelConfig(image_size=100)
+
+
+@pytest.mark.parametrize("variant", ["rgbd", "rgb", "depth"])
+def test_frame_index_forward_equals_repeated_frames_with_gradients(variant: str) -> None:
+    # 3 windows of 4 steps over 6 distinct frames: window w reads frames w..w+3.
+    torch.manual_seed(0)
+    model = XBGNet(ModelConfig(preset="custom", variant=variant, image_size=64, hidden=16,
+                               depth_channels=(4, 4, 4, 8, 8, 8, 8), drop_rate=0.0))  # fmt: skip
+    rgb, depth, state = torch.rand(6, 3, 64, 64), torch.rand(6, 1, 64, 64), torch.randn(6, 32)
+    index = torch.arange(4)[None] + torch.arange(3)[:, None]
+    shared = model(rgb, depth, state, frame_index=index)
+    shared.square().sum().backward()
+    grads = {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}
+    model.zero_grad()
+    repeated = model(rgb[index], depth[index], state[index])
+    repeated.square().sum().backward()
+    assert torch.allclose(shared, repeated, atol=1e-6)
+    assert grads and all(torch.allclose(grads[n], p.grad, atol=1e-5, rtol=1e-4) for n, p in model.named_parameters() if n in grads)

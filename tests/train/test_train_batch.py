@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from xbg.spec.robot import ERGOCUB
-from xbg.train.batch import to_model_inputs
+from xbg.train.batch import distinct_frames, to_model_inputs
 from xbg.train.groups import output_groups
 
 
@@ -36,3 +36,22 @@ def test_output_groups_partition_the_targets() -> None:
     assert {k: len(v) for k, v in groups.items()} == {"arms": 14, "head_torso": 7, "walk": 3}
     assert sorted(i for idx in groups.values() for i in idx) == list(range(ERGOCUB.target_dim))
     assert all(ERGOCUB.target_names[i].startswith("walk/") for i in groups["walk"])
+
+
+def test_distinct_frames_encode_each_frame_once_and_rebuild_the_batch() -> None:
+    # Windows 0, 1 of episode 0 overlap in 2 of 3 frames; window 2 (episode 1) repeats their
+    # frame numbers but is another episode, so nothing is shared with it.
+    frames = torch.tensor([[0, 1, 2], [1, 2, 3], [0, 1, 2]])
+    episode = torch.tensor([0, 0, 1])
+    state = (10 * episode[:, None, None] + frames[..., None]).float().expand(3, 3, 32).clone()
+    batch = {**_batch(8), "frames": frames, "episode": episode, "state": state,
+             "rgb": state[..., :1, None, None].expand(3, 3, 3, 8, 8).to(torch.uint8),
+             "target": torch.arange(3.0)[:, None].expand(3, 24)}  # fmt: skip
+    batch["depth"] = torch.zeros(3, 3, 1, 8, 8)
+    distinct, index = distinct_frames(batch)
+    assert distinct["state"].shape == (7, 1, 32) and index.shape == (3, 3)
+    for key in ("rgb", "state"):
+        assert torch.equal(distinct[key][:, 0][index], batch[key])
+    assert torch.equal(distinct["frames"][:, 0][index], frames)
+    assert torch.equal(distinct["episode"][index], episode[:, None].expand(3, 3))
+    assert torch.equal(distinct["target"], batch["target"])

@@ -45,11 +45,15 @@ def test_epochs_write_evaluable_checkpoints_and_metrics(dataset: Path, tmp_path:
     assert (run / "epoch_0").is_dir() and any((run / "tensorboard").iterdir())
 
 
-@pytest.mark.parametrize(("augment", "batch_size"), [(False, 24), (True, 6)])
-def test_resume_after_2_steps_equals_4_uninterrupted(dataset: Path, tmp_path: Path, augment: bool, batch_size: int) -> None:
+@pytest.mark.parametrize(("augment", "batch_size", "group"), [(False, 24, 1), (True, 6, 1), (False, 24, 4)])
+def test_resume_after_2_steps_equals_4_uninterrupted(
+    dataset: Path, tmp_path: Path, augment: bool, batch_size: int, group: int
+) -> None:
     # Batch 24 -> 3 steps per epoch: the resumed run crosses an epoch end (validation, checkpoint).
-    # With augmentation (its own RNG) a smaller batch keeps the test cheap.
-    changes = {"epochs": 2, "batch_size": batch_size, "augment": AugmentConfig(enabled=augment, p=0.5)}
+    # With augmentation (its own RNG) a smaller batch keeps the test cheap. group > 1: the
+    # grouped shuffle is replayed too.
+    changes = {"epochs": 2, "batch_size": batch_size, "augment": AugmentConfig(enabled=augment, p=0.5),
+               "group_windows": group}  # fmt: skip
     straight = train(tiny_config(dataset, tmp_path / "a", max_steps=4, **changes))
     train(tiny_config(dataset, tmp_path / "b", max_steps=2, **changes))
     resumed = train(tiny_config(dataset, tmp_path / "b", max_steps=4, **changes), resume=True)

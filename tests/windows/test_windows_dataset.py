@@ -10,7 +10,7 @@ from xbg.dataset import Dataset, EpisodeWriter, compute_stats, create_dataset
 from xbg.dataset.stats import state_array
 from xbg.spec import ERGOCUB
 from xbg.spec.errors import DataError
-from xbg.windows.dataset import WindowConfig, WindowDataset, split_episodes
+from xbg.windows.dataset import WindowConfig, WindowDataset, image_bytes, split_episodes
 
 
 def _episode(root: Path, name: str, n: int, behaviour: str, gap_at: int | None = None) -> None:
@@ -92,3 +92,13 @@ def test_split_is_by_episode_stratified_and_deterministic(dataset: Dataset) -> N
     assert {labels[e] for e in val} == {"walk", "handwave"} == {labels[e] for e in train}
     assert split_episodes(dataset, val_fraction=0.5, seed=3) == (train, val)
     assert split_episodes(dataset, val_fraction=0.0, seed=3) == (["a", "b", "c", "d"], [])
+
+
+def test_in_memory_items_equal_streamed_items(dataset: Dataset) -> None:
+    ids = ["a", "b", "c"]
+    stats = compute_stats([dataset.episode(i) for i in ids], ERGOCUB)
+    streamed, held = WindowDataset(dataset, ids, stats), WindowDataset(dataset, ids, stats, in_memory=True)
+    assert image_bytes(dataset, ids) == (120 + 200 + 90) * (8 * 8 * 3 + 8 * 8 * 2)
+    for i in (0, 30, len(streamed) - 1):
+        a, b = streamed[i], held[i]
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)

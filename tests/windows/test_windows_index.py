@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from xbg.windows.index import target_frame, window_frames, window_index
+from xbg.windows.index import grouped_order, target_frame, window_frames, window_index
 
 
 def brute_force(segments: list[np.ndarray], steps: int, stride: int, lookahead: int) -> set[tuple[int, int]]:
@@ -67,3 +67,33 @@ def test_too_short_episode_has_no_window_and_bad_args_raise() -> None:
         window_index([np.zeros(10)], steps=0, stride=3, lookahead=1)
     with pytest.raises(ValueError, match="non-decreasing"):
         window_index([np.array([1, 0])], steps=1, stride=1, lookahead=0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(segments=segments_strategy, group=st.integers(1, 9), stride=st.integers(1, 4), seed=st.integers(0, 2**16))
+def test_grouped_order_is_a_permutation_of_runs_of_stride_apart_neighbours(segments, group, stride, seed) -> None:
+    idx = window_index(segments, steps=3, stride=stride, lookahead=1)
+    order = grouped_order(idx, group=group, stride=stride, rng=np.random.default_rng(seed))
+    assert order.dtype == np.int64 and sorted(order.tolist()) == list(range(len(idx)))
+    if group == 1:
+        return
+    # Cut the order where a run must end: a new episode, or not the next frame of the phase.
+    rows = idx[order]
+    cont = (rows[1:, 0] == rows[:-1, 0]) & (rows[1:, 1] - rows[:-1, 1] == stride)
+    run_lengths = np.diff(np.flatnonzero(np.concatenate([[True], ~cont, [True]])))
+    assert run_lengths.max(initial=0) <= group or group >= len(idx)
+    assert len(run_lengths) <= 2 * len(idx) / group + 3 * len(segments) * stride + 1
+
+
+def test_grouped_order_has_the_fewest_runs_and_depends_only_on_the_seed() -> None:
+    idx = window_index([np.zeros(200, np.int32), np.zeros(120, np.int32)], steps=16, stride=3, lookahead=10)
+    a = grouped_order(idx, group=8, stride=3, rng=np.random.default_rng(1))
+    assert np.array_equal(a, grouped_order(idx, group=8, stride=3, rng=np.random.default_rng(1)))
+    assert not np.array_equal(a, grouped_order(idx, group=8, stride=3, rng=np.random.default_rng(2)))
+    rows = idx[a]
+    cont = (rows[1:, 0] == rows[:-1, 0]) & (rows[1:, 1] - rows[:-1, 1] == 3)
+    # 125 and 45 windows, ~42 and 15 per phase: ceil(n / 8) runs per (episode, phase).
+    per_phase = [int(np.sum((idx[:, 0] == e) & (idx[:, 1] % 3 == p))) for e in (0, 1) for p in range(3)]
+    expected_runs = sum(-(-n // 8) for n in per_phase)
+    assert int(np.sum(~cont)) + 1 <= expected_runs  # two runs may abut by chance and look like one
+    assert int(np.sum(~cont)) + 1 >= expected_runs - 6

@@ -75,6 +75,7 @@ class YoloBackbone(nn.Module):
             self.load_state_dict(load_backbone_weights(Path(config.weights)), strict=True)
         if not config.trainable:
             self.requires_grad_(False)
+        self.train()  # a fresh module is in training mode; frozen BN must start in eval
 
     def train(self, mode: bool = True) -> YoloBackbone:
         # A frozen backbone with bn="eval" stays in eval mode whatever the parent does, so its

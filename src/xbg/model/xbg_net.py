@@ -110,26 +110,40 @@ class XBGNet(nn.Module):
         state: torch.Tensor,
         *,
         rgb_features: torch.Tensor | None = None,
+        frame_index: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """(B, T, 3, H, W) rgb, (B, T, 1, H, W) depth, (B, T, S) state -> (B, Y) z-scored.
 
-        ``rgb_features`` (B, T, 256, h, w) replaces ``rgb`` when given.
+        ``rgb_features`` (B, T, 256, h, w) replaces ``rgb`` when given. With ``frame_index``
+        (B, T) int64 the inputs are instead N distinct frames, (N, 3, H, W) / (N, 1, H, W) /
+        (N, S) / (N, 256, h, w), each encoded once, and window step (b, t) reads frame
+        ``frame_index[b, t]``: the same function and gradients as passing the frames
+        repeated, at the cost of N frame encodings instead of B * T.
         """
+        if frame_index is not None:
+            feats = self.encode_frames(
+                self._frames(rgb) if rgb_features is None and self.config.uses_rgb else None,
+                self._frames(depth) if self.config.uses_depth else None,
+                state,
+                rgb_features=self._frames(rgb_features),
+            )
+            return self.temporal(feats[frame_index])
         b, t = state.shape[:2]
 
-        def frames(x: torch.Tensor | None) -> torch.Tensor | None:
-            if x is None:
-                return None
-            x = x.reshape(b * t, *x.shape[2:])
-            return x.contiguous(memory_format=self.memory_format) if x.dim() == 4 else x
+        def flat(x: torch.Tensor | None) -> torch.Tensor | None:
+            return None if x is None else self._frames(x.reshape(b * t, *x.shape[2:]))
 
         feats = self.encode_frames(
-            None if rgb_features is not None or not self.config.uses_rgb else frames(rgb),
-            frames(depth) if self.config.uses_depth else None,
-            frames(state),  # type: ignore[arg-type]
-            rgb_features=frames(rgb_features),
+            None if rgb_features is not None or not self.config.uses_rgb else flat(rgb),
+            flat(depth) if self.config.uses_depth else None,
+            state.reshape(b * t, -1),
+            rgb_features=flat(rgb_features),
         )
         return self.temporal(feats.reshape(b, t, -1))
+
+    def _frames(self, x: torch.Tensor | None) -> torch.Tensor | None:
+        """Image frames (N, C, H, W) in the model's memory format."""
+        return None if x is None else x.contiguous(memory_format=self.memory_format)
 
 
 def count_parameters(model: nn.Module) -> tuple[int, int]:

@@ -39,6 +39,26 @@ def to_model_inputs(
     return out
 
 
+def distinct_frames(batch: dict[str, torch.Tensor]) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+    """Each (episode, frame) of a batch once: overlapping windows share most of their frames.
+
+    Returns ``(frames_batch, frame_index)``: ``frames_batch`` has the per-frame keys
+    (``rgb``, ``depth``, ``state``, ``frames``) as N one-step windows (N, 1, ...) with their
+    ``episode`` (N,) and the untouched ``target`` (B, Y); ``frame_index`` (B, T) maps each
+    window step to its row in 0..N-1.
+    """
+    b, t = batch["frames"].shape
+    episode = batch["episode"].repeat_interleave(t)
+    keys = episode * (int(batch["frames"].max()) + 1) + batch["frames"].flatten()
+    distinct, inverse = torch.unique(keys, return_inverse=True)
+    first = torch.full((len(distinct),), b * t, dtype=torch.int64)
+    first.scatter_reduce_(0, inverse, torch.arange(b * t), reduce="amin")
+    out = {k: batch[k].flatten(0, 1)[first][:, None] for k in ("rgb", "depth", "state", "frames")}
+    out["episode"] = episode[first]
+    out["target"] = batch["target"]
+    return out, inverse.reshape(b, t)
+
+
 def predict_batch(
     model: XBGNet,
     batch: dict[str, torch.Tensor],
@@ -55,20 +75,28 @@ def predict_batch(
     """One forward pass shared by training and validation: ``(pred, target)``, both (B, Y) f32.
 
     ``call`` is what runs the network (the DDP/compiled wrapper in training; ``model``
-    itself by default). With a ``cache`` the frozen backbone's features of each
-    (episode, frame) come from it instead of the images; ``augment`` (training only) is
-    applied to the RGB frames before.
+    itself by default). Without ``augment`` every distinct (episode, frame) of the batch is
+    encoded once (``distinct_frames``); with it (training only; its draws are per window)
+    each window's frames are augmented and encoded separately. With a ``cache`` the frozen
+    backbone's features of each (episode, frame) come from it instead of the images.
     """
+    frame_index = None
+    if augment is None:
+        batch, frame_index = distinct_frames(batch)
     inputs = to_model_inputs(batch, device=device, image_size=image_size)
     rgb = inputs["rgb"] if model.config.uses_rgb else None
     if augment is not None and rgb is not None:
         rgb = augment(rgb, generator=generator)
     features = None
+    depth, state = inputs["depth"], inputs["state"]
     amp: Any = torch.autocast(device.type, dtype=amp_dtype) if amp_dtype is not None else nullcontext()
     with amp:
         if cache is not None and rgb is not None:
             ids = [episode_ids[int(e)] for e in batch["episode"]]
             features = cache.features(rgb, episode_ids=ids, frames=batch["frames"], compute=model.rgb_features)
             rgb = None
-        pred = (call or model)(rgb, inputs["depth"], inputs["state"], rgb_features=features)
+        if frame_index is not None:  # (N, 1, ...) one-step windows -> (N, ...) frames
+            rgb, depth, state, features = (None if x is None else x[:, 0] for x in (rgb, depth, state, features))
+            frame_index = frame_index.to(device)
+        pred = (call or model)(rgb, depth, state, rgb_features=features, frame_index=frame_index)
     return pred.float(), inputs["target"]

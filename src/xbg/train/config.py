@@ -38,6 +38,12 @@ class TrainConfig:
             and loaded at start (keyed by the backbone weights), shared between runs.
         device: "auto" (cuda if available), "cpu" or "cuda".
         num_workers: DataLoader worker processes.
+        group_windows: windows per run of stride-apart neighbours in the shuffle (1 = the
+            paper's plain shuffle). Runs share frames, and each distinct frame of a batch is
+            encoded once, so 8 cuts the CNN work per window ~5x; every window is still seen
+            once per epoch, but a batch holds ``batch_size / group_windows`` independent runs.
+        in_memory_gb: decode the images into RAM when they take at most this many GB
+            (training + validation episodes), else stream them from disk.
         max_steps: stop (and save ``last/``) after this many optimiser steps in total.
         progress, tensorboard: tqdm bar and TensorBoard event files.
     """
@@ -60,6 +66,8 @@ class TrainConfig:
     feature_cache_dir: str | None = None
     device: str = "auto"
     num_workers: int = 0
+    group_windows: int = 1
+    in_memory_gb: float = 2.0
     max_steps: int | None = None
     progress: bool = True
     tensorboard: bool = True
@@ -67,6 +75,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0:
             raise ValueError(f"need epochs >= 1, batch_size >= 1, lr > 0; got {self.epochs}, {self.batch_size}, {self.lr}")
+        if self.group_windows < 1 or self.in_memory_gb < 0:
+            raise ValueError(f"need group_windows >= 1 and in_memory_gb >= 0, got {self.group_windows}, {self.in_memory_gb}")
         if self.precision not in ("auto", "fp32", "bf16"):
             raise ValueError(f"precision must be auto, fp32 or bf16, got {self.precision!r}")
         if self.feature_cache not in ("auto", "off"):

@@ -36,10 +36,11 @@ from xbg.train.feature_cache import FeatureCache, cache_key
 from xbg.train.metrics import MetricsLog
 from xbg.train.state import Position, load_train_state, restore_rng, save_train_state
 from xbg.train.validate import validate
-from xbg.windows.dataset import WindowDataset, split_episodes
+from xbg.windows.dataset import WindowDataset, image_bytes, split_episodes
+from xbg.windows.index import grouped_order
 
 # Settings that may change between a run and its resumption without changing the result.
-RESUMABLE_CHANGES = ("epochs", "max_steps", "progress", "tensorboard", "num_workers", "feature_cache_dir")
+RESUMABLE_CHANGES = ("epochs", "max_steps", "progress", "tensorboard", "num_workers", "feature_cache_dir", "in_memory_gb")
 
 
 class TrainingError(XbgError):
@@ -68,6 +69,21 @@ def autocast_dtype(precision: str, device: torch.device) -> torch.dtype | None:
     return torch.bfloat16 if fast else None
 
 
+def epoch_order(
+    train_set: WindowDataset, config: TrainConfig, *, epoch: int, rank: int, world: int
+) -> list[int]:
+    """This process's window order for ``epoch``: a function of (seed, epoch) only, so a
+    resumed run replays it. Grouped runs are dealt to processes in equal contiguous shares."""
+    if config.group_windows == 1:
+        sampler = DistributedSampler(train_set, num_replicas=world, rank=rank, shuffle=True, seed=config.seed)
+        sampler.set_epoch(epoch)
+        return list(sampler)
+    order = grouped_order(train_set.index, group=config.group_windows, stride=config.window.stride,
+                          rng=np.random.default_rng([config.seed, epoch]))
+    share = len(order) // world
+    return order[rank * share : (rank + 1) * share].tolist()
+
+
 def train(config: TrainConfig, *, resume: bool = False) -> Path:
     """Train ``config.model`` on ``config.dataset``; returns the run directory."""
     # --- processes and devices -------------------------------------------------------------
@@ -87,8 +103,9 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     spec = dataset.spec
     train_ids, val_ids = split_episodes(dataset, val_fraction=config.val_fraction, seed=config.seed)
     stats = compute_stats([dataset.episode(e) for e in train_ids], spec)
-    train_set = WindowDataset(dataset, train_ids, stats, config.window)
-    val_set = WindowDataset(dataset, val_ids, stats, config.window) if val_ids else None
+    in_memory = image_bytes(dataset, train_ids + val_ids) <= config.in_memory_gb * 1e9
+    train_set = WindowDataset(dataset, train_ids, stats, config.window, in_memory=in_memory)
+    val_set = WindowDataset(dataset, val_ids, stats, config.window, in_memory=in_memory) if val_ids else None
     if len(train_set) == 0:
         raise DataError("no training windows (episodes shorter than one window + lookahead?)", source=str(dataset.root))
     if config.model.state_dim != spec.state_dim or config.model.target_dim != spec.target_dim:
@@ -139,6 +156,7 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
         "resized_to": config.model.image_size if dataset.image_size != config.model.image_size else None,
         "precision": "fp32" if amp_dtype is None else "bf16-autocast",
         "feature_cache": cache is not None,
+        "images_in_memory": in_memory,
         "world_size": world,
     }
     if rank == 0:
@@ -157,11 +175,9 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     # --- epochs ---------------------------------------------------------------------------
     from tqdm import tqdm
 
-    sampler = DistributedSampler(train_set, num_replicas=world, rank=rank, shuffle=True, seed=config.seed)
     global_step = position.global_step
     for epoch in range(position.epoch, config.epochs):
-        sampler.set_epoch(epoch)
-        order = list(sampler)
+        order = epoch_order(train_set, config, epoch=epoch, rank=rank, world=world)
         skip = position.step_in_epoch if epoch == position.epoch else 0
         loader = DataLoader(train_set, batch_size=config.batch_size, sampler=order[skip * config.batch_size :],
                             num_workers=config.num_workers, pin_memory=device.type == "cuda",

@@ -56,11 +56,30 @@ def read_frames(array: zarr.Array, frames: np.ndarray) -> np.ndarray:
     return np.stack([np.asarray(array[int(k)]) for k in frames])
 
 
+def image_bytes(dataset: Dataset, episode_ids: list[str]) -> int:
+    """Decoded size of the RGB and depth frames of ``episode_ids`` (what ``in_memory`` holds)."""
+    if not episode_ids:
+        return 0
+    first = dataset.episode(episode_ids[0])
+    per_frame = sum(int(np.prod(first[k].shape[1:])) * first[k].dtype.itemsize for k in ("rgb", "depth_mm"))
+    return per_frame * sum(dataset.episode(e).n_frames for e in episode_ids)
+
+
 class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
-    """Windows of the episodes ``episode_ids`` of ``dataset``; images stream from disk."""
+    """Windows of the episodes ``episode_ids`` of ``dataset``.
+
+    Images stream from disk (one chunk per frame), or with ``in_memory`` are decoded once
+    into RAM (``image_bytes`` tells how much): a frame is read by up to 48 windows.
+    """
 
     def __init__(
-        self, dataset: Dataset, episode_ids: list[str], stats: NormStats, config: WindowConfig | None = None
+        self,
+        dataset: Dataset,
+        episode_ids: list[str],
+        stats: NormStats,
+        config: WindowConfig | None = None,
+        *,
+        in_memory: bool = False,
     ) -> None:
         self.dataset = dataset
         self.config = config or WindowConfig()
@@ -77,6 +96,9 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
             lookahead=self.config.lookahead_steps,
         )
         self._target = slice(dataset.spec.n_currents, dataset.spec.state_dim)
+        self._images: list[tuple[np.ndarray, np.ndarray]] | None = None
+        if in_memory:
+            self._images = [(np.asarray(ep["rgb"][:]), np.asarray(ep["depth_mm"][:])) for ep in self.episodes]
 
     def __len__(self) -> int:
         return len(self.index)
@@ -86,8 +108,10 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
         ep = self.episodes[e]
         frames = window_frames(last, steps=self.config.steps, stride=self.config.stride)
         tgt = int(target_frame(last, stride=self.config.stride, lookahead=self.config.lookahead_steps))
-        rgb = read_frames(ep["rgb"], frames)
-        depth = read_frames(ep["depth_mm"], frames)
+        if self._images is not None:
+            rgb, depth = (a[frames] for a in self._images[e])
+        else:
+            rgb, depth = read_frames(ep["rgb"], frames), read_frames(ep["depth_mm"], frames)
         return {
             "rgb": torch.from_numpy(np.ascontiguousarray(rgb.transpose(0, 3, 1, 2))),
             "depth": torch.from_numpy(depth_unit(depth, self.config.depth_clamp_mm)[:, None]),

@@ -60,3 +60,37 @@ def window_frames(last_frame: int | np.ndarray, *, steps: int, stride: int) -> n
 
 def target_frame(last_frame: int | np.ndarray, *, stride: int, lookahead: int) -> np.ndarray:
     return np.asarray(last_frame) + stride * lookahead
+
+
+def grouped_order(index: np.ndarray, *, group: int, stride: int, rng: np.random.Generator) -> np.ndarray:
+    """A shuffled permutation of ``range(len(index))`` in runs of up to ``group`` neighbours.
+
+    A run holds windows of one episode whose newest frames are ``stride`` apart, so they
+    share ``steps - 1`` of their input frames pairwise: a batch made of runs encodes each
+    distinct frame once (``XBGNet.forward(frame_index=...)``) instead of once per window.
+    Runs are shuffled, so every window is still seen exactly once per epoch.
+
+    Args:
+        index: (N, 2) ``(episode, last_frame)`` rows from ``window_index``.
+        group: windows per run (1 = a plain shuffle).
+        stride: frames between the steps of a window.
+
+    Returns:
+        int64 (N,) positions into ``index``.
+    """
+    if group < 1:
+        raise ValueError(f"group must be >= 1, got {group}")
+    if group == 1 or len(index) == 0:
+        return rng.permutation(len(index)).astype(np.int64)
+    episode, last = index[:, 0], index[:, 1]
+    # Sorted by (episode, phase, frame): consecutive rows of one (episode, phase) are stride apart
+    # unless a gap splits the segment, which only costs sharing, never correctness.
+    order = np.lexsort((last, last % stride, episode))
+    key = episode[order] * stride + last[order] % stride
+    new_key = np.concatenate([[True], key[1:] != key[:-1]])
+    run_of_key = np.cumsum(new_key) - 1
+    first_of_key = np.flatnonzero(new_key)
+    rank_in_key = np.arange(len(order)) - first_of_key[run_of_key]
+    bounds = np.concatenate([np.flatnonzero(rank_in_key % group == 0), [len(order)]])
+    runs = [order[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    return np.concatenate([runs[i] for i in rng.permutation(len(runs))]).astype(np.int64)
