@@ -45,6 +45,18 @@ def test_sequence_chains_segments_back_to_back() -> None:
     assert scene.segment_at(scene.segments[1].start_s + 0.01) is scene.segments[1]
 
 
+def test_chain_is_exactly_the_given_behaviours_back_to_back() -> None:
+    names = ["walk", "handwave", "payload_reception", "handwave", "handshake"]
+    scene = Scene.chain(names, 3, appearance="heldout")
+    assert [s.behaviour for s in scene.segments] == names and scene == Scene.chain(names, 3, appearance="heldout")
+    assert scene.behaviour == "sequence" and scene.passerby is None and scene.appearance.pool == "heldout"
+    assert scene.segments[0].start_s == 0.0 and scene.duration_s == pytest.approx(scene.segments[-1].end_s)
+    for prev, nxt in zip(scene.segments, scene.segments[1:], strict=False):
+        assert nxt.start_s == pytest.approx(prev.end_s) and nxt.start_xy_m is None
+    with pytest.raises(ValueError, match="chain needs"):
+        Scene.chain(["handwave", "dance"], 0)
+
+
 def test_train_and_heldout_pools_share_nothing() -> None:
     train, held = ap._POOLS["train"], ap._POOLS["heldout"]
     for a, b in zip(train, held, strict=True):

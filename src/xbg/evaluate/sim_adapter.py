@@ -73,25 +73,10 @@ class SimAdapter:
 
     # -- blending ----------------------------------------------------------------------------
     def blend_scene(self, behaviours: Sequence[str], seed: int, appearance: str) -> Any:
-        """A ``"sequence"`` scene of exactly ``behaviours``, drawn like ``Scene.sample`` draws one.
+        """A scene of exactly ``behaviours`` chained without resets (``Scene.chain``)."""
+        from xbg.sim.scene import Scene
 
-        ``Scene.sample("sequence", seed)`` picks its own 3-4 behaviours; blending needs a
-        given chain of any length, so the segments are drawn here with the simulator's own
-        segment sampler (``xbg.sim.scene._sample_segment``, the same rules as every scene).
-        No background passer-by: the chain itself is the test.
-        """
-        from xbg.sim import scene as sim_scene
-        from xbg.sim.appearance import Appearance
-
-        rng = np.random.default_rng([int(seed), 0xB1E4D])
-        look = Appearance.sample(rng, appearance)
-        segments, t_s = [], 0.0
-        for i, name in enumerate(behaviours):
-            segment = sim_scene._sample_segment(rng, name, start_s=t_s, first=i == 0)
-            segments.append(segment)
-            t_s = segment.end_s
-        return sim_scene.Scene(behaviour="sequence", seed=int(seed), appearance=look, segments=tuple(segments),
-                               passerby=None, duration_s=t_s)  # fmt: skip
+        return Scene.chain(behaviours, seed, appearance)  # type: ignore[arg-type]
 
     def score_segments(self) -> list[TrialOutcome]:
         """One outcome per segment (interaction) of the scene run since the last reset."""

@@ -14,6 +14,7 @@ measure the robot's response from it.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -111,12 +112,8 @@ class Scene:
             names = [behaviour]
         else:
             raise ValueError(f"unknown behaviour {behaviour!r}; known: {', '.join(BEHAVIOURS)}, sequence")
-        segments: list[Segment] = []
-        t = 0.0
-        for i, name in enumerate(names):
-            seg = _sample_segment(rng, name, start_s=t, first=i == 0)
-            segments.append(seg)
-            t = seg.end_s
+        segments = _chain_segments(rng, names)
+        t = segments[-1].end_s
         passerby = None
         if behaviour != "passerby" and rng.random() < 0.25:
             passerby = PasserbyPath(
@@ -125,6 +122,20 @@ class Scene:
             )  # fmt: skip
         return Scene(behaviour=behaviour, seed=int(seed), appearance=look, segments=tuple(segments),
                      passerby=passerby, duration_s=t)  # fmt: skip
+
+    @staticmethod
+    def chain(behaviours: Sequence[str], seed: int, appearance: AppearancePool = "train") -> Scene:
+        """A ``"sequence"`` scene of exactly ``behaviours``, one after another without resets
+        (the paper's behaviour blending); segments drawn by the same rules as every scene,
+        no background passer-by (the chain itself is the test)."""
+        unknown = sorted(set(behaviours) - set(BEHAVIOURS))
+        if unknown or not behaviours:
+            raise ValueError(f"chain needs >= 1 behaviours from {', '.join(BEHAVIOURS)}; got {list(behaviours)}")
+        rng = np.random.default_rng([int(seed), 0xB1E4D])
+        look = Appearance.sample(rng, appearance)
+        segments = _chain_segments(rng, behaviours)
+        return Scene(behaviour="sequence", seed=int(seed), appearance=look, segments=segments,
+                     passerby=None, duration_s=segments[-1].end_s)  # fmt: skip
 
     def segment_at(self, time_s: float) -> Segment:
         for seg in self.segments:
@@ -139,6 +150,13 @@ class Scene:
     def to_json(self) -> dict[str, Any]:
         """Every parameter of the scene (JSON-serialisable), for episode metadata."""
         return dataclasses.asdict(self)
+
+
+def _chain_segments(rng: np.random.Generator, behaviours: Sequence[str]) -> tuple[Segment, ...]:
+    segments: list[Segment] = []
+    for i, name in enumerate(behaviours):
+        segments.append(_sample_segment(rng, name, start_s=segments[-1].end_s if segments else 0.0, first=i == 0))
+    return tuple(segments)
 
 
 def _polar(rng: np.random.Generator, r: tuple[float, float], angle_deg: float) -> tuple[float, float]:
