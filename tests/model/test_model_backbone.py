@@ -71,3 +71,20 @@ def test_bn_train_option_reproduces_the_reference_drift() -> None:
     model(torch.rand(2, 3, 64, 64))
     assert not torch.equal(before, model.model[0].bn.running_mean)
     assert not any(p.requires_grad for p in model.parameters())
+
+
+def test_bn_calibration_makes_a_random_backbone_see() -> None:
+    # Textured images: each a random mix of a few smooth patterns, so they differ visibly.
+    torch.manual_seed(0)
+    yy, xx = torch.meshgrid(torch.linspace(0, 6, 64), torch.linspace(0, 6, 64), indexing="ij")
+    patterns = torch.stack([torch.sin(xx), torch.cos(yy), torch.sin(xx + yy), torch.cos(2 * xx - yy)])
+    images = (0.5 + 0.12 * torch.einsum("nck,khw->nchw", torch.rand(48, 3, 4), patterns)).clamp(0, 1)
+    model = YoloBackbone()
+    assert not model.training  # frozen: eval from construction
+    spread_before = model(images).std(0).mean().item()
+    used = model.calibrate_batchnorm(images.split(16))
+    spread_after = model(images).std(0).mean().item()
+    assert used == 48 and not model.training
+    assert spread_before < 1e-4 < 0.1 < spread_after  # blind before (~1e-9), informative after
+    assert torch.equal(model(images), model(images))  # a fixed function again (cacheable)
+    assert not any(p.requires_grad for p in model.parameters())

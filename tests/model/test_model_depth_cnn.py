@@ -38,3 +38,10 @@ def test_same_outputs_and_gradients_as_conv_relu_pool() -> None:
     grads = torch.autograd.grad(out, list(model.parameters()), g)
     grads_ref = torch.autograd.grad(out_ref, list(model.parameters()), g)
     assert all(torch.equal(a, b) for a, b in zip(grads, grads_ref, strict=True))
+
+
+def test_fresh_depth_cnn_output_varies_with_its_input() -> None:
+    # He init keeps the signal through 7 ReLU convs (PyTorch's default shrinks it ~3x a layer).
+    torch.manual_seed(0)
+    out = DepthCNN((8, 8, 16, 16, 32, 32, 64))(torch.rand(16, 1, 96, 96))
+    assert out.std(0).mean().item() > 0.05 and (out > 0).float().mean().item() > 0.2

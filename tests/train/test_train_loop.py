@@ -42,6 +42,9 @@ def test_epochs_write_evaluable_checkpoints_and_metrics(dataset: Path, tmp_path:
     assert loaded.info["epoch"] == 1
     assert loaded.info["summary"]["resized_to"] == 64 and loaded.info["summary"]["dataset_image_size"] == 32
     assert set(loaded.info["val_episodes"]).isdisjoint(loaded.info["train_episodes"])
+    # A random backbone is BN-calibrated on training frames, and the statistics ship with it.
+    assert loaded.info["summary"]["backbone_bn_calibrated_on_images"] > 0
+    assert not torch.allclose(loaded.model.backbone.model[0].bn.running_var, torch.ones(16))
     assert (run / "epoch_0").is_dir() and any((run / "tensorboard").iterdir())
 
 

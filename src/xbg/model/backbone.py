@@ -9,6 +9,7 @@ State_dict keys are ``model.<i>.<...>`` for i in 0..9, exactly as ultralytics'
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -82,6 +83,33 @@ class YoloBackbone(nn.Module):
         # BatchNorm running statistics never drift (the reference's silent behaviour is opt-in).
         super().train(mode and not self.config.frozen_bn)
         return self
+
+    @torch.no_grad()
+    def calibrate_batchnorm(self, batches: Iterable[torch.Tensor]) -> int:
+        """Set every BatchNorm's running mean / variance to its statistics over ``batches``
+        ((N, 3, H, W) RGB in [0, 1]); returns the number of images used.
+
+        For a randomly initialised backbone only: with the default statistics (mean 0, var 1)
+        eval-mode BN is the identity and the activations shrink layer after layer; measured
+        at 96 px, the output's std across images is ~4e-9, i.e. the RGB branch is blind.
+        Calibrated, every channel is unit-variance on the training images: random but
+        informative features, still a fixed function (cacheable) afterwards.
+        """
+        norms = [m for m in self.modules() if isinstance(m, nn.BatchNorm2d)]
+        saved = [m.momentum for m in norms]
+        for m in norms:
+            m.reset_running_stats()
+            m.momentum = None  # cumulative average over all calibration batches
+        was_training = self.training
+        nn.Module.train(self, True)
+        n = 0
+        for images in batches:
+            self.model(images)
+            n += len(images)
+        for m, momentum in zip(norms, saved, strict=True):
+            m.momentum = momentum
+        self.train(was_training)
+        return n
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if self.config.trainable:

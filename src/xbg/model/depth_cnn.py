@@ -37,6 +37,13 @@ class DepthCNN(nn.Module):
             c_in = c_out
         self.layers = nn.Sequential(*layers)
         self.out_channels = channels[-1]
+        # He init: PyTorch's default shrinks the activation variance ~3x per conv, so the
+        # branch starts near-silent; measured, its outputs were all zero (dead) after 12
+        # epochs of the small preset. The reference's defaults are not part of the paper.
+        for module in self.layers:
+            if isinstance(module, nn.Conv2d):
+                nn.init.kaiming_normal_(module.weight, nonlinearity="relu")
+                nn.init.zeros_(module.bias)
 
     def forward(self, depth: torch.Tensor) -> torch.Tensor:
         return self.layers(depth)

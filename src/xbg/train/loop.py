@@ -14,6 +14,7 @@ import math
 import os
 import random
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,7 @@ from xbg.model.checkpoint import save_checkpoint
 from xbg.model.xbg_net import XBGNet
 from xbg.spec.errors import DataError, XbgError
 from xbg.train.augment import RgbAugment
-from xbg.train.batch import predict_batch
+from xbg.train.batch import predict_batch, to_model_inputs
 from xbg.train.config import TrainConfig
 from xbg.train.feature_cache import FeatureCache, cache_key
 from xbg.train.metrics import MetricsLog
@@ -84,6 +85,17 @@ def epoch_order(
     return order[rank * share : (rank + 1) * share].tolist()
 
 
+def calibration_images(
+    train_set: WindowDataset, device: torch.device, image_size: int, *, n_images: int = 512, batch: int = 64
+) -> Iterator[torch.Tensor]:
+    """(batch, 3, S, S) RGB in [0, 1]: the newest frames of ``n_images`` evenly spaced
+    training windows, for ``YoloBackbone.calibrate_batchnorm`` (deterministic)."""
+    picks = np.linspace(0, len(train_set) - 1, min(n_images, len(train_set))).round().astype(int)
+    for start in range(0, len(picks), batch):
+        rgb = torch.stack([train_set[int(i)]["rgb"][-1] for i in picks[start : start + batch]])[:, None]
+        yield to_model_inputs({"rgb": rgb, "depth": rgb[:, :, :1].float()}, device=device, image_size=image_size)["rgb"][:, 0]
+
+
 def train(config: TrainConfig, *, resume: bool = False) -> Path:
     """Train ``config.model`` on ``config.dataset``; returns the run directory."""
     # --- processes and devices -------------------------------------------------------------
@@ -118,6 +130,9 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     model = XBGNet(config.model).to(device)
     if config.channels_last:
         model.set_channels_last()
+    calibrated = 0
+    if model.backbone is not None and config.model.backbone.weights is None:  # (a resume then loads its own)
+        calibrated = model.backbone.calibrate_batchnorm(calibration_images(train_set, device, config.model.image_size))
     params = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(params, lr=config.lr)
     augment = RgbAugment(config.augment, image_size=config.model.image_size) if config.augment.enabled else None
@@ -149,7 +164,8 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
         cache.load(Path(config.feature_cache_dir), cache_key_)
     metrics = MetricsLog(run_dir, tensorboard=config.tensorboard and rank == 0, history=history)
     summary_base: dict[str, Any] = {
-        "backbone_init": config.model.backbone.weights or ("none" if config.model.uses_rgb else "n/a"),
+        "backbone_init": config.model.backbone.weights or ("random" if config.model.uses_rgb else "n/a"),
+        "backbone_bn_calibrated_on_images": calibrated,
         "backbone_trainable": config.model.backbone.trainable,
         "backbone_bn": config.model.backbone.bn,
         "dataset_image_size": dataset.image_size,
