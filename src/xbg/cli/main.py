@@ -8,6 +8,7 @@ exit code). Heavy imports (torch, mujoco) happen inside ``func``, so ``xbg --hel
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -28,6 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    # Headless rendering unless the user chose a GL backend (read when mujoco is imported).
+    os.environ.setdefault("MUJOCO_GL", "egl")
     code: int = args.func(args)
     return code
 
