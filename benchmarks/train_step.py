@@ -13,6 +13,10 @@ the variants interleaved round robin so that a shared CPU's load affects them al
   augmentation is off) plus the amortised cost of computing each frame's features once: a
   frame is used by 16 windows x 3 phases = 48 windows, so 1/48 of a backbone pass over the
   batch's frames is added (measured here too).
+- xbg bf16 + cache + grouped: as above, but the batch's windows are runs of ``--group``
+  neighbours 3 frames apart (``TrainConfig.group_windows``), so the batch holds
+  ``batch / group * (16 + group - 1)`` distinct frames and each is encoded once
+  (``XBGNet.forward(frame_index=...)``, same loss and gradients as repeating them).
 Last line: one JSON object with every figure and the ratios.
 
     python benchmarks/train_step.py               # CPU, ~3-4 min on 2 cores
@@ -90,6 +94,7 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=1)
     parser.add_argument("--iters", type=int, default=2)
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0 = leave torch's default)")
+    parser.add_argument("--group", type=int, default=8, help="windows per run for the grouped variant")
     parser.add_argument("--skip-reference", action="store_true")
     args = parser.parse_args()
     if args.threads:
@@ -163,9 +168,25 @@ def main() -> None:
 
     with torch.no_grad(), torch.autocast(device.type, dtype=torch.bfloat16):
         feats = model.rgb_features(inputs()[0].flatten(0, 1)).float().reshape(b, t, 256, s // 32, s // 32)
+    group = min(args.group, b)
+    runs = b // group
+    distinct = runs * (t + group - 1)
+    frame_index = torch.stack([r * (t + group - 1) + w + torch.arange(t) for r in range(runs) for w in range(group)]).to(device)
+    grouped = {"depth": inputs()[1].flatten(0, 1)[:distinct], "state": state.flatten(0, 1)[:distinct],
+               "features": feats.flatten(0, 1)[:distinct]}  # fmt: skip
+    results["grouped_distinct_frames"] = distinct
+
+    def grouped_step() -> None:
+        with torch.autocast(device.type, dtype=torch.bfloat16):
+            pred = model(None, grouped["depth"], grouped["state"], rgb_features=grouped["features"],
+                         frame_index=frame_index)
+        optimise(model, opt, pred)
+
     steps["xbg_fp32_s"] = xbg_step(None)
     steps["xbg_bf16_s"] = xbg_step(torch.bfloat16)
     steps["xbg_bf16_cache_hit_s"] = xbg_step(torch.bfloat16, feats)
+    if runs * group == b:
+        steps["xbg_bf16_cache_hit_grouped_s"] = grouped_step
     steps["backbone_bf16_pass_s"] = backbone_pass
 
     # Round robin: every measurement sees the same machine load (the CPU may be shared).
@@ -182,14 +203,19 @@ def main() -> None:
             times[key].append(time.perf_counter() - t0)
     for key, values in times.items():
         results[key] = statistics.median(values)
-    results["xbg_bf16_cached_s"] = results["xbg_bf16_cache_hit_s"] + results["backbone_bf16_pass_s"] / FRAME_REUSE  # type: ignore[operator]
+    # Each frame's features are computed once per training, whatever the grouping.
+    amortised = float(results["backbone_bf16_pass_s"]) / FRAME_REUSE  # type: ignore[arg-type]
+    results["xbg_bf16_cached_s"] = float(results["xbg_bf16_cache_hit_s"]) + amortised  # type: ignore[arg-type]
+    if "xbg_bf16_cache_hit_grouped_s" in results:
+        results["xbg_bf16_cached_grouped_s"] = float(results["xbg_bf16_cache_hit_grouped_s"]) + amortised  # type: ignore[arg-type]
 
-    for key in ("reference_s", "xbg_fp32_s", "xbg_bf16_s", "xbg_bf16_cached_s"):
+    variants = ("xbg_fp32_s", "xbg_bf16_s", "xbg_bf16_cached_s", "xbg_bf16_cached_grouped_s")
+    for key in ("reference_s", *variants):
         if key in results:
             results[key.replace("_s", "_windows_per_s")] = b / float(results[key])  # type: ignore[arg-type]
     if "reference_s" in results:
         ref_s = float(results["reference_s"])  # type: ignore[arg-type]
-        for key in ("xbg_fp32_s", "xbg_bf16_s", "xbg_bf16_cached_s"):
+        for key in (k for k in variants if k in results):
             results["speedup_" + key[:-2] + "_vs_reference"] = ref_s / float(results[key])  # type: ignore[arg-type]
         results["target_3x_met"] = ref_s / float(results["xbg_bf16_cached_s"]) >= 3.0  # type: ignore[arg-type]
     for key, value in results.items():

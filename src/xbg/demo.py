@@ -49,10 +49,11 @@ class DemoConfig:
     episodes_per_behaviour: int = 4
     image_size: int = 96
     epochs: int = 1
-    batch_size: int = 16
+    batch_size: int = 64
+    group_windows: int = 8
+    """Runs of 8 neighbouring windows per batch: 184 distinct frames encoded per 64 windows."""
+    lr: float = 1e-3
     max_steps: int | None = None
-    """One epoch of 28 episodes is 465 steps of 16 windows: measured 1.1 s (idle CPU, warm
-    feature cache) to 7 s (CPU shared with four other jobs) per step on 2 cores."""
     model_overrides: dict[str, Any] = field(default_factory=dict)
     eval_behaviours: tuple[str, ...] = BEHAVIOURS
     trials: int = 3
@@ -88,7 +89,8 @@ def train_stage(dataset: Path, out: Path, config: DemoConfig) -> Path:
     model = model_preset("small", image_size=config.image_size, **config.model_overrides)
     train_config = TrainConfig(
         dataset=str(dataset), out=str(out / "run"), model=model, epochs=config.epochs,
-        batch_size=config.batch_size, max_steps=config.max_steps, seed=config.seed,
+        batch_size=config.batch_size, group_windows=config.group_windows, lr=config.lr,
+        max_steps=config.max_steps, seed=config.seed,
         progress=config.progress, tensorboard=False, num_workers=0,
     )  # fmt: skip
     return train(train_config)

@@ -6,12 +6,15 @@ import argparse
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    from xbg.demo import DemoConfig
+
+    d = DemoConfig()
     p = sub.add_parser("demo", help="run the whole system on its embedded default (target: <= 30 min on 2 CPU cores)")
     p.add_argument("--out", default="demo_out", help="output directory")
-    p.add_argument("--episodes", type=int, default=None, help="demonstrations per behaviour (default 4)")
-    p.add_argument("--epochs", type=int, default=None, help="training epochs (default 1)")
+    p.add_argument("--episodes", type=int, default=None, help=f"demonstrations per behaviour (default {d.episodes_per_behaviour})")
+    p.add_argument("--epochs", type=int, default=None, help=f"training epochs (default {d.epochs})")
     p.add_argument("--max-steps", type=int, default=None, help="cap on training steps (default: none)")
-    p.add_argument("--trials", type=int, default=None, help="evaluation trials per scene type (default 3)")
+    p.add_argument("--trials", type=int, default=None, help=f"evaluation trials per scene type (default {d.trials})")
     p.add_argument("--paper", action="store_true", help="print the paper-scale command sequence (GPU) and exit")
     p.set_defaults(func=run)
 

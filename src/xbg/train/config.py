@@ -67,7 +67,7 @@ class TrainConfig:
     device: str = "auto"
     num_workers: int = 0
     group_windows: int = 1
-    in_memory_gb: float = 2.0
+    in_memory_gb: float = 4.0
     max_steps: int | None = None
     progress: bool = True
     tensorboard: bool = True
