@@ -1,7 +1,8 @@
 # CPU quick start. NOT the paper's network: 96 px images, width 128, narrower depth CNN,
-# fusion kernel 3 (= the 3x3 map size at 96 px). Backbone randomly initialised unless
-# `--backbone-weights` names a file from `xbg weights import`. Augmentation off so the
-# frozen-backbone feature cache is used (each frame's features computed once).
+# fusion kernel 3 (= the 3x3 map size at 96 px). Backbone randomly initialised (and
+# BN-calibrated on training frames) unless `--backbone-weights` names a file from
+# `xbg weights import`. Augmentation off so the frozen-backbone feature cache is used and
+# the distinct frames of each batch of grouped windows are encoded once.
 dataset: ""
 out: runs/small
 model:
@@ -12,8 +13,9 @@ model:
 augment:
   enabled: false
 epochs: 5
-batch_size: 16
-lr: 0.0003
+batch_size: 64
+group_windows: 8
+lr: 0.001
 val_fraction: 0.2
 precision: auto
 feature_cache: auto

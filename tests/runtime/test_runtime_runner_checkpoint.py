@@ -34,6 +34,17 @@ def test_valid_checkpoint_loads_and_runs(tmp_path: Path) -> None:
     assert runner.image_size == 32 and runner.cached_frames == 0
 
 
+def test_runner_streams_with_the_window_geometry_recorded_at_training(tmp_path: Path) -> None:
+    window = {"steps": 4, "stride": 2, "lookahead_steps": 3, "depth_clamp_mm": 3000.0}
+    path = save_checkpoint(tmp_path / "ckpt", tiny_model(variant="depth"), stats=tiny_stats(), spec=SPEC, epoch=1,
+                           train_episodes=["a"], val_episodes=["b"], summary={}, window=window)  # fmt: skip
+    runner = PolicyRunner.from_checkpoint(path, spec=SPEC)
+    assert (runner.config.steps, runner.config.stride_frames, runner.config.depth_clamp_mm) == (4, 2, 3000.0)
+    assert runner.config.frames_needed == 7
+    legacy = PolicyRunner.from_checkpoint(_save(tmp_path / "old"), spec=SPEC)  # written without a window
+    assert legacy.config.steps == 16 and legacy.config.stride_frames == 3
+
+
 def test_pickle_payload_with_a_valid_manifest_is_refused_and_never_runs(tmp_path: Path) -> None:
     path = _save(tmp_path)
     marker = tmp_path / "pwned"

@@ -8,6 +8,7 @@ prediction is paired with the recorded target ``lookahead`` frames later, as in 
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -59,14 +60,14 @@ def offline_metrics(checkpoint: Path, dataset: Path, *, episode_ids: Sequence[st
     runner = PolicyRunner.from_checkpoint(Path(checkpoint), config=RunnerConfig(device=device))
     ds = Dataset(Path(dataset))
     if episode_ids is None:
-        import json
-
         episode_ids = json.loads((Path(checkpoint) / "checkpoint.json").read_text()).get("val_episodes", [])
     if not episode_ids:
         raise DataError("no held-out episodes: the checkpoint lists no validation episodes and none were given", source=str(checkpoint))
+    window = json.loads((Path(checkpoint) / "checkpoint.json").read_text()).get("window")
+    lookahead = TIMING.lookahead_frames if window is None else int(window["stride"]) * int(window["lookahead_steps"])
     per_episode = {}
     for eid in episode_ids:
-        pred, target = predict_episode(runner, ds.episode(eid))
+        pred, target = predict_episode(runner, ds.episode(eid), lookahead_frames=lookahead)
         per_episode[eid] = episode_metrics(pred, target, runner.spec, dt_s=TIMING.frame_dt_s)
     return {"checkpoint": str(checkpoint), "dataset": str(dataset), "episodes": per_episode,
             "overall": aggregate(list(per_episode.values()))}  # fmt: skip

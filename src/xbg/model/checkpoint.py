@@ -71,8 +71,14 @@ def checkpoint_files(
     train_episodes: list[str],
     val_episodes: list[str],
     summary: dict[str, Any],
+    window: dict[str, Any] | None = None,
 ) -> dict[str, bytes]:
-    """The file contents of a checkpoint directory (without the manifest)."""
+    """The file contents of a checkpoint directory (without the manifest).
+
+    ``window`` is the training window geometry (``WindowConfig`` as plain data: steps,
+    stride, lookahead_steps, depth_clamp_mm); the runner takes it from here, so a network is
+    always streamed with the geometry it was trained on.
+    """
     info = {
         "format": CHECKPOINT_FORMAT,
         "code_version": __version__,
@@ -86,6 +92,8 @@ def checkpoint_files(
         "val_episodes": list(val_episodes),
         "summary": summary,
     }
+    if window is not None:
+        info["window"] = dict(window)
     return {
         MODEL_FILE: tensors_to_bytes(model.state_dict()),
         INFO_FILE: (json.dumps(info, indent=2) + "\n").encode(),

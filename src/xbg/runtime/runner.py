@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import copy
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -130,12 +130,20 @@ class PolicyRunner:
     def from_checkpoint(
         cls, path: Path, *, spec: RobotSpec | None = None, config: RunnerConfig | None = None
     ) -> PolicyRunner:
-        """Load a manifest-verified checkpoint (pickles and corrupted files are refused)."""
+        """Load a manifest-verified checkpoint (pickles and corrupted files are refused).
+
+        The window geometry (steps, stride, depth clamp) is the one recorded at training
+        time; ``config`` supplies the rest (device, precision, layout).
+        """
         from xbg.model.checkpoint import load_checkpoint
         from xbg.spec.robot import robot_spec
 
         cfg = config or RunnerConfig()
         ckpt = load_checkpoint(Path(path), expected_spec=spec, device=cfg.device)
+        window = ckpt.info.get("window")
+        if window is not None:
+            cfg = replace(cfg, steps=int(window["steps"]), stride_frames=int(window["stride"]),
+                          depth_clamp_mm=float(window["depth_clamp_mm"]))  # fmt: skip
         return cls(ckpt.model, ckpt.stats, spec or robot_spec(ckpt.info["robot"]), config=cfg)
 
     # -- per tick ----------------------------------------------------------------------------

@@ -24,6 +24,7 @@ from xbg.spec.robot import ICUB_SIM, RobotSpec
 WAVE_POSE_DEG = {"shoulder_pitch": -60.0, "shoulder_roll": 60.0, "shoulder_yaw": 0.0, "elbow": 90.0}
 RECEIVE_POSE_DEG = {"shoulder_pitch": -50.0, "shoulder_roll": 12.0, "shoulder_yaw": 0.0, "elbow": 42.0, "wrist_roll": 0.0}
 WAVE_YAW_AMP_DEG = 25.0
+GAZE_HEIGHT = 1.0  # m (x the person's scale): between the chest and the hands of a hand-over
 WAVE_HZ = 1.2
 
 
@@ -132,20 +133,17 @@ class Expert:
         return np.array([c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]])
 
     def _gaze_ref(self, env: SimEnv) -> np.ndarray:
-        """[neck_pitch, neck_roll, neck_yaw, camera_tilt]: look at the person's upper body, or
-        at the hands / the box during a hand-over (as an operator watches the contact), smoothed."""
+        """[neck_pitch, neck_roll, neck_yaw, camera_tilt]: look at the person's upper body, smoothed.
+
+        Always the same point of the person, whatever the interaction: a gaze that dropped to
+        the box or the hand at the request made the request visible to a learned policy only
+        through the operator's own head motion (a causal shortcut it cannot take in closed
+        loop: measured, the policy then never looked down and never received the box).
+        """
         d = env.data
         assert d is not None
         pose = env.robot_pose
-        seg = self.scene.segment_at(env.time_s)
-        if self._arm_mode == "shake":
-            point = d.site_xpos[env.human.palms[0]].copy()
-        elif self._arm_mode == "receive" and (seg.walk_s == 0 or env.time_s < seg.walk_start_s):
-            box = d.qpos[env.payload_adr : env.payload_adr + 3]
-            chest = np.array([*env.human.xy, 1.15 * self.scene.appearance.human_scale])
-            point = 0.6 * box + 0.4 * chest  # the box and the person who hands it over
-        else:
-            point = np.array([*env.human.xy, 1.15 * self.scene.appearance.human_scale])
+        point = np.array([*env.human.xy, GAZE_HEIGHT * self.scene.appearance.human_scale])
         eye = d.cam_xpos[env.model.camera("head_cam").id]  # type: ignore[union-attr]
         c, s = np.cos(pose[2]), np.sin(pose[2])
         rel = point - eye

@@ -10,6 +10,7 @@ the mean over its own shard). Checked on CPU with the gloo backend and 2 process
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import random
@@ -180,7 +181,8 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
 
         write_json_atomic(run_dir / "config.json", {**config.to_json(), "resolved": summary_base})
         write_bytes_atomic(run_dir / "config.yaml", yaml.safe_dump(config.to_json(), sort_keys=False).encode())
-    ckpt_args: dict[str, Any] = {"stats": stats, "spec": spec, "train_episodes": train_ids, "val_episodes": val_ids}
+    ckpt_args: dict[str, Any] = {"stats": stats, "spec": spec, "train_episodes": train_ids, "val_episodes": val_ids,
+                                 "window": dataclasses.asdict(config.window)}  # fmt: skip
 
     def save_last(pos: Position, summary: dict[str, Any]) -> None:
         if rank == 0:
