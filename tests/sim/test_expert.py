@@ -49,3 +49,20 @@ def test_doing_nothing_fails_every_interactive_behaviour() -> None:
             env.step(env.q_ref, np.zeros(3))
         outcome = score(scene, env.trial_log())
         assert not outcome.success and outcome.reason in ("no_response", "dropped_payload"), (behaviour, outcome)
+
+
+def test_gaze_depends_on_where_the_person_is_not_on_what_the_arms_do() -> None:
+    # A gaze that follows the box or the hand would show the request to a learned policy only
+    # through the operator's own head motion; the operator looks at the person throughout.
+    env = SimEnv(render=False)
+    scene = Scene.sample("payload_reception", 100)
+    env.reset(scene)
+    expert = Expert(scene)
+    for _ in range(int(scene.segments[0].release_s * 30)):  # up to the hand-over
+        env.step(*expert.act(env))
+    gaze = {}
+    for mode in ("rest", "receive", "shake"):
+        probe = Expert(scene)
+        probe._arm_mode = mode
+        gaze[mode] = probe._gaze_ref(env)
+    assert np.allclose(gaze["rest"], gaze["receive"]) and np.allclose(gaze["rest"], gaze["shake"])

@@ -30,13 +30,17 @@ def to_model_inputs(
     out = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
     out["rgb"] = out["rgb"].float().div_(255.0)
     for key in ("rgb", "depth"):
-        x = out[key]
-        if x.shape[-1] != image_size or x.shape[-2] != image_size:
-            b, t = x.shape[:2]
-            x = F.interpolate(x.flatten(0, 1), size=(image_size, image_size), mode="bilinear",
-                              antialias=True, align_corners=False)
-            out[key] = x.reshape(b, t, *x.shape[1:])
+        b, t = out[key].shape[:2]
+        x = resize_frames(out[key].flatten(0, 1), image_size)
+        out[key] = x.reshape(b, t, *x.shape[1:])
     return out
+
+
+def resize_frames(x: torch.Tensor, image_size: int) -> torch.Tensor:
+    """(N, C, H, W) float -> (N, C, image_size, image_size), bilinear antialiased (or as is)."""
+    if x.shape[-1] == image_size and x.shape[-2] == image_size:
+        return x
+    return F.interpolate(x, size=(image_size, image_size), mode="bilinear", antialias=True, align_corners=False)
 
 
 def distinct_frames(batch: dict[str, torch.Tensor]) -> tuple[dict[str, torch.Tensor], torch.Tensor]:

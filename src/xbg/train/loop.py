@@ -32,7 +32,7 @@ from xbg.model.checkpoint import save_checkpoint
 from xbg.model.xbg_net import XBGNet
 from xbg.spec.errors import DataError, XbgError
 from xbg.train.augment import RgbAugment
-from xbg.train.batch import predict_batch, to_model_inputs
+from xbg.train.batch import predict_batch, resize_frames
 from xbg.train.config import TrainConfig
 from xbg.train.feature_cache import FeatureCache, cache_key
 from xbg.train.metrics import MetricsLog
@@ -93,8 +93,8 @@ def calibration_images(
     training windows, for ``YoloBackbone.calibrate_batchnorm`` (deterministic)."""
     picks = np.linspace(0, len(train_set) - 1, min(n_images, len(train_set))).round().astype(int)
     for start in range(0, len(picks), batch):
-        rgb = torch.stack([train_set[int(i)]["rgb"][-1] for i in picks[start : start + batch]])[:, None]
-        yield to_model_inputs({"rgb": rgb, "depth": rgb[:, :, :1].float()}, device=device, image_size=image_size)["rgb"][:, 0]
+        rgb = torch.stack([train_set[int(i)]["rgb"][-1] for i in picks[start : start + batch]])
+        yield resize_frames(rgb.to(device).float().div_(255.0), image_size)
 
 
 def train(config: TrainConfig, *, resume: bool = False) -> Path:
