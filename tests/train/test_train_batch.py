@@ -55,3 +55,20 @@ def test_distinct_frames_encode_each_frame_once_and_rebuild_the_batch() -> None:
     assert torch.equal(distinct["frames"][:, 0][index], frames)
     assert torch.equal(distinct["episode"][index], episode[:, None].expand(3, 3))
     assert torch.equal(distinct["target"], batch["target"])
+
+
+def test_state_dropout_replaces_whole_frames_by_the_mean() -> None:
+    from xbg.model.config import ModelConfig
+    from xbg.model.xbg_net import XBGNet
+    from xbg.train.batch import predict_batch
+
+    torch.manual_seed(0)
+    model = XBGNet(ModelConfig(preset="custom", variant="depth", image_size=32, hidden=8,
+                               depth_channels=(2, 2, 2, 2, 2, 2, 4), drop_rate=0.0))  # fmt: skip
+    batch = {**_batch(32), "state": torch.randn(2, 3, 32), "frames": torch.tensor([[0, 1, 2], [5, 6, 7]])}
+    args = {"device": torch.device("cpu"), "image_size": 32, "amp_dtype": None, "cache": None, "episode_ids": ["e"]}
+    with torch.no_grad():
+        dropped, _ = predict_batch(model, batch, state_dropout=0.999999, generator=torch.Generator().manual_seed(0), **args)
+        mean_state, _ = predict_batch(model, {**batch, "state": torch.zeros(2, 3, 32)}, **args)
+        kept, _ = predict_batch(model, batch, **args)
+    assert torch.allclose(dropped, mean_state) and not torch.allclose(kept, mean_state)

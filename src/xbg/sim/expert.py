@@ -76,7 +76,10 @@ class Expert:
 
     def _target(self, env: SimEnv, seg: Segment, mode: str, t: float) -> np.ndarray:
         if mode == "wave":
-            sides = ("l", "r") if seg.hand == "both" else (("r",) if seg.hand == "right" else ("l",))
+            # One answer whatever hand the person waves with: with left / right / both
+            # alternatives a regressing policy learned their mean, a half-raised pose on both
+            # sides that is no wave (observed in closed loop).
+            sides = ("r",)
             q = self._arm_pose(self.rest, sides, WAVE_POSE_DEG)
             osc = np.deg2rad(WAVE_YAW_AMP_DEG) * np.sin(2 * np.pi * WAVE_HZ * max(t - self._arm_since - 0.6, 0.0))
             for side in sides:

@@ -75,6 +75,7 @@ def predict_batch(
     call: Callable[..., torch.Tensor] | None = None,
     augment: Callable[..., torch.Tensor] | None = None,
     generator: torch.Generator | None = None,
+    state_dropout: float = 0.0,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """One forward pass shared by training and validation: ``(pred, target)``, both (B, Y) f32.
 
@@ -83,6 +84,8 @@ def predict_batch(
     encoded once (``distinct_frames``); with it (training only; its draws are per window)
     each window's frames are augmented and encoded separately. With a ``cache`` the frozen
     backbone's features of each (episode, frame) come from it instead of the images.
+    ``state_dropout`` (training only) replaces a frame's whole proprioceptive vector by the
+    training mean (0 after z-scoring) with that probability, drawn from ``generator``.
     """
     frame_index = None
     if augment is None:
@@ -93,6 +96,9 @@ def predict_batch(
         rgb = augment(rgb, generator=generator)
     features = None
     depth, state = inputs["depth"], inputs["state"]
+    if state_dropout > 0:
+        keep = torch.rand(state.shape[:-1], generator=generator) >= state_dropout
+        state = state * keep.unsqueeze(-1).to(state.device, state.dtype)
     amp: Any = torch.autocast(device.type, dtype=amp_dtype) if amp_dtype is not None else nullcontext()
     with amp:
         if cache is not None and rgb is not None:

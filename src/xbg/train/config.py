@@ -42,6 +42,10 @@ class TrainConfig:
             paper's plain shuffle). Runs share frames, and each distinct frame of a batch is
             encoded once, so 8 cuts the CNN work per window ~5x; every window is still seen
             once per epoch, but a batch holds ``batch_size / group_windows`` independent runs.
+        state_dropout: probability that a frame's proprioceptive input is replaced by the
+            training mean (0 = the paper). Counters the copycat shortcut: a network that can
+            read the robot's own motion from its joints learns to continue it instead of
+            starting it from what it sees.
         in_memory_gb: decode the images into RAM when they take at most this many GB
             (training + validation episodes), else stream them from disk.
         max_steps: stop (and save ``last/``) after this many optimiser steps in total.
@@ -68,6 +72,7 @@ class TrainConfig:
     num_workers: int = 0
     group_windows: int = 1
     in_memory_gb: float = 4.0
+    state_dropout: float = 0.0
     max_steps: int | None = None
     progress: bool = True
     tensorboard: bool = True
@@ -75,6 +80,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0:
             raise ValueError(f"need epochs >= 1, batch_size >= 1, lr > 0; got {self.epochs}, {self.batch_size}, {self.lr}")
+        if not 0 <= self.state_dropout < 1:
+            raise ValueError(f"state_dropout must be in [0, 1), got {self.state_dropout}")
         if self.group_windows < 1 or self.in_memory_gb < 0:
             raise ValueError(f"need group_windows >= 1 and in_memory_gb >= 0, got {self.group_windows}, {self.in_memory_gb}")
         if self.precision not in ("auto", "fp32", "bf16"):

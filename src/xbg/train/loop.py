@@ -212,7 +212,8 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
                 break
             pred, target = predict_batch(model, batch, device=device, image_size=config.model.image_size,
                                          amp_dtype=amp_dtype, cache=cache, episode_ids=train_ids,
-                                         call=step_model, augment=augment, generator=aug_generator)
+                                         call=step_model, augment=augment, generator=aug_generator,
+                                         state_dropout=config.state_dropout)
             loss = F.mse_loss(pred, target)
             if not torch.isfinite(loss):
                 raise TrainingError(f"non-finite loss at epoch {epoch}, step {step_in_epoch} (global {global_step})")
