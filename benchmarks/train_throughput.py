@@ -1,15 +1,16 @@
 """Training throughput of the ``small`` preset through the real loop (``xbg.train.loop.train``).
 
-One epoch on the same generated 96 px dataset, in the same run:
+Two epochs on the same generated 96 px dataset, in the same run:
 - baseline: the previous default, a plain shuffle (``group_windows 1``), batch 16, images
   streamed from the zarr store (``in_memory_gb 0``);
 - xbg: ``group_windows 8``, batch 64, images decoded into RAM once, so each distinct frame of
   a batch is encoded once.
 Both use bf16 autocast where available and the frozen-backbone feature cache (whose one-off
-backbone pass is inside the epoch for both). Figures: training windows per second of the
-epoch (the loop's own ``windows_per_s``, validation excluded). Last line: JSON.
+backbone pass falls in the first epoch for both). Figures: training windows per second of
+each epoch (the loop's own ``windows_per_s``, validation excluded); the second epoch is the
+steady state and gives the ratio. Last line: JSON.
 
-    python benchmarks/train_throughput.py       # ~3 min on 2 cores
+    python benchmarks/train_throughput.py       # ~4 min on 2 cores
 """
 
 from __future__ import annotations
@@ -56,19 +57,19 @@ def make_dataset(root: Path, *, episodes: int, frames: int, size: int = 96) -> P
     return root
 
 
-def one_epoch(dataset: Path, out: Path, **changes: object) -> dict[str, float]:
-    config = TrainConfig(dataset=str(dataset), out=str(out), model=model_preset("small"), epochs=1,
+def two_epochs(dataset: Path, out: Path, **changes: object) -> dict[str, float]:
+    config = TrainConfig(dataset=str(dataset), out=str(out), model=model_preset("small"), epochs=2,
                          progress=False, tensorboard=False, **changes)  # type: ignore[arg-type]
     t0 = time.perf_counter()
     train(config)
-    row = next(csv.DictReader((out / "metrics.csv").open()))
-    return {"windows_per_s": round(float(row["windows_per_s"]), 2), "run_s": round(time.perf_counter() - t0, 1)}
+    first, second = (round(float(r["windows_per_s"]), 2) for r in csv.DictReader((out / "metrics.csv").open()))
+    return {"epoch0": first, "epoch1": second, "run_s": round(time.perf_counter() - t0, 1)}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=8)
-    parser.add_argument("--frames", type=int, default=240)
+    parser.add_argument("--episodes", type=int, default=6)
+    parser.add_argument("--frames", type=int, default=200)
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
     args = parser.parse_args()
     if args.threads:
@@ -76,13 +77,14 @@ def main() -> None:
     root = Path(tempfile.mkdtemp(prefix="xbg-train-bench-"))
     try:
         dataset = make_dataset(root / "ds", episodes=args.episodes, frames=args.frames)
-        baseline = one_epoch(dataset, root / "baseline", batch_size=16, group_windows=1, in_memory_gb=0.0)
-        xbg = one_epoch(dataset, root / "xbg", batch_size=64, group_windows=8)
+        baseline = two_epochs(dataset, root / "baseline", batch_size=16, group_windows=1, in_memory_gb=0.0)
+        xbg = two_epochs(dataset, root / "xbg", batch_size=64, group_windows=8)
         result = {
             "benchmark": "train_throughput", "threads": torch.get_num_threads(),
             "episodes": args.episodes, "frames_per_episode": args.frames, "image_px": 96,
-            "baseline_windows_per_s": baseline["windows_per_s"], "xbg_windows_per_s": xbg["windows_per_s"],
-            "speedup": round(xbg["windows_per_s"] / baseline["windows_per_s"], 1),
+            "baseline_windows_per_s_epoch0": baseline["epoch0"], "xbg_windows_per_s_epoch0": xbg["epoch0"],
+            "baseline_windows_per_s": baseline["epoch1"], "xbg_windows_per_s": xbg["epoch1"],
+            "speedup": round(xbg["epoch1"] / baseline["epoch1"], 1),
             "baseline_run_s": baseline["run_s"], "xbg_run_s": xbg["run_s"],
         }  # fmt: skip
         for key, value in result.items():
