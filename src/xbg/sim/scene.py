@@ -120,7 +120,7 @@ class Scene:
                 start_s=float(rng.uniform(0.0, max(t - 6.0, 0.5))), x_m=float(rng.uniform(3.0, 4.5)),
                 y0_m=float(rng.choice([-3.0, 3.0])), speed_m_s=float(rng.uniform(0.8, 1.3)),
             )  # fmt: skip
-        return Scene(behaviour=behaviour, seed=int(seed), appearance=look, segments=tuple(segments),
+        return Scene(behaviour=behaviour, seed=int(seed), appearance=look, segments=segments,
                      passerby=passerby, duration_s=t)  # fmt: skip
 
     @staticmethod
