@@ -59,11 +59,12 @@ def offline_metrics(checkpoint: Path, dataset: Path, *, episode_ids: Sequence[st
 
     runner = PolicyRunner.from_checkpoint(Path(checkpoint), config=RunnerConfig(device=device))
     ds = Dataset(Path(dataset))
+    info = json.loads((Path(checkpoint) / "checkpoint.json").read_text())
     if episode_ids is None:
-        episode_ids = json.loads((Path(checkpoint) / "checkpoint.json").read_text()).get("val_episodes", [])
+        episode_ids = info.get("val_episodes", [])
     if not episode_ids:
         raise DataError("no held-out episodes: the checkpoint lists no validation episodes and none were given", source=str(checkpoint))
-    window = json.loads((Path(checkpoint) / "checkpoint.json").read_text()).get("window")
+    window = info.get("window")
     lookahead = TIMING.lookahead_frames if window is None else int(window["stride"]) * int(window["lookahead_steps"])
     per_episode = {}
     for eid in episode_ids:
