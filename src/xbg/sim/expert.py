@@ -141,7 +141,7 @@ class Expert:
         Always the same point of the person, whatever the interaction: a gaze that dropped to
         the box or the hand at the request made the request visible to a learned policy only
         through the operator's own head motion (a causal shortcut it cannot take in closed
-        loop: measured, the policy then never looked down and never received the box).
+        loop: observed, the policy then never looked down and never received the box).
         """
         d = env.data
         assert d is not None
