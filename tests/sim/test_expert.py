@@ -66,3 +66,45 @@ def test_gaze_depends_on_where_the_person_is_not_on_what_the_arms_do() -> None:
         probe._arm_mode = mode
         gaze[mode] = probe._gaze_ref(env)
     assert np.allclose(gaze["rest"], gaze["receive"]) and np.allclose(gaze["rest"], gaze["shake"])
+
+
+def test_expert_holds_still_while_the_policy_window_fills() -> None:
+    # The runner holds the first measured pose until 16 steps exist (1.5 s); the operator does
+    # too, so the demonstrations open the way every closed-loop trial opens.
+    env = SimEnv(render=False)
+    scene = Scene.sample("handwave", 100)
+    env.reset(scene)
+    expert = Expert(scene)
+    hold_frames = round(expert.config.warmup_hold_s * 30)
+    assert hold_frames == 45
+    moved = []
+    for k in range(hold_frames + 15):
+        q, walk = expert.act(env)
+        moved.append(not (np.array_equal(q, expert.rest) and not walk.any()))
+        env.step(q, walk)
+    assert not any(moved[:hold_frames]) and all(moved[hold_frames:])
+
+
+def test_glances_are_bounded_spaced_and_then_corrected() -> None:
+    scene = Scene.sample("handshake", 7)
+    expert = Expert(scene)
+    cfg = expert.config
+    assert expert.glances == Expert(scene).glances and expert.glances  # seeded, and present
+    ends = cfg.warmup_hold_s
+    for start_s, end_s, pitch, yaw in expert.glances:
+        assert start_s > ends and end_s <= start_s + cfg.glance_s[1] and start_s < scene.duration_s
+        assert cfg.glance_rad[0] <= abs(yaw) <= cfg.glance_rad[1]
+        assert cfg.glance_rad[0] / 2 <= abs(pitch) <= cfg.glance_rad[1] / 2
+        ends = end_s
+    # With the world frozen, the gaze leaves the person during a glance and returns after it.
+    env = SimEnv(render=False)
+    env.reset(scene)
+    _, end_s, _, yaw = expert.glances[0]
+    steady = Expert(scene, config=type(cfg)(glance_rate_hz=0.0))
+    gaps = []
+    for k in range(int((end_s + 2.0) * 30)):
+        env.time_s = k / 30
+        gaps.append(expert._gaze_ref(env)[2] - steady._gaze_ref(env)[2])
+    during, after = gaps[int(end_s * 30) - 1], gaps[-1]
+    assert abs(during) > 0.5 * abs(yaw) and np.sign(during) == np.sign(yaw)
+    assert abs(after) < 0.01

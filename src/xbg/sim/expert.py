@@ -20,6 +20,7 @@ from xbg.sim.ik import IkChain, IkConfig, solve_site_positions
 from xbg.sim.min_jerk import min_jerk
 from xbg.sim.scene import Scene, Segment
 from xbg.spec.robot import ICUB_SIM, RobotSpec
+from xbg.spec.timing import TIMING
 
 WAVE_POSE_DEG = {"shoulder_pitch": -60.0, "shoulder_roll": 60.0, "shoulder_yaw": 0.0, "elbow": 90.0}
 RECEIVE_POSE_DEG = {"shoulder_pitch": -50.0, "shoulder_roll": 12.0, "shoulder_yaw": 0.0, "elbow": 42.0, "wrist_roll": 0.0}
@@ -35,6 +36,15 @@ class ExpertConfig:
     follow_m: float = 0.9  # distance the operator keeps to a walking person
     gaze_gain: float = 0.85  # fraction of the bearing the neck turns
     gaze_tau_s: float = 0.3
+    # The learned policy holds still while its first window fills (the runner's warm-up);
+    # an operator who moved then would record openings the policy can never be in.
+    warmup_hold_s: float = TIMING.window_span_frames / TIMING.camera_hz
+    # Glances away from the person, which the operator then corrects: without them the data
+    # never shows an off-centre person followed by a re-centring gaze, and a policy whose gaze
+    # drifted a few degrees in closed loop (observed: 7 deg) stayed there and missed the cue.
+    glance_rate_hz: float = 0.3
+    glance_rad: tuple[float, float] = (0.1, 0.3)  # yaw offset; pitch gets half, either sign
+    glance_s: tuple[float, float] = (0.4, 0.9)
 
 
 class Expert:
@@ -52,6 +62,7 @@ class Expert:
         self._arm_mode = "rest"
         self._arm_since = -1.0
         self._gaze = np.zeros(3)
+        self.glances = _glance_schedule(np.random.default_rng([scene.seed, 3]), scene.duration_s, cfg)
 
     # -- joint-space helpers --------------------------------------------------------------------
     def _arm_pose(self, base: np.ndarray, sides: tuple[str, ...], table: dict[str, float]) -> np.ndarray:
@@ -115,6 +126,8 @@ class Expert:
     # -- the operator -----------------------------------------------------------------------
     def act(self, env: SimEnv) -> tuple[np.ndarray, np.ndarray]:
         """The next command: joint references (21,) rad and walking goal (3,) in [-1, 1]."""
+        if env.time_s < self.config.warmup_hold_s - 0.5 / TIMING.camera_hz:
+            return self.rest.copy(), np.zeros(3)
         t = env.time_s + 1.0 / 30.0  # the command is applied during the coming frame
         seg = self.scene.segment_at(t)
         mode = self._mode(seg, t)
@@ -156,8 +169,16 @@ class Expert:
         pitch = float(np.clip(elevation, np.deg2rad(-30), np.deg2rad(20)))
         tilt = float(np.clip(elevation - pitch, np.deg2rad(-25), np.deg2rad(25)))  # the eyes do the rest
         target = np.array([pitch, np.clip(yaw, np.deg2rad(-40), np.deg2rad(40)), tilt])
+        target[:2] += self._glance_offset(env.time_s)
         self._gaze += (1.0 - np.exp(-1.0 / 30.0 / self.config.gaze_tau_s)) * (target - self._gaze)
         return np.array([self._gaze[0], 0.0, self._gaze[1], self._gaze[2]])
+
+    def _glance_offset(self, t: float) -> np.ndarray:
+        """(pitch, yaw) rad added to the gaze target during a glance, else zeros."""
+        for start_s, end_s, pitch, yaw in self.glances:
+            if start_s <= t < end_s:
+                return np.array([pitch, yaw])
+        return np.zeros(2)
 
     def _walk_goal(self, env: SimEnv, seg: Segment, t: float) -> np.ndarray:
         if seg.walk_s <= 0 or t < seg.walk_start_s + self.delay_s:
@@ -168,3 +189,19 @@ class Expert:
         yaw = np.clip(1.5 * bearing, -1.0, 1.0)
         speed = np.clip(0.9 * (dist - self.config.follow_m), 0.0, 0.5) * max(np.cos(bearing), 0.0)
         return np.array([speed / self.spec.walk_goal_scaling[0], yaw, 0.0])
+
+
+def _glance_schedule(rng: np.random.Generator, duration_s: float, cfg: ExpertConfig) -> list[tuple[float, float, float, float]]:
+    """Glances as ``(start_s, end_s, pitch_rad, yaw_rad)``: a Poisson process over the scene."""
+    glances: list[tuple[float, float, float, float]] = []
+    t = cfg.warmup_hold_s
+    while cfg.glance_rate_hz > 0:
+        t += float(rng.exponential(1.0 / cfg.glance_rate_hz))
+        if t >= duration_s:
+            break
+        length_s = float(rng.uniform(*cfg.glance_s))
+        yaw = float(rng.choice([-1.0, 1.0]) * rng.uniform(*cfg.glance_rad))
+        pitch = float(rng.choice([-0.5, 0.5]) * rng.uniform(*cfg.glance_rad))
+        glances.append((t, t + length_s, pitch, yaw))
+        t += length_s
+    return glances
