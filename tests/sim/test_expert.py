@@ -99,12 +99,32 @@ def test_glances_are_bounded_spaced_and_then_corrected() -> None:
     # With the world frozen, the gaze leaves the person during a glance and returns after it.
     env = SimEnv(render=False)
     env.reset(scene)
-    _, end_s, _, yaw = expert.glances[0]
+    # A glance followed by 1.5 s (5 gaze time constants) without one.
+    starts = [g[0] for g in expert.glances[1:]] + [np.inf]
+    _, end_s, _, yaw = next(g for g, nxt in zip(expert.glances, starts, strict=True) if nxt > g[1] + 1.5)
     steady = Expert(scene, config=type(cfg)(glance_rate_hz=0.0))
     gaps = []
-    for k in range(int((end_s + 2.0) * 30)):
+    for k in range(int((end_s + 1.5) * 30)):
         env.time_s = k / 30
         gaps.append(expert._gaze_ref(env)[2] - steady._gaze_ref(env)[2])
     during, after = gaps[int(end_s * 30) - 1], gaps[-1]
     assert abs(during) > 0.5 * abs(yaw) and np.sign(during) == np.sign(yaw)
     assert abs(after) < 0.01
+
+
+def test_a_lapse_freezes_the_move_which_then_resumes_to_its_goal() -> None:
+    env = SimEnv(render=False)
+    scene = Scene.sample("handwave", 100)
+    env.reset(scene)
+    expert = Expert(scene)
+    onset_s = scene.segments[0].cue_s + expert.delay_s
+    expert.lapses = [(onset_s + 0.3, onset_s + 0.8)]  # half-way up the raise
+    pitch = expert.j["r_shoulder_pitch"]
+    refs = {}
+    while env.time_s < onset_s + 0.8 + expert.config.move_s + 0.2:
+        q, walk = expert.act(env)
+        refs[round((env.time_s + 1 / 30) * 30)] = q[pitch]
+        env.step(q, walk)
+    frozen = [refs[k] for k in range(round((onset_s + 0.3) * 30) + 1, round((onset_s + 0.8) * 30))]
+    assert np.ptp(frozen) == 0.0 and -np.deg2rad(60) + 0.1 < frozen[0] < expert.rest[pitch] - 0.1
+    assert refs[max(refs)] == pytest.approx(-np.deg2rad(60))

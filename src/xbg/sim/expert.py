@@ -45,6 +45,12 @@ class ExpertConfig:
     glance_rate_hz: float = 0.3
     glance_rad: tuple[float, float] = (0.1, 0.3)  # yaw offset; pitch gets half, either sign
     glance_s: tuple[float, float] = (0.4, 0.9)
+    # Pauses: the arms freeze and walking stops, then the move resumes from where it stopped.
+    # The data then shows a half-done or not-yet-begun move being carried on, the state a
+    # policy that reads its own motion gets stuck in (observed: a wave stalled half-raised,
+    # walking never started).
+    lapse_rate_hz: float = 0.25
+    lapse_s: tuple[float, float] = (0.3, 0.7)
 
 
 class Expert:
@@ -62,7 +68,13 @@ class Expert:
         self._arm_mode = "rest"
         self._arm_since = -1.0
         self._gaze = np.zeros(3)
-        self.glances = _glance_schedule(np.random.default_rng([scene.seed, 3]), scene.duration_s, cfg)
+        rng = np.random.default_rng([scene.seed, 3])
+        span = dict(start_s=cfg.warmup_hold_s, end_s=scene.duration_s)
+        self.glances = [(a, b, float(rng.choice([-0.5, 0.5]) * rng.uniform(*cfg.glance_rad)),
+                         float(rng.choice([-1.0, 1.0]) * rng.uniform(*cfg.glance_rad)))
+                        for a, b in _poisson_intervals(rng, rate_hz=cfg.glance_rate_hz, length_s=cfg.glance_s, **span)]  # fmt: skip
+        self.lapses = _poisson_intervals(rng, rate_hz=cfg.lapse_rate_hz, length_s=cfg.lapse_s, **span)
+        self._in_lapse = False
 
     # -- joint-space helpers --------------------------------------------------------------------
     def _arm_pose(self, base: np.ndarray, sides: tuple[str, ...], table: dict[str, float]) -> np.ndarray:
@@ -135,12 +147,20 @@ class Expert:
             self._arm_from = self._last_ref.copy()
             self._arm_mode = mode
             self._arm_since = t
-        goal_q = self._target(env, seg, mode, t)
-        w = min_jerk((t - self._arm_since) / self.config.move_s)
-        ref = self._arm_from + w * (goal_q - self._arm_from)
+        lapse = any(a <= t < b for a, b in self.lapses)
+        if self._in_lapse and not lapse:  # resume: a fresh move from the frozen pose
+            self._arm_from = self._last_ref.copy()
+            self._arm_since = t
+        self._in_lapse = lapse
+        if lapse:
+            ref = self._last_ref.copy()
+        else:
+            goal_q = self._target(env, seg, mode, t)
+            w = min_jerk((t - self._arm_since) / self.config.move_s)
+            ref = self._arm_from + w * (goal_q - self._arm_from)
         ref[:4] = self._gaze_ref(env)  # neck_pitch, neck_roll, neck_yaw, camera_tilt
         self._last_ref = ref.copy()
-        return ref, self._walk_goal(env, seg, t)
+        return ref, np.zeros(3) if lapse else self._walk_goal(env, seg, t)
 
     def _human_in_robot_frame(self, env: SimEnv) -> np.ndarray:
         pose = env.robot_pose
@@ -191,17 +211,17 @@ class Expert:
         return np.array([speed / self.spec.walk_goal_scaling[0], yaw, 0.0])
 
 
-def _glance_schedule(rng: np.random.Generator, duration_s: float, cfg: ExpertConfig) -> list[tuple[float, float, float, float]]:
-    """Glances as ``(start_s, end_s, pitch_rad, yaw_rad)``: a Poisson process over the scene."""
-    glances: list[tuple[float, float, float, float]] = []
-    t = cfg.warmup_hold_s
-    while cfg.glance_rate_hz > 0:
-        t += float(rng.exponential(1.0 / cfg.glance_rate_hz))
-        if t >= duration_s:
-            break
-        length_s = float(rng.uniform(*cfg.glance_s))
-        yaw = float(rng.choice([-1.0, 1.0]) * rng.uniform(*cfg.glance_rad))
-        pitch = float(rng.choice([-0.5, 0.5]) * rng.uniform(*cfg.glance_rad))
-        glances.append((t, t + length_s, pitch, yaw))
-        t += length_s
-    return glances
+
+def _poisson_intervals(rng: np.random.Generator, *, start_s: float, end_s: float, rate_hz: float,
+                       length_s: tuple[float, float]) -> list[tuple[float, float]]:  # fmt: skip
+    """Disjoint ``(start_s, end_s)`` intervals whose onsets form a Poisson process of ``rate_hz``."""
+    out: list[tuple[float, float]] = []
+    t = start_s
+    while rate_hz > 0:
+        t += float(rng.exponential(1.0 / rate_hz))
+        if t >= end_s:
+            return out
+        length = float(rng.uniform(*length_s))
+        out.append((t, t + length))
+        t += length
+    return out
