@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from xbg.sim import appearance as ap
-from xbg.sim.scene import EPISODE_S, Scene
+from xbg.sim.scene import EPISODE_S, WARMUP_S, Scene
 from xbg.spec.behaviours import BEHAVIOURS
 
 
@@ -31,7 +31,7 @@ def test_start_positions_and_timeline_are_in_range() -> None:
                 assert 1.5 - 1e-9 <= r <= 3.0 + 1e-9
                 assert abs(np.degrees(np.arctan2(seg.start_xy_m[1], seg.start_xy_m[0]))) <= 45.0 + 1e-9
             assert scene.duration_s >= EPISODE_S[behaviour] - 1e-9
-            assert seg.start_s <= seg.approach_start_s <= seg.cue_s < scene.duration_s
+            assert seg.start_s + WARMUP_S <= seg.approach_start_s <= seg.cue_s < scene.duration_s
             if seg.uses_payload:
                 assert seg.cue_s < seg.release_s < scene.duration_s
 

@@ -38,7 +38,7 @@ class ExpertConfig:
     gaze_tau_s: float = 0.3
     # The learned policy holds still while its first window fills (the runner's warm-up);
     # an operator who moved then would record openings the policy can never be in.
-    warmup_hold_s: float = TIMING.window_span_frames / TIMING.camera_hz
+    warmup_hold_s: float = TIMING.window_span_s
     # Glances away from the person, which the operator then corrects: without them the data
     # never shows an off-centre person followed by a re-centring gaze, and a policy whose gaze
     # drifted a few degrees in closed loop (observed: 7 deg) stayed there and missed the cue.

@@ -22,6 +22,9 @@ import numpy as np
 
 from xbg.sim.appearance import Appearance, AppearancePool
 from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.timing import TIMING
+
+WARMUP_S = TIMING.window_span_s  # a learned policy's first window fills
 
 EPISODE_S: dict[str, float] = {
     "handwave": 12.0,
@@ -177,6 +180,12 @@ def _sample_segment(rng: np.random.Generator, name: str, *, start_s: float, firs
         # People shaking right hands stand offset to each other's right (robot's right = -y).
         stand_xy = (stand_xy[0], stand_xy[1] - 0.15)
     delay = float(rng.uniform(0.3, 1.2))
+    if first:
+        # The person sets off only once a learned policy is running (its warm-up, 1.5 s). With
+        # requests right after the start, the demonstrations taught that a still window at the
+        # start predicts a request (observed: a policy waved at an idle person when it started).
+        delay += WARMUP_S
+        length += WARMUP_S
     dist = 2.0 if start_xy is None else float(np.hypot(start_xy[0] - stand_xy[0], start_xy[1] - stand_xy[1]))
     approach_s = float(np.clip(dist / rng.uniform(0.6, 1.0), 1.0, 4.0))
     if name == "passerby":

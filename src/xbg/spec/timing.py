@@ -32,6 +32,11 @@ class Timing:
         return self.stride_frames * (self.window_steps - 1)
 
     @property
+    def window_span_s(self) -> float:
+        """Seconds from the first frame to the first full window (1.5 s): a policy's warm-up."""
+        return self.window_span_frames / self.camera_hz
+
+    @property
     def lookahead_frames(self) -> int:
         return self.stride_frames * self.lookahead_steps
 
