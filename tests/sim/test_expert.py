@@ -128,3 +128,29 @@ def test_a_lapse_freezes_the_move_which_then_resumes_to_its_goal() -> None:
     frozen = [refs[k] for k in range(round((onset_s + 0.3) * 30) + 1, round((onset_s + 0.8) * 30))]
     assert np.ptp(frozen) == 0.0 and -np.deg2rad(60) + 0.1 < frozen[0] < expert.rest[pitch] - 0.1
     assert refs[max(refs)] == pytest.approx(-np.deg2rad(60))
+
+
+@pytest.mark.parametrize("behaviour", ["handwave", "walk"])
+def test_expert_moves_no_faster_than_the_gate_lets_a_policy(behaviour: str) -> None:
+    # A demonstration faster than the gate's step cap or walking slew is one the gated policy
+    # cannot reproduce.
+    from xbg.runtime.gate import GateConfig
+    from xbg.spec.robot import ICUB_SIM
+
+    gate, cfg = GateConfig(), Expert(Scene.sample(behaviour, 100)).config
+    assert cfg.vel_fraction <= gate.vel_fraction and cfg.walk_slew_per_cycle <= gate.walk_slew_per_cycle
+    env = SimEnv(render=False)
+    scene = Scene.sample(behaviour, 100)
+    env.reset(scene)
+    expert = Expert(scene)
+    cap = gate.vel_fraction * np.asarray(ICUB_SIM.vel_max_rad_s) * gate.dt_s
+    last_q, last_walk, biggest_walk = expert.rest, np.zeros(3), 0.0
+    for _ in range(scene.n_frames - 1):
+        q, walk = expert.act(env)
+        assert np.all(np.abs(q - last_q) <= cap + 1e-12)
+        assert np.all(np.abs(walk - last_walk) <= gate.walk_slew_per_cycle + 1e-12)
+        biggest_walk = max(biggest_walk, float(np.abs(walk).max()))
+        last_q, last_walk = q, walk
+        env.step(q, walk)
+    assert score(scene, env.trial_log()).success
+    assert (biggest_walk > 0.5) == (behaviour == "walk")

@@ -51,6 +51,12 @@ class ExpertConfig:
     # walking never started).
     lapse_rate_hz: float = 0.25
     lapse_s: tuple[float, float] = (0.3, 0.7)
+    lapse_gap_s: float = 2.0  # at least this long between lapses, so a response is never late
+    # No faster than the runtime's safety gate lets a policy move (GateConfig.vel_fraction and
+    # walk_slew_per_cycle): a demonstration the gated policy cannot reproduce sends it off the
+    # data (observed: the neck lagged the operator's gaze, then settled off the person).
+    vel_fraction: float = 0.5
+    walk_slew_per_cycle: float = 0.067
 
 
 class Expert:
@@ -64,6 +70,7 @@ class Expert:
         self.j = {name: i for i, name in enumerate(spec.joint_names)}
         self._ik_data: mujoco.MjData | None = None
         self._last_ref = self.rest.copy()
+        self._last_walk = np.zeros(3)
         self._arm_from = self.rest.copy()  # pose at the start of the current arm move
         self._arm_mode = "rest"
         self._arm_since = -1.0
@@ -73,7 +80,7 @@ class Expert:
         self.glances = [(a, b, float(rng.choice([-0.5, 0.5]) * rng.uniform(*cfg.glance_rad)),
                          float(rng.choice([-1.0, 1.0]) * rng.uniform(*cfg.glance_rad)))
                         for a, b in _poisson_intervals(rng, rate_hz=cfg.glance_rate_hz, length_s=cfg.glance_s, **span)]  # fmt: skip
-        self.lapses = _poisson_intervals(rng, rate_hz=cfg.lapse_rate_hz, length_s=cfg.lapse_s, **span)
+        self.lapses = _poisson_intervals(rng, rate_hz=cfg.lapse_rate_hz, length_s=cfg.lapse_s, min_gap_s=cfg.lapse_gap_s, **span)
         self._in_lapse = False
 
     # -- joint-space helpers --------------------------------------------------------------------
@@ -159,8 +166,13 @@ class Expert:
             w = min_jerk((t - self._arm_since) / self.config.move_s)
             ref = self._arm_from + w * (goal_q - self._arm_from)
         ref[:4] = self._gaze_ref(env)  # neck_pitch, neck_roll, neck_yaw, camera_tilt
+        cap = self.config.vel_fraction * np.asarray(self.spec.vel_max_rad_s) * TIMING.frame_dt_s
+        ref = self._last_ref + np.clip(ref - self._last_ref, -cap, cap)
         self._last_ref = ref.copy()
-        return ref, np.zeros(3) if lapse else self._walk_goal(env, seg, t)
+        walk = np.zeros(3) if lapse else self._walk_goal(env, seg, t)
+        slew = self.config.walk_slew_per_cycle
+        self._last_walk = self._last_walk + np.clip(walk - self._last_walk, -slew, slew)
+        return ref, self._last_walk.copy()
 
     def _human_in_robot_frame(self, env: SimEnv) -> np.ndarray:
         pose = env.robot_pose
@@ -213,8 +225,9 @@ class Expert:
 
 
 def _poisson_intervals(rng: np.random.Generator, *, start_s: float, end_s: float, rate_hz: float,
-                       length_s: tuple[float, float]) -> list[tuple[float, float]]:  # fmt: skip
-    """Disjoint ``(start_s, end_s)`` intervals whose onsets form a Poisson process of ``rate_hz``."""
+                       length_s: tuple[float, float], min_gap_s: float = 0.0) -> list[tuple[float, float]]:  # fmt: skip
+    """Disjoint ``(start_s, end_s)`` intervals, onsets a Poisson process of ``rate_hz`` after
+    a dead time of ``min_gap_s`` following each interval."""
     out: list[tuple[float, float]] = []
     t = start_s
     while rate_hz > 0:
@@ -223,5 +236,5 @@ def _poisson_intervals(rng: np.random.Generator, *, start_s: float, end_s: float
             return out
         length = float(rng.uniform(*length_s))
         out.append((t, t + length))
-        t += length
+        t += length + min_gap_s
     return out
