@@ -4,7 +4,10 @@ It reacts like a human operator (a reaction delay of 0.3-0.7 s drawn per scene),
 arms along minimum-jerk profiles (joint space for the wave and the reception posture,
 damped least-squares IK on MuJoCo Jacobians to reach the human's hand), looks at the person
 with the neck and follows a walking person at 1-2 m. It commands the robot only through the
-learned policy's interface: ``act(env) -> (joint_ref_rad (21,), walk_goal (3,))`` at 30 Hz.
+learned policy's interface: ``act(env) -> (joint_ref_rad (21,), walk_goal (3,))`` at 30 Hz,
+within the limits a policy meets there: still through the runtime's warm-up, no faster than
+the safety gate's step cap and walking slew. It glances away and lapses now and then, and
+recovers, so the demonstrations also show the recoveries a policy needs closed loop.
 It reads the env's model and data (privileged), never writes them: IK runs on its own MjData.
 """
 
@@ -51,7 +54,7 @@ class ExpertConfig:
     # walking never started).
     lapse_rate_hz: float = 0.25
     lapse_s: tuple[float, float] = (0.3, 0.7)
-    lapse_gap_s: float = 2.0  # at least this long between lapses, so a response is never late
+    lapse_gap_s: float = 2.0  # between lapses: three in a row once made a handshake 3.8 s late
     # No faster than the runtime's safety gate lets a policy move (GateConfig.vel_fraction and
     # walk_slew_per_cycle): a demonstration the gated policy cannot reproduce sends it off the
     # data (observed: the neck lagged the operator's gaze, then settled off the person).
@@ -221,7 +224,6 @@ class Expert:
         yaw = np.clip(1.5 * bearing, -1.0, 1.0)
         speed = np.clip(0.9 * (dist - self.config.follow_m), 0.0, 0.5) * max(np.cos(bearing), 0.0)
         return np.array([speed / self.spec.walk_goal_scaling[0], yaw, 0.0])
-
 
 
 def _poisson_intervals(rng: np.random.Generator, *, start_s: float, end_s: float, rate_hz: float,
