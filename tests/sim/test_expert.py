@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from xbg.sim.env import SimEnv
-from xbg.sim.expert import Expert
+from xbg.sim.expert import Expert, ExpertConfig
 from xbg.sim.predicates import Outcome, score
 from xbg.sim.scene import Scene
 from xbg.spec.behaviours import BEHAVIOURS
@@ -102,7 +102,7 @@ def test_glances_are_bounded_spaced_and_then_corrected() -> None:
     # A glance followed by 1.5 s (5 gaze time constants) without one.
     starts = [g[0] for g in expert.glances[1:]] + [np.inf]
     _, end_s, _, yaw = next(g for g, nxt in zip(expert.glances, starts, strict=True) if nxt > g[1] + 1.5)
-    steady = Expert(scene, config=type(cfg)(glance_rate_hz=0.0))
+    steady = Expert(scene, config=ExpertConfig(glance_rate_hz=0.0))
     gaps = []
     for k in range(int((end_s + 1.5) * 30)):
         env.time_s = k / 30
@@ -137,7 +137,7 @@ def test_expert_moves_no_faster_than_the_gate_lets_a_policy(behaviour: str) -> N
     from xbg.runtime.gate import GateConfig
     from xbg.spec.robot import ICUB_SIM
 
-    gate, cfg = GateConfig(), Expert(Scene.sample(behaviour, 100)).config
+    gate, cfg = GateConfig(), ExpertConfig()
     assert cfg.vel_fraction <= gate.vel_fraction and cfg.walk_slew_per_cycle <= gate.walk_slew_per_cycle
     env = SimEnv(render=False)
     scene = Scene.sample(behaviour, 100)
