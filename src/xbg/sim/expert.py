@@ -148,9 +148,10 @@ class Expert:
     # -- the operator -----------------------------------------------------------------------
     def act(self, env: SimEnv) -> tuple[np.ndarray, np.ndarray]:
         """The next command: joint references (21,) rad and walking goal (3,) in [-1, 1]."""
-        if env.time_s < self.config.warmup_hold_s - 0.5 / TIMING.camera_hz:
+        dt_s = TIMING.frame_dt_s
+        if env.time_s < self.config.warmup_hold_s - 0.5 * dt_s:
             return self.rest.copy(), np.zeros(3)
-        t = env.time_s + 1.0 / 30.0  # the command is applied during the coming frame
+        t = env.time_s + dt_s  # the command is applied during the coming frame
         seg = self.scene.segment_at(t)
         mode = self._mode(seg, t)
         if mode != self._arm_mode:
@@ -169,7 +170,7 @@ class Expert:
             w = min_jerk((t - self._arm_since) / self.config.move_s)
             ref = self._arm_from + w * (goal_q - self._arm_from)
         ref[:4] = self._gaze_ref(env)  # neck_pitch, neck_roll, neck_yaw, camera_tilt
-        cap = self.config.vel_fraction * np.asarray(self.spec.vel_max_rad_s) * TIMING.frame_dt_s
+        cap = self.config.vel_fraction * np.asarray(self.spec.vel_max_rad_s) * dt_s
         ref = self._last_ref + np.clip(ref - self._last_ref, -cap, cap)
         self._last_ref = ref.copy()
         walk = np.zeros(3) if lapse else self._walk_goal(env, seg, t)
