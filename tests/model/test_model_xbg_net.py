@@ -53,6 +53,26 @@ def test_variants_ignore_the_missing_modality() -> None:
         assert torch.equal(depth_only(None, depth, state), depth_only(rgb, depth, state))
 
 
+@pytest.mark.parametrize("walk_feedback", [True, False])
+def test_walk_feedback_decides_whether_the_walking_inputs_matter(walk_feedback: bool) -> None:
+    torch.manual_seed(0)
+    model = XBGNet(model_preset("small", variant="depth", walk_feedback=walk_feedback)).eval()
+    depth, state = torch.rand(1, 3, 1, 96, 96), torch.randn(1, 3, 32)
+    other_walk, other_joint = state.clone(), state.clone()
+    other_walk[..., -3:] += 5.0
+    other_joint[..., -4] += 5.0  # the last joint position, just before the walking goal
+    with torch.no_grad():
+        base = model(None, depth, state)
+        assert torch.equal(base, model(None, depth, other_walk)) is (not walk_feedback)
+        assert not torch.equal(base, model(None, depth, other_joint))
+
+
+def test_old_configs_without_walk_feedback_load_as_the_paper_fed_it_back() -> None:
+    obj = model_preset("small").to_json()
+    del obj["walk_feedback"]
+    assert ModelConfig.from_json(obj).walk_feedback is True
+
+
 def test_precomputed_rgb_features_give_the_same_output() -> None:
     torch.manual_seed(0)
     model = XBGNet(model_preset("small")).eval()

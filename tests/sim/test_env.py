@@ -55,8 +55,21 @@ def test_references_are_clamped_to_both_limit_sets_and_reached() -> None:
     for _ in range(45):
         obs = env.step(target, np.zeros(3))
     elbow = ICUB_SIM.joint_names.index("r_elbow")
-    # A stiff position servo under gravity: a few degrees of steady-state sag, never beyond the limit.
-    assert env.hi_rad[elbow] - 0.06 < obs.joint_pos_rad[elbow] <= env.hi_rad[elbow] + 0.01
+    # The servo stops at the clipped limit, never beyond it.
+    assert env.hi_rad[elbow] - 0.01 < obs.joint_pos_rad[elbow] <= env.hi_rad[elbow] + 0.01
+
+
+def test_a_held_pose_is_tracked_without_gravity_sag() -> None:
+    """Gravity is fed forward, so a policy's reference is where the arm ends up (no droop to
+    compound when measured positions are replayed as references)."""
+    env = SimEnv(render=False)
+    env.reset(Scene.sample("idle", 0))
+    pose = rest_pose_rad()
+    for joint, deg in (("r_shoulder_pitch", -80), ("r_elbow", 60), ("l_shoulder_pitch", -45)):
+        pose[ICUB_SIM.joint_names.index(joint)] = np.deg2rad(deg)
+    for _ in range(60):
+        obs = env.step(pose, np.zeros(3))
+    assert np.abs(obs.joint_pos_rad - env.q_ref).max() < 0.005
 
 
 def test_holding_an_arm_up_draws_more_current_than_resting() -> None:

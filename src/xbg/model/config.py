@@ -17,6 +17,7 @@ from xbg.model.depth_cnn import PAPER_DEPTH_CHANNELS
 from xbg.spec.errors import CheckpointError
 
 Variant = Literal["rgbd", "rgb", "depth"]
+WALK_INPUTS = 3  # the state vector ends with the 3 walking-goal values (RobotSpec.state_names)
 VARIANTS: tuple[str, ...] = ("rgbd", "rgb", "depth")
 
 
@@ -34,6 +35,12 @@ class ModelConfig:
         depth_channels: the 7 conv widths of the depth CNN.
         drop_rate: dropout before the LSTM and before the head (0.15).
         backbone: YOLOv8n initialisation and freezing.
+        walk_feedback: whether the proprio MLP sees the walking goal (the last
+            ``WALK_INPUTS`` state features). The paper feeds it back (True). Training reads
+            the operator's smooth goal, but at run time it is the policy's own post-dead-band
+            output (0 or >= 20 % of full scale), so the goal that never left the dead-band
+            keeps predicting itself. False replaces it by 0 (its z-scored mean), in training
+            and at run time alike.
     """
 
     variant: Variant = "rgbd"
@@ -45,6 +52,7 @@ class ModelConfig:
     depth_channels: tuple[int, ...] = PAPER_DEPTH_CHANNELS
     drop_rate: float = 0.15
     backbone: BackboneConfig = BackboneConfig()
+    walk_feedback: bool = True
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -90,7 +98,7 @@ class ModelConfig:
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
-    "small": {"image_size": 96, "hidden": 128, "depth_channels": (8, 8, 16, 16, 32, 32, 64)},
+    "small": {"image_size": 96, "hidden": 128, "depth_channels": (8, 8, 16, 16, 32, 32, 64), "walk_feedback": False},
 }
 
 

@@ -13,7 +13,7 @@ import torch
 from torch import nn
 
 from xbg.model.backbone import BACKBONE_CHANNELS, YoloBackbone
-from xbg.model.config import ModelConfig
+from xbg.model.config import WALK_INPUTS, ModelConfig
 from xbg.model.depth_cnn import DepthCNN
 
 
@@ -38,6 +38,10 @@ class XBGNet(nn.Module):
         self.proprio = nn.Sequential(
             nn.Linear(config.state_dim, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU()
         )
+        keep = torch.ones(config.state_dim)
+        if not config.walk_feedback:
+            keep[-WALK_INPUTS:] = 0.0
+        self.register_buffer("state_keep", keep, persistent=False)
         self.drop_in = nn.Dropout(config.drop_rate)
         self.lstm = nn.LSTM(config.feature_dim, h, num_layers=1, batch_first=True)
         self.head = nn.Sequential(
@@ -96,7 +100,7 @@ class XBGNet(nn.Module):
             maps.append(self.depth_cnn(depth))
         stacked = maps[0] if len(maps) == 1 else torch.cat(maps, dim=1)
         fused = torch.relu(self.fusion(stacked)).flatten(1)
-        return torch.cat([fused, self.proprio(state)], dim=1)
+        return torch.cat([fused, self.proprio(state * self.state_keep)], dim=1)
 
     def temporal(self, features: torch.Tensor) -> torch.Tensor:
         """(B, T, 2 * hidden) per-frame features -> (B, Y) from the LSTM's last step."""

@@ -90,9 +90,9 @@ class SimEnv:
         sc = self.scene
         self.model = m = self._model_for(sc.appearance.human_scale)
         self.data = d = mujoco.MjData(m)
+        self.q_adr, self.dof_adr = robot_joint_ids(m, self.spec)
         self._index(m)
         self._apply_appearance(m)
-        self.q_adr, self.dof_adr = robot_joint_ids(m, self.spec)
         self.q_ref = rest_pose_rad(self.spec)
         d.qpos[self.q_adr] = self.q_ref
         d.ctrl[self.pos_act] = self.q_ref
@@ -117,7 +117,7 @@ class SimEnv:
     def _index(self, m: mujoco.MjModel) -> None:
         self.pos_act = np.asarray([m.actuator(f"pos_{n}").id for n in self.spec.model_joint_names])
         self.base_act = np.asarray([m.actuator(f"vel_{n}").id for n in BASE_JOINTS])
-        self.current_act = self.pos_act[[self.spec.joint_names.index(j) for j in self.spec.current_joints]]
+        self.current_dof = self.dof_adr[[self.spec.joint_names.index(j) for j in self.spec.current_joints]]
         lo_u, hi_u = urdf_limits_rad(m, self.spec)
         lo_s, hi_s = self.spec.limits_rad()
         self.lo_rad, self.hi_rad = np.maximum(lo_u, lo_s), np.minimum(hi_u, hi_s)
@@ -193,7 +193,9 @@ class SimEnv:
             mujoco.mj_step(m, d)
             self._substep += 1
             if self._substep % CURRENT_EVERY == 0:
-                self.currents.sample(d.actuator_force[self.current_act])
+                # qfrc_actuator, not actuator_force: it includes the gravity compensation
+                # the servos feed forward (ServoConfig.gravity_compensation), which a motor supplies.
+                self.currents.sample(d.qfrc_actuator[self.current_dof])
                 t_sample = self.time_s + (k + 1) * PHYSICS_DT_S
                 self.state_samples.append((t_sample, d.qpos[self.q_adr].copy(), self.currents.latest_raw.copy()))
         d.qpos[self.human.human_qpos] = self.human_qpos

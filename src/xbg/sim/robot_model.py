@@ -46,7 +46,14 @@ class SimModelError(XbgError):
 
 @dataclass(frozen=True, kw_only=True)
 class ServoConfig:
-    """Position-servo stiffness per joint family (N m / rad); damping from ``damp_ratio``."""
+    """Position-servo stiffness per joint family (N m / rad); damping from ``damp_ratio``.
+
+    ``gravity_compensation`` feeds the robot's own weight forward through the servos, as the
+    real robot's joint controllers do. Without it a servo holds ``tau_gravity / kp`` below its
+    reference (0.02 rad at the shoulders, measured): a policy trained on measured positions
+    and replayed as references then sags by that much more each time it is fed back.
+    The torque still passes through the actuators, so the motor currents carry the load.
+    """
 
     kp_nm_rad: tuple[tuple[str, float], ...] = (
         ("neck", 20.0), ("eyes", 2.0), ("torso", 400.0), ("shoulder", 60.0),
@@ -56,6 +63,7 @@ class ServoConfig:
     armature_kg_m2: float = 0.02
     base_kv_n_s_m: float = 3000.0
     base_yaw_kv_nm_s: float = 300.0
+    gravity_compensation: bool = True
 
 
 def _urdf_text(model_name: str) -> str:
@@ -113,6 +121,9 @@ def build_robot_spec(spec_robot: RobotSpec = ICUB_SIM, *, servo: ServoConfig | N
             geom.group = 1
     _add_arm_collision(spec)
     _add_eyes(spec)
+    if servo.gravity_compensation:
+        for body in spec.bodies[1:]:  # every robot body; the world is added later
+            body.gravcomp = 1.0
 
     for name in spec_robot.model_joint_names:
         joint = spec.joint(name)
@@ -120,6 +131,7 @@ def build_robot_spec(spec_robot: RobotSpec = ICUB_SIM, *, servo: ServoConfig | N
             raise SimModelError(f"{ROBOT_MODEL} has no joint {name!r} (from {spec_robot.name}.model_joint_names)")
         joint.armature = servo.armature_kg_m2
         joint.damping = [0.5, 0.0, 0.0]
+        joint.actgravcomp = servo.gravity_compensation
         kp = _kp(name, servo)
         act = spec.add_actuator(name=f"pos_{name}", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_position(kp=kp, dampratio=servo.damp_ratio)
