@@ -32,7 +32,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--offline", type=Path, metavar="DATASET",
                    help="no simulator: open-loop metrics of --checkpoint on DATASET's held-out episodes "
                         "(the checkpoint's validation split unless --episodes is given)")  # fmt: skip
-    p.add_argument("--episodes", nargs="+", default=None, help="episode ids for --offline")
+    p.add_argument("--trace", type=Path, metavar="DATASET",
+                   help="replay --episodes of a simulated DATASET closed loop with --checkpoint beside their "
+                        "recordings: per-tick CSV and when the rollout first left the recording")  # fmt: skip
+    p.add_argument("--episodes", nargs="+", default=None, help="episode ids for --offline or --trace")
     p.add_argument("--seed-base", type=int, default=None, help="first evaluation scene seed (default: far above training seeds)")
     p.add_argument("--robot", default="icub_sim", help="robot spec name")
     p.add_argument("--device", default="cpu", help="torch device for the network")
@@ -54,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.offline is not None:
         return _offline(args)
+    if args.trace is not None:
+        return _trace(args)
     ablation = tuple((v, getattr(args, v)) for v in ("rgb", "depth", "rgbd") if getattr(args, v) is not None)
     if args.ablation and not ablation:
         print("xbg eval --ablation needs at least one of --rgb, --depth, --rgbd CHECKPOINT")
@@ -102,4 +107,35 @@ def _offline(args: argparse.Namespace) -> int:
         print(f"  {group:11s} MAE {err['mae']:.4f}  RMSE {err['rmse']:.4f}")
     print(f"  onset delay median {result['overall']['onset_delay_s']['median']} s")
     print(f"report: {args.out / 'offline_report.json'}")
+    return 0
+
+
+def _trace(args: argparse.Namespace) -> int:
+    import json
+
+    from xbg.dataset.atomic import write_json_atomic
+    from xbg.dataset.reader import Dataset
+    from xbg.evaluate.checkpoint_policy import CheckpointPolicy
+    from xbg.evaluate.sim_adapter import SimAdapter
+    from xbg.evaluate.trace import replay, summarise, write_trace
+    from xbg.spec.robot import robot_spec
+
+    if len(args.checkpoint) != 1 or not args.episodes:
+        print("xbg eval --trace DATASET needs exactly one --checkpoint DIR and --episodes ID [ID ...]")
+        return 2
+    spec = robot_spec(args.robot)
+    dataset = Dataset(args.trace)
+    policy = CheckpointPolicy(args.checkpoint[0], spec, device=args.device)
+    size = args.image_size or int(dataset.episode(args.episodes[0])["rgb"].shape[1])
+    sim = SimAdapter(spec, image_size=size)
+    args.out.mkdir(parents=True, exist_ok=True)
+    summaries = []
+    for episode_id in args.episodes:
+        trace = replay(policy, sim, dataset.episode(episode_id))
+        csv = write_trace(trace, spec, args.out)
+        summaries.append(summarise(trace, spec))
+        print(json.dumps(summaries[-1]))
+        print(f"trace: {csv}")
+    sim.close()
+    write_json_atomic(args.out / "trace_summary.json", summaries)
     return 0

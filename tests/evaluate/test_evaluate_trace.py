@@ -1,0 +1,67 @@
+"""A closed-loop replay beside its recording: exact for the recording's own operator."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from xbg.dataset import Dataset  # noqa: E402
+from xbg.evaluate.checkpoint_policy import CheckpointPolicy  # noqa: E402
+from xbg.evaluate.sim_adapter import OraclePolicy, SimAdapter  # noqa: E402
+from xbg.evaluate.trace import replay, summarise, trace_table, write_trace  # noqa: E402
+from xbg.sim.env import rest_pose_rad  # noqa: E402
+from xbg.sim.generate import GenerateConfig, generate  # noqa: E402
+from xbg.spec.robot import ICUB_SIM  # noqa: E402
+
+from evaluate_tiny_checkpoint import tiny_checkpoint  # noqa: E402
+from evaluate_torch_threads import one_torch_thread  # noqa: E402, F401
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> Dataset:
+    import mujoco
+
+    try:
+        mujoco.GLContext(16, 16).free()
+    except Exception as exc:  # the error type depends on the GL backend
+        pytest.skip(f"no OpenGL context: {exc}")
+    root = tmp_path_factory.mktemp("trace") / "ds"
+    generate(GenerateConfig(out=root, behaviours=("handwave",), episodes=1, seed=0, image_size=32, progress=False))
+    return Dataset(root)
+
+
+@pytest.mark.gl
+def test_the_recording_operator_replays_its_recording_exactly(recorded: Dataset) -> None:
+    """The scene rebuilt from the episode's metadata is the recorded one, pixel for pixel."""
+    (episode,) = recorded.episodes
+    sim = SimAdapter(ICUB_SIM, image_size=32)
+    trace = replay(OraclePolicy(ICUB_SIM), sim, episode)
+    assert len(trace.time_s) == episode.n_frames
+    # Stored as float32: equal to the last bit of the recording's precision.
+    np.testing.assert_array_equal(trace.measured_rad.astype(np.float32), trace.recorded_rad.astype(np.float32))
+    assert trace.rgb_diff.max() == 0 and trace.depth_diff_mm.max() == 0
+    summary = summarise(trace, ICUB_SIM)
+    assert summary["outcome"] == "success" and summary["joints_apart"] == {}
+    assert summary["view_apart_s"] is None and summary["walk_apart_s"] is None
+    assert np.isnan(trace.proposal).all()  # the oracle has no runner: nothing proposed
+
+
+@pytest.mark.gl
+def test_a_policy_trace_records_proposals_after_the_warm_up(recorded: Dataset, tmp_path: Path) -> None:
+    (episode,) = recorded.episodes
+    policy = CheckpointPolicy(tiny_checkpoint(tmp_path / "ckpt", rest_rad=rest_pose_rad()), ICUB_SIM)
+    trace = replay(policy, SimAdapter(ICUB_SIM, image_size=32), episode)
+    warm_up = 45  # the runner holds until 16 steps 3 frames apart exist
+    assert np.isnan(trace.proposal[:warm_up]).all() and np.isfinite(trace.proposal[warm_up:]).all()
+    header, table = trace_table(trace, ICUB_SIM)
+    assert table.shape == (episode.n_frames, len(header)) == (episode.n_frames, 3 + 3 * ICUB_SIM.n_joints + 3 * ICUB_SIM.n_walk)
+    path = write_trace(trace, ICUB_SIM, tmp_path)
+    rows = path.read_text().splitlines()
+    assert rows[0].split(",") == header and len(rows) == episode.n_frames + 1
+    # An untrained net's proposals take the robot off its recording: the summary says when.
+    summary = summarise(trace, ICUB_SIM, joint_tol_rad=0.01)
+    assert summary["joints_apart"] and min(v["first_apart_s"] for v in summary["joints_apart"].values()) >= warm_up / 30
