@@ -93,3 +93,11 @@ def test_ablation_variants_train(dataset: Path, tmp_path: Path, variant: str) ->
     base = tiny_config(dataset, tmp_path / "run")
     run = train(base.replace(model=base.model.__class__(**{**base.model.__dict__, "variant": variant}), max_steps=1))
     assert load_train_state(run / "last").position.global_step == 1
+
+
+def test_keyframe_weighting_changes_the_update(dataset: Path, tmp_path: Path) -> None:
+    """The weighted loss reaches the optimiser (same data, same init, different weights)."""
+    plain = _weights(train(tiny_config(dataset, tmp_path / "plain", max_steps=2)))
+    weighted = _weights(train(tiny_config(dataset, tmp_path / "weighted", max_steps=2, keyframe_weight=2.0)))
+    assert plain.keys() == weighted.keys()
+    assert any(not torch.equal(plain[k], weighted[k]) for k in plain)

@@ -46,6 +46,9 @@ class TrainConfig:
             training mean (0 = the paper). Counters the copycat shortcut: a network that can
             read the robot's own motion from its joints learns to continue it instead of
             starting it from what it sees.
+        keyframe_weight: strength of the keyframe weighting (``xbg.train.keyframes``; 0 =
+            the paper's plain MSE): windows whose target the state's own extrapolation misses
+            weigh more, against the same copycat shortcut.
         in_memory_gb: decode the images into RAM when they take at most this many GB
             (training + validation episodes), else stream them from disk.
         max_steps: stop (and save ``last/``) after this many optimiser steps in total.
@@ -73,6 +76,7 @@ class TrainConfig:
     group_windows: int = 1
     in_memory_gb: float = 4.0
     state_dropout: float = 0.0
+    keyframe_weight: float = 0.0
     max_steps: int | None = None
     progress: bool = True
     tensorboard: bool = True
@@ -82,6 +86,8 @@ class TrainConfig:
             raise ValueError(f"need epochs >= 1, batch_size >= 1, lr > 0; got {self.epochs}, {self.batch_size}, {self.lr}")
         if not 0 <= self.state_dropout < 1:
             raise ValueError(f"state_dropout must be in [0, 1), got {self.state_dropout}")
+        if self.keyframe_weight < 0:
+            raise ValueError(f"keyframe_weight must be >= 0, got {self.keyframe_weight}")
         if self.group_windows < 1 or self.in_memory_gb < 0:
             raise ValueError(f"need group_windows >= 1 and in_memory_gb >= 0, got {self.group_windows}, {self.in_memory_gb}")
         if self.precision not in ("auto", "fp32", "bf16"):

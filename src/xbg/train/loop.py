@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 import torch
 import torch.distributed as dist
-import torch.nn.functional as F
 from torch.utils.data import DataLoader, DistributedSampler
 
 from xbg.dataset.atomic import write_bytes_atomic, write_json_atomic
@@ -35,6 +34,7 @@ from xbg.train.augment import RgbAugment
 from xbg.train.batch import predict_batch, resize_frames
 from xbg.train.config import TrainConfig
 from xbg.train.feature_cache import FeatureCache, cache_key
+from xbg.train.keyframes import keyframe_weights, weighted_mse
 from xbg.train.metrics import MetricsLog
 from xbg.train.state import Position, load_train_state, restore_rng, save_train_state
 from xbg.train.validate import validate
@@ -214,7 +214,12 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
                                          amp_dtype=amp_dtype, cache=cache, episode_ids=train_ids,
                                          call=step_model, augment=augment, generator=aug_generator,
                                          state_dropout=config.state_dropout)
-            loss = F.mse_loss(pred, target)
+            weights = None
+            if config.keyframe_weight > 0:
+                weights = keyframe_weights(batch["state"], batch["target"], n_currents=spec.n_currents,
+                                           lookahead_steps=config.window.lookahead_steps,
+                                           strength=config.keyframe_weight).to(pred.device)
+            loss = weighted_mse(pred, target, weights)
             if not torch.isfinite(loss):
                 raise TrainingError(f"non-finite loss at epoch {epoch}, step {step_in_epoch} (global {global_step})")
             optimizer.zero_grad(set_to_none=True)

@@ -1,0 +1,40 @@
+"""Keyframe weights favour the windows a constant-velocity extrapolation of the state misses."""
+
+from __future__ import annotations
+
+import torch
+
+from xbg.train.keyframes import keyframe_weights, weighted_mse
+
+
+def _windows() -> tuple[torch.Tensor, torch.Tensor]:
+    """Three windows of one joint (no currents): at rest, moving steadily, starting to move."""
+    t = torch.arange(16, dtype=torch.float32)
+    rest = torch.zeros(16)
+    steady = 0.1 * t  # its target, 10 steps on, is exactly the extrapolation
+    state = torch.stack([rest, steady, rest])[:, :, None]
+    target = torch.tensor([[0.0], [0.1 * 25], [1.0]])  # the third starts although its past was still
+    return state, target
+
+
+def test_weights_favour_the_window_its_history_does_not_predict() -> None:
+    state, target = _windows()
+    w = keyframe_weights(state, target, n_currents=0, lookahead_steps=10, strength=1.0)
+    assert torch.allclose(w.sum(), torch.tensor(3.0))
+    assert torch.isclose(w[0], w[1]) and w[2] > 2 * w[0]
+
+
+def test_zero_strength_is_the_plain_mse() -> None:
+    state, target = _windows()
+    w = keyframe_weights(state, target, n_currents=0, lookahead_steps=10, strength=0.0)
+    assert torch.equal(w, torch.ones(3))
+    pred = torch.randn(3, 1)
+    assert torch.allclose(weighted_mse(pred, target, w), torch.nn.functional.mse_loss(pred, target))
+    assert torch.allclose(weighted_mse(pred, target, None), torch.nn.functional.mse_loss(pred, target))
+
+
+def test_current_features_do_not_count() -> None:
+    state, target = _windows()
+    noisy = torch.cat([torch.randn(3, 16, 2) * 100, state], dim=2)
+    assert torch.allclose(keyframe_weights(noisy, target, n_currents=2, lookahead_steps=10, strength=1.0),
+                          keyframe_weights(state, target, n_currents=0, lookahead_steps=10, strength=1.0))
