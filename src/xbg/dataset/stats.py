@@ -23,6 +23,11 @@ from xbg.spec.robot import RobotSpec
 
 STATE_FIELDS = ("motor_current", "joint_pos_rad", "walk_goal")
 MIN_STD = 1e-6
+# Smallest std a predicted quantity is scaled by. Every target weighs the same in the
+# z-scored loss, so a joint that barely moves (torso, eyes, the idle wrist: 0.0002 rad std
+# in the simulated demonstrations) would otherwise turn its servo jitter into the largest
+# errors of all; below these it is noise, not behaviour.
+STD_FLOOR = {"joint_pos/": 0.01, "walk/": 0.05}  # rad; fraction of full scale
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -30,7 +35,8 @@ class NormStats:
     """Per-feature mean and std of the state vector (float64, shape (state_dim,)).
 
     A feature whose std is below ``MIN_STD`` (e.g. a walking axis never used) gets std 1, so
-    it is centred but not blown up; ``constant`` lists those features.
+    it is centred but not blown up; ``constant`` lists those features. Joint positions and
+    walking values are scaled by at least their ``STD_FLOOR``.
     """
 
     names: tuple[str, ...]
@@ -122,4 +128,6 @@ def compute_stats(episodes: Iterable[Episode], spec: RobotSpec) -> NormStats:
     names = spec.state_names
     constant = tuple(name for name, s in zip(names, std, strict=True) if s <= MIN_STD)
     std = np.where(std <= MIN_STD, 1.0, std)
+    floor = np.array([next((f for prefix, f in STD_FLOOR.items() if name.startswith(prefix)), 0.0) for name in names])
+    std = np.maximum(std, floor)
     return NormStats(names=names, mean=mean_d + shift, std=std, n_frames=n, episodes=tuple(ids), constant=constant)
