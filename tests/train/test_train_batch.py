@@ -68,7 +68,33 @@ def test_state_dropout_replaces_whole_frames_by_the_mean() -> None:
     batch = {**_batch(32), "state": torch.randn(2, 3, 32), "frames": torch.tensor([[0, 1, 2], [5, 6, 7]])}
     args = {"device": torch.device("cpu"), "image_size": 32, "amp_dtype": None, "cache": None, "episode_ids": ["e"]}
     with torch.no_grad():
-        dropped, _ = predict_batch(model, batch, state_dropout=0.999999, generator=torch.Generator().manual_seed(0), **args)
-        mean_state, _ = predict_batch(model, {**batch, "state": torch.zeros(2, 3, 32)}, **args)
-        kept, _ = predict_batch(model, batch, **args)
+        dropped = predict_batch(model, batch, state_dropout=0.999999, generator=torch.Generator().manual_seed(0), **args).pred
+        mean_state = predict_batch(model, {**batch, "state": torch.zeros(2, 3, 32)}, **args).pred
+        kept = predict_batch(model, batch, **args).pred
     assert torch.allclose(dropped, mean_state) and not torch.allclose(kept, mean_state)
+
+
+def test_behaviour_loss_is_the_cross_entropy_of_the_known_frames() -> None:
+    from xbg.model.config import ModelConfig
+    from xbg.model.xbg_net import XBGNet
+    from xbg.train.batch import predict_batch
+
+    torch.manual_seed(0)
+    model = XBGNet(ModelConfig(preset="custom", variant="depth", image_size=32, hidden=8, behaviour_classes=7,
+                               depth_channels=(2, 2, 2, 2, 2, 2, 4), drop_rate=0.0)).eval()  # fmt: skip
+    batch = {**_batch(32), "state": torch.randn(2, 3, 32), "frames": torch.tensor([[0, 1, 2], [1, 2, 3]]),
+             "behaviour": torch.tensor([[4, 4, -1], [4, -1, 2]])}  # frame 2 unknown  # fmt: skip
+    batch["depth"] = torch.rand(2, 3, 1, 32, 32)
+    batch["depth"][1, :2] = batch["depth"][0, 1:]  # frames 1 and 2 are shared by both windows
+    batch["state"][1, :2] = batch["state"][0, 1:]
+    args = {"device": torch.device("cpu"), "image_size": 32, "amp_dtype": None, "cache": None, "episode_ids": ["e"]}
+    with torch.no_grad():
+        plain = predict_batch(model, batch, **args)
+        out = predict_batch(model, batch, behaviour=True, **args)
+        # The known frames 0, 1 and 3, each encoded on its own; the head reads the fused image part.
+        depth = torch.stack([batch["depth"][0, 0], batch["depth"][0, 1], batch["depth"][1, 2]])
+        state = torch.stack([batch["state"][0, 0], batch["state"][0, 1], batch["state"][1, 2]])
+        logits = model.behaviour_head(model.encode_frames(None, depth, state)[:, :8])
+        expected = torch.nn.functional.cross_entropy(logits, torch.tensor([4, 4, 2]))
+    assert plain.behaviour_loss is None and torch.equal(plain.pred, out.pred)
+    assert out.behaviour_loss is not None and torch.allclose(out.behaviour_loss, expected, atol=1e-6)

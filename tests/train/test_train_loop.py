@@ -101,3 +101,14 @@ def test_keyframe_weighting_changes_the_update(dataset: Path, tmp_path: Path) ->
     weighted = _weights(train(tiny_config(dataset, tmp_path / "weighted", max_steps=2, keyframe_weight=2.0)))
     assert plain.keys() == weighted.keys()
     assert any(not torch.equal(plain[k], weighted[k]) for k in plain)
+
+
+def test_behaviour_loss_trains_the_image_head(dataset: Path, tmp_path: Path) -> None:
+    base = tiny_config(dataset, tmp_path / "run")
+    with pytest.raises(ValueError, match="behaviour_classes"):
+        base.replace(behaviour_weight=0.5)
+    base = base.replace(model=base.model.__class__(**{**base.model.__dict__, "behaviour_classes": 7}), max_steps=2)
+    off = _weights(train(base.replace(out=str(tmp_path / "off"))))
+    on = _weights(train(base.replace(out=str(tmp_path / "on"), behaviour_weight=0.5)))
+    assert not torch.equal(off["behaviour_head.weight"], on["behaviour_head.weight"])
+    assert not torch.equal(off["depth_cnn.layers.0.weight"], on["depth_cnn.layers.0.weight"])  # reaches the images

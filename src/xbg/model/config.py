@@ -41,6 +41,9 @@ class ModelConfig:
             output (0 or >= 20 % of full scale), so the goal that never left the dead-band
             keeps predicting itself. False replaces it by 0 (its z-scored mean), in training
             and at run time alike.
+        behaviour_classes: 0 (the paper), or the number of behaviour ids: adds a linear
+            head on each frame's fused image features that training can teach to name the
+            behaviour (``TrainConfig.behaviour_weight``); never used at run time.
     """
 
     variant: Variant = "rgbd"
@@ -53,6 +56,7 @@ class ModelConfig:
     drop_rate: float = 0.15
     backbone: BackboneConfig = BackboneConfig()
     walk_feedback: bool = True
+    behaviour_classes: int = 0
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:

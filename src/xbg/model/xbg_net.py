@@ -47,6 +47,7 @@ class XBGNet(nn.Module):
         self.head = nn.Sequential(
             nn.Dropout(config.drop_rate), nn.Linear(h, h), nn.ReLU(), nn.Linear(h, config.target_dim)
         )
+        self.behaviour_head = nn.Linear(h, config.behaviour_classes) if config.behaviour_classes else None
         self.memory_format = torch.contiguous_format
 
     def set_channels_last(self, enabled: bool = True) -> XBGNet:
@@ -115,7 +116,8 @@ class XBGNet(nn.Module):
         *,
         rgb_features: torch.Tensor | None = None,
         frame_index: torch.Tensor | None = None,
-    ) -> torch.Tensor:
+        with_behaviour: bool = False,
+    ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         """(B, T, 3, H, W) rgb, (B, T, 1, H, W) depth, (B, T, S) state -> (B, Y) z-scored.
 
         ``rgb_features`` (B, T, 256, h, w) replaces ``rgb`` when given. With ``frame_index``
@@ -123,6 +125,9 @@ class XBGNet(nn.Module):
         (N, S) / (N, 256, h, w), each encoded once, and window step (b, t) reads frame
         ``frame_index[b, t]``: the same function and gradients as passing the frames
         repeated, at the cost of N frame encodings instead of B * T.
+
+        ``with_behaviour`` (training, with a ``behaviour_head``) also returns the behaviour
+        logits of every encoded frame: (N, C) with ``frame_index``, else (B * T, C).
         """
         if frame_index is not None:
             feats = self.encode_frames(
@@ -131,7 +136,7 @@ class XBGNet(nn.Module):
                 state,
                 rgb_features=self._frames(rgb_features),
             )
-            return self.temporal(feats[frame_index])
+            return self._outputs(feats, feats[frame_index], with_behaviour)
         b, t = state.shape[:2]
 
         def flat(x: torch.Tensor | None) -> torch.Tensor | None:
@@ -143,7 +148,16 @@ class XBGNet(nn.Module):
             state.reshape(b * t, -1),
             rgb_features=flat(rgb_features),
         )
-        return self.temporal(feats.reshape(b, t, -1))
+        return self._outputs(feats, feats.reshape(b, t, -1), with_behaviour)
+
+    def _outputs(self, frames: torch.Tensor, windows: torch.Tensor,
+                 with_behaviour: bool) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        pred = self.temporal(windows)
+        if not with_behaviour:
+            return pred
+        if self.behaviour_head is None:
+            raise ValueError("with_behaviour needs a model with behaviour_classes > 0")
+        return pred, self.behaviour_head(frames[:, : self.config.hidden])
 
     def _frames(self, x: torch.Tensor | None) -> torch.Tensor | None:
         """Image frames (N, C, H, W) in the model's memory format."""

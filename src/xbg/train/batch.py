@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from contextlib import nullcontext
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -57,10 +58,20 @@ def distinct_frames(batch: dict[str, torch.Tensor]) -> tuple[dict[str, torch.Ten
     distinct, inverse = torch.unique(keys, return_inverse=True)
     first = torch.full((len(distinct),), b * t, dtype=torch.int64)
     first.scatter_reduce_(0, inverse, torch.arange(b * t), reduce="amin")
-    out = {k: batch[k].flatten(0, 1)[first][:, None] for k in ("rgb", "depth", "state", "frames")}
+    keys = [k for k in ("rgb", "depth", "state", "frames", "behaviour") if k in batch]
+    out = {k: batch[k].flatten(0, 1)[first][:, None] for k in keys}
     out["episode"] = episode[first]
     out["target"] = batch["target"]
     return out, inverse.reshape(b, t)
+
+
+@dataclass(frozen=True)
+class BatchPrediction:
+    """``pred`` and ``target`` (B, Y) float32; ``behaviour_loss`` (scalar) when asked for."""
+
+    pred: torch.Tensor
+    target: torch.Tensor
+    behaviour_loss: torch.Tensor | None = None
 
 
 def predict_batch(
@@ -76,8 +87,9 @@ def predict_batch(
     augment: Callable[..., torch.Tensor] | None = None,
     generator: torch.Generator | None = None,
     state_dropout: float = 0.0,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """One forward pass shared by training and validation: ``(pred, target)``, both (B, Y) f32.
+    behaviour: bool = False,
+) -> BatchPrediction:
+    """One forward pass shared by training and validation.
 
     ``call`` is what runs the network (the DDP/compiled wrapper in training; ``model``
     itself by default). Without ``augment`` every distinct (episode, frame) of the batch is
@@ -86,6 +98,8 @@ def predict_batch(
     backbone's features of each (episode, frame) come from it instead of the images.
     ``state_dropout`` (training only) replaces a frame's whole proprioceptive vector by the
     training mean (0 after z-scoring) with that probability, drawn from ``generator``.
+    ``behaviour`` also returns the cross-entropy of the model's per-frame behaviour head
+    against the frames' ``behaviour`` ids (unknown ids, -1, are left out).
     """
     frame_index = None
     if augment is None:
@@ -99,6 +113,7 @@ def predict_batch(
     if state_dropout > 0:
         keep = torch.rand(state.shape[:-1], generator=generator) >= state_dropout
         state = state * keep.unsqueeze(-1).to(state.device, state.dtype)
+    labels = inputs["behaviour"].flatten() if behaviour else None
     amp: Any = torch.autocast(device.type, dtype=amp_dtype) if amp_dtype is not None else nullcontext()
     with amp:
         if cache is not None and rgb is not None:
@@ -108,5 +123,11 @@ def predict_batch(
         if frame_index is not None:  # (N, 1, ...) one-step windows -> (N, ...) frames
             rgb, depth, state, features = (None if x is None else x[:, 0] for x in (rgb, depth, state, features))
             frame_index = frame_index.to(device)
-        pred = (call or model)(rgb, depth, state, rgb_features=features, frame_index=frame_index)
-    return pred.float(), inputs["target"]
+        out = (call or model)(rgb, depth, state, rgb_features=features, frame_index=frame_index,
+                              with_behaviour=behaviour)
+    if labels is None:
+        return BatchPrediction(pred=out.float(), target=inputs["target"])
+    pred, logits = out
+    known = labels >= 0
+    loss = F.cross_entropy(logits.float()[known], labels[known]) if bool(known.any()) else logits.sum() * 0.0
+    return BatchPrediction(pred=pred.float(), target=inputs["target"], behaviour_loss=loss)

@@ -49,6 +49,10 @@ class TrainConfig:
         keyframe_weight: strength of the keyframe weighting (``xbg.train.keyframes``; 0 =
             the paper's plain MSE): windows whose target the state's own extrapolation misses
             weigh more, against the same copycat shortcut.
+        behaviour_weight: weight of an auxiliary loss (0 = the paper's MSE alone): the
+            cross-entropy of naming each frame's behaviour from its fused image features
+            (needs ``model.behaviour_classes``), so the image branch must encode what the
+            person asks for rather than leave the decision to the robot's own state.
         in_memory_gb: decode the images into RAM when they take at most this many GB
             (training + validation episodes), else stream them from disk.
         max_steps: stop (and save ``last/``) after this many optimiser steps in total.
@@ -77,6 +81,7 @@ class TrainConfig:
     in_memory_gb: float = 4.0
     state_dropout: float = 0.0
     keyframe_weight: float = 0.0
+    behaviour_weight: float = 0.0
     max_steps: int | None = None
     progress: bool = True
     tensorboard: bool = True
@@ -88,6 +93,9 @@ class TrainConfig:
             raise ValueError(f"state_dropout must be in [0, 1), got {self.state_dropout}")
         if self.keyframe_weight < 0:
             raise ValueError(f"keyframe_weight must be >= 0, got {self.keyframe_weight}")
+        if self.behaviour_weight < 0 or (self.behaviour_weight > 0 and self.model.behaviour_classes == 0):
+            raise ValueError(f"behaviour_weight must be >= 0 and needs model.behaviour_classes > 0, got "
+                             f"{self.behaviour_weight} with {self.model.behaviour_classes} classes")
         if self.group_windows < 1 or self.in_memory_gb < 0:
             raise ValueError(f"need group_windows >= 1 and in_memory_gb >= 0, got {self.group_windows}, {self.in_memory_gb}")
         if self.precision not in ("auto", "fp32", "bf16"):

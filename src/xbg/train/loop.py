@@ -210,16 +210,19 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
         for batch in bar:
             if config.max_steps is not None and global_step >= config.max_steps:
                 break
-            pred, target = predict_batch(model, batch, device=device, image_size=config.model.image_size,
-                                         amp_dtype=amp_dtype, cache=cache, episode_ids=train_ids,
-                                         call=step_model, augment=augment, generator=aug_generator,
-                                         state_dropout=config.state_dropout)
+            out = predict_batch(model, batch, device=device, image_size=config.model.image_size,
+                                amp_dtype=amp_dtype, cache=cache, episode_ids=train_ids,
+                                call=step_model, augment=augment, generator=aug_generator,
+                                state_dropout=config.state_dropout, behaviour=config.behaviour_weight > 0)
+            pred, target = out.pred, out.target
             weights = None
             if config.keyframe_weight > 0:
                 weights = keyframe_weights(batch["state"], batch["target"], n_currents=spec.n_currents,
                                            lookahead_steps=config.window.lookahead_steps,
                                            strength=config.keyframe_weight).to(pred.device)
             loss = weighted_mse(pred, target, weights)
+            if out.behaviour_loss is not None:
+                loss = loss + config.behaviour_weight * out.behaviour_loss
             if not torch.isfinite(loss):
                 raise TrainingError(f"non-finite loss at epoch {epoch}, step {step_in_epoch} (global {global_step})")
             optimizer.zero_grad(set_to_none=True)

@@ -33,8 +33,9 @@ def validate(
     loader = DataLoader(dataset, batch_size=batch_size, shuffle=False, generator=torch.Generator().manual_seed(0))
     with torch.no_grad():
         for batch in loader:
-            pred, target = predict_batch(model, batch, device=device, image_size=image_size,
-                                         amp_dtype=amp_dtype, cache=cache, episode_ids=episode_ids)
+            out = predict_batch(model, batch, device=device, image_size=image_size,
+                                amp_dtype=amp_dtype, cache=cache, episode_ids=episode_ids)
+            pred, target = out.pred, out.target
             sq_sum += ((pred - target) ** 2).sum(0).double().cpu()
             n += len(pred)
     model.train(was_training)

@@ -9,6 +9,7 @@ Item (T = steps, H = W = dataset image size)::
     target   float32 (24,)         [joint positions, walking goal] ``lookahead`` steps after
                                    the newest input, z-scored with the same statistics
     frames   int64   (T,)          frame indices of the inputs (for feature caches)
+    behaviour int64  (T,)          behaviour id of each input frame (-1 = unknown)
     episode  int64   ()            index into ``episode_ids``
 """
 
@@ -89,6 +90,7 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
         self.episode_ids = list(episode_ids)
         # The small per-frame vectors are loaded once (32 floats a frame); images stay on disk.
         self._state = [stats.state(state_array(ep)) for ep in self.episodes]
+        self._behaviour = [ep.load("behaviour_id").astype(np.int64) for ep in self.episodes]
         self.index = window_index(
             [ep.load("segment") for ep in self.episodes],
             steps=self.config.steps,
@@ -118,6 +120,7 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
             "state": torch.from_numpy(self._state[e][frames]),
             "target": torch.from_numpy(self._state[e][tgt, self._target]),
             "frames": torch.from_numpy(frames.astype(np.int64)),
+            "behaviour": torch.from_numpy(self._behaviour[e][frames]),
             "episode": torch.tensor(e, dtype=torch.int64),
         }
 
