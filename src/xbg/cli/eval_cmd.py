@@ -55,6 +55,10 @@ def run(args: argparse.Namespace) -> int:
     from xbg.evaluate.experiment import ExperimentConfig, run_experiment
     from xbg.evaluate.rollout import EVAL_SEED_BASE, EvalConfig
 
+    if args.threads is not None:
+        import torch
+
+        torch.set_num_threads(args.threads)
     if args.offline is not None:
         return _offline(args)
     if args.trace is not None:
@@ -85,10 +89,6 @@ def run(args: argparse.Namespace) -> int:
         device=args.device,
         image_size=args.image_size,
     )
-    if args.threads is not None:
-        import torch
-
-        torch.set_num_threads(args.threads)
     run_experiment(config)
     return 0
 
