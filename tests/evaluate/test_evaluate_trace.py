@@ -51,11 +51,12 @@ def test_the_recording_operator_replays_its_recording_exactly(recorded: Dataset)
 
 
 @pytest.mark.gl
-def test_a_policy_trace_records_proposals_after_the_warm_up(recorded: Dataset, tmp_path: Path) -> None:
+def test_a_policy_trace_records_proposals_once_they_are_due(recorded: Dataset, tmp_path: Path) -> None:
     (episode,) = recorded.episodes
     policy = CheckpointPolicy(tiny_checkpoint(tmp_path / "ckpt", rest_rad=rest_pose_rad()), ICUB_SIM)
     trace = replay(policy, SimAdapter(ICUB_SIM, image_size=32), episode)
-    warm_up = 45  # the runner holds until 16 steps 3 frames apart exist
+    warm_up = 45 + 30  # 16 steps 3 frames apart, then the first output is due 1 s later
+    # (the recorded operator holds still as long: TIMING.first_command_s)
     assert np.isnan(trace.proposal[:warm_up]).all() and np.isfinite(trace.proposal[warm_up:]).all()
     header, table = trace_table(trace, ICUB_SIM)
     assert table.shape == (episode.n_frames, len(header)) == (episode.n_frames, 3 + 3 * ICUB_SIM.n_joints + 3 * ICUB_SIM.n_walk)

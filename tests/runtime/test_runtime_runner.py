@@ -11,6 +11,8 @@ from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
 from xbg.runtime.runner import PolicyRunner, RunnerConfig, RunnerFrame
 from xbg.spec.errors import CheckpointError
 
+NOW = RunnerConfig(schedule="now")  # outputs as computed: the network's own streaming properties
+
 DT = 1.0 / 30.0
 
 
@@ -50,7 +52,7 @@ def _batch_reference(model: torch.nn.Module, frames: list[RunnerFrame], last: in
 @pytest.mark.parametrize("variant", ["rgbd", "depth"])
 def test_streaming_equals_batch_forward(variant: str) -> None:
     model = tiny_model(variant=variant)
-    runner = PolicyRunner(model, tiny_stats(), SPEC)
+    runner = PolicyRunner(model, tiny_stats(), SPEC, config=NOW)
     frames = _frames(52)
     outputs = [runner.push(f) for f in frames]
     assert all(o is None for o in outputs[:45]), "warm-up must HOLD until 46 frames exist"
@@ -61,7 +63,7 @@ def test_streaming_equals_batch_forward(variant: str) -> None:
 
 
 def test_repeated_stamp_is_not_cached_twice_and_gap_restarts_warmup() -> None:
-    runner = PolicyRunner(tiny_model(variant="depth"), tiny_stats(), SPEC)
+    runner = PolicyRunner(tiny_model(variant="depth"), tiny_stats(), SPEC, config=NOW)
     frames = _frames(47)
     for f in frames[:46]:
         out = runner.push(f)
@@ -99,14 +101,32 @@ def test_exception_in_encode_resets_cache() -> None:
 @pytest.mark.parametrize("variant", ["rgbd", "depth"])
 def test_bf16_stays_close_to_fp32_and_leaves_the_model_alone(variant: str) -> None:
     model = tiny_model(variant=variant)
-    fp32 = PolicyRunner(model, tiny_stats(), SPEC)
-    bf16 = PolicyRunner(model, tiny_stats(), SPEC, config=RunnerConfig(bf16=True))
+    fp32 = PolicyRunner(model, tiny_stats(), SPEC, config=NOW)
+    bf16 = PolicyRunner(model, tiny_stats(), SPEC, config=RunnerConfig(bf16=True, schedule="now"))
     for f in _frames(46):
         a, b = fp32.push(f), bf16.push(f)
     assert a is not None and b is not None and np.isfinite(b).all()
     # bf16 has 8 mantissa bits; outputs are de-normalised by std <= 1.5
     np.testing.assert_allclose(b, a, atol=0.05)
     assert all(p.dtype == torch.float32 for p in model.parameters()), "the caller's model was converted"
+
+
+def test_due_schedule_sends_each_output_when_its_lookahead_comes() -> None:
+    """An output predicts the state 30 frames (1 s) after its window: by default it is sent
+    then, so the robot keeps the demonstration's timing rather than running 1 s ahead."""
+    model = tiny_model(variant="depth")
+    frames = _frames(90)
+    now = PolicyRunner(model, tiny_stats(), SPEC, config=NOW)
+    due = PolicyRunner(model, tiny_stats(), SPEC)
+    immediate = [now.push(f) for f in frames]
+    scheduled = [due.push(f) for f in frames]
+    lead = due.config.lookahead_frames
+    assert lead == 30 and all(o is None for o in scheduled[: 45 + lead])
+    for k in range(45 + lead, 90):
+        np.testing.assert_array_equal(scheduled[k], immediate[k - lead])
+    np.testing.assert_array_equal(due.latest_output, immediate[-1])  # the newest, not yet due
+    due.reset()
+    assert due.latest_output is None and due.push(frames[0]) is None
 
 
 def test_layout_mismatch_is_refused() -> None:

@@ -12,7 +12,7 @@ from rt_helpers import tiny_model, tiny_stats
 from xbg.runtime.clock import FakeClock
 from xbg.runtime.gate import SafetyGate
 from xbg.runtime.loop import LoopConfig, run_loop
-from xbg.runtime.runner import PolicyRunner
+from xbg.runtime.runner import PolicyRunner, RunnerConfig
 from xbg.spec.robot import ICUB_SIM
 
 pytestmark = pytest.mark.gl
@@ -69,11 +69,12 @@ def test_runner_drives_the_sim_after_warmup(backend_factory) -> None:  # type: i
     b = backend_factory(clock)
     runner = PolicyRunner(tiny_model(), tiny_stats(), ICUB_SIM)
     modes: list[str] = []
-    report = run_loop(b, runner, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=60),
+    report = run_loop(b, runner, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=90),
                       status=lambda s: None, on_command=lambda c: modes.append(c.mode))
-    # frames 0..45 (46 frames = 16 steps 3 apart) exist first at tick 45
-    assert all(m != "ACTIVE" for m in modes[:45]), "commands before the 16-step window existed"
-    assert modes[45:] == ["ACTIVE"] * 15, f"modes after warm-up {modes[45:]}"
+    # frames 0..45 (46 frames = 16 steps 3 apart) exist first at tick 45; that output is for
+    # 30 frames later, and is sent then
+    assert all(m != "ACTIVE" for m in modes[:75]), "commands before the first output was due"
+    assert modes[75:] == ["ACTIVE"] * 15, f"modes once due {modes[75:]}"
 
 
 def test_frozen_sim_camera_holds_within_one_cycle(backend_factory) -> None:  # type: ignore[no-untyped-def]
@@ -115,7 +116,7 @@ def test_slow_tick_on_the_sim_is_not_a_dropped_frame(backend_factory) -> None:  
     no frame, so the runner keeps its 46 cached frames (a reset would leave 10 by tick 60)."""
     clock = FakeClock(0.0)
     b = backend_factory(clock)
-    runner = PolicyRunner(tiny_model(), tiny_stats(), ICUB_SIM)
+    runner = PolicyRunner(tiny_model(), tiny_stats(), ICUB_SIM, config=RunnerConfig(schedule="now"))
 
     class Stall:
         tick = -1

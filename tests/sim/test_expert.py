@@ -68,15 +68,16 @@ def test_gaze_depends_on_where_the_person_is_not_on_what_the_arms_do() -> None:
     assert np.allclose(gaze["rest"], gaze["receive"]) and np.allclose(gaze["rest"], gaze["shake"])
 
 
-def test_expert_holds_still_while_the_policy_window_fills() -> None:
-    # The runner holds the first measured pose until 16 steps exist (1.5 s); the operator does
-    # too, so the demonstrations open the way every closed-loop trial opens.
+def test_expert_holds_still_until_a_policy_first_commands() -> None:
+    # The runner holds the first measured pose until 16 steps exist (1.5 s) and its first
+    # output is due (1 s later); the operator does too, so the demonstrations open the way
+    # every closed-loop trial opens.
     env = SimEnv(render=False)
     scene = Scene.sample("handwave", 100)
     env.reset(scene)
     expert = Expert(scene)
     hold_frames = round(expert.config.warmup_hold_s * 30)
-    assert hold_frames == 45
+    assert hold_frames == 75
     moved = []
     for k in range(hold_frames + 15):
         q, walk = expert.act(env)

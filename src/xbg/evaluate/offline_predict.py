@@ -38,10 +38,11 @@ def predict_episode(runner: Any, episode: Any, *, lookahead_frames: int = TIMING
     for t in range(n):
         if t > 0 and data["segment"][t] != data["segment"][t - 1]:
             runner.reset()  # windows never cross segments
-        out = runner.push(RunnerFrame(
+        runner.push(RunnerFrame(
             time_s=float(data["timestamp_s"][t]), rgb=np.asarray(rgb[t]), depth_mm=np.asarray(depth[t]),
             motor_current=data["motor_current"][t], joint_pos_rad=data["joint_pos_rad"][t], walk_goal=data["walk_goal"][t],
         ))  # fmt: skip
+        out = runner.latest_output  # the output for t + lookahead, whatever the runner's schedule
         k = t + lookahead_frames
         if out is not None and k < n and data["segment"][k] == data["segment"][t]:
             preds.append(out)

@@ -11,6 +11,15 @@ which the loop turns into HOLD; it never extrapolates from a short window. A cam
 more than ``max_gap_frames`` periods (or a stamp going backwards) empties the cache, as a gap
 starts a new segment in the dataset and windows never cross segments.
 
+Schedule: the network predicts the state ``lookahead`` (1 s) after its newest frame, so by
+default (``schedule="due"``) each output is held back and sent when its time comes: the
+robot is where the operator's robot was at that moment of the demonstration, and its own
+state, fed back, looks like training's. The authors' runtime sends each output at once
+(``schedule="now"``): the robot then runs up to a second ahead of the person it answers
+and its state history is one training never showed (measured in the simulator: the neck
+turned towards where the person would be 1 s later, and the view left the recording's
+from the first second). With "due", the first command is due ``lookahead`` after warm-up.
+
 The fed-back state is ``[8 low-passed currents, 21 measured joints, 3 walking values]``.
 The walking values are the goal actually *sent* on the previous tick, after the gate's
 clip / dead-band / slew (0 during HOLD): training sees the operator command that was
@@ -55,10 +64,17 @@ class RunnerConfig:
     channels_last: bool = True
     """NHWC memory layout for the convolutions (oneDNN's fast path; ~1.3x on this CPU in fp32)."""
     device: str = "cpu"
+    lookahead_frames: int = TIMING.lookahead_frames
+    """How far after its newest frame an output is meant for (30 = 1 s at 30 Hz)."""
+    schedule: str = "due"
+    """"due": send each output when its time comes; "now": as soon as it exists (the authors')."""
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.stride_frames < 1:
             raise ValueError("steps and stride_frames must be >= 1")
+        if self.schedule not in ("due", "now") or self.lookahead_frames < 0:
+            raise ValueError(f"schedule must be 'due' or 'now' and lookahead_frames >= 0, got {self.schedule!r}, "
+                             f"{self.lookahead_frames}")
 
     @property
     def frames_needed(self) -> int:
@@ -125,6 +141,8 @@ class PolicyRunner:
         self._cache: deque[torch.Tensor] = deque(maxlen=self.config.frames_needed)
         self._last_time_s: float | None = None
         self._last_output: np.ndarray | None = None
+        self._pending: deque[tuple[float, np.ndarray]] = deque()
+        self._due: np.ndarray | None = None
 
     @classmethod
     def from_checkpoint(
@@ -132,8 +150,8 @@ class PolicyRunner:
     ) -> PolicyRunner:
         """Load a manifest-verified checkpoint (pickles and corrupted files are refused).
 
-        The window geometry (steps, stride, depth clamp) is the one recorded at training
-        time; ``config`` supplies the rest (device, precision, layout).
+        The window geometry (steps, stride, lookahead, depth clamp) is the one recorded at
+        training time; ``config`` supplies the rest (device, precision, layout, schedule).
         """
         from xbg.model.checkpoint import load_checkpoint
         from xbg.spec.robot import robot_spec
@@ -143,6 +161,7 @@ class PolicyRunner:
         window = ckpt.info.get("window")
         if window is not None:
             cfg = replace(cfg, steps=int(window["steps"]), stride_frames=int(window["stride"]),
+                          lookahead_frames=int(window["lookahead_steps"]) * int(window["stride"]),
                           depth_clamp_mm=float(window["depth_clamp_mm"]))  # fmt: skip
         return cls(ckpt.model, ckpt.stats, spec or robot_spec(ckpt.info["robot"]), config=cfg)
 
@@ -152,6 +171,8 @@ class PolicyRunner:
         self._cache.clear()
         self._last_time_s = None
         self._last_output = None
+        self._pending.clear()
+        self._due = None
 
     @property
     def cached_frames(self) -> int:
@@ -181,7 +202,8 @@ class PolicyRunner:
 
     @torch.inference_mode()
     def infer(self, prepared: PreparedFrame) -> np.ndarray | None:
-        """Cache this frame's features; (24,) de-normalised target or None during warm-up.
+        """Cache this frame's features; the (24,) de-normalised output due now (see the
+        module docstring's schedule), or None during warm-up and before the first is due.
 
         A frame with the same stamp as the previous one (a repeated camera frame) is not
         cached again: the previous output is returned, so the window keeps its 0.1 s steps.
@@ -189,7 +211,7 @@ class PolicyRunner:
         t = prepared.time_s
         last = self._last_time_s
         if last is not None and t == last:
-            return None if self._last_output is None else self._last_output.copy()
+            return None if self._due is None else self._due.copy()
         if last is not None and (t < last or t - last > self.config.max_gap_frames / self.config.camera_hz):
             self.reset()
         try:
@@ -205,7 +227,24 @@ class PolicyRunner:
             raise
         out = z[0].float().cpu().numpy().astype(np.float64) * self._out_std + self._out_mean
         self._last_output = out
-        return out.copy()
+        return self._scheduled(t, out)
+
+    def _scheduled(self, now_s: float, out: np.ndarray) -> np.ndarray | None:
+        if self.config.schedule == "now":
+            self._due = out
+        else:
+            # An output is meant for its window's newest frame + lookahead; half a frame of
+            # slack absorbs stamp jitter.
+            lead_s = (self.config.lookahead_frames - 0.5) / self.config.camera_hz
+            self._pending.append((now_s + lead_s, out))
+            while self._pending and self._pending[0][0] <= now_s:
+                self._due = self._pending.popleft()[1]
+        return None if self._due is None else self._due.copy()
+
+    @property
+    def latest_output(self) -> np.ndarray | None:
+        """The newest network output (24,), whether or not it is due yet."""
+        return None if self._last_output is None else self._last_output.copy()
 
     def push(self, frame: RunnerFrame) -> np.ndarray | None:
         """``infer(preprocess(frame))``: (24,) ``[joint_pos_rad 21, walk 3]`` or None (warm-up)."""

@@ -39,9 +39,9 @@ class ExpertConfig:
     follow_m: float = 0.9  # distance the operator keeps to a walking person
     gaze_gain: float = 0.85  # fraction of the bearing the neck turns
     gaze_tau_s: float = 0.3
-    # The learned policy holds still while its first window fills (the runner's warm-up);
-    # an operator who moved then would record openings the policy can never be in.
-    warmup_hold_s: float = TIMING.window_span_s
+    # The learned policy holds still until its first output is due (warm-up, then the 1 s
+    # lookahead); an operator who moved then would record openings the policy is never in.
+    warmup_hold_s: float = TIMING.first_command_s
     # Glances away from the person, which the operator then corrects: without them the data
     # never shows an off-centre person followed by a re-centring gaze, and a policy whose gaze
     # drifted a few degrees in closed loop (observed: 7 deg) stayed there and missed the cue.

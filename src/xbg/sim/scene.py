@@ -24,7 +24,7 @@ from xbg.sim.appearance import Appearance, AppearancePool
 from xbg.spec.behaviours import BEHAVIOURS
 from xbg.spec.timing import TIMING
 
-WARMUP_S = TIMING.window_span_s  # a learned policy's first window fills
+WARMUP_S = TIMING.first_command_s  # a learned policy's first command is due
 
 EPISODE_S: dict[str, float] = {
     "handwave": 12.0,

@@ -40,5 +40,11 @@ class Timing:
     def lookahead_frames(self) -> int:
         return self.stride_frames * self.lookahead_steps
 
+    @property
+    def first_command_s(self) -> float:
+        """When a policy's first output is due (2.5 s): its first window fills at
+        ``window_span_s`` and predicts the state ``lookahead`` later (the runner's "due" schedule)."""
+        return (self.window_span_frames + self.lookahead_frames) / self.camera_hz
+
 
 TIMING = Timing()
