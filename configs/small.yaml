@@ -12,10 +12,11 @@ model:
     weights: null
 augment:
   enabled: false
-epochs: 5
+epochs: 6
 batch_size: 64
 group_windows: 8
 lr: 0.001
 val_fraction: 0.2
 precision: auto
 feature_cache: auto
+keyframe_weight: 1.0  # windows the state's own extrapolation misses weigh more (copycat)

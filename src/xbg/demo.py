@@ -53,6 +53,8 @@ class DemoConfig:
     group_windows: int = 8
     """Runs of 8 neighbouring windows per batch: 184 distinct frames encoded per 64 windows."""
     lr: float = 1e-3
+    keyframe_weight: float = 1.0
+    """Windows its own state's extrapolation misses weigh more (``TrainConfig.keyframe_weight``)."""
     max_steps: int | None = None
     model_overrides: dict[str, Any] = field(default_factory=dict)
     eval_behaviours: tuple[str, ...] = BEHAVIOURS
@@ -90,6 +92,7 @@ def train_stage(dataset: Path, out: Path, config: DemoConfig) -> Path:
     train_config = TrainConfig(
         dataset=str(dataset), out=str(out / "run"), model=model, epochs=config.epochs,
         batch_size=config.batch_size, group_windows=config.group_windows, lr=config.lr,
+        keyframe_weight=config.keyframe_weight,
         max_steps=config.max_steps, seed=config.seed,
         progress=config.progress, tensorboard=False, num_workers=0,
     )  # fmt: skip
