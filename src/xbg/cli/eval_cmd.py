@@ -39,6 +39,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--seed-base", type=int, default=None, help="first evaluation scene seed (default: far above training seeds)")
     p.add_argument("--robot", default="icub_sim", help="robot spec name")
     p.add_argument("--device", default="cpu", help="torch device for the network")
+    p.add_argument("--schedule", choices=("due", "now"), default="due",
+                   help="send each output when the time it predicts comes (default) or at once (the authors')")
     p.add_argument("--image-size", type=int, default=None,
                    help="rendered head-camera size in px (default: the checkpoint's input size, else 224)")  # fmt: skip
     p.add_argument("--threads", type=int, default=None,
@@ -87,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         out_dir=args.out,
         robot=args.robot,
         device=args.device,
+        schedule=args.schedule,
         image_size=args.image_size,
     )
     run_experiment(config)
@@ -125,7 +128,7 @@ def _trace(args: argparse.Namespace) -> int:
         return 2
     spec = robot_spec(args.robot)
     dataset = Dataset(args.trace)
-    policy = CheckpointPolicy(args.checkpoint[0], spec, device=args.device)
+    policy = CheckpointPolicy(args.checkpoint[0], spec, device=args.device, schedule=args.schedule)
     size = args.image_size or int(dataset.episode(args.episodes[0])["rgb"].shape[1])
     sim = SimAdapter(spec, image_size=size)
     args.out.mkdir(parents=True, exist_ok=True)

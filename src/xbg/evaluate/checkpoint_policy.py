@@ -21,13 +21,14 @@ from xbg.spec.robot import RobotSpec
 class CheckpointPolicy:
     """Closed-loop policy from a checkpoint directory; ``name`` is the directory name."""
 
-    def __init__(self, checkpoint: Path, spec: RobotSpec, *, device: str = "cpu", name: str | None = None) -> None:
+    def __init__(self, checkpoint: Path, spec: RobotSpec, *, device: str = "cpu", name: str | None = None,
+                 schedule: str = "due") -> None:
         from xbg.runtime.runner import PolicyRunner, RunnerConfig
 
         self.checkpoint = Path(checkpoint)
         self.name = name or self.checkpoint.name
         self.spec = spec
-        self.runner = PolicyRunner.from_checkpoint(self.checkpoint, spec=spec, config=RunnerConfig(device=device))
+        self.runner = PolicyRunner.from_checkpoint(self.checkpoint, spec=spec, config=RunnerConfig(device=device, schedule=schedule))
         self.gate: Any = None
         self.interventions: dict[str, int] = {}
         self._sent_walk = np.zeros(spec.n_walk)

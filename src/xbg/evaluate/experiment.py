@@ -42,6 +42,8 @@ class ExperimentConfig:
     out_dir: Path = Path("eval_out")
     robot: str = "icub_sim"
     device: str = "cpu"
+    schedule: str = "due"
+    """When a checkpoint's outputs are sent (``RunnerConfig.schedule``): "due" or "now"."""
     image_size: int | None = None
     """Rendered head-camera size; None = the first checkpoint's model input size (else 224)."""
     progress: bool = True
@@ -92,7 +94,8 @@ def render_size(config: ExperimentConfig) -> int:
     return TIMING.image_size
 
 
-def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | None = None, device: str = "cpu") -> Policy:
+def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | None = None, device: str = "cpu",
+                schedule: str = "due") -> Policy:
     if kind == "frozen":
         return FrozenPolicy(spec)
     if kind == "always_wave":
@@ -105,7 +108,7 @@ def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | None = 
         raise CheckpointError("policy 'checkpoint' needs --checkpoint DIR")
     from xbg.evaluate.checkpoint_policy import CheckpointPolicy
 
-    return CheckpointPolicy(checkpoint, spec, device=device)
+    return CheckpointPolicy(checkpoint, spec, device=device, schedule=schedule)
 
 
 def _evaluate_checkpoints(
@@ -118,7 +121,8 @@ def _evaluate_checkpoints(
     ev = config.evaluation
 
     def run(path: Path, evaluation: EvalConfig) -> list[TrialResult]:
-        policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device)
+        policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device,
+                             schedule=config.schedule)
         return evaluate_policy(sim, policy, evaluation, progress=config.progress)
 
     if len(candidates) == 1:
@@ -158,8 +162,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         measured: dict[str, dict[str, Any]] = {}
         variant_trials: dict[str, list[TrialResult]] = {}
         for variant, path in config.ablation:
-            trials = evaluate_policy(sim, make_policy("checkpoint", spec, checkpoint=path, device=config.device), ev,
-                                     progress=config.progress)  # fmt: skip
+            policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device, schedule=config.schedule)
+            trials = evaluate_policy(sim, policy, ev, progress=config.progress)
             variant_trials[variant] = trials
             measured[variant] = build_report(trials, policy=variant)["behaviours"]
         ablation = ablation_table(measured, trials=ev.trials)
@@ -180,7 +184,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         from xbg.evaluate.blending import run_blending
 
         path = Path(selection["selected"]) if selection else (Path(checkpoints[-1]) if checkpoints else None)
-        policy = make_policy(config.policy if not config.ablation else "checkpoint", spec, checkpoint=path, device=config.device)
+        kind = config.policy if not config.ablation else "checkpoint"
+        policy = make_policy(kind, spec, checkpoint=path, device=config.device, schedule=config.schedule)
         blending = run_blending(sim, policy, n_interactions=config.blending, seed=ev.seed_base, appearance=ev.appearance)
     report = build_report(trials, policy=label, checkpoints=checkpoints, config=config.to_json(),
                           selection=selection, blending=blending, ablation=ablation)  # fmt: skip

@@ -40,6 +40,7 @@ class SessionConfig:
     episode_id: str | None = None
     device: str = "cpu"
     bf16: bool = False
+    schedule: str = "due"
     torch_threads: int | None = 1
     """Intra-op threads for the network. 1 by default: on a shared 2-core CPU, 2 OpenMP
     threads made ticks ~8x slower (benchmarks/tick_latency.py); None keeps torch's choice."""
@@ -84,7 +85,8 @@ def run_session(
 
         torch.set_num_threads(config.torch_threads)
     runner = PolicyRunner.from_checkpoint(config.checkpoint, spec=spec,
-                                          config=RunnerConfig(device=config.device, bf16=config.bf16))  # fmt: skip
+                                          config=RunnerConfig(device=config.device, bf16=config.bf16,
+                                                              schedule=config.schedule))  # fmt: skip
     gate = SafetyGate(spec, config.gate)
     backend = make_backend(config, clock=clock, image_size=runner.image_size)
     recorder = None
