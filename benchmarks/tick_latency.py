@@ -66,7 +66,8 @@ def _percentiles(ms: list[float]) -> dict[str, float]:
 
 
 def _runner(model: XBGNet, *, bf16: bool, device: str, channels_last: bool) -> PolicyRunner:
-    return PolicyRunner(model, _stats(), ERGOCUB, config=RunnerConfig(bf16=bf16, device=device, channels_last=channels_last))
+    return PolicyRunner(model, _stats(), ERGOCUB, config=RunnerConfig(bf16=bf16, device=device, channels_last=channels_last,
+                                                          schedule="now"))  # compute, not timing
 
 
 def bench_cached(runner: PolicyRunner, frames: list[RunnerFrame], *, ticks: int, device: str) -> dict[str, float]:
