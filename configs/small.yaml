@@ -12,7 +12,7 @@ model:
     weights: null
 augment:
   enabled: false
-epochs: 6
+epochs: 5
 batch_size: 64
 group_windows: 8
 lr: 0.001

@@ -48,7 +48,7 @@ class DemoConfig:
     train_behaviours: tuple[str, ...] = BEHAVIOURS
     episodes_per_behaviour: int = 16
     image_size: int = 96
-    epochs: int = 6
+    epochs: int = 5
     batch_size: int = 64
     group_windows: int = 8
     """Runs of 8 neighbouring windows per batch: 184 distinct frames encoded per 64 windows."""
