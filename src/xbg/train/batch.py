@@ -58,8 +58,8 @@ def distinct_frames(batch: dict[str, torch.Tensor]) -> tuple[dict[str, torch.Ten
     distinct, inverse = torch.unique(keys, return_inverse=True)
     first = torch.full((len(distinct),), b * t, dtype=torch.int64)
     first.scatter_reduce_(0, inverse, torch.arange(b * t), reduce="amin")
-    keys = [k for k in ("rgb", "depth", "state", "frames", "behaviour") if k in batch]
-    out = {k: batch[k].flatten(0, 1)[first][:, None] for k in keys}
+    fields = [k for k in ("rgb", "depth", "state", "frames", "behaviour") if k in batch]
+    out = {k: batch[k].flatten(0, 1)[first][:, None] for k in fields}
     out["episode"] = episode[first]
     out["target"] = batch["target"]
     return out, inverse.reshape(b, t)
