@@ -66,3 +66,14 @@ def test_a_policy_trace_records_proposals_once_they_are_due(recorded: Dataset, t
     # An untrained net's proposals take the robot off its recording: the summary says when.
     summary = summarise(trace, ICUB_SIM, joint_tol_rad=0.01)
     assert summary["joints_apart"] and min(v["first_apart_s"] for v in summary["joints_apart"].values()) >= warm_up / 30
+
+
+def test_a_recording_without_a_scene_is_refused(tmp_path: Path) -> None:
+    """Real-robot episodes have no scene to rebuild: a clear error, not a KeyError."""
+    from types import SimpleNamespace
+
+    from xbg.spec.errors import DataError
+
+    episode = SimpleNamespace(meta={"behaviour": "handwave"}, episode_id="real-0001", path=tmp_path)
+    with pytest.raises(DataError, match=r"real-0001 has no \['seed', 'appearance'\]"):
+        replay(OraclePolicy(ICUB_SIM), None, episode)

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from xbg.spec.errors import DataError
 from xbg.spec.robot import RobotSpec
 from xbg.spec.timing import TIMING
 
@@ -49,6 +50,10 @@ def replay(policy: Any, sim: Any, episode: Any) -> Trace:
     Proposals are recorded when ``policy`` has a ``runner`` (a ``CheckpointPolicy``).
     """
     meta = episode.meta
+    missing = [k for k in ("behaviour", "seed", "appearance") if k not in meta]
+    if missing:
+        raise DataError(f"episode {episode.episode_id} has no {missing} in its metadata: only simulated "
+                        "demonstrations (xbg sim generate) can be replayed", source=str(episode.path))
     scene = sim.scene(meta["behaviour"], int(meta["seed"]), meta["appearance"])
     recorded = episode.load("joint_pos_rad")
     walk_recorded = episode.load("walk_goal")
