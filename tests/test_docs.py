@@ -27,6 +27,15 @@ def test_readme_starts_with_the_two_setup_commands() -> None:
     assert "make demo" in first_block and "make test" in first_block
 
 
+def test_readme_keeps_every_section_of_the_data_path() -> None:
+    """A section rewrite once dropped everything up to the next heading it matched."""
+    headings = re.findall(r"^## (.+)$", (ROOT / "README.md").read_text(), flags=re.M)
+    expected = ["Quick start", "The data path", "Real robot logs", "The episode dataset", "Training windows",
+                "The network and training", "The simulator", "Closed-loop evaluation", "The 30 Hz runtime",
+                "Measured performance", "Differences from the reference code", "Development"]
+    assert [h for h in headings if h in expected] == expected, headings
+
+
 def _subcommands() -> list[str]:
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
