@@ -31,6 +31,8 @@ class CheckpointPolicy:
         self.runner = PolicyRunner.from_checkpoint(self.checkpoint, spec=spec, config=RunnerConfig(device=device, schedule=schedule))
         self.gate: Any = None
         self.interventions: dict[str, int] = {}
+        self.proposal: np.ndarray | None = None
+        """The runner's output handed to the gate on the last tick (None: HOLD), for traces."""
         self._sent_walk = np.zeros(spec.n_walk)
         self._first_tick = True
 
@@ -38,6 +40,7 @@ class CheckpointPolicy:
         from xbg.runtime.gate import SafetyGate
 
         self.runner.reset()
+        self.proposal = None
         self.gate = SafetyGate(self.spec)
         self._sent_walk = np.zeros(self.spec.n_walk)
         self._first_tick = True
@@ -66,6 +69,7 @@ class CheckpointPolicy:
                 joint_pos_rad=q, walk_goal=self._sent_walk,
             )  # fmt: skip
             proposal = self.runner.push(frame)
+        self.proposal = proposal
         command = self.gate.step(now_s=t, proposal=proposal, faults=faults, inference_s=0.0)
         self.interventions = dict(self.gate.counters)
         if command is None:  # nothing to hold (start ramp switched off): stay where measured

@@ -47,7 +47,7 @@ class Trace:
 def replay(policy: Any, sim: Any, episode: Any) -> Trace:
     """Run ``policy`` closed loop on ``episode``'s scene in ``sim`` (a ``SimAdapter``).
 
-    Proposals are recorded when ``policy`` has a ``runner`` (a ``CheckpointPolicy``).
+    Proposals are recorded when ``policy`` exposes them (``CheckpointPolicy.proposal``).
     """
     meta = episode.meta
     missing = [k for k in ("behaviour", "seed", "appearance") if k not in meta]
@@ -59,39 +59,23 @@ def replay(policy: Any, sim: Any, episode: Any) -> Trace:
     walk_recorded = episode.load("walk_goal")
     rgb, depth = episode["rgb"], episode["depth_mm"]
     n = min(len(recorded), int(round(sim.duration_s(scene) * TIMING.camera_hz)))
-    proposals: list[np.ndarray] = []
-    runner = getattr(policy, "runner", None)
-    target_dim = policy.spec.target_dim
     obs = sim.reset(scene)
     policy.reset(scene=scene, env=sim.env)
-    rows: dict[str, list[Any]] = {k: [] for k in ("time", "measured", "sent", "rgb", "depth")}
-
-    if runner is not None:
-        runner_push = runner.push
-
-        def push(frame: Any) -> Any:
-            out = runner_push(frame)
-            if out is not None:
-                proposals[-1] = np.asarray(out, np.float64)
-            return out
-
-        runner.push = push
-    try:
-        for k in range(n):
-            proposals.append(np.full(target_dim, np.nan))
-            joint_ref, walk = policy.act(obs)
-            rows["time"].append(obs.time_s)
-            rows["measured"].append(np.asarray(obs.joint_pos_rad, np.float64))
-            rows["sent"].append(np.asarray(walk, np.float64))
-            rows["rgb"].append(np.abs(obs.rgb.astype(np.int16) - np.asarray(rgb[k]).astype(np.int16)).mean())
-            rows["depth"].append(np.abs(obs.depth_mm.astype(np.float64) - np.asarray(depth[k], np.float64)).mean())
-            obs = sim.step(np.asarray(joint_ref), np.asarray(walk))
-    finally:
-        if runner is not None:
-            runner.push = runner_push
+    rows: dict[str, list[Any]] = {k: [] for k in ("time", "measured", "proposal", "sent", "rgb", "depth")}
+    no_proposal = np.full(policy.spec.target_dim, np.nan)
+    for k in range(n):
+        joint_ref, walk = policy.act(obs)
+        proposal = getattr(policy, "proposal", None)
+        rows["time"].append(obs.time_s)
+        rows["measured"].append(np.asarray(obs.joint_pos_rad, np.float64))
+        rows["proposal"].append(no_proposal if proposal is None else np.asarray(proposal, np.float64))
+        rows["sent"].append(np.asarray(walk, np.float64))
+        rows["rgb"].append(np.abs(obs.rgb.astype(np.int16) - np.asarray(rgb[k]).astype(np.int16)).mean())
+        rows["depth"].append(np.abs(obs.depth_mm.astype(np.float64) - np.asarray(depth[k], np.float64)).mean())
+        obs = sim.step(np.asarray(joint_ref), np.asarray(walk))
     return Trace(
         episode_id=episode.episode_id, time_s=np.asarray(rows["time"]), measured_rad=np.stack(rows["measured"]),
-        recorded_rad=np.asarray(recorded[:n], np.float64), proposal=np.stack(proposals),
+        recorded_rad=np.asarray(recorded[:n], np.float64), proposal=np.stack(rows["proposal"]),
         walk_sent=np.stack(rows["sent"]), walk_recorded=np.asarray(walk_recorded[:n], np.float64),
         rgb_diff=np.asarray(rows["rgb"]), depth_diff_mm=np.asarray(rows["depth"]),
         outcome=sim.score().reason, interventions=dict(getattr(policy, "interventions", {})),
