@@ -48,8 +48,8 @@ class SimModelError(XbgError):
 class ServoConfig:
     """Position-servo stiffness per joint family (N m / rad); damping from ``damp_ratio``.
 
-    ``gravity_compensation`` feeds the robot's own weight forward through the servos, as the
-    real robot's joint controllers do. Without it a servo holds ``tau_gravity / kp`` below its
+    ``gravity_compensation`` feeds the robot's own weight forward through the servos, so a
+    held reference is reached. Without it a servo holds ``tau_gravity / kp`` below its
     reference (0.02 rad at the shoulders, measured): a policy trained on measured positions
     and replayed as references then sags by that much more each time it is fed back.
     The torque still passes through the actuators, so the motor currents carry the load.
