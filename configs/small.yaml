@@ -8,6 +8,7 @@ out: runs/small
 model:
   preset: small
   variant: rgbd
+  behaviour_classes: 7  # for behaviour_weight: a head naming the behaviour (training only)
   backbone:
     weights: null
 augment:
@@ -20,3 +21,4 @@ val_fraction: 0.2
 precision: auto
 feature_cache: auto
 keyframe_weight: 1.0  # windows the state's own extrapolation misses weigh more (copycat)
+behaviour_weight: 0.1  # auxiliary loss: each frame's image features name the behaviour

@@ -55,6 +55,9 @@ class DemoConfig:
     lr: float = 1e-3
     keyframe_weight: float = 1.0
     """Windows its own state's extrapolation misses weigh more (``TrainConfig.keyframe_weight``)."""
+    behaviour_weight: float = 0.1
+    """Auxiliary loss naming each frame's behaviour from its image features
+    (``TrainConfig.behaviour_weight``; adds ``behaviour_classes`` to the model when > 0)."""
     max_steps: int | None = None
     model_overrides: dict[str, Any] = field(default_factory=dict)
     eval_behaviours: tuple[str, ...] = BEHAVIOURS
@@ -88,11 +91,12 @@ def train_stage(dataset: Path, out: Path, config: DemoConfig) -> Path:
     from xbg.train.config import TrainConfig
     from xbg.train.loop import train
 
-    model = model_preset("small", image_size=config.image_size, **config.model_overrides)
+    classes = {"behaviour_classes": len(BEHAVIOURS)} if config.behaviour_weight > 0 else {}
+    model = model_preset("small", image_size=config.image_size, **{**classes, **config.model_overrides})
     train_config = TrainConfig(
         dataset=str(dataset), out=str(out / "run"), model=model, epochs=config.epochs,
         batch_size=config.batch_size, group_windows=config.group_windows, lr=config.lr,
-        keyframe_weight=config.keyframe_weight,
+        keyframe_weight=config.keyframe_weight, behaviour_weight=config.behaviour_weight,
         max_steps=config.max_steps, seed=config.seed,
         progress=config.progress, tensorboard=False, num_workers=0,
     )  # fmt: skip
