@@ -155,3 +155,22 @@ def test_expert_moves_no_faster_than_the_gate_lets_a_policy(behaviour: str) -> N
         env.step(q, walk)
     assert score(scene, env.trial_log()).success
     assert (biggest_walk > 0.5) == (behaviour == "walk")
+
+
+def test_the_wave_keeps_most_of_its_swing_under_the_step_cap() -> None:
+    # A wave the step cap flattens leaves a policy that reproduces only part of it below the
+    # predicate's 5 cm side to side (observed at 1.2 Hz: +-10 deg left of the 25 deg swing).
+    from xbg.sim.expert import WAVE_YAW_AMP_DEG
+    from xbg.spec.robot import ICUB_SIM
+
+    env = SimEnv(render=False)
+    scene = Scene.sample("handwave", 100)
+    env.reset(scene)
+    expert = Expert(scene)
+    yaw = ICUB_SIM.joint_names.index("r_shoulder_yaw")
+    sent = []
+    for _ in range(scene.n_frames - 1):
+        q, walk = expert.act(env)
+        sent.append(q[yaw])
+        env.step(q, walk)
+    assert np.ptp(sent) >= 1.5 * np.deg2rad(WAVE_YAW_AMP_DEG)

@@ -57,7 +57,7 @@ class WaveConfig:
 
     Angles in rad for the XBG joint names; ``swing`` joints oscillate by ``amplitude_rad``
     around their raised value at ``frequency_hz``; the arm is raised over ``raise_s``. The
-    defaults are the simulator expert's wave (60 deg pitch/roll, 90 deg elbow, 25 deg at 1.2 Hz).
+    defaults are the simulator expert's wave (60 deg pitch/roll, 90 deg elbow, 25 deg at 0.6 Hz).
     """
 
     raised_rad: tuple[tuple[str, float], ...] = (
@@ -66,7 +66,7 @@ class WaveConfig:
     )  # fmt: skip
     swing: tuple[str, ...] = ("r_shoulder_yaw",)
     amplitude_rad: float = float(np.deg2rad(25.0))
-    frequency_hz: float = 1.2
+    frequency_hz: float = 0.6
     raise_s: float = 0.9
     dt_s: float = 1.0 / 30.0
 

@@ -29,7 +29,10 @@ WAVE_POSE_DEG = {"shoulder_pitch": -60.0, "shoulder_roll": 60.0, "shoulder_yaw":
 RECEIVE_POSE_DEG = {"shoulder_pitch": -50.0, "shoulder_roll": 12.0, "shoulder_yaw": 0.0, "elbow": 42.0, "wrist_roll": 0.0}
 WAVE_YAW_AMP_DEG = 25.0
 GAZE_HEIGHT = 1.0  # m (x the person's scale): between the chest and the hands of a hand-over
-WAVE_HZ = 1.2
+# Slow enough that the gate's step cap (60 deg/s on the shoulder) leaves most of the 25 deg
+# swing: at 1.2 Hz the capped wave kept +-10 deg, and a policy that reproduced half of it
+# failed the 5 cm side-to-side predicate (observed: 7 of 10 held-out waves "incomplete").
+WAVE_HZ = 0.6
 
 
 @dataclass(frozen=True, kw_only=True)
