@@ -45,3 +45,17 @@ def test_paper_commands_name_registered_subcommands() -> None:
             if argv[0] in ("sim",):
                 continue  # the simulator's own sub-commands are checked by its tests
             parser.parse_args(argv)  # raises SystemExit on an unknown flag
+
+
+def test_the_demo_trains_what_configs_small_yaml_states() -> None:
+    """`xbg train --config configs/small.yaml` reproduces the demo's training run."""
+    pytest.importorskip("torch")
+    from xbg.demo import train_config
+    from xbg.train.config import load_config
+
+    demo = train_config(Path("ds"), Path("out"), DemoConfig())
+    yaml = load_config(Path(__file__).parents[1] / "configs" / "small.yaml", {"dataset": "ds", "out": "out/run"})
+    for key in ("epochs", "batch_size", "group_windows", "lr", "lr_schedule", "keyframe_weight",
+                "behaviour_weight", "augment", "window"):
+        assert getattr(demo, key) == getattr(yaml, key), key
+    assert demo.model == yaml.model

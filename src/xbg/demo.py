@@ -17,9 +17,12 @@ import json
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from xbg.spec.behaviours import BEHAVIOURS
+
+if TYPE_CHECKING:
+    from xbg.train.config import TrainConfig
 
 PAPER_COMMANDS = """\
 # Paper scale (GPU machine). 100 min of demonstrations = 180,000 frames at 30 Hz:
@@ -53,6 +56,8 @@ class DemoConfig:
     group_windows: int = 8
     """Runs of 8 neighbouring windows per batch: 184 distinct frames encoded per 64 windows."""
     lr: float = 1e-3
+    lr_schedule: str = "cosine"
+    """Annealed to 0 over the 5 epochs (``TrainConfig.lr_schedule``)."""
     keyframe_weight: float = 1.0
     """Windows its own state's extrapolation misses weigh more (``TrainConfig.keyframe_weight``)."""
     behaviour_weight: float = 0.1
@@ -86,21 +91,26 @@ def generate_stage(out: Path, config: DemoConfig) -> Path:
     return dataset
 
 
-def train_stage(dataset: Path, out: Path, config: DemoConfig) -> Path:
+def train_config(dataset: Path, out: Path, config: DemoConfig) -> TrainConfig:
+    """The demo's training run: ``configs/small.yaml`` with the demo's sizes (tested to agree)."""
     from xbg.model.config import model_preset
     from xbg.train.config import TrainConfig
-    from xbg.train.loop import train
 
     classes = {"behaviour_classes": len(BEHAVIOURS)} if config.behaviour_weight > 0 else {}
     model = model_preset("small", image_size=config.image_size, **{**classes, **config.model_overrides})
-    train_config = TrainConfig(
+    return TrainConfig(
         dataset=str(dataset), out=str(out / "run"), model=model, epochs=config.epochs,
         batch_size=config.batch_size, group_windows=config.group_windows, lr=config.lr,
-        keyframe_weight=config.keyframe_weight, behaviour_weight=config.behaviour_weight,
-        max_steps=config.max_steps, seed=config.seed,
+        lr_schedule=config.lr_schedule, keyframe_weight=config.keyframe_weight,
+        behaviour_weight=config.behaviour_weight, max_steps=config.max_steps, seed=config.seed,
         progress=config.progress, tensorboard=False, num_workers=0,
     )  # fmt: skip
-    return train(train_config)
+
+
+def train_stage(dataset: Path, out: Path, config: DemoConfig) -> Path:
+    from xbg.train.loop import train
+
+    return train(train_config(dataset, out, config))
 
 
 def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:

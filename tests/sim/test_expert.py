@@ -160,7 +160,7 @@ def test_expert_moves_no_faster_than_the_gate_lets_a_policy(behaviour: str) -> N
 def test_the_wave_keeps_most_of_its_swing_under_the_step_cap() -> None:
     # A wave the step cap flattens leaves a policy that reproduces only part of it below the
     # predicate's 5 cm side to side (observed at 1.2 Hz: +-10 deg left of the 25 deg swing).
-    from xbg.sim.expert import WAVE_YAW_AMP_DEG
+    from xbg.spec.behaviours import WAVE
     from xbg.spec.robot import ICUB_SIM
 
     env = SimEnv(render=False)
@@ -173,4 +173,4 @@ def test_the_wave_keeps_most_of_its_swing_under_the_step_cap() -> None:
         q, walk = expert.act(env)
         sent.append(q[yaw])
         env.step(q, walk)
-    assert np.ptp(sent) >= 1.5 * np.deg2rad(WAVE_YAW_AMP_DEG)
+    assert np.ptp(sent) >= 1.5 * np.deg2rad(WAVE.yaw_amplitude_deg)

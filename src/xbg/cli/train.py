@@ -20,6 +20,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--epochs", type=int)
     p.add_argument("--batch-size", type=int)
     p.add_argument("--lr", type=float)
+    p.add_argument("--lr-schedule", choices=["constant", "cosine"], help="constant (the paper) or cosine to 0")
     p.add_argument("--seed", type=int)
     p.add_argument("--val-fraction", type=float)
     p.add_argument("--max-steps", type=int, help="stop after this many optimiser steps (state saved in RUN/last)")
@@ -42,7 +43,7 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Nested config overrides from the flags that were given."""
     out: dict[str, Any] = {}
     for flag, key in (("dataset", "dataset"), ("out", "out"), ("epochs", "epochs"), ("batch_size", "batch_size"),
-                      ("lr", "lr"), ("seed", "seed"), ("val_fraction", "val_fraction"), ("max_steps", "max_steps"),
+                      ("lr", "lr"), ("lr_schedule", "lr_schedule"), ("seed", "seed"), ("val_fraction", "val_fraction"), ("max_steps", "max_steps"),
                       ("precision", "precision"), ("device", "device"), ("compile", "compile"),
                       ("num_workers", "num_workers"), ("feature_cache_dir", "feature_cache_dir")):
         if getattr(args, flag) is not None:

@@ -13,6 +13,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from xbg.spec.behaviours import WAVE
 from xbg.spec.robot import RobotSpec
 
 Command = tuple[np.ndarray, np.ndarray]
@@ -57,16 +58,15 @@ class WaveConfig:
 
     Angles in rad for the XBG joint names; ``swing`` joints oscillate by ``amplitude_rad``
     around their raised value at ``frequency_hz``; the arm is raised over ``raise_s``. The
-    defaults are the simulator expert's wave (60 deg pitch/roll, 90 deg elbow, 25 deg at 0.6 Hz).
+    defaults are the scripted operator's wave (``xbg.spec.behaviours.WAVE``) on the right arm.
     """
 
-    raised_rad: tuple[tuple[str, float], ...] = (
-        ("r_shoulder_pitch", float(np.deg2rad(-60.0))), ("r_shoulder_roll", float(np.deg2rad(60.0))),
-        ("r_shoulder_yaw", 0.0), ("r_elbow", float(np.deg2rad(90.0))),
-    )  # fmt: skip
+    raised_rad: tuple[tuple[str, float], ...] = tuple(
+        (f"r_{joint}", float(np.deg2rad(deg))) for joint, deg in WAVE.pose_deg
+    )
     swing: tuple[str, ...] = ("r_shoulder_yaw",)
-    amplitude_rad: float = float(np.deg2rad(25.0))
-    frequency_hz: float = 0.6
+    amplitude_rad: float = float(np.deg2rad(WAVE.yaw_amplitude_deg))
+    frequency_hz: float = WAVE.frequency_hz
     raise_s: float = 0.9
     dt_s: float = 1.0 / 30.0
 

@@ -22,17 +22,12 @@ from xbg.sim.env import SimEnv, rest_pose_rad
 from xbg.sim.ik import IkChain, IkConfig, solve_site_positions
 from xbg.sim.min_jerk import min_jerk
 from xbg.sim.scene import Scene, Segment
+from xbg.spec.behaviours import WAVE
 from xbg.spec.robot import ICUB_SIM, RobotSpec
 from xbg.spec.timing import TIMING
 
-WAVE_POSE_DEG = {"shoulder_pitch": -60.0, "shoulder_roll": 60.0, "shoulder_yaw": 0.0, "elbow": 90.0}
 RECEIVE_POSE_DEG = {"shoulder_pitch": -50.0, "shoulder_roll": 12.0, "shoulder_yaw": 0.0, "elbow": 42.0, "wrist_roll": 0.0}
-WAVE_YAW_AMP_DEG = 25.0
 GAZE_HEIGHT = 1.0  # m (x the person's scale): between the chest and the hands of a hand-over
-# Slow enough that the gate's step cap (60 deg/s on the shoulder) leaves most of the 25 deg
-# swing: at 1.2 Hz the capped wave kept +-10 deg, and a policy that reproduced half of it
-# failed the 5 cm side-to-side predicate (observed: 7 of 10 held-out waves "incomplete").
-WAVE_HZ = 0.6
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -116,8 +111,9 @@ class Expert:
             # alternatives a regressing policy learned their mean, a half-raised pose on both
             # sides that is no wave (observed in closed loop).
             sides = ("r",)
-            q = self._arm_pose(self.rest, sides, WAVE_POSE_DEG)
-            osc = np.deg2rad(WAVE_YAW_AMP_DEG) * np.sin(2 * np.pi * WAVE_HZ * max(t - self._arm_since - 0.6, 0.0))
+            q = self._arm_pose(self.rest, sides, dict(WAVE.pose_deg))
+            swing_s = max(t - self._arm_since - 0.6, 0.0)
+            osc = np.deg2rad(WAVE.yaw_amplitude_deg) * np.sin(2 * np.pi * WAVE.frequency_hz * swing_s)
             for side in sides:
                 q[self.j[f"{side}_shoulder_yaw"]] += osc * min_jerk((t - self._arm_since - 0.3) / 0.6)
             return q

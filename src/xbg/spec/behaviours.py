@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 BEHAVIOURS: tuple[str, ...] = (
     "handwave",
     "handshake",
@@ -29,3 +31,24 @@ def behaviour_id(name: str | None) -> int:
 
 def behaviour_name(index: int) -> str:
     return "unknown" if index == UNKNOWN_ID else BEHAVIOURS[index]
+
+
+@dataclass(frozen=True, kw_only=True)
+class WaveShape:
+    """The hand wave of the scripted operator, replayed by the always-wave reference policy.
+
+    ``pose_deg``: the raised arm (per arm joint, without the ``l_``/``r_`` prefix); the
+    shoulder yaw then swings by ``yaw_amplitude_deg`` around it at ``frequency_hz``.
+    """
+
+    pose_deg: tuple[tuple[str, float], ...] = (
+        ("shoulder_pitch", -60.0), ("shoulder_roll", 60.0), ("shoulder_yaw", 0.0), ("elbow", 90.0),
+    )  # fmt: skip
+    yaw_amplitude_deg: float = 25.0
+    # Slow enough that the gate's step cap (60 deg/s on the shoulder) leaves most of the
+    # swing: at 1.2 Hz the capped wave kept +-10 deg, and a policy that reproduced half of
+    # it failed the 5 cm side-to-side predicate (observed: 7 of 10 held-out waves "incomplete").
+    frequency_hz: float = 0.6
+
+
+WAVE = WaveShape()

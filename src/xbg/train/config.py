@@ -14,6 +14,7 @@ from typing import Any, Literal
 from xbg.model.backbone import BackboneConfig
 from xbg.model.config import ModelConfig, model_preset
 from xbg.train.augment import AugmentConfig
+from xbg.train.schedule import SCHEDULES
 from xbg.windows.dataset import WindowConfig
 
 
@@ -26,6 +27,8 @@ class TrainConfig:
         out: run directory (``epoch_<k>/`` checkpoints, ``last/`` resumable state, metrics).
         model, window, augment: component configs.
         epochs, batch_size, lr: paper defaults 20, 64, 3e-4 (batch = windows per process).
+        lr_schedule: "constant" (the paper) or "cosine": annealed to 0 over ``epochs``
+            (``xbg.train.schedule``).
         val_fraction: share of episodes held out for validation (split by episode).
         seed: seeds the split, the model init, the sampler, dropout and augmentation.
         precision: "auto" = bf16 autocast where the device supports it, else fp32.
@@ -67,6 +70,7 @@ class TrainConfig:
     epochs: int = 20
     batch_size: int = 64
     lr: float = 3e-4
+    lr_schedule: Literal["constant", "cosine"] = "constant"
     val_fraction: float = 0.2
     seed: int = 0
     precision: Literal["auto", "fp32", "bf16"] = "auto"
@@ -98,6 +102,8 @@ class TrainConfig:
                              f"{self.behaviour_weight} with {self.model.behaviour_classes} classes")
         if self.group_windows < 1 or self.in_memory_gb < 0:
             raise ValueError(f"need group_windows >= 1 and in_memory_gb >= 0, got {self.group_windows}, {self.in_memory_gb}")
+        if self.lr_schedule not in SCHEDULES:
+            raise ValueError(f"lr_schedule must be one of {SCHEDULES}, got {self.lr_schedule!r}")
         if self.precision not in ("auto", "fp32", "bf16"):
             raise ValueError(f"precision must be auto, fp32 or bf16, got {self.precision!r}")
         if self.feature_cache not in ("auto", "off"):

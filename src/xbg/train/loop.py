@@ -36,6 +36,7 @@ from xbg.train.config import TrainConfig
 from xbg.train.feature_cache import FeatureCache, cache_key
 from xbg.train.keyframes import keyframe_weights, weighted_mse
 from xbg.train.metrics import MetricsLog
+from xbg.train.schedule import scheduled_lr
 from xbg.train.state import Position, load_train_state, restore_rng, save_train_state
 from xbg.train.validate import validate
 from xbg.windows.dataset import WindowDataset, image_bytes, split_episodes
@@ -194,6 +195,10 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     from tqdm import tqdm
 
     global_step = position.global_step
+    # The schedule spans ``epochs`` (each deals about as many batches as the first); max_steps
+    # only interrupts it, so a resumed run continues the same schedule.
+    total_steps = config.epochs * math.ceil(len(epoch_order(train_set, config, epoch=0, rank=rank, world=world))
+                                            / config.batch_size)
     for epoch in range(position.epoch, config.epochs):
         order = epoch_order(train_set, config, epoch=epoch, rank=rank, world=world)
         skip = position.step_in_epoch if epoch == position.epoch else 0
@@ -227,6 +232,8 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
                 raise TrainingError(f"non-finite loss at epoch {epoch}, step {step_in_epoch} (global {global_step})")
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
+            for group in optimizer.param_groups:
+                group["lr"] = scheduled_lr(config.lr, schedule=config.lr_schedule, step=global_step, total_steps=total_steps)
             optimizer.step()
             global_step += 1
             step_in_epoch += 1
@@ -246,7 +253,8 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
         # --- end of epoch: validation per output group, checkpoint kept for every epoch -----
         row: dict[str, Any] = {"epoch": epoch, "global_step": global_step,
                                "train_loss": loss_sum / max(n_windows, 1),
-                               "windows_per_s": n_windows * world / (time.perf_counter() - t_start)}
+                               "windows_per_s": n_windows * world / (time.perf_counter() - t_start),
+                               "lr": optimizer.param_groups[0]["lr"]}
         if rank == 0 and val_set is not None:
             row.update(validate(model, val_set, val_ids, spec=spec, device=device, batch_size=config.batch_size,
                                 amp_dtype=amp_dtype, cache=cache, image_size=config.model.image_size))
