@@ -17,7 +17,7 @@ epochs: 5
 batch_size: 64
 group_windows: 8
 lr: 0.001
-lr_schedule: cosine  # annealed to 0 over the epochs (the paper: constant)
+lr_schedule: constant  # as the paper; "cosine" (annealed to 0) scored worse closed loop
 val_fraction: 0.2
 precision: auto
 feature_cache: auto

@@ -56,8 +56,8 @@ class DemoConfig:
     group_windows: int = 8
     """Runs of 8 neighbouring windows per batch: 184 distinct frames encoded per 64 windows."""
     lr: float = 1e-3
-    lr_schedule: str = "cosine"
-    """Annealed to 0 over the 5 epochs (``TrainConfig.lr_schedule``)."""
+    lr_schedule: str = "constant"
+    """``TrainConfig.lr_schedule``: the cosine schedule scored worse closed loop (README)."""
     keyframe_weight: float = 1.0
     """Windows its own state's extrapolation misses weigh more (``TrainConfig.keyframe_weight``)."""
     behaviour_weight: float = 0.1
