@@ -42,12 +42,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Nested config overrides from the flags that were given."""
     out: dict[str, Any] = {}
-    for flag, key in (("dataset", "dataset"), ("out", "out"), ("epochs", "epochs"), ("batch_size", "batch_size"),
-                      ("lr", "lr"), ("lr_schedule", "lr_schedule"), ("seed", "seed"), ("val_fraction", "val_fraction"), ("max_steps", "max_steps"),
-                      ("precision", "precision"), ("device", "device"), ("compile", "compile"),
-                      ("num_workers", "num_workers"), ("feature_cache_dir", "feature_cache_dir")):
-        if getattr(args, flag) is not None:
-            out[key] = getattr(args, flag)
+    for key in ("dataset", "out", "epochs", "batch_size", "lr", "lr_schedule", "seed", "val_fraction", "max_steps",
+                "precision", "device", "compile", "num_workers", "feature_cache_dir"):
+        if getattr(args, key) is not None:
+            out[key] = getattr(args, key)
     model: dict[str, Any] = {}
     if args.variant:
         model["variant"] = args.variant

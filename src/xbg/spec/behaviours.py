@@ -1,4 +1,4 @@
-"""Behaviour labels. Ids are stable: datasets store ``behaviour_id`` per frame."""
+"""Behaviour labels (ids are stable: datasets store ``behaviour_id`` per frame) and the wave's shape."""
 
 from __future__ import annotations
 
