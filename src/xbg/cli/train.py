@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from xbg.train.schedule import SCHEDULES  # numpy/torch-free: keeps `xbg --help` fast
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("train", help="train the XBG network (paper defaults: Adam 3e-4, batch 64, 20 epochs)")
@@ -20,7 +22,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--epochs", type=int)
     p.add_argument("--batch-size", type=int)
     p.add_argument("--lr", type=float)
-    p.add_argument("--lr-schedule", choices=["constant", "cosine"], help="constant (the paper) or cosine to 0")
+    p.add_argument("--lr-schedule", choices=SCHEDULES, help="constant (the paper) or cosine to 0")
     p.add_argument("--seed", type=int)
     p.add_argument("--val-fraction", type=float)
     p.add_argument("--max-steps", type=int, help="stop after this many optimiser steps (state saved in RUN/last)")
