@@ -1,4 +1,4 @@
-"""The one-command demo end to end at toy size: 2 episodes -> 2 training steps -> 1 trial.
+"""The one-command demo end to end at toy size: 2 episodes -> 2 short epochs, averaged -> 1 trial.
 
 Idle scenes (9 s, the shortest) keep it fast; what is checked is that every stage runs and
 hands its product to the next.
@@ -14,7 +14,7 @@ import pytest
 from xbg.demo import PAPER_COMMANDS, DemoConfig, run_demo
 
 TINY = DemoConfig(
-    train_behaviours=("idle",), episodes_per_behaviour=2, image_size=32, epochs=1, batch_size=4, max_steps=2,
+    train_behaviours=("idle",), episodes_per_behaviour=2, image_size=32, epochs=2, batch_size=64, average_last_epochs=2,
     model_overrides={"hidden": 16, "depth_channels": (4, 4, 4, 4, 4, 4, 8)},
     eval_behaviours=("idle",), trials=1, workers=1, progress=False,
 )  # fmt: skip
@@ -31,6 +31,7 @@ def test_demo_runs_end_to_end(tmp_path: Path) -> None:
     report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
     assert report["behaviours"]["idle"]["trials"] == 1
     assert report["config"]["evaluation"]["appearance"] == "heldout"
+    assert report["config"]["checkpoints"] == [str(tmp_path / "run" / "average")]  # the weight average is evaluated
     assert (tmp_path / "eval" / "eval_report.html").read_text().startswith("<!DOCTYPE html>")
     assert len(list((tmp_path / "dataset" / "episodes").iterdir())) == 2
 
@@ -56,6 +57,6 @@ def test_the_demo_trains_what_configs_small_yaml_states() -> None:
     demo = train_config(Path("ds"), Path("out"), DemoConfig())
     yaml = load_config(Path(__file__).parents[1] / "configs" / "small.yaml", {"dataset": "ds", "out": "out/run"})
     for key in ("epochs", "batch_size", "group_windows", "lr", "lr_schedule", "keyframe_weight",
-                "behaviour_weight", "augment", "window"):
+                "behaviour_weight", "average_last_epochs", "augment", "window"):
         assert getattr(demo, key) == getattr(yaml, key), key
     assert demo.model == yaml.model

@@ -4,7 +4,7 @@ Stages (each a library call, each with a progress bar):
 1. generate a small demonstration set in the simulator (the scripted teleoperator, humans
    from the ``train`` appearance pool, small images);
 2. train the ``small`` preset (NOT the paper's network: 96 px images, narrower layers);
-3. evaluate the final checkpoint closed loop on fresh seeded scenes with humans from the
+3. evaluate the mean of the last epochs' weights closed loop on fresh seeded scenes with humans from the
    ``heldout`` pool, idle/passer-by scenes included, and write the report.
 
 The paper-scale experiment needs a GPU; its command sequence is ``PAPER_COMMANDS`` below
@@ -63,6 +63,8 @@ class DemoConfig:
     behaviour_weight: float = 0.1
     """Auxiliary loss naming each frame's behaviour from its image features
     (``TrainConfig.behaviour_weight``; adds ``behaviour_classes`` to the model when > 0)."""
+    average_last_epochs: int = 3
+    """The evaluated network: the mean of the last 3 epochs' weights (``RUN/average``)."""
     max_steps: int | None = None
     model_overrides: dict[str, Any] = field(default_factory=dict)
     eval_behaviours: tuple[str, ...] = BEHAVIOURS
@@ -102,7 +104,8 @@ def train_config(dataset: Path, out: Path, config: DemoConfig) -> TrainConfig:
         dataset=str(dataset), out=str(out / "run"), model=model, epochs=config.epochs,
         batch_size=config.batch_size, group_windows=config.group_windows, lr=config.lr,
         lr_schedule=config.lr_schedule, keyframe_weight=config.keyframe_weight,
-        behaviour_weight=config.behaviour_weight, max_steps=config.max_steps, seed=config.seed,
+        behaviour_weight=config.behaviour_weight, average_last_epochs=config.average_last_epochs,
+        max_steps=config.max_steps, seed=config.seed,
         progress=config.progress, tensorboard=False, num_workers=0,
     )  # fmt: skip
 
@@ -127,8 +130,9 @@ def eval_stage(run_dir: Path, out: Path, config: DemoConfig) -> dict[str, Any]:
     from xbg.evaluate.experiment import ExperimentConfig, expand_checkpoints, run_experiment
     from xbg.evaluate.rollout import EvalConfig
 
-    # Only the newest checkpoint: evaluating every epoch (the paper's selection) does not
-    # fit the demo's budget; the report states which checkpoint was evaluated.
+    # One network, no selection: evaluating every epoch (the paper's selection) does not fit
+    # the demo's budget. The weight average where training wrote one, else the newest epoch;
+    # the report states which was evaluated.
     checkpoint = expand_checkpoints((run_dir,))[-1]
     check_eval_seeds_unseen(out / "dataset", config)
     experiment = ExperimentConfig(

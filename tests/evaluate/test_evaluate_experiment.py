@@ -35,11 +35,12 @@ def test_experiment_writes_report_with_blending(tmp_path: Path) -> None:
 
 
 def test_expand_checkpoints(tmp_path: Path) -> None:
-    for epoch in ("epoch_10", "epoch_9", "last"):
+    for epoch in ("epoch_10", "average", "epoch_9", "last"):
         (tmp_path / "run" / epoch).mkdir(parents=True)
         (tmp_path / "run" / epoch / "checkpoint.json").write_text("{}")
     found = expand_checkpoints((tmp_path / "run", tmp_path / "run" / "epoch_9"))
-    assert [p.name for p in found] == ["epoch_9", "epoch_10", "epoch_9"]  # epoch order, last/ left out
+    # Epoch order, then the weight average; last/ left out.
+    assert [p.name for p in found] == ["epoch_9", "epoch_10", "average", "epoch_9"]
     (tmp_path / "stopped" / "last").mkdir(parents=True)
     (tmp_path / "stopped" / "last" / "checkpoint.json").write_text("{}")
     assert [p.name for p in expand_checkpoints((tmp_path / "stopped",))] == ["last"]

@@ -31,6 +31,8 @@ def test_train_small_preset_one_epoch(dataset: Path, tmp_path: Path) -> None:
     assert loaded.config.preset == "small" and loaded.info["summary"]["feature_cache"] is True
     assert loaded.info["summary"]["resized_to"] == 96
     assert load_train_state(run / "last").position.epoch == 1
+    # small.yaml averages the last 3 epochs; a 1-epoch run's "average" is that epoch.
+    assert load_checkpoint(run / "average").info["summary"]["averaged"] == ["epoch_0"]
 
 
 def test_paper_config_without_weights_file_is_a_clear_error(dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

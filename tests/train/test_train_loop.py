@@ -125,3 +125,30 @@ def test_behaviour_loss_trains_the_image_head(dataset: Path, tmp_path: Path) -> 
     on = _weights(train(base.replace(out=str(tmp_path / "on"), behaviour_weight=0.5)))
     assert not torch.equal(off["behaviour_head.weight"], on["behaviour_head.weight"])
     assert not torch.equal(off["depth_cnn.layers.0.weight"], on["depth_cnn.layers.0.weight"])  # reaches the images
+
+
+def test_average_of_the_last_epochs_is_written_validated_and_resumable(dataset: Path, tmp_path: Path) -> None:
+    changes = {"epochs": 3, "batch_size": 16, "average_last_epochs": 2}
+    run = train(tiny_config(dataset, tmp_path / "run", **changes))
+    tail = [load_file(str(run / e / "model.safetensors")) for e in ("epoch_1", "epoch_2")]
+    mean = load_file(str(run / "average" / "model.safetensors"))
+    assert mean.keys() == tail[0].keys()
+    for key, value in mean.items():
+        if value.is_floating_point():
+            assert torch.equal(value, ((tail[0][key].double() + tail[1][key].double()) / 2).to(value.dtype)), key
+    assert any(not torch.equal(tail[0][k], tail[1][k]) for k in mean)  # two different points were averaged
+    summary = load_checkpoint(run / "average").info["summary"]
+    assert summary["averaged"] == ["epoch_1", "epoch_2"]
+    assert summary["val_loss"] > 0 and summary["val_loss"] != load_checkpoint(run / "epoch_2").info["summary"]["val_loss"]
+    # Interrupted, no average yet; resumed to the end, the same average as the run above.
+    stopped = train(tiny_config(dataset, tmp_path / "b", max_steps=4, **changes))
+    assert not (stopped / "average").exists()
+    resumed = load_file(str(train(tiny_config(dataset, tmp_path / "b", **changes), resume=True) / "average" / "model.safetensors"))
+    for key in mean:
+        assert torch.allclose(mean[key].float(), resumed[key].float(), atol=1e-6, rtol=0), key
+
+
+@pytest.mark.parametrize("k", [1, -1])
+def test_average_needs_at_least_two_epochs(dataset: Path, tmp_path: Path, k: int) -> None:
+    with pytest.raises(ValueError, match="average_last_epochs"):
+        tiny_config(dataset, tmp_path / "run", epochs=3, average_last_epochs=k)

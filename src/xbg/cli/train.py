@@ -25,6 +25,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--lr-schedule", choices=SCHEDULES, help="constant (the paper) or cosine to 0")
     p.add_argument("--seed", type=int)
     p.add_argument("--val-fraction", type=float)
+    p.add_argument("--average-last-epochs", type=int, metavar="K",
+                   help="also write RUN/average, the mean of the last K epochs' weights (0 = off)")
     p.add_argument("--max-steps", type=int, help="stop after this many optimiser steps (state saved in RUN/last)")
     p.add_argument("--backbone-weights", help="YOLOv8n safetensors from `xbg weights import`, or 'none' (random init)")
     p.add_argument("--backbone-trainable", action="store_true", default=None, help="fine-tune the backbone")
@@ -44,7 +46,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Nested config overrides from the flags that were given."""
     out: dict[str, Any] = {}
-    for key in ("dataset", "out", "epochs", "batch_size", "lr", "lr_schedule", "seed", "val_fraction", "max_steps",
+    for key in ("dataset", "out", "epochs", "batch_size", "lr", "lr_schedule", "seed", "val_fraction", "average_last_epochs", "max_steps",
                 "precision", "device", "compile", "num_workers", "feature_cache_dir"):
         if getattr(args, key) is not None:
             out[key] = getattr(args, key)

@@ -63,7 +63,8 @@ def _epoch(path: Path) -> int | None:
 
 
 def expand_checkpoints(paths: tuple[Path, ...]) -> list[Path]:
-    """Checkpoint directories, in order; a run directory expands to its sorted checkpoints."""
+    """Checkpoint directories, in order. A run directory expands to its epochs in order, then
+    its ``average`` (the mean of the last epochs' weights) where training wrote one."""
     found: list[Path] = []
     for path in map(Path, paths):
         if (path / "checkpoint.json").is_file():
@@ -71,6 +72,7 @@ def expand_checkpoints(paths: tuple[Path, ...]) -> list[Path]:
             continue
         children = [p.parent for p in path.glob("*/checkpoint.json")] if path.is_dir() else []
         epochs = sorted((c for c in children if _epoch(c) is not None), key=lambda c: _epoch(c) or 0)
+        epochs += [c for c in children if c.name == "average"]
         # ``last/`` is the resumable copy of the newest state; it counts only without epochs.
         children = epochs or sorted(children)
         if not children:

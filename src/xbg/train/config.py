@@ -58,6 +58,9 @@ class TrainConfig:
             person asks for rather than leave the decision to the robot's own state.
         in_memory_gb: decode the images into RAM when they take at most this many GB
             (training + validation episodes), else stream them from disk.
+        average_last_epochs: after the last epoch, also write ``RUN/average``: the checkpoint
+            whose weights are the mean of the last this-many epochs' (all of them in a shorter
+            run; ``xbg.model.averaging``; 0 = none, the paper), validated like an epoch.
         max_steps: stop (and save ``last/``) after this many optimiser steps in total.
         progress, tensorboard: tqdm bar and TensorBoard event files.
     """
@@ -86,6 +89,7 @@ class TrainConfig:
     state_dropout: float = 0.0
     keyframe_weight: float = 0.0
     behaviour_weight: float = 0.0
+    average_last_epochs: int = 0
     max_steps: int | None = None
     progress: bool = True
     tensorboard: bool = True
@@ -102,6 +106,8 @@ class TrainConfig:
                              f"{self.behaviour_weight} with {self.model.behaviour_classes} classes")
         if self.group_windows < 1 or self.in_memory_gb < 0:
             raise ValueError(f"need group_windows >= 1 and in_memory_gb >= 0, got {self.group_windows}, {self.in_memory_gb}")
+        if self.average_last_epochs < 0 or self.average_last_epochs == 1:
+            raise ValueError(f"average_last_epochs must be 0 (off) or >= 2, got {self.average_last_epochs}")
         if self.lr_schedule not in SCHEDULES:
             raise ValueError(f"lr_schedule must be one of {SCHEDULES}, got {self.lr_schedule!r}")
         if self.precision not in ("auto", "fp32", "bf16"):

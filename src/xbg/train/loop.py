@@ -1,5 +1,6 @@
 """The training loop, top to bottom: data, model, resume, epochs of steps, validation,
-checkpoints. One function for every variant (rgbd / rgb / depth) and preset.
+checkpoints, and optionally the average of the last epochs' weights (``RUN/average``). One
+function for every variant (rgbd / rgb / depth) and preset.
 
 Single process: ``xbg train --config configs/paper.yaml``. Several GPUs (DDP, one process per
 GPU, ``DistributedSampler`` with ``set_epoch``):
@@ -27,7 +28,9 @@ from torch.utils.data import DataLoader, DistributedSampler
 from xbg.dataset.atomic import write_bytes_atomic, write_json_atomic
 from xbg.dataset.reader import Dataset
 from xbg.dataset.stats import compute_stats
-from xbg.model.checkpoint import save_checkpoint
+from xbg.model.averaging import average_state
+from xbg.model.checkpoint import MODEL_FILE, read_verified_tensors, save_checkpoint
+from xbg.model.manifest import verify_manifest
 from xbg.model.xbg_net import XBGNet
 from xbg.spec.errors import DataError, XbgError
 from xbg.train.augment import RgbAugment
@@ -43,7 +46,8 @@ from xbg.windows.dataset import WindowDataset, image_bytes, split_episodes
 from xbg.windows.index import grouped_order
 
 # Settings that may change between a run and its resumption without changing the result.
-RESUMABLE_CHANGES = ("epochs", "max_steps", "progress", "tensorboard", "num_workers", "feature_cache_dir", "in_memory_gb")
+RESUMABLE_CHANGES = ("epochs", "max_steps", "progress", "tensorboard", "num_workers", "feature_cache_dir", "in_memory_gb",
+                     "average_last_epochs")
 
 
 class TrainingError(XbgError):
@@ -267,5 +271,18 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
                 cache.save(Path(config.feature_cache_dir or ""), cache_key_)
         if world > 1:
             dist.barrier()
+    if rank == 0 and config.average_last_epochs:
+        # Read back from the epoch directories, so a resumed run averages the same weights.
+        epochs = list(range(max(config.epochs - config.average_last_epochs, 0), config.epochs))
+        roots = [run_dir / f"epoch_{e}" for e in epochs]
+        for root in roots:
+            verify_manifest(root, required=(MODEL_FILE,))
+        model.load_state_dict(average_state([read_verified_tensors(r, MODEL_FILE) for r in roots],
+                                            names=[str(r) for r in roots]))
+        row = {"averaged": [r.name for r in roots], "global_step": global_step}
+        if val_set is not None:
+            row.update(validate(model, val_set, val_ids, spec=spec, device=device, batch_size=config.batch_size,
+                                amp_dtype=amp_dtype, cache=cache, image_size=config.model.image_size))
+        save_checkpoint(run_dir / "average", model, epoch=config.epochs - 1, summary={**summary_base, **row}, **ckpt_args)
     metrics.close()
     return run_dir
