@@ -23,4 +23,4 @@ precision: auto
 feature_cache: auto
 keyframe_weight: 1.0  # windows the state's own extrapolation misses weigh more (copycat)
 behaviour_weight: 0.1  # auxiliary loss: each frame's image features name the behaviour
-average_last_epochs: 3  # RUN/average: the mean of epochs 2-4's weights, what the demo evaluates
+average_last_epochs: 0  # 3 = RUN/average, the mean of epochs 2-4's weights: no better closed loop (README)

@@ -4,7 +4,7 @@ Stages (each a library call, each with a progress bar):
 1. generate a small demonstration set in the simulator (the scripted teleoperator, humans
    from the ``train`` appearance pool, small images);
 2. train the ``small`` preset (NOT the paper's network: 96 px images, narrower layers);
-3. evaluate the mean of the last epochs' weights closed loop on fresh seeded scenes with humans from the
+3. evaluate the final checkpoint closed loop on fresh seeded scenes with humans from the
    ``heldout`` pool, idle/passer-by scenes included, and write the report.
 
 The paper-scale experiment needs a GPU; its command sequence is ``PAPER_COMMANDS`` below
@@ -63,8 +63,9 @@ class DemoConfig:
     behaviour_weight: float = 0.1
     """Auxiliary loss naming each frame's behaviour from its image features
     (``TrainConfig.behaviour_weight``; adds ``behaviour_classes`` to the model when > 0)."""
-    average_last_epochs: int = 3
-    """The evaluated network: the mean of the last 3 epochs' weights (``RUN/average``)."""
+    average_last_epochs: int = 0
+    """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
+    The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (README)."""
     max_steps: int | None = None
     model_overrides: dict[str, Any] = field(default_factory=dict)
     eval_behaviours: tuple[str, ...] = BEHAVIOURS

@@ -25,13 +25,14 @@ def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_train_small_preset_one_epoch(dataset: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
     code = main(["train", "--config", str(CONFIGS / "small.yaml"), "--dataset", str(dataset), "--out", str(run),
-                 "--epochs", "1", "--batch-size", "4", "--val-fraction", "0.5", "--no-progress", "--precision", "fp32"])
+                 "--epochs", "1", "--batch-size", "4", "--val-fraction", "0.5", "--no-progress", "--precision", "fp32",
+                 "--average-last-epochs", "2"])
     assert code == 0
     loaded = load_checkpoint(run / "epoch_0")
     assert loaded.config.preset == "small" and loaded.info["summary"]["feature_cache"] is True
     assert loaded.info["summary"]["resized_to"] == 96
     assert load_train_state(run / "last").position.epoch == 1
-    # small.yaml averages the last 3 epochs; a 1-epoch run's "average" is that epoch.
+    # The flag reaches the loop; a 1-epoch run's "average" is that epoch.
     assert load_checkpoint(run / "average").info["summary"]["averaged"] == ["epoch_0"]
 
 
