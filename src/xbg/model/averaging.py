@@ -58,6 +58,15 @@ def average_state(
     return out
 
 
+def mean_weights(roots: Sequence[Path]) -> dict[str, torch.Tensor]:
+    """The mean of the weights of checkpoint directories ``roots`` (manifests verified)."""
+    states = []
+    for root in roots:
+        verify_manifest(Path(root), required=(MODEL_FILE,))
+        states.append(read_verified_tensors(Path(root), MODEL_FILE))
+    return average_state(states, names=[str(r) for r in roots])
+
+
 def average_checkpoints(
     paths: Sequence[Path], out: Path, *, summary: Mapping[str, Any] | None = None
 ) -> Path:
@@ -70,11 +79,10 @@ def average_checkpoints(
     if not paths:
         raise ValueError("no checkpoint to average")
     roots = [Path(p) for p in paths]
-    infos, states = [], []
+    infos = []
     for root in roots:
         verify_manifest(root, required=(MODEL_FILE, INFO_FILE))
         infos.append(json.loads((root / INFO_FILE).read_text()))
-        states.append(read_verified_tensors(root, MODEL_FILE))
     for root, info in zip(roots[1:], infos[1:], strict=True):
         for key in ("model", "stats", "input_names", "output_names", "robot"):
             if info.get(key) != infos[0].get(key):
@@ -82,9 +90,9 @@ def average_checkpoints(
                                       "not checkpoints of one run")
     info = dict(infos[-1])
     info["summary"] = {**info.get("summary", {}), **(summary or {}), "averaged": [r.name for r in roots]}
-    mean = average_state(states, names=[str(r) for r in roots])
+    mean = mean_weights(roots)
     return write_dir_atomic(Path(out), {MODEL_FILE: tensors_to_bytes(mean),
                                         INFO_FILE: (json.dumps(info, indent=2) + "\n").encode()})
 
 
-__all__ = ["average_checkpoints", "average_state"]
+__all__ = ["average_checkpoints", "average_state", "mean_weights"]

@@ -28,9 +28,8 @@ from torch.utils.data import DataLoader, DistributedSampler
 from xbg.dataset.atomic import write_bytes_atomic, write_json_atomic
 from xbg.dataset.reader import Dataset
 from xbg.dataset.stats import compute_stats
-from xbg.model.averaging import average_state
-from xbg.model.checkpoint import MODEL_FILE, read_verified_tensors, save_checkpoint
-from xbg.model.manifest import verify_manifest
+from xbg.model.averaging import mean_weights
+from xbg.model.checkpoint import save_checkpoint
 from xbg.model.xbg_net import XBGNet
 from xbg.spec.errors import DataError, XbgError
 from xbg.train.augment import RgbAugment
@@ -273,12 +272,8 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
             dist.barrier()
     if rank == 0 and config.average_last_epochs:
         # Read back from the epoch directories, so a resumed run averages the same weights.
-        epochs = list(range(max(config.epochs - config.average_last_epochs, 0), config.epochs))
-        roots = [run_dir / f"epoch_{e}" for e in epochs]
-        for root in roots:
-            verify_manifest(root, required=(MODEL_FILE,))
-        model.load_state_dict(average_state([read_verified_tensors(r, MODEL_FILE) for r in roots],
-                                            names=[str(r) for r in roots]))
+        roots = [run_dir / f"epoch_{e}" for e in range(max(config.epochs - config.average_last_epochs, 0), config.epochs)]
+        model.load_state_dict(mean_weights(roots))
         row = {"averaged": [r.name for r in roots], "global_step": global_step}
         if val_set is not None:
             row.update(validate(model, val_set, val_ids, spec=spec, device=device, batch_size=config.batch_size,
