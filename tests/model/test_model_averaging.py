@@ -58,7 +58,7 @@ def test_states_that_do_not_match_are_refused_by_name(other: dict[str, torch.Ten
 
 def test_averaged_checkpoint_is_the_network_with_the_mean_weights(tmp_path: Path) -> None:
     (a, pa), (b, pb) = _save(tmp_path / "epoch_1", 1), _save(tmp_path / "epoch_2", 2)
-    out = average_checkpoints([pa, pb], tmp_path / "average", summary={"val_loss": 0.05})
+    out = average_checkpoints([pa, pb], tmp_path / "average")
     loaded = load_checkpoint(out, expected_spec=ERGOCUB)
     expected = XBGNet(a.config)
     expected.load_state_dict({k: (a.state_dict()[k] + b.state_dict()[k]) / 2 if v.is_floating_point() else v
@@ -72,7 +72,7 @@ def test_averaged_checkpoint_is_the_network_with_the_mean_weights(tmp_path: Path
         assert not torch.allclose(got, a.eval()(None, depth, state), atol=1e-3)  # not just one of them
     info = json.loads((out / "checkpoint.json").read_text())
     assert info["epoch"] == 2 and info["summary"]["averaged"] == ["epoch_1", "epoch_2"]
-    assert info["summary"]["val_loss"] == 0.05
+    assert info["summary"]["val_loss"] == pytest.approx(0.2)  # the newest one's metadata
 
 
 def test_checkpoints_of_different_runs_are_refused(tmp_path: Path) -> None:

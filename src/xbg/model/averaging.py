@@ -2,7 +2,8 @@
 
 Averaging the last epochs of one constant-rate run (stochastic weight averaging, Izmailov et
 al. 2018) lands nearer the middle of the region the optimiser wanders in at the end, where
-any single epoch is one noisy point of it. Only checkpoints of one run are meant: networks
+any single epoch is one noisy point of it (on this project's CPU demo it did not raise the
+closed-loop success: README). Only checkpoints of one run are meant: networks
 trained apart share no basin, and their mean is not a network of either.
 
 Floating-point tensors are averaged in float64 and stored in their own dtype; every other
@@ -16,7 +17,6 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 import torch
 
@@ -67,15 +67,10 @@ def mean_weights(roots: Sequence[Path]) -> dict[str, torch.Tensor]:
     return average_state(states, names=[str(r) for r in roots])
 
 
-def average_checkpoints(
-    paths: Sequence[Path], out: Path, *, summary: Mapping[str, Any] | None = None
-) -> Path:
-    """Write checkpoint ``out``: the mean of ``paths``' weights, the newest one's metadata.
-
-    The model configs, normaliser statistics and feature names must agree; ``summary`` (for
-    example the averaged network's validation losses) is merged into the info's summary, which
-    also lists the averaged checkpoints under ``"averaged"``.
-    """
+def average_checkpoints(paths: Sequence[Path], out: Path) -> Path:
+    """Write checkpoint ``out``: the mean of ``paths``' weights, with the newest one's metadata
+    and the averaged checkpoints' names under ``summary["averaged"]``. The model configs,
+    normaliser statistics and feature names must agree."""
     if not paths:
         raise ValueError("no checkpoint to average")
     roots = [Path(p) for p in paths]
@@ -89,7 +84,7 @@ def average_checkpoints(
                 raise CheckpointError(f"{root / INFO_FILE}: {key!r} differs from {roots[0]}'s; "
                                       "not checkpoints of one run")
     info = dict(infos[-1])
-    info["summary"] = {**info.get("summary", {}), **(summary or {}), "averaged": [r.name for r in roots]}
+    info["summary"] = {**info.get("summary", {}), "averaged": [r.name for r in roots]}
     mean = mean_weights(roots)
     return write_dir_atomic(Path(out), {MODEL_FILE: tensors_to_bytes(mean),
                                         INFO_FILE: (json.dumps(info, indent=2) + "\n").encode()})
