@@ -87,6 +87,11 @@ def test_bad_paths_and_files_name_the_source(tmp_path: Path) -> None:
     (tmp_path / "other.json").write_text(json.dumps({"schema": "something/1"}))
     with pytest.raises(DataError, match="schema"):
         load_runs([tmp_path / "other.json"])
+    report = json.loads(_write(tmp_path / "r", _trials({"handwave": 1}), "r").read_text())
+    report["trials"][2] = {"behaviour": "handwave", "seed": 7}  # a row cut short
+    (tmp_path / "cut.json").write_text(json.dumps(report))
+    with pytest.raises(DataError, match=r"cut.json.*trial 2 is not a trial row"):
+        load_runs([tmp_path / "cut.json"])
 
 
 def test_cli_prints_and_writes_the_summary(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

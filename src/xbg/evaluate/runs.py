@@ -62,12 +62,16 @@ def load_runs(paths: Sequence[Path]) -> dict[str, list[TrialResult]]:
         if report.get("schema") != REPORT_SCHEMA:
             raise DataError(f"schema {report.get('schema')!r}, expected {REPORT_SCHEMA!r}", source=str(path))
         run = run_of(report)
-        for row in report["trials"]:
-            key = (run, str(row["behaviour"]), int(row["seed"]))
+        for i, row in enumerate(report.get("trials", [])):
+            try:
+                trial = TrialResult(**row)
+            except (TypeError, ValueError) as exc:
+                raise DataError(f"trial {i} is not a trial row ({exc})", source=str(path)) from None
+            key = (run, trial.behaviour, trial.seed)
             if key in seen:
-                raise DataError(f"trial {key[1]}/{key[2]} of {run} is also in {seen[key]}", source=str(path))
+                raise DataError(f"trial {trial.behaviour}/{trial.seed} of {run} is also in {seen[key]}", source=str(path))
             seen[key] = path
-            runs.setdefault(run, []).append(TrialResult(**row))
+            runs.setdefault(run, []).append(trial)
     return runs
 
 
