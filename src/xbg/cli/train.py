@@ -46,8 +46,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Nested config overrides from the flags that were given."""
     out: dict[str, Any] = {}
-    for key in ("dataset", "out", "epochs", "batch_size", "lr", "lr_schedule", "seed", "val_fraction", "average_last_epochs", "max_steps",
-                "precision", "device", "compile", "num_workers", "feature_cache_dir"):
+    for key in ("dataset", "out", "epochs", "batch_size", "lr", "lr_schedule", "seed", "val_fraction",
+                "average_last_epochs", "max_steps", "precision", "device", "compile", "num_workers",
+                "feature_cache_dir"):
         if getattr(args, key) is not None:
             out[key] = getattr(args, key)
     model: dict[str, Any] = {}
