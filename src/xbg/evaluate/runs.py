@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import statistics
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -99,10 +100,10 @@ def summarise_runs(runs: Mapping[str, Sequence[TrialResult]]) -> dict[str, Any]:
         raise DataError(f"runs evaluated different interactive behaviours: {asked}; compare like with like")
     means = [row["mean_rate"] for row in rows if row["mean_rate"] is not None]
     n = len(means)
-    mean = sum(means) / n if n else None
-    sd = math.sqrt(sum((m - mean) ** 2 for m in means) / (n - 1)) if n > 1 and mean is not None else None
-    t95 = None
-    if sd is not None and mean is not None:
+    mean = statistics.fmean(means) if n else None
+    sd, t95 = None, None
+    if n > 1 and mean is not None:
+        sd = statistics.stdev(means)
         half = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
         t95 = [max(0.0, mean - half), min(1.0, mean + half)]
 

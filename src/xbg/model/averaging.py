@@ -58,11 +58,14 @@ def average_state(
     return out
 
 
-def mean_weights(roots: Sequence[Path]) -> dict[str, torch.Tensor]:
-    """The mean of the weights of checkpoint directories ``roots`` (manifests verified)."""
+def mean_weights(
+    roots: Sequence[Path], *, required: tuple[str, ...] = (MODEL_FILE,)
+) -> dict[str, torch.Tensor]:
+    """The mean of the weights of checkpoint directories ``roots``, each manifest verified
+    once (every listed file, and ``required`` must be listed)."""
     states = []
     for root in roots:
-        verify_manifest(Path(root), required=(MODEL_FILE,))
+        verify_manifest(Path(root), required=required)
         states.append(read_verified_tensors(Path(root), MODEL_FILE))
     return average_state(states, names=[str(r) for r in roots])
 
@@ -74,10 +77,8 @@ def average_checkpoints(paths: Sequence[Path], out: Path) -> Path:
     if not paths:
         raise ValueError("no checkpoint to average")
     roots = [Path(p) for p in paths]
-    infos = []
-    for root in roots:
-        verify_manifest(root, required=(MODEL_FILE, INFO_FILE))
-        infos.append(json.loads((root / INFO_FILE).read_text()))
+    mean = mean_weights(roots, required=(MODEL_FILE, INFO_FILE))  # verifies checkpoint.json too
+    infos = [json.loads((root / INFO_FILE).read_text()) for root in roots]
     for root, info in zip(roots[1:], infos[1:], strict=True):
         for key in ("model", "stats", "input_names", "output_names", "robot"):
             if info.get(key) != infos[0].get(key):
@@ -85,7 +86,6 @@ def average_checkpoints(paths: Sequence[Path], out: Path) -> Path:
                                       "not checkpoints of one run")
     info = dict(infos[-1])
     info["summary"] = {**info.get("summary", {}), "averaged": [r.name for r in roots]}
-    mean = mean_weights(roots)
     return write_dir_atomic(Path(out), {MODEL_FILE: tensors_to_bytes(mean),
                                         INFO_FILE: (json.dumps(info, indent=2) + "\n").encode()})
 
