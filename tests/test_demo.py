@@ -1,4 +1,5 @@
-"""The one-command demo end to end at toy size: 2 episodes -> 2 short epochs, averaged -> 1 trial.
+"""The one-command demo end to end at toy size: 2 episodes -> two networks of 2 short epochs,
+each averaged -> 1 trial of their ensemble.
 
 Idle scenes (9 s, the shortest) keep it fast; what is checked is that every stage runs and
 hands its product to the next.
@@ -14,7 +15,7 @@ import pytest
 from xbg.demo import PAPER_COMMANDS, DemoConfig, run_demo
 
 TINY = DemoConfig(
-    train_behaviours=("idle",), episodes_per_behaviour=2, image_size=32, epochs=2, batch_size=64, average_last_epochs=2,
+    train_behaviours=("idle",), episodes_per_behaviour=2, image_size=32, epochs=2, batch_size=64, average_last_epochs=2, ensemble=2,
     model_overrides={"hidden": 16, "depth_channels": (4, 4, 4, 4, 4, 4, 8)},
     eval_behaviours=("idle",), trials=1, workers=1, progress=False,
 )  # fmt: skip
@@ -31,7 +32,11 @@ def test_demo_runs_end_to_end(tmp_path: Path) -> None:
     report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
     assert report["behaviours"]["idle"]["trials"] == 1
     assert report["config"]["evaluation"]["appearance"] == "heldout"
-    assert report["config"]["checkpoints"] == [str(tmp_path / "run" / "average")]  # the weight average is evaluated
+    # Each network's weight average, run as one policy.
+    assert report["config"]["checkpoints"] == [str(tmp_path / "run" / "average"), str(tmp_path / "run_1" / "average")]
+    assert report["config"]["ensemble"] is True and report["policy"] == "ensemble(run/average+run_1/average)"
+    seeds = [json.loads((tmp_path / run / "config.json").read_text())["seed"] for run in ("run", "run_1")]
+    assert seeds == [TINY.seed, TINY.seed + 1]
     assert (tmp_path / "eval" / "eval_report.html").read_text().startswith("<!DOCTYPE html>")
     assert len(list((tmp_path / "dataset" / "episodes").iterdir())) == 2
 

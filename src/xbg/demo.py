@@ -3,8 +3,9 @@
 Stages (each a library call, each with a progress bar):
 1. generate a small demonstration set in the simulator (the scripted teleoperator, humans
    from the ``train`` appearance pool, small images);
-2. train the ``small`` preset (NOT the paper's network: 96 px images, narrower layers);
-3. evaluate the final checkpoint closed loop on fresh seeded scenes with humans from the
+2. train the ``small`` preset (NOT the paper's network: 96 px images, narrower layers),
+   ``ensemble`` times with consecutive seeds;
+3. evaluate the final checkpoints, as one policy when there are several, closed loop on fresh seeded scenes with humans from the
    ``heldout`` pool, idle/passer-by scenes included, and write the report.
 
 The paper-scale experiment needs a GPU; its command sequence is ``PAPER_COMMANDS`` below
@@ -66,6 +67,9 @@ class DemoConfig:
     average_last_epochs: int = 0
     """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
     The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (README)."""
+    ensemble: int = 1
+    """Networks trained (seeds ``seed``, ``seed + 1``, ...; ``run``, ``run_1``, ...) and evaluated
+    as one policy, their outputs averaged before the gate (``xbg.runtime.ensemble``)."""
     max_steps: int | None = None
     model_overrides: dict[str, Any] = field(default_factory=dict)
     eval_behaviours: tuple[str, ...] = BEHAVIOURS
@@ -75,6 +79,10 @@ class DemoConfig:
     eval_threads: int = 1
     """torch threads while evaluating: batch-1 ticks of the small net are fastest on one."""
     progress: bool = True
+
+    def __post_init__(self) -> None:
+        if self.ensemble < 1:
+            raise ValueError(f"ensemble must be >= 1 network, got {self.ensemble}")
 
 
 def _stage(name: str, times: dict[str, float], t0: float) -> None:
@@ -94,27 +102,29 @@ def generate_stage(out: Path, config: DemoConfig) -> Path:
     return dataset
 
 
-def train_config(dataset: Path, out: Path, config: DemoConfig) -> TrainConfig:
-    """The demo's training run: ``configs/small.yaml`` with the demo's sizes (tested to agree)."""
+def train_config(dataset: Path, out: Path, config: DemoConfig, *, member: int = 0) -> TrainConfig:
+    """The demo's training run: ``configs/small.yaml`` with the demo's sizes (tested to agree).
+    Ensemble ``member`` k > 0 trains with seed ``config.seed + k`` into ``out/run_k``."""
     from xbg.model.config import model_preset
     from xbg.train.config import TrainConfig
 
     classes = {"behaviour_classes": len(BEHAVIOURS)} if config.behaviour_weight > 0 else {}
     model = model_preset("small", image_size=config.image_size, **{**classes, **config.model_overrides})
     return TrainConfig(
-        dataset=str(dataset), out=str(out / "run"), model=model, epochs=config.epochs,
+        dataset=str(dataset), out=str(out / ("run" if member == 0 else f"run_{member}")), model=model, epochs=config.epochs,
         batch_size=config.batch_size, group_windows=config.group_windows, lr=config.lr,
         lr_schedule=config.lr_schedule, keyframe_weight=config.keyframe_weight,
         behaviour_weight=config.behaviour_weight, average_last_epochs=config.average_last_epochs,
-        max_steps=config.max_steps, seed=config.seed,
+        max_steps=config.max_steps, seed=config.seed + member,
         progress=config.progress, tensorboard=False, num_workers=0,
     )  # fmt: skip
 
 
-def train_stage(dataset: Path, out: Path, config: DemoConfig) -> Path:
+def train_stage(dataset: Path, out: Path, config: DemoConfig) -> list[Path]:
+    """The run directories of the ``config.ensemble`` networks."""
     from xbg.train.loop import train
 
-    return train(train_config(dataset, out, config))
+    return [train(train_config(dataset, out, config, member=k)) for k in range(config.ensemble)]
 
 
 def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
@@ -127,17 +137,17 @@ def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
     check_disjoint(evaluation, training)
 
 
-def eval_stage(run_dir: Path, out: Path, config: DemoConfig) -> dict[str, Any]:
+def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig) -> dict[str, Any]:
     from xbg.evaluate.experiment import ExperimentConfig, expand_checkpoints, run_experiment
     from xbg.evaluate.rollout import EvalConfig
 
-    # One network, no selection: evaluating every epoch (the paper's selection) does not fit
-    # the demo's budget. The weight average where training wrote one, else the newest epoch;
-    # the report states which was evaluated.
-    checkpoint = expand_checkpoints((run_dir,))[-1]
+    # No selection: evaluating every epoch (the paper's selection) does not fit the demo's
+    # budget. Of each run, the weight average where training wrote one, else the newest
+    # epoch; several runs are one ensemble policy. The report states what was evaluated.
+    checkpoints = tuple(expand_checkpoints((run_dir,))[-1] for run_dir in run_dirs)
     check_eval_seeds_unseen(out / "dataset", config)
     experiment = ExperimentConfig(
-        policy="checkpoint", checkpoints=(checkpoint,),
+        policy="checkpoint", checkpoints=checkpoints, ensemble=len(checkpoints) > 1,
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
         out_dir=out / "eval", image_size=config.image_size, progress=config.progress,
     )  # fmt: skip
@@ -167,12 +177,13 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     dataset = generate_stage(out, config)
     _stage("generate", times, t0)
     t0 = time.perf_counter()
-    print("[demo] 2/3 training the 'small' preset (not the paper's network)", flush=True)
-    run_dir = train_stage(dataset, out, config)
+    networks = f"{config.ensemble} networks of " if config.ensemble > 1 else ""
+    print(f"[demo] 2/3 training {networks}the 'small' preset (not the paper's network)", flush=True)
+    run_dirs = train_stage(dataset, out, config)
     _stage("train", times, t0)
     t0 = time.perf_counter()
     print(f"[demo] 3/3 evaluating closed loop: {config.trials} held-out trials per scene type", flush=True)
-    report = eval_stage(run_dir, out, config)
+    report = eval_stage(run_dirs, out, config)
     _stage("eval", times, t0)
     times["total"] = round(time.perf_counter() - t_all, 1)
     from xbg.dataset.atomic import write_json_atomic

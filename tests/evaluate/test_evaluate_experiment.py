@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -63,3 +64,18 @@ def test_ablation_prints_table_one_beside_the_paper(tmp_path: Path, capsys: pyte
     assert report["checkpoints"] == [str(p) for _, p in ablation]
     out = capsys.readouterr().out
     assert "RGB-D (paper, 30 trials)" in out and "Depth (sim, 1 trials)" in out
+
+
+@pytest.mark.usefixtures("one_torch_thread")
+def test_ensemble_runs_the_checkpoints_as_one_policy(tmp_path: Path) -> None:
+    members = (tiny_checkpoint(tmp_path / "a" / "epoch_0"), tiny_checkpoint(tmp_path / "b" / "epoch_0"))
+    evaluation = EvalConfig(behaviours=("handwave",), trials=1, thumbnails=0)
+    config = ExperimentConfig(checkpoints=members, ensemble=True, evaluation=evaluation, out_dir=tmp_path / "out",
+                              progress=False)  # fmt: skip
+    report = run_experiment(config, sim=ToySim())
+    assert report["policy"] == "ensemble(a/epoch_0+b/epoch_0)"
+    assert report["selection"]["members"] == [str(p) for p in members]
+    assert report["selection"]["rule"].startswith("ensemble of the 2 checkpoints")
+    assert report["behaviours"]["handwave"]["trials"] == 1  # one policy: one set of trials, not one per member
+    with pytest.raises(CheckpointError, match="two or more"):
+        run_experiment(replace(config, checkpoints=members[:1]), sim=ToySim())

@@ -45,3 +45,33 @@ def test_fresh_depth_cnn_output_varies_with_its_input() -> None:
     torch.manual_seed(0)
     out = DepthCNN((8, 8, 16, 16, 32, 32, 64))(torch.rand(16, 1, 96, 96))
     assert out.std(0).mean().item() > 0.05 and (out > 0).float().mean().item() > 0.2
+
+
+def test_unshuffle_stem_keeps_the_output_shape_and_replaces_the_first_pool() -> None:
+    torch.manual_seed(0)
+    channels = (8, 8, 16, 16, 32, 32, 64)
+    pool, unshuffle = DepthCNN(channels), DepthCNN(channels, stem="unshuffle")
+    x = torch.rand(2, 1, 96, 96)
+    assert pool(x).shape == unshuffle(x).shape == (2, 64, 3, 3)
+    assert isinstance(unshuffle.layers[0], nn.PixelUnshuffle)
+    convs = [m for m in unshuffle.layers if isinstance(m, nn.Conv2d)]
+    assert convs[0].in_channels == 4
+    assert sum(isinstance(m, nn.MaxPool2d) for m in unshuffle.layers) == len(POOL_AFTER) - 1
+    # Lossless fold: every input pixel reaches the first conv's output.
+    x.requires_grad_(True)
+    convs[0](unshuffle.layers[0](x)).sum().backward()
+    assert x.grad is not None and bool((x.grad != 0).all())
+
+
+def test_unknown_stem_is_refused_and_old_configs_keep_the_reference_stem() -> None:
+    import pytest
+
+    from xbg.model.config import ModelConfig
+
+    with pytest.raises(ValueError, match="stem"):
+        DepthCNN(stem="stride")
+    with pytest.raises(ValueError, match="stem"):
+        ModelConfig(depth_stem="stride")
+    old = ModelConfig().to_json()
+    del old["depth_stem"]  # a checkpoint written before the option existed
+    assert ModelConfig.from_json(old).depth_stem == "pool"

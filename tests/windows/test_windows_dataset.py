@@ -102,3 +102,38 @@ def test_in_memory_items_equal_streamed_items(dataset: Dataset) -> None:
     for i in (0, 30, len(streamed) - 1):
         a, b = streamed[i], held[i]
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+@pytest.mark.parametrize("in_memory", [False, True])
+def test_distinct_batch_equals_the_collated_windows_reduced_to_distinct_frames(dataset: Dataset, in_memory: bool) -> None:
+    from torch.utils.data import default_collate
+
+    from xbg.train.batch import distinct_frames, window_states
+
+    ids = ["a", "b", "c"]
+    wds = WindowDataset(dataset, ids, compute_stats([dataset.episode(i) for i in ids], ERGOCUB), in_memory=in_memory)
+    # Overlapping neighbours, another segment of b, and another episode with the same frame numbers.
+    picks = [3, 4, 5, 50, 51, 0, len(wds) - 1, 60]
+    windows = default_collate([wds[i] for i in picks])
+    expected, expected_index = distinct_frames(windows)
+    got = wds.distinct_batch(picks)
+    assert torch.equal(got["frame_index"], expected_index)
+    assert set(got) == set(expected) | {"frame_index"}
+    for key, value in expected.items():
+        assert got[key].dtype == value.dtype and torch.equal(got[key], value), key
+    assert torch.equal(window_states(got), windows["state"])
+    assert len(got["frames"]) < len(picks) * 16  # shared frames read once
+
+
+def test_distinct_batches_deal_the_order_in_batches(dataset: Dataset) -> None:
+    from xbg.windows.dataset import DistinctBatches
+
+    ids = ["a", "c"]
+    wds = WindowDataset(dataset, ids, compute_stats([dataset.episode(i) for i in ids], ERGOCUB))
+    order = list(range(len(wds)))[::-1]
+    batches = DistinctBatches(wds, order, 16)
+    assert len(batches) == -(-len(wds) // 16)
+    seen = torch.cat([b["target"] for b in batches])
+    assert torch.equal(seen, torch.stack([wds[i]["target"] for i in order]))
+    with pytest.raises(IndexError):
+        batches[len(batches)]

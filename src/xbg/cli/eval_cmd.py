@@ -23,6 +23,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--select-trials", type=int, default=0,
                    help="with several checkpoints: choose on this many separate trials per behaviour "
                         "(0: choose on the reported trials, as the paper did)")  # fmt: skip
+    p.add_argument("--ensemble", action="store_true",
+                   help="run every --checkpoint given (run directories: every epoch) as one policy, their "
+                        "outputs averaged before the safety gate, instead of selecting one")  # fmt: skip
     p.add_argument("--blending", type=int, default=0, metavar="N",
                    help="also chain N random behaviours in one scene without resets (paper: 30)")  # fmt: skip
     p.add_argument("--ablation", action="store_true",
@@ -72,6 +75,9 @@ def run(args: argparse.Namespace) -> int:
     if args.policy == "checkpoint" and not args.ablation and not args.checkpoint:
         print("xbg eval needs --checkpoint DIR (or --policy oracle|frozen|always_wave)")
         return 2
+    if args.ensemble and (args.ablation or args.select_trials):
+        print("xbg eval --ensemble runs the --checkpoint directories as one policy: no --ablation or --select-trials")
+        return 2
     evaluation = EvalConfig(
         behaviours=tuple(args.behaviours),
         trials=args.trials,
@@ -84,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
         checkpoints=tuple(args.checkpoint),
         evaluation=evaluation,
         select_trials=args.select_trials,
+        ensemble=args.ensemble,
         ablation=ablation if args.ablation else (),
         blending=args.blending,
         out_dir=args.out,

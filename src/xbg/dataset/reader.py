@@ -56,8 +56,14 @@ class Episode:
         return sorted(self._group.array_keys())
 
     def load(self, name: str) -> np.ndarray:
-        """The whole field as an array; for the small per-frame vectors, not images."""
-        return np.asarray(self[name][:])
+        """The whole field as an array (the images too: ``WindowDataset(in_memory=True)``).
+
+        Every frame is its own chunk; zarr's default pipeline decodes them one at a time,
+        and a pipeline batch of a whole episode reads it ~2.4x faster (measured, zarr 3.1).
+        """
+        array = self[name]
+        with zarr.config.set({"codec_pipeline.batch_size": max(int(array.shape[0]), 1)}):
+            return np.asarray(array[:])
 
     def __repr__(self) -> str:
         return f"Episode({self.episode_id!r}, n_frames={self.n_frames})"

@@ -9,6 +9,7 @@ inference deadlines are not simulated (inference is reported as instantaneous), 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,16 +20,21 @@ from xbg.spec.robot import RobotSpec
 
 
 class CheckpointPolicy:
-    """Closed-loop policy from a checkpoint directory; ``name`` is the directory name."""
+    """Closed-loop policy from a checkpoint directory, or from several as one ensemble
+    (``EnsembleRunner``: outputs averaged before the gate); ``name`` is the directory name."""
 
-    def __init__(self, checkpoint: Path, spec: RobotSpec, *, device: str = "cpu", name: str | None = None,
-                 schedule: str = "due") -> None:
+    def __init__(self, checkpoint: Path | Sequence[Path], spec: RobotSpec, *, device: str = "cpu",
+                 name: str | None = None, schedule: str = "due") -> None:
+        from xbg.runtime.ensemble import EnsembleRunner
         from xbg.runtime.runner import PolicyRunner, RunnerConfig
 
-        self.checkpoint = Path(checkpoint)
-        self.name = name or self.checkpoint.name
+        paths = [Path(checkpoint)] if isinstance(checkpoint, (str, Path)) else [Path(p) for p in checkpoint]
+        config = RunnerConfig(device=device, schedule=schedule)
+        self.checkpoint = paths[0]
+        self.name = name or (paths[0].name if len(paths) == 1 else ensemble_name(paths))
         self.spec = spec
-        self.runner = PolicyRunner.from_checkpoint(self.checkpoint, spec=spec, config=RunnerConfig(device=device, schedule=schedule))
+        self.runner: Any = (PolicyRunner.from_checkpoint(paths[0], spec=spec, config=config) if len(paths) == 1
+                            else EnsembleRunner.from_checkpoints(paths, spec=spec, config=config))
         self.gate: Any = None
         self.interventions: dict[str, int] = {}
         self.proposal: np.ndarray | None = None
@@ -76,3 +82,8 @@ class CheckpointPolicy:
             return q.copy(), np.zeros(self.spec.n_walk)
         self._sent_walk = np.asarray(command.walk_goal, np.float64)
         return command.joint_ref_rad, command.walk_goal
+
+
+def ensemble_name(paths: Sequence[Path]) -> str:
+    """``ensemble(run/epoch_4+run_1/epoch_4)``: each member as parent/name."""
+    return "ensemble(" + "+".join(f"{Path(p).parent.name}/{Path(p).name}" for p in paths) + ")"

@@ -6,6 +6,7 @@ the simulator and writes ``eval_report.json`` + ``eval_report.html`` into ``out_
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -29,7 +30,8 @@ class ExperimentConfig:
     ``checkpoints`` are candidate checkpoint directories (or run directories whose
     sub-directories are checkpoints, e.g. one per epoch); with several, one is selected
     (``select_trials`` > 0: on that many separate trials per behaviour; 0: on the reported
-    trials, as the paper did). ``ablation`` maps ``rgb``/``depth``/``rgbd`` to checkpoints.
+    trials, as the paper did), or with ``ensemble`` all of them run as one policy, their
+    outputs averaged (``xbg.runtime.ensemble``). ``ablation`` maps ``rgb``/``depth``/``rgbd`` to checkpoints.
     ``blending`` > 0 chains that many random behaviours in one scene.
     """
 
@@ -37,6 +39,7 @@ class ExperimentConfig:
     checkpoints: tuple[Path, ...] = ()
     evaluation: EvalConfig = field(default_factory=EvalConfig)
     select_trials: int = 0
+    ensemble: bool = False
     ablation: tuple[tuple[str, Path], ...] = ()
     blending: int = 0
     out_dir: Path = Path("eval_out")
@@ -96,8 +99,9 @@ def render_size(config: ExperimentConfig) -> int:
     return TIMING.image_size
 
 
-def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | None = None, device: str = "cpu",
-                schedule: str = "due") -> Policy:
+def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | Sequence[Path] | None = None,
+                device: str = "cpu", schedule: str = "due") -> Policy:
+    """A reference policy, or a checkpoint's (several checkpoints: their ensemble)."""
     if kind == "frozen":
         return FrozenPolicy(spec)
     if kind == "always_wave":
@@ -117,16 +121,25 @@ def _evaluate_checkpoints(
     sim: Simulation, config: ExperimentConfig, spec: RobotSpec
 ) -> tuple[list[TrialResult], list[str], dict[str, Any] | None]:
     """Trials of the selected checkpoint, the candidates' names, the selection record."""
+    from xbg.evaluate.checkpoint_policy import ensemble_name
     from xbg.evaluate.selection import select_checkpoint
 
     candidates = expand_checkpoints(config.checkpoints)
     ev = config.evaluation
 
-    def run(path: Path, evaluation: EvalConfig) -> list[TrialResult]:
+    def run(path: Path | list[Path], evaluation: EvalConfig) -> list[TrialResult]:
         policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device,
                              schedule=config.schedule)
         return evaluate_policy(sim, policy, evaluation, progress=config.progress)
 
+    if config.ensemble:
+        if len(candidates) < 2:
+            raise CheckpointError(f"an ensemble needs two or more checkpoints; {config.checkpoints} give {len(candidates)}")
+        names = [str(p) for p in candidates]
+        selection = {"rule": f"ensemble of the {len(names)} checkpoints given: outputs averaged before the gate",
+                     "seeds": None, "candidates": [{"checkpoint": n} for n in names],
+                     "selected": ensemble_name(candidates), "members": names}  # fmt: skip
+        return run(candidates, ev), names, selection
     if len(candidates) == 1:
         only = str(candidates[0])
         selection = {"rule": "one checkpoint given: no selection", "seeds": None,
@@ -175,9 +188,10 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         label = f"ablation ({main_variant} shown)"
     elif config.policy == "checkpoint":
         trials, checkpoints, selection = _evaluate_checkpoints(sim, config, spec)
-        label = Path(selection["selected"]).name if selection else Path(checkpoints[0]).name
-        if label in ("last",) or label.startswith("epoch_"):
-            label = f"{Path(selection['selected'] if selection else checkpoints[0]).parent.name}/{label}"
+        selected = str(selection["selected"]) if selection else checkpoints[0]
+        label = selected if selection and "members" in selection else Path(selected).name
+        if label == "last" or label.startswith("epoch_"):
+            label = f"{Path(selected).parent.name}/{label}"
     else:
         policy = make_policy(config.policy, spec)
         trials, checkpoints, label = evaluate_policy(sim, policy, ev, progress=config.progress), [], policy.name
@@ -185,7 +199,9 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
     if config.blending > 0:
         from xbg.evaluate.blending import run_blending
 
-        path = Path(selection["selected"]) if selection else (Path(checkpoints[-1]) if checkpoints else None)
+        path: Path | list[Path] | None = Path(checkpoints[-1]) if checkpoints else None
+        if selection:
+            path = [Path(m) for m in selection["members"]] if "members" in selection else Path(selection["selected"])
         kind = config.policy if not config.ablation else "checkpoint"
         policy = make_policy(kind, spec, checkpoint=path, device=config.device, schedule=config.schedule)
         blending = run_blending(sim, policy, n_interactions=config.blending, seed=ev.seed_base, appearance=ev.appearance)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from xbg.model.backbone import BACKBONE_STRIDE, BackboneConfig
-from xbg.model.depth_cnn import PAPER_DEPTH_CHANNELS
+from xbg.model.depth_cnn import PAPER_DEPTH_CHANNELS, pools_after
 from xbg.spec.errors import CheckpointError
 
 Variant = Literal["rgbd", "rgb", "depth"]
@@ -33,6 +33,8 @@ class ModelConfig:
         target_dim: outputs (24: 21 joint positions + 3 walking values, z-scored).
         hidden: width of the proprio MLP, the fusion conv output, the LSTM and the head (512).
         depth_channels: the 7 conv widths of the depth CNN.
+        depth_stem: "pool" (the reference: two full-resolution convs, then a pool) or
+            "unshuffle" (2x2 pixel blocks folded into channels first; ``DepthCNN``).
         drop_rate: dropout before the LSTM and before the head (0.15).
         backbone: YOLOv8n initialisation and freezing.
         walk_feedback: whether the proprio MLP sees the walking goal (the last
@@ -53,6 +55,7 @@ class ModelConfig:
     target_dim: int = 24
     hidden: int = 512
     depth_channels: tuple[int, ...] = PAPER_DEPTH_CHANNELS
+    depth_stem: str = "pool"
     drop_rate: float = 0.15
     backbone: BackboneConfig = BackboneConfig()
     walk_feedback: bool = True
@@ -63,6 +66,7 @@ class ModelConfig:
             raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
         if self.image_size % BACKBONE_STRIDE or self.image_size < BACKBONE_STRIDE:
             raise ValueError(f"image_size must be a positive multiple of 32, got {self.image_size}")
+        pools_after(self.depth_stem)  # raises on an unknown stem
 
     @property
     def uses_rgb(self) -> bool:

@@ -31,7 +31,7 @@ class XBGNet(nn.Module):
             self.backbone = YoloBackbone(config.backbone)
             fused_in += BACKBONE_CHANNELS
         if config.uses_depth:
-            self.depth_cnn = DepthCNN(config.depth_channels)
+            self.depth_cnn = DepthCNN(config.depth_channels, stem=config.depth_stem)
             fused_in += self.depth_cnn.out_channels
         # Kernel = map size: collapses the map to 1x1, as the paper's 7x7 kernel at 224 px.
         self.fusion = nn.Conv2d(fused_in, h, kernel_size=config.map_size)

@@ -65,6 +65,13 @@ def distinct_frames(batch: dict[str, torch.Tensor]) -> tuple[dict[str, torch.Ten
     return out, inverse.reshape(b, t)
 
 
+def window_states(batch: dict[str, torch.Tensor]) -> torch.Tensor:
+    """(B, T, S) states of a batch's windows, from either layout (windows or distinct frames)."""
+    if "frame_index" in batch:
+        return batch["state"][:, 0][batch["frame_index"]]
+    return batch["state"]
+
+
 @dataclass(frozen=True)
 class BatchPrediction:
     """``pred`` and ``target`` (B, Y) float32; ``behaviour_loss`` (scalar) when asked for."""
@@ -91,6 +98,8 @@ def predict_batch(
 ) -> BatchPrediction:
     """One forward pass shared by training and validation.
 
+    ``batch`` holds collated windows, or a window batch already reduced to its distinct
+    frames (``WindowDataset.distinct_batch``, with ``frame_index``).
     ``call`` is what runs the network (the DDP/compiled wrapper in training; ``model``
     itself by default). Without ``augment`` every distinct (episode, frame) of the batch is
     encoded once (``distinct_frames``); with it (training only; its draws are per window)
@@ -101,8 +110,12 @@ def predict_batch(
     ``behaviour`` also returns the cross-entropy of the model's per-frame behaviour head
     against the frames' ``behaviour`` ids (unknown ids, -1, are left out).
     """
-    frame_index = None
-    if augment is None:
+    frame_index = batch.get("frame_index")
+    if frame_index is not None:  # already distinct frames (``WindowDataset.distinct_batch``)
+        if augment is not None:
+            raise ValueError("a distinct-frame batch cannot be augmented per window; load windows instead")
+        batch = {k: v for k, v in batch.items() if k != "frame_index"}
+    elif augment is None:
         batch, frame_index = distinct_frames(batch)
     inputs = to_model_inputs(batch, device=device, image_size=image_size)
     rgb = inputs["rgb"] if model.config.uses_rgb else None

@@ -33,7 +33,7 @@ from xbg.model.checkpoint import save_checkpoint
 from xbg.model.xbg_net import XBGNet
 from xbg.spec.errors import DataError, XbgError
 from xbg.train.augment import RgbAugment
-from xbg.train.batch import predict_batch, resize_frames
+from xbg.train.batch import predict_batch, resize_frames, window_states
 from xbg.train.config import TrainConfig
 from xbg.train.feature_cache import FeatureCache, cache_key
 from xbg.train.keyframes import keyframe_weights, weighted_mse
@@ -41,7 +41,7 @@ from xbg.train.metrics import MetricsLog
 from xbg.train.schedule import scheduled_lr
 from xbg.train.state import Position, load_train_state, restore_rng, save_train_state
 from xbg.train.validate import validate
-from xbg.windows.dataset import WindowDataset, image_bytes, split_episodes
+from xbg.windows.dataset import DistinctBatches, WindowDataset, image_bytes, split_episodes
 from xbg.windows.index import grouped_order
 
 # Settings that may change between a run and its resumption without changing the result.
@@ -205,7 +205,12 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     for epoch in range(position.epoch, config.epochs):
         order = epoch_order(train_set, config, epoch=epoch, rank=rank, world=world)
         skip = position.step_in_epoch if epoch == position.epoch else 0
-        loader = DataLoader(train_set, batch_size=config.batch_size, sampler=order[skip * config.batch_size :],
+        remaining = order[skip * config.batch_size :]
+        # Without augmentation each batch is read as its distinct frames (~9x fewer images
+        # for grouped windows); augmentation draws per window, so it needs the windows.
+        source: Any = train_set if augment is not None else DistinctBatches(train_set, remaining, config.batch_size)
+        loader = DataLoader(source, batch_size=config.batch_size if augment is not None else None,
+                            sampler=remaining if augment is not None else None,
                             num_workers=config.num_workers, pin_memory=device.type == "cuda",
                             # Own generator: creating the iterator must not draw from the global
                             # RNG, or a resumed run would drift from an uninterrupted one.
@@ -225,7 +230,7 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
             pred, target = out.pred, out.target
             weights = None
             if config.keyframe_weight > 0:
-                weights = keyframe_weights(batch["state"], batch["target"], n_currents=spec.n_currents,
+                weights = keyframe_weights(window_states(batch), batch["target"], n_currents=spec.n_currents,
                                            lookahead_steps=config.window.lookahead_steps,
                                            strength=config.keyframe_weight).to(pred.device)
             loss = weighted_mse(pred, target, weights)

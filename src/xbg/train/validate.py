@@ -10,7 +10,7 @@ from xbg.spec.robot import RobotSpec
 from xbg.train.batch import predict_batch
 from xbg.train.feature_cache import FeatureCache
 from xbg.train.groups import output_groups
-from xbg.windows.dataset import WindowDataset
+from xbg.windows.dataset import DistinctBatches, WindowDataset
 
 
 def validate(
@@ -30,7 +30,7 @@ def validate(
     model.eval()
     sq_sum = torch.zeros(spec.target_dim, dtype=torch.float64)
     n = 0
-    loader = DataLoader(dataset, batch_size=batch_size, shuffle=False, generator=torch.Generator().manual_seed(0))
+    loader = DataLoader(DistinctBatches(dataset, range(len(dataset)), batch_size), batch_size=None)
     with torch.no_grad():
         for batch in loader:
             out = predict_batch(model, batch, device=device, image_size=image_size,

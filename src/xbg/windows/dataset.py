@@ -15,6 +15,7 @@ Item (T = steps, H = W = dataset image size)::
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,7 +101,7 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
         self._target = slice(dataset.spec.n_currents, dataset.spec.state_dim)
         self._images: list[tuple[np.ndarray, np.ndarray]] | None = None
         if in_memory:
-            self._images = [(np.asarray(ep["rgb"][:]), np.asarray(ep["depth_mm"][:])) for ep in self.episodes]
+            self._images = [(ep.load("rgb"), ep.load("depth_mm")) for ep in self.episodes]
 
     def __len__(self) -> int:
         return len(self.index)
@@ -123,6 +124,61 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
             "behaviour": torch.from_numpy(self._behaviour[e][frames]),
             "episode": torch.tensor(e, dtype=torch.int64),
         }
+
+    def distinct_batch(self, indices: Sequence[int]) -> dict[str, torch.Tensor]:
+        """The windows ``indices`` as their distinct frames, each (episode, frame) read once.
+
+        Returns the per-frame keys of ``__getitem__`` for the N distinct frames, in (episode,
+        frame) order, as one-step windows: ``rgb`` (N, 1, 3, H, W), ``depth`` (N, 1, 1, H, W),
+        ``state`` (N, 1, S), ``frames`` and ``behaviour`` (N, 1), ``episode`` (N,); the
+        windows' ``target`` (B, Y); and ``frame_index`` (B, T), the row of each window step.
+        The same tensors as ``xbg.train.batch.distinct_frames`` of the collated windows
+        (tested), without building the B x T frames that overlapping windows repeat.
+        """
+        rows = self.index[np.asarray(indices, dtype=np.int64)]
+        episode, last = rows[:, 0], rows[:, 1]
+        frames = window_frames(last, steps=self.config.steps, stride=self.config.stride)  # (B, T)
+        span = int(frames.max()) + 1
+        keys, inverse = np.unique(episode[:, None] * span + frames, return_inverse=True)
+        ep_of, frame_of = keys // span, keys % span
+        rgb, depth, state, behaviour = [], [], [], []
+        for e in np.unique(ep_of):  # keys are sorted, so each episode's frames are one run
+            fs = frame_of[ep_of == e]
+            if self._images is not None:
+                rgb.append(self._images[e][0][fs])
+                depth.append(self._images[e][1][fs])
+            else:
+                rgb.append(read_frames(self.episodes[e]["rgb"], fs))
+                depth.append(read_frames(self.episodes[e]["depth_mm"], fs))
+            state.append(self._state[e][fs])
+            behaviour.append(self._behaviour[e][fs])
+        tgt = target_frame(last, stride=self.config.stride, lookahead=self.config.lookahead_steps)
+        return {
+            "rgb": torch.from_numpy(np.ascontiguousarray(np.concatenate(rgb).transpose(0, 3, 1, 2)))[:, None],
+            "depth": torch.from_numpy(depth_unit(np.concatenate(depth), self.config.depth_clamp_mm))[:, None, None],
+            "state": torch.from_numpy(np.concatenate(state))[:, None],
+            "frames": torch.from_numpy(frame_of.astype(np.int64))[:, None],
+            "behaviour": torch.from_numpy(np.concatenate(behaviour))[:, None],
+            "episode": torch.from_numpy(ep_of.astype(np.int64)),
+            "target": torch.from_numpy(np.stack([self._state[int(e)][int(t), self._target] for e, t in zip(episode, tgt, strict=True)])),
+            "frame_index": torch.from_numpy(inverse.reshape(frames.shape).astype(np.int64)),
+        }
+
+
+class DistinctBatches(TorchDataset[dict[str, torch.Tensor]]):
+    """``order`` dealt in batches of ``batch_size`` windows, item b = ``windows.distinct_batch``
+    of batch b (the last may be short). Load with ``DataLoader(..., batch_size=None)``."""
+
+    def __init__(self, windows: WindowDataset, order: Sequence[int], batch_size: int) -> None:
+        self.windows, self.order, self.batch_size = windows, list(order), batch_size
+
+    def __len__(self) -> int:
+        return -(-len(self.order) // self.batch_size)
+
+    def __getitem__(self, b: int) -> dict[str, torch.Tensor]:
+        if not 0 <= b < len(self):
+            raise IndexError(b)
+        return self.windows.distinct_batch(self.order[b * self.batch_size : (b + 1) * self.batch_size])
 
 
 def split_episodes(dataset: Dataset, *, val_fraction: float, seed: int) -> tuple[list[str], list[str]]:

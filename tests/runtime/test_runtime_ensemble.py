@@ -1,0 +1,51 @@
+"""An ensemble of runners: the mean of its members' outputs, on the members' own schedule."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from rt_helpers import SPEC, tiny_model, tiny_stats
+from test_runtime_runner import _frames
+from xbg.runtime.ensemble import EnsembleRunner
+from xbg.runtime.runner import PolicyRunner, RunnerConfig
+from xbg.spec.errors import CheckpointError
+
+
+def _members(config: RunnerConfig | None = None) -> list[PolicyRunner]:
+    stats = tiny_stats()
+    # Member 1 z-scores with other statistics: the mean must be taken in physical units.
+    other = replace(stats, mean=stats.mean + 0.1, std=stats.std * 2)
+    return [PolicyRunner(tiny_model(seed=0), stats, SPEC, config=config),
+            PolicyRunner(tiny_model(seed=1), other, SPEC, config=config)]  # fmt: skip
+
+
+def test_ensemble_outputs_the_mean_of_its_members_in_physical_units() -> None:
+    ensemble, alone = EnsembleRunner(_members()), _members()
+    outputs = 0
+    for frame in _frames(90):
+        got = ensemble.push(frame)
+        each = [m.push(frame) for m in alone]
+        if each[0] is None:
+            assert got is None and each[1] is None
+            continue
+        outputs += 1
+        assert got is not None and not np.allclose(each[0], each[1])
+        np.testing.assert_allclose(got, (each[0] + each[1]) / 2, rtol=0, atol=1e-12)
+    assert outputs > 0  # the due schedule emitted within 90 frames
+    latest = ensemble.latest_output
+    assert latest is not None
+    np.testing.assert_allclose(latest, (alone[0].latest_output + alone[1].latest_output) / 2, atol=1e-12)
+    ensemble.reset()
+    assert ensemble.push(_frames(1)[0]) is None and all(m.cached_frames == 1 for m in ensemble.members)
+
+
+def test_members_with_another_window_or_schedule_are_refused() -> None:
+    a = _members()[0]
+    b = PolicyRunner(tiny_model(seed=1), tiny_stats(), SPEC, config=RunnerConfig(schedule="now"))
+    with pytest.raises(CheckpointError, match="member 1"):
+        EnsembleRunner([a, b])
+    with pytest.raises(ValueError):
+        EnsembleRunner([])
