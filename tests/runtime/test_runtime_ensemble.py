@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -49,3 +50,24 @@ def test_members_with_another_window_or_schedule_are_refused() -> None:
         EnsembleRunner([a, b])
     with pytest.raises(ValueError):
         EnsembleRunner([])
+
+
+def test_the_robot_loop_drives_and_records_an_ensemble(tmp_path: Path) -> None:
+    from rt_fakes import FakeRobot
+    from rt_helpers import TINY_IMAGE
+    from xbg.dataset import Dataset
+    from xbg.runtime.clock import FakeClock
+    from xbg.runtime.gate import SafetyGate
+    from xbg.runtime.loop import LoopConfig, run_loop
+    from xbg.runtime.recorder import SessionRecorder
+
+    clock = FakeClock(0.0)
+    ensemble = EnsembleRunner(_members())
+    recorder = SessionRecorder(tmp_path / "ds", "ep", spec=SPEC, image_size=TINY_IMAGE)
+    modes: list[str] = []
+    report = run_loop(FakeRobot(clock), ensemble, SafetyGate(SPEC), clock=clock, config=LoopConfig(max_ticks=90),
+                      recorder=recorder, status=lambda s: None, on_command=lambda c: modes.append(c.mode))  # fmt: skip
+    recorder.close()
+    # As one runner: warm-up until frame 45, its output due 30 frames later.
+    assert report.ticks == 90 and modes[75:] == ["ACTIVE"] * 15
+    assert Dataset(tmp_path / "ds").episode("ep").n_frames == 90

@@ -12,7 +12,9 @@ from xbg.spec.behaviours import BEHAVIOURS
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("run", help="run a checkpoint at 30 Hz on the simulator or on ergoCub (YARP)")
-    p.add_argument("--checkpoint", type=Path, required=True, help="checkpoint directory (manifest-verified)")
+    p.add_argument("--checkpoint", type=Path, action="append", required=True,
+                   help="checkpoint directory (manifest-verified); repeat to run several as one ensemble, "
+                        "their outputs averaged before the gate")  # fmt: skip
     p.add_argument("--backend", choices=("sim", "yarp"), default="sim")
     p.add_argument("--robot", default=None, help="robot spec (default: icub_sim for sim, ergocub for yarp)")
     p.add_argument("--behaviour", choices=BEHAVIOURS + ("sequence",), default="handwave", help="sim scene")
@@ -58,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     config = SessionConfig(
-        checkpoint=args.checkpoint, backend=args.backend, robot=args.robot, behaviour=args.behaviour,
+        checkpoint=tuple(args.checkpoint), backend=args.backend, robot=args.robot, behaviour=args.behaviour,
         seed=args.seed, appearance=args.appearance, record=args.record, episode_id=args.episode_id,
         device=args.device, bf16=args.bf16, schedule=args.schedule, torch_threads=args.threads or None,
         loop=LoopConfig(duration_s=args.duration_s, status_every_s=args.status_every_s),
@@ -69,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     flag = StopFlag()
     with stop_on_signals(flag):
         try:
-            print(f"xbg run: {args.backend} backend, checkpoint {args.checkpoint}; Ctrl-C stops (zero walk + hold)", flush=True)
+            print(f"xbg run: {args.backend} backend, checkpoint {' + '.join(map(str, args.checkpoint))}; Ctrl-C stops (zero walk + hold)", flush=True)
             report = run_session(config, stop=flag, status=lambda line: print(line, flush=True), arm_request=_stdin_arm_request)
         except XbgError as exc:
             print(f"xbg run: refusing to start: {exc}", file=sys.stderr)

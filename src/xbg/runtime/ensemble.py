@@ -11,13 +11,34 @@ gate then applies its limits, step caps and walking dead-band to the mean, as to
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from xbg.runtime.runner import PolicyRunner, RunnerConfig, RunnerFrame
+from xbg.runtime.runner import PolicyRunner, PreparedFrame, RunnerConfig, RunnerFrame
 from xbg.spec.errors import CheckpointError
 from xbg.spec.robot import RobotSpec
+
+
+@dataclass(frozen=True)
+class EnsembleFrame:
+    """One frame prepared by every member; the crops are the same (equal image sizes), so
+    the recorder reads member 0's."""
+
+    members: tuple[PreparedFrame, ...]
+
+    @property
+    def time_s(self) -> float:
+        return self.members[0].time_s
+
+    @property
+    def rgb_u8(self) -> np.ndarray:
+        return self.members[0].rgb_u8
+
+    @property
+    def depth_mm(self) -> np.ndarray:
+        return self.members[0].depth_mm
 
 
 class EnsembleRunner:
@@ -50,14 +71,22 @@ class EnsembleRunner:
         for member in self.members:
             member.reset()
 
-    def push(self, frame: RunnerFrame) -> np.ndarray | None:
+    def preprocess(self, frame: RunnerFrame) -> EnsembleFrame:
+        """Each member's preprocessing (they z-score the state with their own statistics)."""
+        return EnsembleFrame(members=tuple(member.preprocess(frame) for member in self.members))
+
+    def infer(self, prepared: EnsembleFrame) -> np.ndarray | None:
         """(24,) mean of the members' due outputs, or None while they warm up."""
-        outs = [member.push(frame) for member in self.members]
+        outs = [member.infer(p) for member, p in zip(self.members, prepared.members, strict=True)]
         if all(o is None for o in outs):
             return None
         if any(o is None for o in outs):  # cannot happen with equal configs; never average a subset
             raise RuntimeError("ensemble members disagree on whether an output is due")
         return np.mean(np.stack(outs), axis=0)  # type: ignore[arg-type]
+
+    def push(self, frame: RunnerFrame) -> np.ndarray | None:
+        """``infer(preprocess(frame))``."""
+        return self.infer(self.preprocess(frame))
 
     @property
     def latest_output(self) -> np.ndarray | None:

@@ -20,6 +20,7 @@ from xbg.runtime.gate import SafetyGate
 from xbg.runtime.gate_config import GateConfig
 from xbg.runtime.loop import LoopConfig, LoopReport, run_loop
 from xbg.runtime.recorder import SessionRecorder
+from xbg.runtime.ensemble import EnsembleRunner
 from xbg.runtime.runner import PolicyRunner, RunnerConfig
 from xbg.runtime.stop import StopFlag
 from xbg.runtime.yarp_backend import YarpConfig
@@ -30,7 +31,8 @@ DEFAULT_ROBOT = {"sim": "icub_sim", "yarp": "ergocub"}
 
 @dataclass(frozen=True, kw_only=True)
 class SessionConfig:
-    checkpoint: Path
+    checkpoint: Path | tuple[Path, ...]
+    """One checkpoint directory, or several run as one ensemble (``EnsembleRunner``)."""
     backend: Literal["sim", "yarp"] = "sim"
     robot: str | None = None
     behaviour: str = "handwave"
@@ -84,9 +86,11 @@ def run_session(
         import torch
 
         torch.set_num_threads(config.torch_threads)
-    runner = PolicyRunner.from_checkpoint(config.checkpoint, spec=spec,
-                                          config=RunnerConfig(device=config.device, bf16=config.bf16,
-                                                              schedule=config.schedule))  # fmt: skip
+    runner_config = RunnerConfig(device=config.device, bf16=config.bf16, schedule=config.schedule)
+    paths = (config.checkpoint,) if isinstance(config.checkpoint, Path) else tuple(config.checkpoint)
+    runner: PolicyRunner | EnsembleRunner = (
+        PolicyRunner.from_checkpoint(paths[0], spec=spec, config=runner_config) if len(paths) == 1
+        else EnsembleRunner.from_checkpoints(paths, spec=spec, config=runner_config))  # fmt: skip
     gate = SafetyGate(spec, config.gate)
     backend = make_backend(config, clock=clock, image_size=runner.image_size)
     recorder = None
@@ -95,7 +99,7 @@ def run_session(
             episode = config.episode_id or f"run-{config.backend}-{config.behaviour}-s{config.seed}-{time.strftime('%Y%m%dT%H%M%S')}"
             recorder = SessionRecorder(config.record, episode, spec=spec, image_size=runner.image_size,
                                        behaviour=config.behaviour if config.backend == "sim" else None,
-                                       meta={"checkpoint": str(config.checkpoint), "backend": config.backend,
+                                       meta={"checkpoint": "+".join(map(str, paths)), "backend": config.backend,
                                              "seed": config.seed})  # fmt: skip
         return run_loop(backend, runner, gate, clock=clock, config=config.loop, stop=stop,
                         recorder=recorder, arm_request=arm_request, status=status)  # fmt: skip
