@@ -159,3 +159,16 @@ def test_sigkill_after_close_keeps_the_complete_episode(tmp_path: Path) -> None:
     ep = Dataset(root).episode("full")
     assert ep.n_frames == 400
     np.testing.assert_array_equal(ep.load("timestamp_s"), frames(400)["timestamp_s"])
+
+
+def test_images_are_chunked_per_frame_and_vectors_per_shard(tmp_path: Path) -> None:
+    create_dataset(tmp_path, ERGOCUB, image_size=16)
+    with EpisodeWriter(tmp_path, "ep", spec=ERGOCUB) as w:
+        w.append_many(frames(SHARD_FRAMES + 5))
+    ep = Dataset(tmp_path).episode("ep")
+    for name in ep.fields():
+        array = ep[name]
+        if array.ndim >= 3:  # (T, H, W[, 3]) images
+            assert array.chunks[0] == 1 and array.shards is not None and array.shards[0] == SHARD_FRAMES, name
+        else:
+            assert array.chunks[0] == SHARD_FRAMES and array.shards is None, name

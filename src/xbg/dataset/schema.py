@@ -7,8 +7,10 @@ Layout of a dataset directory::
       stats.json              z-score statistics (written by ``compute_stats``; optional)
       episodes/<episode_id>/
         meta.json             behaviour, provenance (source file, sha256), sync report, scene
-        frames.zarr/          zarr v3 group, one array per field below, chunk = 1 frame,
-                              shards of ``SHARD_FRAMES`` frames
+        frames.zarr/          zarr v3 group, one array per field below; images: chunk =
+                              1 frame (windows read scattered frames), shards of
+                              ``SHARD_FRAMES`` frames; per-frame vectors: chunks of
+                              ``SHARD_FRAMES`` frames (always read whole)
       episodes/.tmp-*         an episode being written; never read, removed on next write
 
 Version history: 1 = first release.

@@ -139,22 +139,27 @@ class EpisodeWriter:
         self.tmp_path = self.root / EPISODES_DIR / f"{TMP_PREFIX}{episode_id}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         self.tmp_path.mkdir()
         self._group = zarr.open_group(self.tmp_path / "frames.zarr", mode="w")
-        self._arrays = {
-            name: self._group.create_array(
-                name,
-                shape=(0, *f.shape),
-                chunks=(1, *f.shape),
-                shards=(SHARD_FRAMES, *f.shape),
-                dtype=f.dtype,
-                fill_value=0,
-                compressors=_codec(f.dtype),
-            )
-            for name, f in self.fields.items()
-        }
+        self._arrays = {name: self._create(name, f) for name, f in self.fields.items()}
         self._buffer: dict[str, list[np.ndarray]] = {name: [] for name in self.fields}
         self._buffered = 0
         self.n_frames = 0
         self._closed = False
+
+    def _create(self, name: str, f: FrameField) -> zarr.Array:
+        """Images one chunk per frame (training windows read 16 scattered frames), sharded so
+        an episode is not thousands of files; vectors in chunks of ``SHARD_FRAMES`` frames:
+        they are only read whole, and a chunk per frame made loading them cost as much as
+        loading the images (zarr decodes chunk by chunk, ~0.3 ms each)."""
+        image = len(f.shape) >= 2
+        return self._group.create_array(
+            name,
+            shape=(0, *f.shape),
+            chunks=(1 if image else SHARD_FRAMES, *f.shape),
+            shards=(SHARD_FRAMES, *f.shape) if image else None,
+            dtype=f.dtype,
+            fill_value=0,
+            compressors=_codec(f.dtype),
+        )
 
     # -- writing -------------------------------------------------------------------------------
     def append(self, **frame: Any) -> None:
