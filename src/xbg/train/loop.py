@@ -206,12 +206,13 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
         order = epoch_order(train_set, config, epoch=epoch, rank=rank, world=world)
         skip = position.step_in_epoch if epoch == position.epoch else 0
         remaining = order[skip * config.batch_size :]
-        # Without augmentation each batch is read as its distinct frames (~9x fewer images
-        # for grouped windows); augmentation draws per window, so it needs the windows.
-        source: Any = train_set if augment is not None else DistinctBatches(train_set, remaining, config.batch_size)
-        loader = DataLoader(source, batch_size=config.batch_size if augment is not None else None,
-                            sampler=remaining if augment is not None else None,
-                            num_workers=config.num_workers, pin_memory=device.type == "cuda",
+        source: Any
+        batching: dict[str, Any]
+        if augment is None:  # each batch read as its distinct frames: ~9x fewer images when grouped
+            source, batching = DistinctBatches(train_set, remaining, config.batch_size), {"batch_size": None}
+        else:  # augmentation draws per window, so it needs the windows
+            source, batching = train_set, {"batch_size": config.batch_size, "sampler": remaining}
+        loader = DataLoader(source, **batching, num_workers=config.num_workers, pin_memory=device.type == "cuda",
                             # Own generator: creating the iterator must not draw from the global
                             # RNG, or a resumed run would drift from an uninterrupted one.
                             generator=torch.Generator().manual_seed(config.seed + epoch))
