@@ -55,3 +55,11 @@ def test_checkpoint_policy_runs_closed_loop_inside_the_gate(tmp_path: Path) -> N
     cap = policy.gate.config.vel_fraction * np.asarray(ICUB_SIM.vel_max_rad_s) * policy.gate.config.dt_s
     assert np.all(np.abs(np.diff(q, axis=0)) <= cap + 1e-9)
     assert not np.allclose(q[45:], q[0]) and policy.gate.mode == "ACTIVE"
+
+
+def test_ensemble_names_tell_members_with_equal_names_apart() -> None:
+    from xbg.evaluate.checkpoint_policy import ensemble_name
+
+    assert ensemble_name([Path("/x/m0/run/epoch_4"), Path("/x/m1/run/epoch_4")]) == "ensemble(m0/run/epoch_4+m1/run/epoch_4)"
+    assert ensemble_name([Path("/o/run/average"), Path("/o/run_1/average")]) == "ensemble(run/average+run_1/average)"
+    assert ensemble_name([Path("/r/run/epoch_3"), Path("/r/run/epoch_4")]) == "ensemble(run/epoch_3+run/epoch_4)"

@@ -9,6 +9,7 @@ inference deadlines are not simulated (inference is reported as instantaneous), 
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -85,5 +86,9 @@ class CheckpointPolicy:
 
 
 def ensemble_name(paths: Sequence[Path]) -> str:
-    """``ensemble(run/epoch_4+run_1/epoch_4)``: each member as parent/name."""
-    return "ensemble(" + "+".join(f"{Path(p).parent.name}/{Path(p).name}" for p in paths) + ")"
+    """``ensemble(run/epoch_4+run_1/epoch_4)``: each member relative to the members' common
+    parent directory (at least parent/name)."""
+    absolute = [Path(p).absolute() for p in paths]
+    common = Path(os.path.commonpath(absolute))
+    common = min(common, *(p.parent.parent for p in absolute), key=lambda p: len(p.parts))
+    return "ensemble(" + "+".join(str(p.relative_to(common)) for p in absolute) + ")"
