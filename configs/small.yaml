@@ -1,4 +1,5 @@
-# CPU quick start. NOT the paper's network: 96 px images, width 128, narrower depth CNN,
+# CPU quick start. NOT the paper's network: 96 px images, width 128, narrower depth CNN
+# (unshuffle stem: 2x2 depth pixels folded into channels, 1.6x faster training step),
 # fusion kernel 3 (= the 3x3 map size at 96 px). Backbone randomly initialised (and
 # BN-calibrated on training frames) unless `--backbone-weights` names a file from
 # `xbg weights import`. Augmentation off so the frozen-backbone feature cache is used and

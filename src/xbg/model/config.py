@@ -1,7 +1,7 @@
 """Network configuration and the two presets: ``paper`` (the authors' XBGdv2_2) and ``small``.
 
 ``small`` is NOT the paper's network: a CPU quick-start with 96x96 images, a narrower depth
-CNN and width 128. At 96x96 the maps are 3x3, so the fusion convolution's kernel is the map
+CNN with the unshuffle stem (``DepthCNN``) and width 128. At 96x96 the maps are 3x3, so the fusion convolution's kernel is the map
 size (3) rather than 7; in every preset ``fusion_kernel = image_size // 32``, which collapses
 the map to 1x1 exactly as the paper's 7x7 kernel does at 224x224.
 """
@@ -106,7 +106,8 @@ class ModelConfig:
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
-    "small": {"image_size": 96, "hidden": 128, "depth_channels": (8, 8, 16, 16, 32, 32, 64), "walk_feedback": False},
+    "small": {"image_size": 96, "hidden": 128, "depth_channels": (8, 8, 16, 16, 32, 32, 64), "depth_stem": "unshuffle",
+              "walk_feedback": False},
 }
 
 
