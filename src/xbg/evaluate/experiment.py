@@ -134,7 +134,8 @@ def _evaluate_checkpoints(
 
     if config.ensemble:
         if len(candidates) < 2:
-            raise CheckpointError(f"an ensemble needs two or more checkpoints; {config.checkpoints} give {len(candidates)}")
+            raise CheckpointError(f"an ensemble needs two or more checkpoints; {config.checkpoints} "
+                                  f"give {len(candidates)}")
         names = [str(p) for p in candidates]
         selection = {"rule": f"ensemble of the {len(names)} checkpoints given: outputs averaged before the gate",
                      "seeds": None, "candidates": [{"checkpoint": n} for n in names],

@@ -50,7 +50,8 @@ class EnsembleRunner:
         first = members[0]
         for i, member in enumerate(members[1:], start=1):
             # Same window geometry and schedule: the members warm up and emit on the same ticks.
-            if member.spec.name != first.spec.name or member.config != first.config or member.image_size != first.image_size:
+            same = (member.spec.name, member.config, member.image_size) == (first.spec.name, first.config, first.image_size)
+            if not same:
                 raise CheckpointError(
                     f"ensemble member {i} differs from member 0 in robot, image size or window/schedule "
                     f"({member.spec.name}, {member.image_size} px, {member.config} against "

@@ -153,6 +153,7 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
             state.append(self._state[e][fs])
             behaviour.append(self._behaviour[e][fs])
         tgt = target_frame(last, stride=self.config.stride, lookahead=self.config.lookahead_steps)
+        target = np.stack([self._state[int(e)][int(t), self._target] for e, t in zip(episode, tgt, strict=True)])
         return {
             "rgb": torch.from_numpy(np.ascontiguousarray(np.concatenate(rgb).transpose(0, 3, 1, 2)))[:, None],
             "depth": torch.from_numpy(depth_unit(np.concatenate(depth), self.config.depth_clamp_mm))[:, None, None],
@@ -160,7 +161,7 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
             "frames": torch.from_numpy(frame_of.astype(np.int64))[:, None],
             "behaviour": torch.from_numpy(np.concatenate(behaviour))[:, None],
             "episode": torch.from_numpy(ep_of.astype(np.int64)),
-            "target": torch.from_numpy(np.stack([self._state[int(e)][int(t), self._target] for e, t in zip(episode, tgt, strict=True)])),
+            "target": torch.from_numpy(target),
             "frame_index": torch.from_numpy(inverse.reshape(frames.shape).astype(np.int64)),
         }
 
