@@ -5,8 +5,8 @@ Stages (each a library call, each with a progress bar):
    from the ``train`` appearance pool, small images);
 2. train the ``small`` preset (NOT the paper's network: 96 px images, narrower layers),
    ``ensemble`` times with consecutive seeds;
-3. evaluate the final checkpoints, as one policy when there are several, closed loop on fresh seeded scenes with humans from the
-   ``heldout`` pool, idle/passer-by scenes included, and write the report.
+3. evaluate the final checkpoints (one policy when there are several) closed loop on fresh
+   seeded scenes with humans from the ``heldout`` pool, idle/passer-by scenes included, and write the report.
 
 The paper-scale experiment needs a GPU; its command sequence is ``PAPER_COMMANDS`` below
 (``xbg demo --paper`` prints it).

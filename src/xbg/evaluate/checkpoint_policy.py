@@ -26,16 +26,14 @@ class CheckpointPolicy:
 
     def __init__(self, checkpoint: Path | Sequence[Path], spec: RobotSpec, *, device: str = "cpu",
                  name: str | None = None, schedule: str = "due") -> None:
-        from xbg.runtime.ensemble import EnsembleRunner
-        from xbg.runtime.runner import PolicyRunner, RunnerConfig
+        from xbg.runtime.ensemble import load_runner
+        from xbg.runtime.runner import RunnerConfig
 
         paths = [Path(checkpoint)] if isinstance(checkpoint, (str, Path)) else [Path(p) for p in checkpoint]
-        config = RunnerConfig(device=device, schedule=schedule)
         self.checkpoint = paths[0]
         self.name = name or (paths[0].name if len(paths) == 1 else ensemble_name(paths))
         self.spec = spec
-        self.runner: Any = (PolicyRunner.from_checkpoint(paths[0], spec=spec, config=config) if len(paths) == 1
-                            else EnsembleRunner.from_checkpoints(paths, spec=spec, config=config))
+        self.runner: Any = load_runner(paths, spec=spec, config=RunnerConfig(device=device, schedule=schedule))
         self.gate: Any = None
         self.interventions: dict[str, int] = {}
         self.proposal: np.ndarray | None = None

@@ -31,7 +31,8 @@ class ExperimentConfig:
     sub-directories are checkpoints, e.g. one per epoch); with several, one is selected
     (``select_trials`` > 0: on that many separate trials per behaviour; 0: on the reported
     trials, as the paper did), or with ``ensemble`` all of them run as one policy, their
-    outputs averaged (``xbg.runtime.ensemble``). ``ablation`` maps ``rgb``/``depth``/``rgbd`` to checkpoints.
+    outputs averaged (``xbg.runtime.ensemble``). ``ablation`` maps ``rgb``/``depth``/``rgbd``
+    to checkpoints.
     ``blending`` > 0 chains that many random behaviours in one scene.
     """
 

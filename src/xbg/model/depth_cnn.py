@@ -10,7 +10,7 @@ the paper's channels (32, 32, 64, 64, 128, 128, 256).
 depth pixels into 4 channels (lossless ``PixelUnshuffle``) and drops the first pool, so the
 map shrinks by the same 32 and the output shape is unchanged. The two full-resolution convs
 and their ReLU and pool were ~75 % of the branch's training step; at half resolution the
-branch trains ~1.8x faster (``benchmarks/bench_depth_stem.py``).
+small network's whole training step is 1.6x faster (``benchmarks/depth_stem.py``).
 """
 
 from __future__ import annotations

@@ -93,3 +93,12 @@ class EnsembleRunner:
     def latest_output(self) -> np.ndarray | None:
         outs = [member.latest_output for member in self.members]
         return None if any(o is None for o in outs) else np.mean(np.stack(outs), axis=0)  # type: ignore[arg-type]
+
+
+def load_runner(
+    paths: Sequence[Path], *, spec: RobotSpec | None = None, config: RunnerConfig | None = None
+) -> PolicyRunner | EnsembleRunner:
+    """The runner of one checkpoint, or the ensemble of several."""
+    if len(paths) == 1:
+        return PolicyRunner.from_checkpoint(Path(paths[0]), spec=spec, config=config)
+    return EnsembleRunner.from_checkpoints(paths, spec=spec, config=config)

@@ -20,8 +20,8 @@ from xbg.runtime.gate import SafetyGate
 from xbg.runtime.gate_config import GateConfig
 from xbg.runtime.loop import LoopConfig, LoopReport, run_loop
 from xbg.runtime.recorder import SessionRecorder
-from xbg.runtime.ensemble import EnsembleRunner
-from xbg.runtime.runner import PolicyRunner, RunnerConfig
+from xbg.runtime.ensemble import load_runner
+from xbg.runtime.runner import RunnerConfig
 from xbg.runtime.stop import StopFlag
 from xbg.runtime.yarp_backend import YarpConfig
 from xbg.spec.robot import robot_spec
@@ -88,9 +88,7 @@ def run_session(
         torch.set_num_threads(config.torch_threads)
     runner_config = RunnerConfig(device=config.device, bf16=config.bf16, schedule=config.schedule)
     paths = (config.checkpoint,) if isinstance(config.checkpoint, Path) else tuple(config.checkpoint)
-    runner: PolicyRunner | EnsembleRunner = (
-        PolicyRunner.from_checkpoint(paths[0], spec=spec, config=runner_config) if len(paths) == 1
-        else EnsembleRunner.from_checkpoints(paths, spec=spec, config=runner_config))  # fmt: skip
+    runner = load_runner(paths, spec=spec, config=runner_config)
     gate = SafetyGate(spec, config.gate)
     backend = make_backend(config, clock=clock, image_size=runner.image_size)
     recorder = None
