@@ -13,7 +13,7 @@ import pytest
 from dataset_frames import frames
 
 from xbg.dataset import Dataset, EpisodeWriter, FrameField, create_dataset
-from xbg.dataset.schema import SCHEMA_VERSION, SHARD_FRAMES
+from xbg.dataset.schema import IMAGE_CHUNK_FRAMES, SCHEMA_VERSION, SHARD_FRAMES
 from xbg.spec import ERGOCUB, ICUB_SIM
 from xbg.spec.errors import DataError
 
@@ -161,7 +161,7 @@ def test_sigkill_after_close_keeps_the_complete_episode(tmp_path: Path) -> None:
     np.testing.assert_array_equal(ep.load("timestamp_s"), frames(400)["timestamp_s"])
 
 
-def test_images_are_chunked_per_frame_and_vectors_per_shard(tmp_path: Path) -> None:
+def test_images_are_chunked_per_20_frames_and_vectors_per_shard(tmp_path: Path) -> None:
     create_dataset(tmp_path, ERGOCUB, image_size=16)
     with EpisodeWriter(tmp_path, "ep", spec=ERGOCUB) as w:
         w.append_many(frames(SHARD_FRAMES + 5))
@@ -169,6 +169,6 @@ def test_images_are_chunked_per_frame_and_vectors_per_shard(tmp_path: Path) -> N
     for name in ep.fields():
         array = ep[name]
         if array.ndim >= 3:  # (T, H, W[, 3]) images
-            assert array.chunks[0] == 1 and array.shards is not None and array.shards[0] == SHARD_FRAMES, name
+            assert array.chunks[0] == IMAGE_CHUNK_FRAMES and array.shards is not None and array.shards[0] == SHARD_FRAMES, name
         else:
             assert array.chunks[0] == SHARD_FRAMES and array.shards is None, name

@@ -5,12 +5,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import zarr
 
 from xbg.dataset import Dataset, EpisodeWriter, compute_stats, create_dataset
 from xbg.dataset.stats import state_array
 from xbg.spec import ERGOCUB
 from xbg.spec.errors import DataError
-from xbg.windows.dataset import WindowConfig, WindowDataset, image_bytes, split_episodes
+from xbg.windows.dataset import WindowConfig, WindowDataset, image_bytes, read_frames, split_episodes
 
 
 def _episode(root: Path, name: str, n: int, behaviour: str, gap_at: int | None = None) -> None:
@@ -137,3 +138,16 @@ def test_distinct_batches_deal_the_order_in_batches(dataset: Dataset) -> None:
     assert torch.equal(seen, torch.stack([wds[i]["target"] for i in order]))
     with pytest.raises(IndexError):
         batches[len(batches)]
+
+
+@pytest.mark.parametrize("chunk", [1, 20])  # one image per chunk: datasets written before 20
+def test_read_frames_equals_indexing_for_any_order_repeats_and_gaps(tmp_path: Path, chunk: int) -> None:
+    values = np.arange(300 * 4 * 4, dtype=np.uint16).reshape(300, 4, 4)
+    array = zarr.create_array(tmp_path / "a.zarr", shape=values.shape, chunks=(chunk, 4, 4), shards=(100, 4, 4),
+                              dtype=values.dtype)  # fmt: skip
+    array[:] = values
+    for frames in ([5, 8, 11], [299, 0, 150, 150, 7], np.arange(0, 300, 3), [42], []):
+        np.testing.assert_array_equal(read_frames(array, np.asarray(frames, dtype=np.int64)),
+                                      values[np.asarray(frames, dtype=np.int64)])  # fmt: skip
+    with pytest.raises(IndexError, match="outside 0..299"):
+        read_frames(array, np.array([3, 300]))

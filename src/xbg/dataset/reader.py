@@ -58,8 +58,8 @@ class Episode:
     def load(self, name: str) -> np.ndarray:
         """The whole field as an array (the images too: ``WindowDataset(in_memory=True)``).
 
-        Every frame is its own chunk; zarr's default pipeline decodes them one at a time,
-        and a pipeline batch of a whole episode reads it ~2.4x faster (measured, zarr 3.1).
+        zarr's default pipeline decodes one chunk at a time; a pipeline batch of the whole
+        field reads an episode stored one image per chunk ~2.4x faster (measured, zarr 3.1).
         """
         array = self[name]
         with zarr.config.set({"codec_pipeline.batch_size": max(int(array.shape[0]), 1)}):

@@ -7,10 +7,11 @@ Layout of a dataset directory::
       stats.json              z-score statistics (written by ``compute_stats``; optional)
       episodes/<episode_id>/
         meta.json             behaviour, provenance (source file, sha256), sync report, scene
-        frames.zarr/          zarr v3 group, one array per field below; images: chunk =
-                              1 frame (windows read scattered frames), shards of
-                              ``SHARD_FRAMES`` frames; per-frame vectors: chunks of
-                              ``SHARD_FRAMES`` frames (always read whole)
+        frames.zarr/          zarr v3 group, one array per field below; images: chunks
+                              of ``IMAGE_CHUNK_FRAMES`` frames in shards of
+                              ``SHARD_FRAMES``; per-frame vectors: chunks of
+                              ``SHARD_FRAMES`` frames (always read whole). Datasets
+                              written with one image per chunk read the same, slower.
       episodes/.tmp-*         an episode being written; never read, removed on next write
 
 Version history: 1 = first release.
@@ -26,6 +27,10 @@ from xbg.spec.robot import RobotSpec
 
 SCHEMA_VERSION = 1
 SHARD_FRAMES = 100
+IMAGE_CHUNK_FRAMES = 20
+"""Frames per image chunk: zarr's per-chunk cost (~0.5 ms) dwarfs an LZ4 decode, and a
+training window spans 46 frames, so a chunk per frame made every read slow (measured at
+96 px: a whole episode 7.8x, one window 10x faster with 20)."""
 EPISODES_DIR = "episodes"
 TMP_PREFIX = ".tmp-"
 

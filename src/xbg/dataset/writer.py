@@ -23,6 +23,7 @@ from xbg import __version__
 from xbg.dataset.atomic import fsync_dir, fsync_tree, write_json_atomic
 from xbg.dataset.schema import (
     EPISODES_DIR,
+    IMAGE_CHUNK_FRAMES,
     SCHEMA_VERSION,
     SHARD_FRAMES,
     TMP_PREFIX,
@@ -146,15 +147,14 @@ class EpisodeWriter:
         self._closed = False
 
     def _create(self, name: str, f: FrameField) -> zarr.Array:
-        """Images one chunk per frame (training windows read 16 scattered frames), sharded so
-        an episode is not thousands of files; vectors in chunks of ``SHARD_FRAMES`` frames:
-        they are only read whole, and a chunk per frame made loading them cost as much as
-        loading the images (zarr decodes chunk by chunk, ~0.3 ms each)."""
+        """Images in chunks of ``IMAGE_CHUNK_FRAMES`` (a window's 46-frame span is 3-4
+        chunks), sharded so an episode is not thousands of files; vectors in chunks of
+        ``SHARD_FRAMES`` frames, as they are only read whole."""
         image = len(f.shape) >= 2
         return self._group.create_array(
             name,
             shape=(0, *f.shape),
-            chunks=(1 if image else SHARD_FRAMES, *f.shape),
+            chunks=(IMAGE_CHUNK_FRAMES if image else SHARD_FRAMES, *f.shape),
             shards=(SHARD_FRAMES, *f.shape) if image else None,
             dtype=f.dtype,
             fill_value=0,

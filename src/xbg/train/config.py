@@ -17,6 +17,8 @@ from xbg.train.augment import AugmentConfig
 from xbg.train.schedule import SCHEDULES
 from xbg.windows.dataset import WindowConfig
 
+LOSSES = ("mse", "l1")
+
 
 @dataclass(frozen=True, kw_only=True)
 class TrainConfig:
@@ -29,6 +31,7 @@ class TrainConfig:
         epochs, batch_size, lr: paper defaults 20, 64, 3e-4 (batch = windows per process).
         lr_schedule: "constant" (the paper) or "cosine": annealed to 0 over ``epochs``
             (``xbg.train.schedule``).
+        loss: "mse" (the paper) or "l1" per output value (``xbg.train.keyframes.weighted_loss``).
         val_fraction: share of episodes held out for validation (split by episode).
         seed: seeds the split, the model init, the sampler, dropout and augmentation.
         precision: "auto" = bf16 autocast where the device supports it, else fp32.
@@ -74,6 +77,7 @@ class TrainConfig:
     batch_size: int = 64
     lr: float = 3e-4
     lr_schedule: Literal["constant", "cosine"] = "constant"
+    loss: Literal["mse", "l1"] = "mse"
     val_fraction: float = 0.2
     seed: int = 0
     precision: Literal["auto", "fp32", "bf16"] = "auto"
@@ -108,6 +112,8 @@ class TrainConfig:
             raise ValueError(f"need group_windows >= 1 and in_memory_gb >= 0, got {self.group_windows}, {self.in_memory_gb}")
         if self.average_last_epochs < 0 or self.average_last_epochs == 1:
             raise ValueError(f"average_last_epochs must be 0 (off) or >= 2, got {self.average_last_epochs}")
+        if self.loss not in LOSSES:
+            raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         if self.lr_schedule not in SCHEDULES:
             raise ValueError(f"lr_schedule must be one of {SCHEDULES}, got {self.lr_schedule!r}")
         if self.precision not in ("auto", "fp32", "bf16"):

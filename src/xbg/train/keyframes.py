@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import torch
 
+from xbg.train.config import LOSSES
+
 
 def keyframe_weights(state: torch.Tensor, target: torch.Tensor, *, n_currents: int, lookahead_steps: int,
                      strength: float) -> torch.Tensor:
@@ -34,7 +36,13 @@ def keyframe_weights(state: torch.Tensor, target: torch.Tensor, *, n_currents: i
     return weights / weights.mean()
 
 
-def weighted_mse(pred: torch.Tensor, target: torch.Tensor, weights: torch.Tensor | None) -> torch.Tensor:
-    """Mean squared error over (B, Y), windows weighted by ``weights`` (B,) of mean 1."""
-    per_window = (pred - target).pow(2).mean(dim=1)
+def weighted_loss(pred: torch.Tensor, target: torch.Tensor, weights: torch.Tensor | None, *,
+                  loss: str = "mse") -> torch.Tensor:
+    """Mean squared ("mse", the paper) or absolute ("l1") error over (B, Y), windows weighted
+    by ``weights`` (B,) of mean 1. The L1 optimum is the conditional median rather than the
+    mean: where the data hold "moved" and "not yet" for the same inputs, it picks one."""
+    if loss not in LOSSES:
+        raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
+    error = pred - target
+    per_window = (error.pow(2) if loss == "mse" else error.abs()).mean(dim=1)
     return per_window.mean() if weights is None else (weights * per_window).mean()

@@ -36,7 +36,7 @@ from xbg.train.augment import RgbAugment
 from xbg.train.batch import predict_batch, resize_frames, window_states
 from xbg.train.config import TrainConfig
 from xbg.train.feature_cache import FeatureCache, cache_key
-from xbg.train.keyframes import keyframe_weights, weighted_mse
+from xbg.train.keyframes import keyframe_weights, weighted_loss
 from xbg.train.metrics import MetricsLog
 from xbg.train.schedule import scheduled_lr
 from xbg.train.state import Position, load_train_state, restore_rng, save_train_state
@@ -234,7 +234,7 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
                 weights = keyframe_weights(window_states(batch), batch["target"], n_currents=spec.n_currents,
                                            lookahead_steps=config.window.lookahead_steps,
                                            strength=config.keyframe_weight).to(pred.device)
-            loss = weighted_mse(pred, target, weights)
+            loss = weighted_loss(pred, target, weights, loss=config.loss)
             if out.behaviour_loss is not None:
                 loss = loss + config.behaviour_weight * out.behaviour_loss
             if not torch.isfinite(loss):

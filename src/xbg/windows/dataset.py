@@ -52,10 +52,30 @@ class WindowConfig:
             raise ValueError(f"invalid window geometry {self}")
 
 
+READ_GAP_FRAMES = 64
+"""Frames closer than this are read as one slice: decoding the frames between them costs less
+than zarr's per-call overhead (~1 ms), and a slice is far faster than zarr's orthogonal
+selection of scattered frames (measured, zarr 3.1)."""
+
+
 def read_frames(array: zarr.Array, frames: np.ndarray) -> np.ndarray:
-    """Frames ``frames`` of a per-frame array. One chunk read per frame is ~8x faster than
-    zarr's orthogonal selection for 16 scattered frames (measured, zarr 3.1)."""
-    return np.stack([np.asarray(array[int(k)]) for k in frames])
+    """``array[frames]`` for a per-frame array, any order and repeats: (len(frames), ...).
+
+    The frames are read as slices, one per run of frames less than ``READ_GAP_FRAMES`` apart.
+    """
+    frames = np.asarray(frames, dtype=np.int64)
+    if frames.size and (frames.min() < 0 or frames.max() >= array.shape[0]):
+        raise IndexError(f"frames {frames.min()}..{frames.max()} outside 0..{array.shape[0] - 1}")
+    wanted = np.unique(frames)
+    parts = []
+    for run in np.split(wanted, np.flatnonzero(np.diff(wanted) >= READ_GAP_FRAMES) + 1):
+        if run.size:
+            lo, hi = int(run[0]), int(run[-1]) + 1
+            with zarr.config.set({"codec_pipeline.batch_size": hi - lo}):
+                parts.append(np.asarray(array[lo:hi])[run - lo])
+    if not parts:
+        return np.zeros((0, *array.shape[1:]), dtype=array.dtype)
+    return np.concatenate(parts)[np.searchsorted(wanted, frames)]
 
 
 def image_bytes(dataset: Dataset, episode_ids: list[str]) -> int:
@@ -70,7 +90,7 @@ def image_bytes(dataset: Dataset, episode_ids: list[str]) -> int:
 class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
     """Windows of the episodes ``episode_ids`` of ``dataset``.
 
-    Images stream from disk (one chunk per frame), or with ``in_memory`` are decoded once
+    Images stream from disk (``read_frames``), or with ``in_memory`` are decoded once
     into RAM (``image_bytes`` tells how much): a frame is read by up to 48 windows.
     """
 
