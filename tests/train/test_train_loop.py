@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -11,6 +13,7 @@ from safetensors.torch import load_file
 
 from train_tiny_data import make_dataset, tiny_config
 from xbg.model.checkpoint import load_checkpoint
+from xbg.model.manifest import write_dir_atomic
 from xbg.train.augment import AugmentConfig
 from xbg.train.loop import TrainingError, train
 from xbg.train.state import load_train_state
@@ -72,6 +75,20 @@ def test_resume_with_another_config_is_refused(dataset: Path, tmp_path: Path) ->
     train(tiny_config(dataset, tmp_path / "run", max_steps=1))
     with pytest.raises(TrainingError, match="lr"):
         train(tiny_config(dataset, tmp_path / "run", max_steps=2, lr=1e-3), resume=True)
+
+
+def test_a_run_saved_before_a_setting_existed_resumes_at_its_default(dataset: Path, tmp_path: Path) -> None:
+    run = train(tiny_config(dataset, tmp_path / "run", max_steps=1))
+    last = run / "last"
+    files = {p.name: p.read_bytes() for p in last.iterdir() if p.name != "manifest.json"}
+    saved = json.loads(files["train_state.json"])
+    del saved["config"]["loss"]  # as written before TrainConfig.loss existed
+    files["train_state.json"] = json.dumps(saved).encode()
+    shutil.rmtree(last)
+    write_dir_atomic(last, files)  # a valid manifest for the edited state
+    assert load_train_state(train(tiny_config(dataset, run, max_steps=2), resume=True) / "last").position.global_step == 2
+    with pytest.raises(TrainingError, match="loss"):
+        train(tiny_config(dataset, run, max_steps=3, loss="l1"), resume=True)
 
 
 def test_feature_cache_gives_the_same_training(dataset: Path, tmp_path: Path) -> None:

@@ -147,7 +147,8 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     # --- resume: model, optimiser, every RNG, sampler position ------------------------------
     if resume and (run_dir / "last").exists():
         state = load_train_state(run_dir / "last")
-        saved = {k: v for k, v in state.config.items() if k not in RESUMABLE_CHANGES}
+        # A setting added after the run was saved is absent there: its default is what ran.
+        saved = {k: v for k, v in {**TrainConfig().to_json(), **state.config}.items() if k not in RESUMABLE_CHANGES}
         wanted = {k: v for k, v in config.to_json().items() if k not in RESUMABLE_CHANGES}
         if saved != wanted:
             diff = sorted(k for k in wanted if saved.get(k) != wanted[k])
