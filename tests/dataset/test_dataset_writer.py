@@ -169,6 +169,7 @@ def test_images_are_chunked_per_20_frames_and_vectors_per_shard(tmp_path: Path) 
     for name in ep.fields():
         array = ep[name]
         if array.ndim >= 3:  # (T, H, W[, 3]) images
-            assert array.chunks[0] == IMAGE_CHUNK_FRAMES and array.shards is not None and array.shards[0] == SHARD_FRAMES, name
+            assert array.chunks[0] == IMAGE_CHUNK_FRAMES, name
+            assert array.shards is not None and array.shards[0] == SHARD_FRAMES, name
         else:
             assert array.chunks[0] == SHARD_FRAMES and array.shards is None, name

@@ -77,7 +77,7 @@ def test_resume_with_another_config_is_refused(dataset: Path, tmp_path: Path) ->
         train(tiny_config(dataset, tmp_path / "run", max_steps=2, lr=1e-3), resume=True)
 
 
-def test_a_run_saved_before_a_setting_existed_resumes_at_its_default(dataset: Path, tmp_path: Path) -> None:
+def test_a_run_saved_before_a_setting_existed_or_moved_resumes(dataset: Path, tmp_path: Path) -> None:
     run = train(tiny_config(dataset, tmp_path / "run", max_steps=1))
     last = run / "last"
     files = {p.name: p.read_bytes() for p in last.iterdir() if p.name != "manifest.json"}
@@ -86,9 +86,10 @@ def test_a_run_saved_before_a_setting_existed_resumes_at_its_default(dataset: Pa
     files["train_state.json"] = json.dumps(saved).encode()
     shutil.rmtree(last)
     write_dir_atomic(last, files)  # a valid manifest for the edited state
-    assert load_train_state(train(tiny_config(dataset, run, max_steps=2), resume=True) / "last").position.global_step == 2
+    moved = shutil.copytree(run, tmp_path / "moved")  # and resumed in another directory
+    assert load_train_state(train(tiny_config(dataset, moved, max_steps=2), resume=True) / "last").position.global_step == 2
     with pytest.raises(TrainingError, match="loss"):
-        train(tiny_config(dataset, run, max_steps=3, loss="l1"), resume=True)
+        train(tiny_config(dataset, moved, max_steps=3, loss="l1"), resume=True)
 
 
 def test_feature_cache_gives_the_same_training(dataset: Path, tmp_path: Path) -> None:

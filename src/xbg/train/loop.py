@@ -39,14 +39,15 @@ from xbg.train.feature_cache import FeatureCache, cache_key
 from xbg.train.keyframes import keyframe_weights, weighted_loss
 from xbg.train.metrics import MetricsLog
 from xbg.train.schedule import scheduled_lr
-from xbg.train.state import Position, load_train_state, restore_rng, save_train_state
+from xbg.train.state import Position, TrainState, load_train_state, restore_rng, save_train_state
 from xbg.train.validate import validate
 from xbg.windows.dataset import DistinctBatches, WindowDataset, image_bytes, split_episodes
 from xbg.windows.index import grouped_order
 
 # Settings that may change between a run and its resumption without changing the result.
-RESUMABLE_CHANGES = ("epochs", "max_steps", "progress", "tensorboard", "num_workers", "feature_cache_dir", "in_memory_gb",
-                     "average_last_epochs")
+# ``out`` too: a run directory moved or copied elsewhere resumes there.
+RESUMABLE_CHANGES = ("out", "epochs", "max_steps", "progress", "tensorboard", "num_workers", "feature_cache_dir",
+                     "in_memory_gb", "average_last_epochs")
 
 
 class TrainingError(XbgError):
@@ -90,6 +91,20 @@ def epoch_order(
     return order[rank * share : (rank + 1) * share].tolist()
 
 
+def resumable_state(run_dir: Path, config: TrainConfig) -> TrainState | None:
+    """``RUN/last`` when it exists and was trained with ``config`` (up to ``RESUMABLE_CHANGES``)."""
+    if not (run_dir / "last").exists():
+        return None
+    state = load_train_state(run_dir / "last")
+    # A setting added after the run was saved is absent there: its default is what ran.
+    saved = {k: v for k, v in {**TrainConfig().to_json(), **state.config}.items() if k not in RESUMABLE_CHANGES}
+    wanted = {k: v for k, v in config.to_json().items() if k not in RESUMABLE_CHANGES}
+    if saved != wanted:
+        diff = sorted(k for k in wanted if saved.get(k) != wanted[k])
+        raise TrainingError(f"{run_dir / 'last'}: cannot resume with a different config (changed: {diff})")
+    return state
+
+
 def calibration_images(
     train_set: WindowDataset, device: torch.device, image_size: int, *, n_images: int = 512, batch: int = 64
 ) -> Iterator[torch.Tensor]:
@@ -114,6 +129,7 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     amp_dtype = autocast_dtype(config.precision, device)
     run_dir = Path(config.out)
     run_dir.mkdir(parents=True, exist_ok=True)
+    state = resumable_state(run_dir, config) if resume else None  # before the data: fail fast
 
     # --- data: split by episode, statistics from the training episodes only ----------------
     dataset = Dataset(Path(config.dataset))
@@ -145,14 +161,7 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     position, history = Position(epoch=0, step_in_epoch=0, global_step=0), []
 
     # --- resume: model, optimiser, every RNG, sampler position ------------------------------
-    if resume and (run_dir / "last").exists():
-        state = load_train_state(run_dir / "last")
-        # A setting added after the run was saved is absent there: its default is what ran.
-        saved = {k: v for k, v in {**TrainConfig().to_json(), **state.config}.items() if k not in RESUMABLE_CHANGES}
-        wanted = {k: v for k, v in config.to_json().items() if k not in RESUMABLE_CHANGES}
-        if saved != wanted:
-            diff = sorted(k for k in wanted if saved.get(k) != wanted[k])
-            raise TrainingError(f"{run_dir / 'last'}: cannot resume with a different config (changed: {diff})")
+    if state is not None:
         model.load_state_dict(state.model_state)
         optimizer.load_state_dict(state.optimizer_state)
         restore_rng(state.rng, aug_generator)
