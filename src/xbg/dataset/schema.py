@@ -29,9 +29,8 @@ SCHEMA_VERSION = 1
 SHARD_FRAMES = 100
 IMAGE_CHUNK_FRAMES = 20
 """Frames per image chunk: zarr's per-chunk cost (~0.5 ms) dwarfs an LZ4 decode, and a
-training window spans 46 frames, so a chunk per frame made every read slow (measured: a
-whole 96 px episode loads 7.8x faster with 20, streamed 224 px windows 4x,
-``benchmarks/window_loader.py``)."""
+training window spans 46 frames, so a chunk per frame made every read slow
+(``benchmarks/window_loader.py``: streamed windows 3.2x, whole-episode loads 1.8x faster)."""
 EPISODES_DIR = "episodes"
 TMP_PREFIX = ".tmp-"
 
