@@ -2,8 +2,9 @@
 
 ``small`` is NOT the paper's network: a CPU quick-start with 96x96 images, a narrower depth
 CNN with the unshuffle stem (``DepthCNN``) and width 128. At 96x96 the maps are 3x3, so the
-fusion convolution's kernel is the map size (3) rather than 7; in every preset ``fusion_kernel = image_size // 32``, which collapses
-the map to 1x1 exactly as the paper's 7x7 kernel does at 224x224.
+fusion convolution's kernel is the map size (3) rather than 7; in every preset
+``fusion_kernel = image_size // 32``, which collapses the map to 1x1 exactly as the paper's
+7x7 kernel does at 224x224.
 """
 
 from __future__ import annotations
