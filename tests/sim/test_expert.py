@@ -174,3 +174,26 @@ def test_the_wave_keeps_most_of_its_swing_under_the_step_cap() -> None:
         sent.append(q[yaw])
         env.step(q, walk)
     assert np.ptp(sent) >= 1.5 * np.deg2rad(WAVE.yaw_amplitude_deg)
+
+
+def test_an_expert_taking_over_steps_from_the_robot_and_still_answers_in_time() -> None:
+    from xbg.runtime.gate import GateConfig
+    from xbg.spec.robot import ICUB_SIM
+
+    env = SimEnv(render=False)
+    scene = Scene.sample("handwave", 100)
+    obs = env.reset(scene)
+    expert = Expert(scene)
+    # Another driver holds the rest pose, glancing 0.2 rad aside, until 1 s after the cue.
+    held = expert.rest.copy()
+    held[expert.j["neck_yaw"]] = 0.2
+    while env.time_s < scene.segments[0].cue_s + 1.0:
+        obs = env.step(held, np.zeros(3))
+    expert.take_over(obs.joint_pos_rad, obs.walk_goal)
+    cap = GateConfig().vel_fraction * np.asarray(ICUB_SIM.vel_max_rad_s) / 30.0
+    q, walk = expert.act(env)
+    assert np.all(np.abs(q - obs.joint_pos_rad) <= cap + 1e-9) and np.all(walk == obs.walk_goal)
+    for _ in range(scene.n_frames - 1 - round(env.time_s * 30)):
+        env.step(q, walk)
+        q, walk = expert.act(env)
+    assert score(scene, env.trial_log()).success

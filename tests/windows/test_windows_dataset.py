@@ -8,20 +8,23 @@ import torch
 import zarr
 
 from xbg.dataset import Dataset, EpisodeWriter, compute_stats, create_dataset
+from xbg.dataset.schema import OPERATOR_FIELD
 from xbg.dataset.stats import state_array
 from xbg.spec import ERGOCUB
 from xbg.spec.errors import DataError
 from xbg.windows.dataset import WindowConfig, WindowDataset, image_bytes, read_frames, split_episodes
 
 
-def _episode(root: Path, name: str, n: int, behaviour: str, gap_at: int | None = None) -> None:
+def _episode(root: Path, name: str, n: int, behaviour: str, gap_at: int | None = None, operator_from: int | None = None) -> None:
     k = np.arange(n)
     rgb = np.zeros((n, 8, 8, 3), np.uint8)
     rgb[..., 0] = (k % 256)[:, None, None]
     rgb[..., 1] = 7
     seg = np.zeros(n, np.int32) if gap_at is None else (k >= gap_at).astype(np.int32)
-    with EpisodeWriter(root, name, spec=ERGOCUB, meta={"behaviour": behaviour}) as w:
-        w.append_many({
+    takeover = {} if operator_from is None else {OPERATOR_FIELD.name: k >= operator_from}
+    extra = {OPERATOR_FIELD.name: OPERATOR_FIELD} if takeover else None
+    with EpisodeWriter(root, name, spec=ERGOCUB, meta={"behaviour": behaviour}, extra_fields=extra) as w:
+        w.append_many({**takeover,
             "timestamp_s": k / 30.0, "rgb": rgb,
             "depth_mm": np.broadcast_to((k * 50 % 6000).astype(np.uint16)[:, None, None], (n, 8, 8)).copy(),
             "joint_pos_rad": np.tile(k[:, None] * 1e-3, (1, 21)), "motor_current": np.tile(k[:, None] * 0.01, (1, 8)),
@@ -66,6 +69,20 @@ def test_windows_never_cross_the_gap(dataset: Dataset) -> None:
         item = wds[i]
         first, tgt = int(item["frames"][0]), int(item["frames"][-1]) + 30
         assert (tgt < 100) or (first >= 100)
+
+
+def test_takeover_episodes_give_only_windows_whose_target_the_operator_commanded(tmp_path: Path) -> None:
+    create_dataset(tmp_path, ERGOCUB, image_size=8)
+    _episode(tmp_path, "demo", 120, "walk")
+    _episode(tmp_path, "takeover", 120, "walk", operator_from=50)
+    ds = Dataset(tmp_path)
+    wds = WindowDataset(ds, ["demo", "takeover"], compute_stats(ds.episodes, ERGOCUB))
+    newest = {e: wds.index[wds.index[:, 0] == e, 1].tolist() for e in (0, 1)}
+    assert newest[0] == list(range(45, 90))
+    # The policy drove frames 0-49: windows may show them as inputs, never as targets.
+    assert newest[1] == list(range(50, 90))
+    item = wds[len(newest[0])]
+    assert int(item["frames"][0]) == 5 and int(item["frames"][-1]) == 50
 
 
 def test_lookahead_in_seconds_and_depth_clamp_parameter(dataset: Dataset) -> None:

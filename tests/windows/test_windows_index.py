@@ -43,6 +43,29 @@ def test_index_equals_brute_force_and_never_crosses(segments, steps, stride, loo
         assert 0 <= first and tgt < len(seg) and seg[first] == seg[tgt]
 
 
+@settings(max_examples=200, deadline=None)
+@given(segments=segments_strategy, steps=st.integers(1, 6), stride=st.integers(1, 4), lookahead=st.integers(0, 5),
+       seed=st.integers(0, 2**16))  # fmt: skip
+def test_operator_flags_keep_exactly_the_windows_the_operator_commanded_from_newest_to_target(
+    segments, steps, stride, lookahead, seed
+) -> None:
+    rng = np.random.default_rng(seed)
+    # Takeover-like flags (a policy, then the operator) on some episodes, random ones on others.
+    flags = [None if rng.random() < 0.3 else (np.arange(len(s)) >= rng.integers(0, len(s) + 1)) if rng.random() < 0.5
+             else rng.random(len(s)) < 0.8 for s in segments]  # fmt: skip
+    idx = window_index(segments, steps=steps, stride=stride, lookahead=lookahead, operator=flags)
+    expected = {(e, last) for e, last in brute_force(segments, steps, stride, lookahead)
+                if flags[e] is None or flags[e][last : last + stride * lookahead + 1].all()}  # fmt: skip
+    assert {tuple(map(int, r)) for r in idx} == expected
+    assert np.array_equal(window_index(segments, steps=steps, stride=stride, lookahead=lookahead, operator=[None] * len(segments)),
+                          window_index(segments, steps=steps, stride=stride, lookahead=lookahead))  # fmt: skip
+
+
+def test_operator_flags_must_match_the_episode() -> None:
+    with pytest.raises(ValueError, match="operator flags"):
+        window_index([np.zeros(10, np.int32)], steps=2, stride=1, lookahead=1, operator=[np.ones(9, bool)])
+
+
 def test_reference_geometry_counts() -> None:
     # One 10 s segment at 30 Hz: lasts from 45 to 300-1-30 -> 225 windows, all 3 phases.
     idx = window_index([np.zeros(300, np.int32)], steps=16, stride=3, lookahead=10)

@@ -18,6 +18,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     g.add_argument("--appearance", choices=("train", "heldout"), default="train", help="pool of humans and rooms")
     g.add_argument("--scene", choices=("single", "sequence"), default="single", help="one behaviour per episode, or a chain")
     g.add_argument("--format", choices=("zarr", "blf"), default="zarr", help="episode dataset, or robot-logger .mat + PNG")
+    g.add_argument("--takeover", metavar="CHECKPOINT", default=None,
+                   help="takeover rollouts: this trained policy drives until the operator takes over (sim-takeover-* episodes)")
     g.set_defaults(func=run_generate)
     v = cmds.add_parser("view", help="render head camera + third-person view of the expert in one scene")
     v.add_argument("out", metavar="OUT_VIDEO", help=".gif (pillow), .mp4 (needs PyAV), or .png: head-camera frames of every behaviour")
@@ -42,20 +44,29 @@ def run_generate(args: argparse.Namespace) -> int:
     from xbg.spec.behaviours import BEHAVIOURS
 
     names = BEHAVIOURS if args.behaviours == "all" else tuple(b.strip() for b in args.behaviours.split(",") if b.strip())
+    takeover_policy = None
+    if args.takeover is not None:
+        from functools import partial
+
+        from xbg.evaluate.checkpoint_policy import load_checkpoint_policy
+        from xbg.spec.robot import ICUB_SIM
+
+        takeover_policy = partial(load_checkpoint_policy, args.takeover, ICUB_SIM)
     config = GenerateConfig(
         out=args.out, behaviours=names, episodes=args.episodes, seed=args.seed, workers=args.workers, image_size=args.image_size,
-        appearance=args.appearance, scene=args.scene, format=args.format,
+        appearance=args.appearance, scene=args.scene, format=args.format, takeover_policy=takeover_policy,
     )  # fmt: skip
     start = time.perf_counter()
     results = generate(config)
     elapsed = time.perf_counter() - start
     frames = sum(r["frames"] for r in results)
     ok = sum(bool(r["success"]) for r in results)
+    who = "the policy, then the operator," if args.takeover else "expert"
     print(f"wrote {len(results)} episodes, {frames} frames in {elapsed:.1f} s ({frames / max(elapsed, 1e-9):.1f} frames/s); "
-          f"expert succeeded in {ok}/{len(results)}")  # fmt: skip
+          f"{who} succeeded in {ok}/{len(results)}")  # fmt: skip
     for r in results:
         if not r["success"]:
-            print(f"  expert failed: {r['episode_id']} ({r['reason']})")
+            print(f"  {who} failed: {r['episode_id']} ({r['reason']})")
     return 0
 
 

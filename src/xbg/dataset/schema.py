@@ -71,6 +71,14 @@ def frame_fields(spec: RobotSpec, image_size: int) -> dict[str, FrameField]:
     return {f.name: f for f in fields}
 
 
+OPERATOR_FIELD = FrameField(
+    name="operator", dtype="bool", shape=(), unit="1",
+    doc="True where the operator commanded the robot, False where a policy did; absent: all True",
+)
+"""Optional: written by takeover rollouts, where a policy drives and the operator then takes
+over. Training targets come only from the operator's frames (``window_index(operator=...)``)."""
+
+
 def check_frame_array(field: FrameField, values: np.ndarray, *, source: str) -> np.ndarray:
     """``values`` (T, *field.shape) cast to the field dtype; raises DataError on a mismatch."""
     from xbg.spec.errors import DataError

@@ -83,6 +83,15 @@ class CheckpointPolicy:
         return command.joint_ref_rad, command.walk_goal
 
 
+def load_checkpoint_policy(checkpoint: str, spec: RobotSpec, threads: int = 1) -> CheckpointPolicy:
+    """A ``CheckpointPolicy`` with torch limited to ``threads``: a picklable factory, through
+    ``functools.partial``, for simulator worker processes (``GenerateConfig.takeover_policy``)."""
+    import torch
+
+    torch.set_num_threads(threads)
+    return CheckpointPolicy(Path(checkpoint), spec)
+
+
 def ensemble_name(paths: Sequence[Path]) -> str:
     """``ensemble(run/epoch_4+run_1/epoch_4)``: each member relative to the members' common
     parent directory (at least parent/name)."""

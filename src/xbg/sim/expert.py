@@ -145,6 +145,16 @@ class Expert:
         return q
 
     # -- the operator -----------------------------------------------------------------------
+    def take_over(self, joint_pos_rad: np.ndarray, walk_goal: np.ndarray) -> None:
+        """Carry on from where another driver (a policy) left the robot: the next command
+        steps from ``joint_pos_rad`` (21,) rad, the gaze and walking goal (3,) from theirs,
+        and the arms start a fresh move to whatever the scene asks for now."""
+        q = np.asarray(joint_pos_rad, np.float64)
+        self._last_ref = q.copy()
+        self._last_walk = np.asarray(walk_goal, np.float64).copy()
+        self._gaze = q[[self.j["neck_pitch"], self.j["neck_yaw"], self.j["camera_tilt"]]].copy()
+        self._arm_mode = "taken over"  # not a mode: the next ``act`` begins a move from q
+
     def act(self, env: SimEnv) -> tuple[np.ndarray, np.ndarray]:
         """The next command: joint references (21,) rad and walking goal (3,) in [-1, 1]."""
         dt_s = TIMING.frame_dt_s
