@@ -8,6 +8,7 @@ hands its product to the next.
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -39,6 +40,22 @@ def test_demo_runs_end_to_end(tmp_path: Path) -> None:
     assert seeds == [TINY.seed, TINY.seed + 1]
     assert (tmp_path / "eval" / "eval_report.html").read_text().startswith("<!DOCTYPE html>")
     assert len(list((tmp_path / "dataset" / "episodes").iterdir())) == 2
+
+
+@pytest.mark.gl
+@pytest.mark.slow
+def test_a_demo_with_a_takeover_round_evaluates_the_network_retrained_on_the_takeovers(tmp_path: Path) -> None:
+    pytest.importorskip("mujoco")
+    config = replace(TINY, ensemble=1, average_last_epochs=0, takeover_episodes=1)
+    assert run_demo(tmp_path, config) == 0
+    summary = json.loads((tmp_path / "demo_summary.json").read_text())
+    assert set(summary["wall_time_s"]) == {"generate", "train", "takeover", "eval", "total"}
+    takeover = tmp_path / "dataset" / "episodes" / "sim-takeover-idle-00000"
+    assert json.loads((takeover / "meta.json").read_text())["takeover"]["policy"] == "epoch_1"  # the first network drove
+    retrained = json.loads((tmp_path / "takeover" / "run" / "config.json").read_text())
+    assert retrained["dataset"] == str(tmp_path / "dataset")
+    report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
+    assert report["config"]["checkpoints"] == [str(tmp_path / "takeover" / "run" / "epoch_1")]
 
 
 def test_paper_commands_name_registered_subcommands() -> None:

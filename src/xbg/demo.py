@@ -71,6 +71,11 @@ class DemoConfig:
     """Networks trained (seeds ``seed``, ``seed + 1``, ...; ``run``, ``run_1``, ...) and evaluated
     as one policy, their outputs averaged before the gate (``xbg.runtime.ensemble``)."""
     max_steps: int | None = None
+    takeover_episodes: int = 0
+    """Per behaviour, after training: takeover rollouts of the trained network (the operator
+    takes over at a random time; ``xbg.sim.generate``), then the networks are retrained from
+    scratch on demonstrations + takeovers into ``out/takeover/`` and those are evaluated.
+    0 = none: the round doubles the training time, past the 30-minute budget (README)."""
     model_overrides: dict[str, Any] = field(default_factory=dict)
     eval_behaviours: tuple[str, ...] = BEHAVIOURS
     trials: int = 3
@@ -81,8 +86,8 @@ class DemoConfig:
     progress: bool = True
 
     def __post_init__(self) -> None:
-        if self.ensemble < 1:
-            raise ValueError(f"ensemble must be >= 1 network, got {self.ensemble}")
+        if self.ensemble < 1 or self.takeover_episodes < 0:
+            raise ValueError(f"need ensemble >= 1 network and takeover_episodes >= 0, got {self.ensemble}, {self.takeover_episodes}")
 
 
 def _stage(name: str, times: dict[str, float], t0: float) -> None:
@@ -120,6 +125,31 @@ def train_config(dataset: Path, out: Path, config: DemoConfig, *, member: int = 
     )  # fmt: skip
 
 
+def evaluated_checkpoints(run_dirs: list[Path]) -> tuple[Path, ...]:
+    """Of each run, the weight average where training wrote one, else the newest epoch."""
+    from xbg.evaluate.experiment import expand_checkpoints
+
+    return tuple(expand_checkpoints((run_dir,))[-1] for run_dir in run_dirs)
+
+
+def takeover_stage(dataset: Path, run_dirs: list[Path], out: Path, config: DemoConfig) -> list[Path]:
+    """Takeover rollouts of the trained networks (one ensemble policy) into ``dataset``, then
+    the networks retrained on everything into ``out/takeover``; returns their run directories."""
+    from functools import partial
+
+    from xbg.evaluate.checkpoint_policy import load_checkpoint_policy
+    from xbg.sim.generate import GenerateConfig, generate
+    from xbg.spec.robot import ICUB_SIM
+
+    checkpoints = [str(c) for c in evaluated_checkpoints(run_dirs)]
+    generate(GenerateConfig(
+        out=dataset, behaviours=config.train_behaviours, episodes=config.takeover_episodes, seed=config.seed,
+        workers=config.workers, image_size=config.image_size, appearance="train", progress=config.progress,
+        takeover_policy=partial(load_checkpoint_policy, checkpoints, ICUB_SIM),
+    ))  # fmt: skip
+    return train_stage(dataset, out / "takeover", config)
+
+
 def train_stage(dataset: Path, out: Path, config: DemoConfig) -> list[Path]:
     """The run directories of the ``config.ensemble`` networks."""
     from xbg.train.loop import train
@@ -138,13 +168,12 @@ def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
 
 
 def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig) -> dict[str, Any]:
-    from xbg.evaluate.experiment import ExperimentConfig, expand_checkpoints, run_experiment
+    from xbg.evaluate.experiment import ExperimentConfig, run_experiment
     from xbg.evaluate.rollout import EvalConfig
 
     # No selection: evaluating every epoch (the paper's selection) does not fit the demo's
-    # budget. Of each run, the weight average where training wrote one, else the newest
-    # epoch; several runs are one ensemble policy. The report states what was evaluated.
-    checkpoints = tuple(expand_checkpoints((run_dir,))[-1] for run_dir in run_dirs)
+    # budget. Several runs are one ensemble policy. The report states what was evaluated.
+    checkpoints = evaluated_checkpoints(run_dirs)
     check_eval_seeds_unseen(out / "dataset", config)
     experiment = ExperimentConfig(
         policy="checkpoint", checkpoints=checkpoints, ensemble=len(checkpoints) > 1,
@@ -181,6 +210,11 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     print(f"[demo] 2/3 training {networks}the 'small' preset (not the paper's network)", flush=True)
     run_dirs = train_stage(dataset, out, config)
     _stage("train", times, t0)
+    if config.takeover_episodes:
+        t0 = time.perf_counter()
+        print(f"[demo] 2b/3 {config.takeover_episodes} takeover rollouts per behaviour, then retraining on them too", flush=True)
+        run_dirs = takeover_stage(dataset, run_dirs, out, config)
+        _stage("takeover", times, t0)
     t0 = time.perf_counter()
     print(f"[demo] 3/3 evaluating closed loop: {config.trials} held-out trials per scene type", flush=True)
     report = eval_stage(run_dirs, out, config)

@@ -16,6 +16,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--ensemble", type=int, default=None,
                    help=f"networks trained with consecutive seeds and evaluated as one policy (default {d.ensemble})")
     p.add_argument("--max-steps", type=int, default=None, help="cap on training steps (default: none)")
+    p.add_argument("--takeover", type=int, default=None, metavar="EPISODES",
+                   help="after training, this many takeover rollouts per behaviour, then retrain on them too (default 0)")
     p.add_argument("--trials", type=int, default=None, help=f"evaluation trials per scene type (default {d.trials})")
     p.add_argument("--paper", action="store_true", help="print the paper-scale command sequence (GPU) and exit")
     p.set_defaults(func=run)
@@ -31,6 +33,6 @@ def run(args: argparse.Namespace) -> int:
         return 0
     config = DemoConfig()
     changes = {"episodes_per_behaviour": args.episodes, "epochs": args.epochs, "trials": args.trials,
-               "ensemble": args.ensemble, "max_steps": args.max_steps}
+               "ensemble": args.ensemble, "max_steps": args.max_steps, "takeover_episodes": args.takeover}
     config = replace(config, **{k: v for k, v in changes.items() if v is not None})
     return run_demo(args.out, config)

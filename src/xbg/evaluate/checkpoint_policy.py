@@ -83,13 +83,15 @@ class CheckpointPolicy:
         return command.joint_ref_rad, command.walk_goal
 
 
-def load_checkpoint_policy(checkpoint: str, spec: RobotSpec, threads: int = 1) -> CheckpointPolicy:
-    """A ``CheckpointPolicy`` with torch limited to ``threads``: a picklable factory, through
-    ``functools.partial``, for simulator worker processes (``GenerateConfig.takeover_policy``)."""
+def load_checkpoint_policy(checkpoints: str | Sequence[str], spec: RobotSpec, threads: int = 1) -> CheckpointPolicy:
+    """A ``CheckpointPolicy`` (several checkpoints: their ensemble) with torch limited to
+    ``threads``: through ``functools.partial``, a picklable factory for simulator worker
+    processes (``GenerateConfig.takeover_policy``)."""
     import torch
 
     torch.set_num_threads(threads)
-    return CheckpointPolicy(Path(checkpoint), spec)
+    paths = [Path(checkpoints)] if isinstance(checkpoints, str) else [Path(c) for c in checkpoints]
+    return CheckpointPolicy(paths[0] if len(paths) == 1 else paths, spec)
 
 
 def ensemble_name(paths: Sequence[Path]) -> str:
