@@ -121,9 +121,9 @@ def rollout(job: EpisodeJob, *, image_size: int, appearance: str, render: bool =
     obs = env.reset(scene)
     expert = Expert(scene)
     handover = takeover_frame(job.scene_seed, scene.n_frames) if job.takeover else 0
-    if job.takeover:
-        policy.reset(scene=scene, env=env)
     try:
+        if job.takeover:
+            policy.reset(scene=scene, env=env)
         for i in range(scene.n_frames):
             if i > 0:
                 if i < handover:
