@@ -72,3 +72,20 @@ def test_offline_metrics_on_validation_episodes(setup: tuple[Dataset, Path]) -> 
     out = offline_metrics(ck, ds.root, episode_ids=["ep0"])
     assert set(out["overall"]["groups"]) == {"arms", "head_torso", "walk"}
     assert out["episodes"]["ep0"]["frames"] == N_FRAMES - 75
+
+
+def test_a_takeover_episode_is_scored_only_where_the_operator_commanded_the_target(setup: tuple[Dataset, Path]) -> None:
+    from xbg.dataset.schema import OPERATOR_FIELD
+
+    ds, ck = setup
+    ep = ds.episode("ep0")
+    arrays = {name: ep.load(name) for name in ("timestamp_s", "rgb", "depth_mm", "joint_pos_rad", "motor_current",
+                                               "walk_goal", "behaviour_id", "segment")}  # fmt: skip
+    with EpisodeWriter(ds.root, "takeover", spec=ICUB_SIM, meta={"behaviour": "handwave"},
+                       extra_fields={OPERATOR_FIELD.name: OPERATOR_FIELD}) as w:  # fmt: skip
+        w.append_many({**arrays, OPERATOR_FIELD.name: np.arange(N_FRAMES) >= 50})
+    runner = PolicyRunner.from_checkpoint(ck, spec=ICUB_SIM)
+    pred, target = predict_episode(runner, Dataset(ds.root).episode("takeover"))
+    full_pred, full_target = predict_episode(runner, ep)
+    # Windows ending at frames 50..59 (the policy drove frames 0-49), the last 10 of ep0's 15.
+    assert np.array_equal(target, full_target[5:]) and np.allclose(pred, full_pred[5:])
