@@ -27,12 +27,11 @@ def predict_episode(runner: Any, episode: Any, *, lookahead_frames: int = TIMING
     ``lookahead_frames`` later (in the same segment), and in a takeover episode frames whose
     target a policy commanded (as in training, ``window_index``), are left out.
     """
-    from xbg.dataset.schema import OPERATOR_FIELD
     from xbg.runtime.runner import RunnerFrame
 
     fields = ("timestamp_s", "joint_pos_rad", "motor_current", "walk_goal", "segment")
     data = {name: episode.load(name) for name in fields}
-    operator = episode.load(OPERATOR_FIELD.name) if OPERATOR_FIELD.name in episode.fields() else None
+    operator = episode.operator_flags()
     rgb, depth = episode["rgb"], episode["depth_mm"]
     n = len(data["timestamp_s"])
     target_all = np.concatenate([data["joint_pos_rad"], data["walk_goal"]], axis=1).astype(np.float64)

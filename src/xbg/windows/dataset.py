@@ -25,7 +25,6 @@ from torch.utils.data import Dataset as TorchDataset
 
 from xbg.dataset.image import depth_unit
 from xbg.dataset.reader import Dataset, Episode
-from xbg.dataset.schema import OPERATOR_FIELD
 from xbg.dataset.stats import NormStats, state_array
 from xbg.spec.errors import DataError
 from xbg.spec.timing import TIMING
@@ -118,7 +117,7 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
             steps=self.config.steps,
             stride=self.config.stride,
             lookahead=self.config.lookahead_steps,
-            operator=[ep.load(OPERATOR_FIELD.name) if OPERATOR_FIELD.name in ep.fields() else None for ep in self.episodes],
+            operator=[ep.operator_flags() for ep in self.episodes],
         )
         self._target = slice(dataset.spec.n_currents, dataset.spec.state_dim)
         self._images: list[tuple[np.ndarray, np.ndarray]] | None = None
