@@ -58,6 +58,31 @@ def test_a_demo_with_a_takeover_round_evaluates_the_network_retrained_on_the_tak
     assert report["config"]["checkpoints"] == [str(tmp_path / "takeover" / "run" / "epoch_1")]
 
 
+@pytest.mark.gl
+@pytest.mark.slow
+def test_a_demo_with_the_ablation_trains_each_variant_on_the_same_data_and_evaluates_all_three(tmp_path: Path) -> None:
+    pytest.importorskip("mujoco")
+    config = replace(TINY, ensemble=1, average_last_epochs=0, ablation=True, eval_behaviours=("idle", "handwave"))
+    assert run_demo(tmp_path, config) == 0
+    for variant, run in (("rgbd", "run"), ("rgb", "rgb/run"), ("depth", "depth/run")):
+        trained = json.loads((tmp_path / run / "config.json").read_text())
+        assert trained["model"]["variant"] == variant and trained["seed"] == TINY.seed
+        assert trained["dataset"] == str(tmp_path / "dataset")
+    report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
+    assert report["config"]["ablation"] == {v: str(tmp_path / run / "epoch_1") for v, run in
+                                            (("rgb", "rgb/run"), ("depth", "depth/run"), ("rgbd", "run"))}
+    measured = {r["variant"]: r["rates"] for r in report["ablation"]["rows"] if r["source"] == "measured"}
+    assert set(measured) == {"rgb", "depth", "rgbd"} and all(set(r) == {"handwave"} for r in measured.values())
+    assert report["behaviours"]["handwave"]["trials"] == 1  # the RGB-D network's own trials
+    summary = json.loads((tmp_path / "demo_summary.json").read_text())
+    assert "ablation" in summary["wall_time_s"] and summary["ablation"] == report["ablation"]
+
+
+def test_the_ablation_takes_single_networks() -> None:
+    with pytest.raises(ValueError, match="single networks"):
+        DemoConfig(ablation=True, ensemble=2)
+
+
 def test_paper_commands_name_registered_subcommands() -> None:
     from xbg.cli.main import build_parser
 

@@ -4,7 +4,7 @@ Stages (each a library call, each with a progress bar):
 1. generate a small demonstration set in the simulator (the scripted teleoperator, humans
    from the ``train`` appearance pool, small images);
 2. train the ``small`` preset (NOT the paper's network: 96 px images, narrower layers),
-   ``ensemble`` times with consecutive seeds;
+   ``ensemble`` times with consecutive seeds (with ``ablation``: once per input variant);
 3. evaluate the final checkpoints (one policy when there are several) closed loop on fresh
    seeded scenes with humans from the ``heldout`` pool, idle/passer-by scenes included, and write the report.
 
@@ -76,6 +76,10 @@ class DemoConfig:
     takes over at a random time; ``xbg.sim.generate``), then the networks are retrained from
     scratch on demonstrations + takeovers into ``out/takeover/`` and those are evaluated.
     0 = none: the round doubles the training time, past the 30-minute budget (README)."""
+    ablation: bool = False
+    """Also train the RGB-only and depth-only variants on the same data and seed (into
+    ``out/rgb``, ``out/depth``) and evaluate all three on the same trials: the paper's
+    Table I in the simulator (``xbg eval --ablation``). Triples the training time."""
     model_overrides: dict[str, Any] = field(default_factory=dict)
     eval_behaviours: tuple[str, ...] = BEHAVIOURS
     trials: int = 3
@@ -88,6 +92,8 @@ class DemoConfig:
     def __post_init__(self) -> None:
         if self.ensemble < 1 or self.takeover_episodes < 0:
             raise ValueError(f"need ensemble >= 1 network and takeover_episodes >= 0, got {self.ensemble}, {self.takeover_episodes}")
+        if self.ablation and (self.ensemble > 1 or self.takeover_episodes):
+            raise ValueError("the ablation compares single networks: no ensemble or takeover round with it")
 
 
 def _stage(name: str, times: dict[str, float], t0: float) -> None:
@@ -157,6 +163,19 @@ def train_stage(dataset: Path, out: Path, config: DemoConfig) -> list[Path]:
     return [train(train_config(dataset, out, config, member=k)) for k in range(config.ensemble)]
 
 
+ABLATION_VARIANTS = ("rgb", "depth")
+"""Trained beside the RGB-D network when ``DemoConfig.ablation`` is set."""
+
+
+def ablation_stage(dataset: Path, out: Path, config: DemoConfig) -> dict[str, Path]:
+    """The RGB-only and depth-only networks, same data, seed and settings: variant -> run dir."""
+    runs = {}
+    for variant in ABLATION_VARIANTS:
+        variant_config = replace(config, model_overrides={**config.model_overrides, "variant": variant})
+        runs[variant] = train_stage(dataset, out / variant, variant_config)[0]
+    return runs
+
+
 def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
     """Refuse to evaluate on a scene seed that generated a training demonstration."""
     from xbg.dataset.reader import Dataset
@@ -167,7 +186,9 @@ def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
     check_disjoint(evaluation, training)
 
 
-def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig) -> dict[str, Any]:
+def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig, *, ablation: dict[str, Path] | None = None) -> dict[str, Any]:
+    """Closed-loop evaluation of the networks (one ensemble policy when several) or, given the
+    ``ablation`` variants' run directories, of each variant and the RGB-D network on the same trials."""
     from xbg.evaluate.experiment import ExperimentConfig, run_experiment
     from xbg.evaluate.rollout import EvalConfig
 
@@ -175,8 +196,10 @@ def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig) -> dict[str,
     # budget. Several runs are one ensemble policy. The report states what was evaluated.
     checkpoints = evaluated_checkpoints(run_dirs)
     check_eval_seeds_unseen(out / "dataset", config)
+    variants = {v: evaluated_checkpoints([run])[0] for v, run in ablation.items()} if ablation else {}
     experiment = ExperimentConfig(
         policy="checkpoint", checkpoints=checkpoints, ensemble=len(checkpoints) > 1,
+        ablation=(*variants.items(), ("rgbd", checkpoints[0])) if ablation else (),
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
         out_dir=out / "eval", image_size=config.image_size, progress=config.progress,
     )  # fmt: skip
@@ -210,6 +233,12 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     print(f"[demo] 2/3 training {networks}the 'small' preset (not the paper's network)", flush=True)
     run_dirs = train_stage(dataset, out, config)
     _stage("train", times, t0)
+    ablation = None
+    if config.ablation:
+        t0 = time.perf_counter()
+        print("[demo] 2b/3 training the RGB-only and depth-only variants (the ablation)", flush=True)
+        ablation = ablation_stage(dataset, out, config)
+        _stage("ablation", times, t0)
     if config.takeover_episodes:
         t0 = time.perf_counter()
         print(f"[demo] 2b/3 {config.takeover_episodes} takeover rollouts per behaviour, then retraining on them too", flush=True)
@@ -217,7 +246,7 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         _stage("takeover", times, t0)
     t0 = time.perf_counter()
     print(f"[demo] 3/3 evaluating closed loop: {config.trials} held-out trials per scene type", flush=True)
-    report = eval_stage(run_dirs, out, config)
+    report = eval_stage(run_dirs, out, config, ablation=ablation)
     _stage("eval", times, t0)
     times["total"] = round(time.perf_counter() - t_all, 1)
     from xbg.dataset.atomic import write_json_atomic
@@ -228,6 +257,7 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         "mean_rate": report["mean_rate"],
         "false_trigger_rate": report["false_trigger_rate"]["rate"],
         "rates": {b: v["rate"] for b, v in report["behaviours"].items()},
+        "ablation": report.get("ablation"),
         "report": str(out / "eval" / "eval_report.html"),
     }
     write_json_atomic(out / "demo_summary.json", json.loads(json.dumps(summary, default=str)))

@@ -18,6 +18,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--max-steps", type=int, default=None, help="cap on training steps (default: none)")
     p.add_argument("--takeover", type=int, default=None, metavar="EPISODES",
                    help="after training, this many takeover rollouts per behaviour, then retrain on them too (default 0)")
+    p.add_argument("--ablation", action="store_true",
+                   help="also train the RGB-only and depth-only variants and evaluate all three (the paper's Table I)")
     p.add_argument("--trials", type=int, default=None, help=f"evaluation trials per scene type (default {d.trials})")
     p.add_argument("--paper", action="store_true", help="print the paper-scale command sequence (GPU) and exit")
     p.set_defaults(func=run)
@@ -33,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     config = DemoConfig()
     changes = {"episodes_per_behaviour": args.episodes, "epochs": args.epochs, "trials": args.trials,
-               "ensemble": args.ensemble, "max_steps": args.max_steps, "takeover_episodes": args.takeover}
+               "ensemble": args.ensemble, "max_steps": args.max_steps, "takeover_episodes": args.takeover,
+               "ablation": args.ablation or None}
     config = replace(config, **{k: v for k, v in changes.items() if v is not None})
     return run_demo(args.out, config)
