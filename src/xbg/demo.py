@@ -213,6 +213,14 @@ def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig, *, ablation:
         torch.set_num_threads(before)
 
 
+def _has_fast_bf16() -> bool:
+    import torch
+
+    from xbg.train.loop import autocast_dtype
+
+    return autocast_dtype("auto", torch.device("cpu")) is not None
+
+
 def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     """Generate -> train -> evaluate -> report, into ``out_dir``; returns the exit code 0."""
     import os
@@ -231,6 +239,9 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     t0 = time.perf_counter()
     networks = f"{config.ensemble} networks of " if config.ensemble > 1 else ""
     print(f"[demo] 2/3 training {networks}the 'small' preset (not the paper's network)", flush=True)
+    if not _has_fast_bf16():
+        print("[demo] this CPU has no AMX / AVX512-BF16, so training runs in fp32: the demo trained in 33 min "
+              "on such a 2-core Xeon, in 7 min on one with AMX", flush=True)  # fmt: skip
     run_dirs = train_stage(dataset, out, config)
     _stage("train", times, t0)
     ablation = None
