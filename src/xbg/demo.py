@@ -169,7 +169,7 @@ ABLATION_VARIANTS = ("rgb", "depth")
 
 def ablation_stage(dataset: Path, out: Path, config: DemoConfig) -> dict[str, Path]:
     """The RGB-only and depth-only networks, same data, seed and settings: variant -> run dir."""
-    runs = {}
+    runs: dict[str, Path] = {}
     for variant in ABLATION_VARIANTS:
         variant_config = replace(config, model_overrides={**config.model_overrides, "variant": variant})
         runs[variant] = train_stage(dataset, out / variant, variant_config)[0]
