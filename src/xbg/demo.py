@@ -196,10 +196,11 @@ def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig, *, ablation:
     # budget. Several runs are one ensemble policy. The report states what was evaluated.
     checkpoints = evaluated_checkpoints(run_dirs)
     check_eval_seeds_unseen(out / "dataset", config)
-    variants = {v: evaluated_checkpoints([run])[0] for v, run in ablation.items()} if ablation else {}
+    variants: tuple[tuple[str, Path], ...] = ()
+    if ablation:
+        variants = (*zip(ablation, evaluated_checkpoints(list(ablation.values())), strict=True), ("rgbd", checkpoints[0]))
     experiment = ExperimentConfig(
-        policy="checkpoint", checkpoints=checkpoints, ensemble=len(checkpoints) > 1,
-        ablation=(*variants.items(), ("rgbd", checkpoints[0])) if ablation else (),
+        policy="checkpoint", checkpoints=checkpoints, ensemble=len(checkpoints) > 1, ablation=variants,
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
         out_dir=out / "eval", image_size=config.image_size, progress=config.progress,
     )  # fmt: skip
