@@ -2,18 +2,20 @@
 each averaged -> 1 trial of their ensemble.
 
 Idle scenes (9 s, the shortest) keep it fast; what is checked is that every stage runs and
-hands its product to the next.
+hands its product to the next. The demonstrations are generated once per module (by the
+demo's own stage) and copied into each demo's directory: generation resumes, so it skips them.
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-from xbg.demo import PAPER_COMMANDS, DemoConfig, run_demo
+from xbg.demo import PAPER_COMMANDS, DemoConfig, generate_stage, run_demo
 
 TINY = DemoConfig(
     train_behaviours=("idle",), episodes_per_behaviour=2, image_size=32, epochs=2, batch_size=64, average_last_epochs=2, ensemble=2,
@@ -22,12 +24,22 @@ TINY = DemoConfig(
 )  # fmt: skip
 
 
+@pytest.fixture(scope="module")
+def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    pytest.importorskip("mujoco")
+    return generate_stage(tmp_path_factory.mktemp("demo"), TINY)
+
+
+def demo_dir(tmp_path: Path, dataset: Path) -> Path:
+    """A demo output directory that already holds the module's demonstrations."""
+    shutil.copytree(dataset, tmp_path / "dataset")
+    return tmp_path
+
+
 @pytest.mark.gl
 @pytest.mark.slow
-def test_demo_runs_end_to_end(tmp_path: Path) -> None:
-    pytest.importorskip("mujoco")
-    pytest.importorskip("xbg.sim.generate", reason="the simulator's demonstration generator has not landed")
-    assert run_demo(tmp_path, TINY) == 0
+def test_demo_runs_end_to_end(tmp_path: Path, tiny_dataset: Path) -> None:
+    assert run_demo(demo_dir(tmp_path, tiny_dataset), TINY) == 0
     summary = json.loads((tmp_path / "demo_summary.json").read_text())
     assert set(summary["wall_time_s"]) == {"generate", "train", "eval", "total"}
     report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
@@ -44,10 +56,9 @@ def test_demo_runs_end_to_end(tmp_path: Path) -> None:
 
 @pytest.mark.gl
 @pytest.mark.slow
-def test_a_demo_with_a_takeover_round_evaluates_the_network_retrained_on_the_takeovers(tmp_path: Path) -> None:
-    pytest.importorskip("mujoco")
+def test_a_demo_with_a_takeover_round_evaluates_the_network_retrained_on_the_takeovers(tmp_path: Path, tiny_dataset: Path) -> None:
     config = replace(TINY, ensemble=1, average_last_epochs=0, takeover_episodes=1)
-    assert run_demo(tmp_path, config) == 0
+    assert run_demo(demo_dir(tmp_path, tiny_dataset), config) == 0
     summary = json.loads((tmp_path / "demo_summary.json").read_text())
     assert set(summary["wall_time_s"]) == {"generate", "train", "takeover", "eval", "total"}
     takeover = tmp_path / "dataset" / "episodes" / "sim-takeover-idle-00000"
@@ -60,10 +71,10 @@ def test_a_demo_with_a_takeover_round_evaluates_the_network_retrained_on_the_tak
 
 @pytest.mark.gl
 @pytest.mark.slow
-def test_a_demo_with_the_ablation_trains_each_variant_on_the_same_data_and_evaluates_all_three(tmp_path: Path) -> None:
-    pytest.importorskip("mujoco")
-    config = replace(TINY, ensemble=1, average_last_epochs=0, ablation=True, eval_behaviours=("idle", "handwave"))
-    assert run_demo(tmp_path, config) == 0
+def test_a_demo_with_the_ablation_trains_each_variant_on_the_same_data_and_evaluates_all_three(tmp_path: Path, tiny_dataset: Path) -> None:
+    # Hand wave only: Table I has no idle row.
+    config = replace(TINY, ensemble=1, average_last_epochs=0, ablation=True, eval_behaviours=("handwave",))
+    assert run_demo(demo_dir(tmp_path, tiny_dataset), config) == 0
     for variant, run in (("rgbd", "run"), ("rgb", "rgb/run"), ("depth", "depth/run")):
         trained = json.loads((tmp_path / run / "config.json").read_text())
         assert trained["model"]["variant"] == variant and trained["seed"] == TINY.seed
