@@ -1,7 +1,7 @@
-"""The one-command demo end to end at toy size: 2 episodes -> two networks of 2 short epochs,
-each averaged -> 1 trial of their ensemble.
+"""The one-command demo end to end at toy size: 2 idle episodes + 1 chained scene -> two
+networks of 2 short epochs, each averaged -> 1 trial of their ensemble.
 
-Idle scenes (9 s, the shortest) keep it fast; what is checked is that every stage runs and
+Idle scenes (9 s, the shortest) and 32 px images keep it fast; what is checked is that every stage runs and
 hands its product to the next. The demonstrations are generated once per module (by the
 demo's own stage) and copied into each demo's directory: generation resumes, so it skips them.
 """
@@ -18,7 +18,7 @@ import pytest
 from xbg.demo import PAPER_COMMANDS, DemoConfig, generate_stage, run_demo
 
 TINY = DemoConfig(
-    train_behaviours=("idle",), episodes_per_behaviour=2, image_size=32, epochs=2, batch_size=64, average_last_epochs=2, ensemble=2,
+    train_behaviours=("idle",), episodes_per_behaviour=2, sequence_episodes=1, image_size=32, epochs=2, batch_size=64, average_last_epochs=2, ensemble=2,
     model_overrides={"hidden": 16, "depth_channels": (4, 4, 4, 4, 4, 4, 8)},
     eval_behaviours=("idle",), trials=1, workers=1, progress=False,
 )  # fmt: skip
@@ -51,7 +51,8 @@ def test_demo_runs_end_to_end(tmp_path: Path, tiny_dataset: Path) -> None:
     seeds = [json.loads((tmp_path / run / "config.json").read_text())["seed"] for run in ("run", "run_1")]
     assert seeds == [TINY.seed, TINY.seed + 1]
     assert (tmp_path / "eval" / "eval_report.html").read_text().startswith("<!DOCTYPE html>")
-    assert len(list((tmp_path / "dataset" / "episodes").iterdir())) == 2
+    episodes = sorted(p.name for p in (tmp_path / "dataset" / "episodes").iterdir())
+    assert episodes == ["sim-idle-00000", "sim-idle-00001", "sim-sequence-00000"]
 
 
 @pytest.mark.gl

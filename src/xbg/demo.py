@@ -51,6 +51,11 @@ class DemoConfig:
 
     train_behaviours: tuple[str, ...] = BEHAVIOURS
     episodes_per_behaviour: int = 16
+    sequence_episodes: int = 0
+    """Chained scenes added to the demonstrations (3-4 behaviours one after another,
+    ``Scene.sample("sequence")``, ~40 s each), so the networks see one interaction follow
+    another. 8 of them (+20 % frames) scored 60 against 38 % on single scenes and 4 against
+    6/30 in blending, one pair of runs (README): not the default on that evidence."""
     image_size: int = 96
     epochs: int = 5
     batch_size: int = 64
@@ -90,8 +95,9 @@ class DemoConfig:
     progress: bool = True
 
     def __post_init__(self) -> None:
-        if self.ensemble < 1 or self.takeover_episodes < 0:
-            raise ValueError(f"need ensemble >= 1 network and takeover_episodes >= 0, got {self.ensemble}, {self.takeover_episodes}")
+        if self.ensemble < 1 or self.takeover_episodes < 0 or self.sequence_episodes < 0:
+            raise ValueError(f"need ensemble >= 1 network, takeover_episodes and sequence_episodes >= 0, got "
+                             f"{self.ensemble}, {self.takeover_episodes}, {self.sequence_episodes}")
         if self.ablation and (self.ensemble > 1 or self.takeover_episodes):
             raise ValueError("the ablation compares single networks: no ensemble or takeover round with it")
 
@@ -110,6 +116,11 @@ def generate_stage(out: Path, config: DemoConfig) -> Path:
         seed=config.seed, workers=config.workers, image_size=config.image_size, appearance="train",
         progress=config.progress,
     ))  # fmt: skip
+    if config.sequence_episodes:
+        generate(GenerateConfig(
+            out=dataset, episodes=config.sequence_episodes, scene="sequence", seed=config.seed,
+            workers=config.workers, image_size=config.image_size, appearance="train", progress=config.progress,
+        ))  # fmt: skip
     return dataset
 
 
@@ -234,7 +245,8 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     times: dict[str, float] = {}
     t_all = time.perf_counter()
     t0 = time.perf_counter()
-    print(f"[demo] 1/3 generating {config.episodes_per_behaviour} episodes x {len(config.train_behaviours)} behaviours", flush=True)
+    chains = f" + {config.sequence_episodes} chained scenes" if config.sequence_episodes else ""
+    print(f"[demo] 1/3 generating {config.episodes_per_behaviour} episodes x {len(config.train_behaviours)} behaviours{chains}", flush=True)
     dataset = generate_stage(out, config)
     _stage("generate", times, t0)
     t0 = time.perf_counter()

@@ -12,6 +12,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p = sub.add_parser("demo", help="run the whole system on its embedded default (target: <= 30 min on 2 CPU cores)")
     p.add_argument("--out", default="demo_out", help="output directory")
     p.add_argument("--episodes", type=int, default=None, help=f"demonstrations per behaviour (default {d.episodes_per_behaviour})")
+    p.add_argument("--sequences", type=int, default=None,
+                   help=f"chained scenes (several behaviours one after another) added to them (default {d.sequence_episodes})")
     p.add_argument("--epochs", type=int, default=None, help=f"training epochs (default {d.epochs})")
     p.add_argument("--ensemble", type=int, default=None,
                    help=f"networks trained with consecutive seeds and evaluated as one policy (default {d.ensemble})")
@@ -34,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
         print(PAPER_COMMANDS, end="")
         return 0
     config = DemoConfig()
-    changes = {"episodes_per_behaviour": args.episodes, "epochs": args.epochs, "trials": args.trials,
+    changes = {"episodes_per_behaviour": args.episodes, "sequence_episodes": args.sequences, "epochs": args.epochs, "trials": args.trials,
                "ensemble": args.ensemble, "max_steps": args.max_steps, "takeover_episodes": args.takeover,
                "ablation": args.ablation or None}
     config = replace(config, **{k: v for k, v in changes.items() if v is not None})
