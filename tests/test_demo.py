@@ -1,9 +1,10 @@
 """The one-command demo end to end at toy size: 2 idle episodes + 1 chained scene -> two
 networks of 2 short epochs, each averaged -> 1 trial of their ensemble.
 
-Idle scenes (9 s, the shortest) and 32 px images keep it fast; what is checked is that every stage runs and
-hands its product to the next. The demonstrations are generated once per module (by the
-demo's own stage) and copied into each demo's directory: generation resumes, so it skips them.
+Idle scenes (9 s, the shortest) and 32 px images keep it fast; what is checked is that
+every stage runs and hands its product to the next. The demonstrations are generated once
+per module (by the demo's own stage) and copied into each demo's directory: generation
+resumes, so it skips them.
 """
 
 from __future__ import annotations

@@ -54,8 +54,8 @@ class DemoConfig:
     sequence_episodes: int = 0
     """Chained scenes added to the demonstrations (3-4 behaviours one after another,
     ``Scene.sample("sequence")``, ~40 s each), so the networks see one interaction follow
-    another. 8 of them (+20 % frames) scored 60 against 38 % on single scenes and 4 against
-    6/30 in blending, one pair of runs (README): not the default on that evidence."""
+    another. 8 of them (+20 % frames) scored 60 against 38 % on single scenes and the same
+    15/60 in blending, one pair of runs (README): not the default on that evidence."""
     image_size: int = 96
     epochs: int = 5
     batch_size: int = 64
