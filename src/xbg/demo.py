@@ -111,16 +111,14 @@ def generate_stage(out: Path, config: DemoConfig) -> Path:
     from xbg.sim.generate import GenerateConfig, generate
 
     dataset = out / "dataset"
-    generate(GenerateConfig(
+    single = GenerateConfig(
         out=dataset, behaviours=config.train_behaviours, episodes=config.episodes_per_behaviour,
         seed=config.seed, workers=config.workers, image_size=config.image_size, appearance="train",
         progress=config.progress,
-    ))  # fmt: skip
+    )  # fmt: skip
+    generate(single)
     if config.sequence_episodes:
-        generate(GenerateConfig(
-            out=dataset, episodes=config.sequence_episodes, scene="sequence", seed=config.seed,
-            workers=config.workers, image_size=config.image_size, appearance="train", progress=config.progress,
-        ))  # fmt: skip
+        generate(replace(single, episodes=config.sequence_episodes, scene="sequence"))
     return dataset
 
 
