@@ -52,10 +52,11 @@ class DemoConfig:
     train_behaviours: tuple[str, ...] = BEHAVIOURS
     episodes_per_behaviour: int = 16
     sequence_episodes: int = 0
-    """Chained scenes added to the demonstrations (3-4 behaviours one after another,
-    ``Scene.sample("sequence")``, ~40 s each), so the networks see one interaction follow
-    another. 8 of them (+20 % frames) scored 60 against 38 % on single scenes and the same
-    15/60 in blending, one pair of runs (README): not the default on that evidence."""
+    """Chained scenes added to the demonstrations (4 behaviours one after another,
+    ``Scene.sample("sequence")``, ~60 s each), so the networks see one interaction follow
+    another. 8 scenes of the earlier draw (3-4 behaviours, payload reception only last)
+    scored 60 against 38 % on single scenes and the same 15/60 in blending, one pair of
+    runs (README): not the default on that evidence."""
     image_size: int = 96
     epochs: int = 5
     batch_size: int = 64

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from xbg.sim import appearance as ap
-from xbg.sim.scene import EPISODE_S, WARMUP_S, Scene
+from xbg.sim.scene import EPISODE_S, SEQUENCE_LENGTH, WARMUP_S, Scene
 from xbg.spec.behaviours import BEHAVIOURS
 
 
@@ -43,6 +43,17 @@ def test_sequence_chains_segments_back_to_back() -> None:
         assert nxt.start_s == pytest.approx(prev.end_s)
         assert nxt.start_xy_m is None  # starts where the previous segment left the person
     assert scene.segment_at(scene.segments[1].start_s + 0.01) is scene.segments[1]
+
+
+def test_sequence_places_every_behaviour_anywhere() -> None:
+    """Chained demonstrations show each behaviour, the payload ones included, before another
+    request (with payload reception only last, none showed a request after a carry)."""
+    seen: set[tuple[str, int]] = set()
+    for seed in range(200):
+        names = [s.behaviour for s in Scene.sample("sequence", seed).segments]
+        assert len(names) == SEQUENCE_LENGTH == len(set(names)) and set(names) <= set(BEHAVIOURS)
+        seen |= {(name, i) for i, name in enumerate(names)}
+    assert seen == {(name, i) for name in BEHAVIOURS for i in range(SEQUENCE_LENGTH)}
 
 
 def test_chain_is_exactly_the_given_behaviours_back_to_back() -> None:

@@ -5,7 +5,7 @@ dm_control's CMU humanoid. This package is the simulator's stable API, used by
 ``xbg sim generate``, the runtime's sim backend and ``xbg eval``:
 
 * ``Scene.sample(behaviour, seed, appearance="train"|"heldout")`` -> a frozen scene (one
-  behaviour of ``xbg.spec.behaviours.BEHAVIOURS``, or ``"sequence"``: 3-4 behaviours chained
+  behaviour of ``xbg.spec.behaviours.BEHAVIOURS``, or ``"sequence"``: 4 distinct behaviours chained
   in one episode for behaviour blending). ``EPISODE_S[behaviour]`` is the nominal episode
   length; ``scene.duration_s`` / ``scene.n_frames`` the actual one.
 * ``SimEnv(scene=None, *, image_size=224, render=True)``: ``reset(scene) -> SimObservation``,

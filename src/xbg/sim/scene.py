@@ -37,7 +37,8 @@ EPISODE_S: dict[str, float] = {
 }
 """Episode length per behaviour, seconds (a single-behaviour scene lasts exactly this long)."""
 
-SEQUENCE_POOL: tuple[str, ...] = ("handwave", "handshake", "walk", "idle", "passerby", "payload_reception")
+SEQUENCE_LENGTH = 4
+"""Behaviours in a ``"sequence"`` scene: distinct, drawn in random order from ``BEHAVIOURS``."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -108,9 +109,10 @@ class Scene:
         rng = np.random.default_rng([int(seed), 0x5CE7E])
         look = Appearance.sample(rng, appearance)
         if behaviour == "sequence":
-            names = [SEQUENCE_POOL[int(i)] for i in rng.choice(len(SEQUENCE_POOL) - 1, size=3, replace=False)]
-            if rng.random() < 0.5:
-                names.append("payload_reception")
+            # Any behaviour at any place, the payload ones included: with payload reception only
+            # last and no walk with payload, no demonstration showed a request after a carry, and
+            # a policy trained on them held the carry pose through a blending chain (observed).
+            names = [BEHAVIOURS[int(i)] for i in rng.choice(len(BEHAVIOURS), size=SEQUENCE_LENGTH, replace=False)]
         elif behaviour in BEHAVIOURS:
             names = [behaviour]
         else:
