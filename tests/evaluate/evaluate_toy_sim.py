@@ -32,6 +32,14 @@ class ToyOutcome:
     response_time_s: float | None
 
 
+@dataclass
+class ToySegmentOutcome(ToyOutcome):
+    start_s: float
+    cue_s: float
+    arms_from_rest_rad: float
+    walking_fraction: float = 0.0
+
+
 class ToySim:
     def __init__(self) -> None:
         self.env = "toy-env"
@@ -76,8 +84,10 @@ class ToySim:
         self.seeds.append(seed)
         return {"behaviour": "blend", "chain": list(behaviours), "seed": seed}
 
-    def score_segments(self) -> list[ToyOutcome]:
+    def score_segments(self) -> list[ToySegmentOutcome]:
         # A still arm counts as answering anything but handwave, so both outcomes occur.
         raised = self.raised_at is not None
-        return [ToyOutcome(ok, "success" if ok else "wrong_behaviour", None)
-                for ok in ((b == "handwave") == raised for b in self._chain)]  # fmt: skip
+        offset = float(np.abs(self.q - 0.1).max())  # the final pose stands for every cue
+        return [ToySegmentOutcome(ok, "success" if ok else "wrong_behaviour", None, start_s=i, cue_s=i + 0.5,
+                                  arms_from_rest_rad=offset)
+                for i, ok in enumerate((b == "handwave") == raised for b in self._chain)]  # fmt: skip

@@ -59,8 +59,17 @@ def test_always_wave_scores_on_wave_and_triggers_on_idle(sim: SimAdapter) -> Non
 
 
 def test_blending_chains_scenes_without_reset(sim: SimAdapter) -> None:
-    oracle = run_blending(sim, OraclePolicy(ICUB_SIM), n_interactions=2, seed=11, appearance="heldout")
-    frozen = run_blending(sim, FrozenPolicy(ICUB_SIM), n_interactions=2, seed=11, appearance="heldout")
-    assert [s["behaviour"] for s in oracle["sequence"]] == [s["behaviour"] for s in frozen["sequence"]]
-    assert oracle["completed"] == 2, oracle["sequence"]
-    assert frozen["completed"] == 0 and oracle["total"] == 2
+    """Walk then handshake in one scene. The oracle completes both, walks in the walk only and
+    meets the handshake with its arms at rest; a frozen robot completes neither; a robot that
+    waves from the first cue on never walks and meets the second request arm raised."""
+    runs = {p.name: run_blending(sim, p, n_interactions=2, seed=8, appearance="heldout")
+            for p in (OraclePolicy(ICUB_SIM), FrozenPolicy(ICUB_SIM), AlwaysWavePolicy(ICUB_SIM))}  # fmt: skip
+    assert runs["oracle"]["completed"] == 2 == runs["oracle"]["total"], runs["oracle"]["sequence"]
+    assert runs["frozen"]["completed"] == 0
+    oracle, waving = runs["oracle"]["sequence"], runs["always_wave"]["sequence"]
+    assert [s["behaviour"] for s in oracle] == ["walk", "handshake"] == [s["behaviour"] for s in waving]
+    assert oracle[0]["start_s"] == 0.0 < oracle[0]["cue_s"] < oracle[1]["start_s"] < oracle[1]["cue_s"]
+    assert oracle[0]["walking_fraction"] > 0.2 and oracle[1]["walking_fraction"] == 0.0
+    assert oracle[1]["arms_from_rest_rad"] < 0.2
+    assert [s["walking_fraction"] for s in waving] == [0.0, 0.0]
+    assert waving[0]["arms_from_rest_rad"] < 0.05 < 0.5 < waving[1]["arms_from_rest_rad"], waving

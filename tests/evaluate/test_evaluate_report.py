@@ -51,7 +51,9 @@ def test_report_json_contents(trials: list[TrialResult]) -> None:
 
 
 def test_report_writes_and_renders(tmp_path: Path, trials: list[TrialResult]) -> None:
-    blending = {"completed": 2, "total": 3, "fraction": 2 / 3, "wilson95": [0.2, 0.9], "sequence": []}
+    row = {"behaviour": "walk", "success": False, "reason": "no_response", "response_time_s": None,
+           "start_s": 0.0, "cue_s": 4.25, "arms_from_rest_rad": 0.853, "walking_fraction": 0.0}
+    blending = {"completed": 2, "total": 3, "fraction": 2 / 3, "wilson95": [0.2, 0.9], "sequence": [row]}
     ablation = {"behaviours": ["handwave", "handshake"],
                 "rows": [{"label": "RGB-D (measured)", "rates": {"handwave": 1.0, "handshake": 0.5}},
                          {"label": "RGB-D (paper)", "rates": {"handwave": 1.0, "handshake": 0.6}}]}  # fmt: skip
@@ -65,6 +67,7 @@ def test_report_writes_and_renders(tmp_path: Path, trials: list[TrialResult]) ->
     # One success and one failure strip for handwave, one failure strip for passerby.
     assert page.count('src="data:image/png;base64,') == 3
     assert "2 of 3 chained interactions" in page and "RGB-D (paper)" in page
+    assert "<td>walk</td><td>no_response</td><td>4.2</td><td>0.85</td><td>0 %</td>" in page
     # Offline: nothing is fetched from anywhere.
     assert not re.search(r'(src|href)="(https?:)?//', page)
     assert not list(tmp_path.glob(".*.tmp"))

@@ -18,12 +18,21 @@ from xbg.spec.behaviours import INTERACTIVE
 from xbg.spec.timing import TIMING
 
 
+class SegmentOutcome(Outcome, Protocol):
+    """One interaction's outcome and the robot's state when it was asked (see ``SimAdapter``)."""
+
+    start_s: float
+    cue_s: float
+    arms_from_rest_rad: float
+    walking_fraction: float
+
+
 class BlendingSimulation(Simulation, Protocol):
     def blend_scene(self, behaviours: Sequence[str], seed: int, appearance: str) -> Any:
         """One scene in which the human performs ``behaviours`` one after another."""
         ...
 
-    def score_segments(self) -> list[Outcome]:
+    def score_segments(self) -> list[SegmentOutcome]:
         """One outcome per interaction of the blended scene run since the last reset."""
         ...
 
@@ -35,7 +44,12 @@ def blending_sequence(n_interactions: int, seed: int) -> list[str]:
 
 
 def run_blending(sim: Any, policy: Policy, *, n_interactions: int, seed: int, appearance: str) -> dict[str, Any]:
-    """Run one chained scene; ``{"completed", "total", "fraction", "wilson95", "sequence", "seed"}``."""
+    """Run one chained scene; ``{"completed", "total", "fraction", "wilson95", "sequence", "seed"}``.
+
+    ``sequence`` has one row per interaction: its outcome, and the robot's state when asked
+    (``arms_from_rest_rad`` at the cue, ``walking_fraction`` over the segment), which show a
+    pose or a walk carried over from the interaction before.
+    """
     if not hasattr(sim, "blend_scene"):
         raise NotImplementedError(f"{type(sim).__name__} cannot build a chained (blending) scene")
     sequence = blending_sequence(n_interactions, seed)
@@ -54,7 +68,9 @@ def run_blending(sim: Any, policy: Policy, *, n_interactions: int, seed: int, ap
         "seed": seed,
         "policy": policy.name,
         "sequence": [
-            {"behaviour": b, "success": bool(o.success), "reason": str(o.reason), "response_time_s": o.response_time_s}
+            {"behaviour": b, "success": bool(o.success), "reason": str(o.reason), "response_time_s": o.response_time_s,
+             "start_s": o.start_s, "cue_s": o.cue_s, "arms_from_rest_rad": o.arms_from_rest_rad,
+             "walking_fraction": o.walking_fraction}
             for b, o in zip(sequence, outcomes, strict=True)
         ],
     }

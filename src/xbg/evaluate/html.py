@@ -127,6 +127,17 @@ def _ablation_table(ablation: dict[str, Any]) -> str:
     return "<table>" + "".join(rows) + "</table>"
 
 
+def _blending_rows(sequence: Sequence[dict[str, Any]]) -> str:
+    head = ("<tr><th>#</th><th>behaviour</th><th>outcome</th><th>cue (s)</th>"
+            "<th>arms from rest at cue (rad)</th><th>walking (% of segment)</th></tr>")  # fmt: skip
+    rows = [
+        f"<tr><td>{i}</td><td>{_e(s['behaviour'])}</td><td>{_e(s['reason'])}</td><td>{s['cue_s']:.1f}</td>"
+        f"<td>{s['arms_from_rest_rad']:.2f}</td><td>{_pct(s['walking_fraction'])}</td></tr>"
+        for i, s in enumerate(sequence)
+    ]
+    return "<table>" + head + "".join(rows) + "</table>"
+
+
 def render_html(report: dict[str, Any], trials: Sequence[TrialResult]) -> str:
     """The whole page as one string."""
     ft = report["false_trigger_rate"]
@@ -142,11 +153,12 @@ def render_html(report: dict[str, Any], trials: Sequence[TrialResult]) -> str:
         _behaviour_table(report["behaviours"]),
     ]
     if blending:
-        sections.append(
+        sections += [
             f"<h2>Behaviour blending</h2><p>{blending['completed']} of {blending['total']} chained interactions "
             f"completed ({_pct(blending['fraction'])}), Wilson 95 % [{_pct(blending['wilson95'][0])}, "
-            f"{_pct(blending['wilson95'][1])}].</p>"
-        )
+            f"{_pct(blending['wilson95'][1])}].</p>",
+            _blending_rows(blending["sequence"]),
+        ]
     if report.get("ablation"):
         sections += ["<h2>Ablation (the paper's Table I layout)</h2>", _ablation_table(report["ablation"])]
     if report.get("selection"):

@@ -28,6 +28,21 @@ class TrialOutcome:
     response_time_s: float | None
 
 
+@dataclass(frozen=True, kw_only=True)
+class SegmentOutcome(TrialOutcome):
+    """One interaction of a chained scene, with what the robot was doing when it was asked.
+
+    ``arms_from_rest_rad`` is the largest |arm joint - rest| at the cue (a pose held over
+    from the interaction before shows here); ``walking_fraction`` the share of the segment's
+    frames with a non-zero walking goal.
+    """
+
+    start_s: float
+    cue_s: float
+    arms_from_rest_rad: float
+    walking_fraction: float
+
+
 def _outcome(sim_outcome: Any) -> TrialOutcome:
     reason = SUCCESS if sim_outcome.reason == "ok" else str(sim_outcome.reason)
     return TrialOutcome(success=bool(sim_outcome.success), reason=reason, response_time_s=sim_outcome.response_time_s)
@@ -78,12 +93,25 @@ class SimAdapter:
 
         return Scene.chain(behaviours, seed, appearance)  # type: ignore[arg-type]
 
-    def score_segments(self) -> list[TrialOutcome]:
+    def score_segments(self) -> list[SegmentOutcome]:
         """One outcome per segment (interaction) of the scene run since the last reset."""
+        from xbg.sim.env import rest_pose_rad
         from xbg.sim.predicates import score
 
-        outcome = score(self._scene, self._env.trial_log())
-        return [_outcome(o) for o in (outcome.segments or (outcome,))]
+        log = self._env.trial_log()
+        outcome = score(self._scene, log)
+        arms = [i for i, name in enumerate(self.spec.joint_names) if name.startswith(("l_", "r_"))]
+        rest = rest_pose_rad(self.spec)[arms]
+        results = []
+        for seg, o in zip(self._scene.segments, outcome.segments or (outcome,), strict=True):
+            cue = int(np.argmin(np.abs(log.time_s - seg.cue_s)))
+            walking = np.abs(log.walk_goal[log.window(seg.start_s, seg.end_s)]).max(axis=1) > 0.0
+            results.append(SegmentOutcome(
+                **vars(_outcome(o)), start_s=float(seg.start_s), cue_s=float(seg.cue_s),
+                arms_from_rest_rad=float(np.abs(log.joint_pos_rad[cue, arms] - rest).max()),
+                walking_fraction=float(walking.mean()),
+            ))  # fmt: skip
+        return results
 
     def close(self) -> None:
         self._env.close()
