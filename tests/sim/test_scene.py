@@ -45,15 +45,18 @@ def test_sequence_chains_segments_back_to_back() -> None:
     assert scene.segment_at(scene.segments[1].start_s + 0.01) is scene.segments[1]
 
 
-def test_sequence_places_every_behaviour_anywhere() -> None:
-    """Chained demonstrations show each behaviour, the payload ones included, before another
-    request (with payload reception only last, none showed a request after a carry)."""
+def test_sequence_places_every_behaviour_anywhere_but_walk_with_payload_last() -> None:
+    """Chained demonstrations show each behaviour, payload reception included, before another
+    request (with it only last, none showed a request after a carry). Walk with payload has
+    no take-back, so anything after it would drop the box: it comes only last."""
     seen: set[tuple[str, int]] = set()
     for seed in range(200):
         names = [s.behaviour for s in Scene.sample("sequence", seed).segments]
         assert len(names) == SEQUENCE_LENGTH == len(set(names)) and set(names) <= set(BEHAVIOURS)
         seen |= {(name, i) for i, name in enumerate(names)}
-    assert seen == {(name, i) for name in BEHAVIOURS for i in range(SEQUENCE_LENGTH)}
+    others = [name for name in BEHAVIOURS if name != "walk_with_payload"]
+    expected = {(name, i) for name in others for i in range(SEQUENCE_LENGTH)} | {("walk_with_payload", SEQUENCE_LENGTH - 1)}
+    assert seen == expected
 
 
 def test_chain_is_exactly_the_given_behaviours_back_to_back() -> None:

@@ -109,10 +109,13 @@ class Scene:
         rng = np.random.default_rng([int(seed), 0x5CE7E])
         look = Appearance.sample(rng, appearance)
         if behaviour == "sequence":
-            # Any behaviour at any place, the payload ones included: with payload reception only
-            # last and no walk with payload, no demonstration showed a request after a carry, and
-            # a policy trained on them held the carry pose through a blending chain (observed).
+            # Any behaviour at any place, payload reception included: with it only last, no
+            # demonstration showed a request after a carry, and a policy trained on them held
+            # the carry pose through a blending chain (observed). Walk with payload has no
+            # take-back, so the box falls when the next behaviour lowers the arms: it goes
+            # last, or the demonstrations teach dropping the box (observed, 4 of 6 scenes).
             names = [BEHAVIOURS[int(i)] for i in rng.choice(len(BEHAVIOURS), size=SEQUENCE_LENGTH, replace=False)]
+            names.sort(key=lambda name: name == "walk_with_payload")  # stable: the rest keep their order
         elif behaviour in BEHAVIOURS:
             names = [behaviour]
         else:
