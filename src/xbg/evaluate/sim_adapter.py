@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from xbg.evaluate.offline import target_groups
 from xbg.evaluate.policy import Command
 from xbg.evaluate.trial import SUCCESS
 from xbg.spec.robot import RobotSpec
@@ -100,7 +101,7 @@ class SimAdapter:
 
         log = self._env.trial_log()
         outcome = score(self._scene, log)
-        arms = [i for i, name in enumerate(self.spec.joint_names) if name.startswith(("l_", "r_"))]
+        arms = target_groups(self.spec)["arms"]  # joint indices: the target starts with the joints
         rest = rest_pose_rad(self.spec)[arms]
         results = []
         for seg, o in zip(self._scene.segments, outcome.segments or (outcome,), strict=True):
