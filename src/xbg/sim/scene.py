@@ -113,7 +113,7 @@ class Scene:
             # demonstration showed a request after a carry, and a policy trained on them held
             # the carry pose through a blending chain (observed). Walk with payload has no
             # take-back, so the box falls when the next behaviour lowers the arms: it goes
-            # last, or the demonstrations teach dropping the box (observed, 4 of 6 scenes).
+            # last, or the demonstrations teach dropping the box (observed, 3 of 6 scenes).
             names = [BEHAVIOURS[int(i)] for i in rng.choice(len(BEHAVIOURS), size=SEQUENCE_LENGTH, replace=False)]
             names.sort(key=lambda name: name == "walk_with_payload")  # stable: the rest keep their order
         elif behaviour in BEHAVIOURS:
