@@ -1,5 +1,5 @@
-"""The one-command demo end to end at toy size: 2 idle episodes + 1 chained scene -> two
-networks of 2 short epochs, each averaged -> 1 trial of their ensemble.
+"""The one-command demo end to end at toy size: 2 idle episodes -> two networks of 2 short
+epochs, each averaged -> 1 trial of their ensemble.
 
 Idle scenes (9 s, the shortest) and 32 px images keep it fast; what is checked is that
 every stage runs and hands its product to the next. The demonstrations are generated once
@@ -16,10 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from xbg.demo import PAPER_COMMANDS, DemoConfig, generate_stage, run_demo
+from xbg.demo import PAPER_COMMANDS, DemoConfig, generate_configs, generate_stage, run_demo
 
 TINY = DemoConfig(
-    train_behaviours=("idle",), episodes_per_behaviour=2, sequence_episodes=1, image_size=32, epochs=2, batch_size=64, average_last_epochs=2, ensemble=2,
+    train_behaviours=("idle",), episodes_per_behaviour=2, image_size=32, epochs=2, batch_size=64, average_last_epochs=2, ensemble=2,
     model_overrides={"hidden": 16, "depth_channels": (4, 4, 4, 4, 4, 4, 8)},
     eval_behaviours=("idle",), trials=1, workers=1, progress=False,
 )  # fmt: skip
@@ -53,7 +53,17 @@ def test_demo_runs_end_to_end(tmp_path: Path, tiny_dataset: Path) -> None:
     assert seeds == [TINY.seed, TINY.seed + 1]
     assert (tmp_path / "eval" / "eval_report.html").read_text().startswith("<!DOCTYPE html>")
     episodes = sorted(p.name for p in (tmp_path / "dataset" / "episodes").iterdir())
-    assert episodes == ["sim-idle-00000", "sim-idle-00001", "sim-sequence-00000"]
+    assert episodes == ["sim-idle-00000", "sim-idle-00001"]
+
+
+def test_chained_scenes_are_generated_after_the_single_ones_with_the_same_seed(tmp_path: Path) -> None:
+    # Generating a chained scene (~60 s of footage) would triple this module's time; the
+    # simulator's tests generate and score them (tests/sim/test_expert.py, test_generate.py).
+    single, chained = generate_configs(tmp_path, replace(TINY, sequence_episodes=3))
+    assert single.scene == "single" and single.behaviours == ("idle",) and single.episodes == 2
+    assert chained == replace(single, scene="sequence", episodes=3)
+    assert single.out == tmp_path / "dataset" and single.appearance == "train" and single.seed == TINY.seed
+    assert generate_configs(tmp_path, TINY) == [single]
 
 
 @pytest.mark.gl

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 from xbg.spec.behaviours import BEHAVIOURS
 
 if TYPE_CHECKING:
+    from xbg.sim.generate import GenerateConfig
     from xbg.train.config import TrainConfig
 
 PAPER_COMMANDS = """\
@@ -108,19 +109,26 @@ def _stage(name: str, times: dict[str, float], t0: float) -> None:
     print(f"[demo] {name} done in {times[name]:.0f} s", flush=True)
 
 
-def generate_stage(out: Path, config: DemoConfig) -> Path:
-    from xbg.sim.generate import GenerateConfig, generate
+def generate_configs(out: Path, config: DemoConfig) -> list[GenerateConfig]:
+    """What ``generate_stage`` writes into ``out/dataset``: the single-behaviour scenes, then
+    the chained ones (if any), same seed, ``train`` appearance pool."""
+    from xbg.sim.generate import GenerateConfig
 
-    dataset = out / "dataset"
     single = GenerateConfig(
-        out=dataset, behaviours=config.train_behaviours, episodes=config.episodes_per_behaviour,
+        out=out / "dataset", behaviours=config.train_behaviours, episodes=config.episodes_per_behaviour,
         seed=config.seed, workers=config.workers, image_size=config.image_size, appearance="train",
         progress=config.progress,
     )  # fmt: skip
-    generate(single)
-    if config.sequence_episodes:
-        generate(replace(single, episodes=config.sequence_episodes, scene="sequence"))
-    return dataset
+    chained = [replace(single, episodes=config.sequence_episodes, scene="sequence")] if config.sequence_episodes else []
+    return [single, *chained]
+
+
+def generate_stage(out: Path, config: DemoConfig) -> Path:
+    from xbg.sim.generate import generate
+
+    for stage in generate_configs(out, config):
+        generate(stage)
+    return out / "dataset"
 
 
 def train_config(dataset: Path, out: Path, config: DemoConfig, *, member: int = 0) -> TrainConfig:

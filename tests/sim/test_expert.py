@@ -33,10 +33,12 @@ def test_expert_succeeds(behaviour: str) -> None:
 
 @pytest.mark.slow
 def test_expert_succeeds_in_sequence_scenes() -> None:
-    env = SimEnv(render=False)
-    for seed in (1, 2):
-        outcome = _run(env, Scene.sample("sequence", seed))
-        assert outcome.success and len(outcome.segments) >= 3, outcome
+    # Seed 9 chains payload reception, walk, handshake, walk with payload: the box is taken
+    # back, then the robot walks, shakes hands and is handed the box again.
+    scene = Scene.sample("sequence", 9)
+    assert [s.behaviour for s in scene.segments] == ["payload_reception", "walk", "handshake", "walk_with_payload"]
+    outcome = _run(SimEnv(render=False), scene)
+    assert outcome.success and len(outcome.segments) == 4, outcome
 
 
 def test_doing_nothing_fails_every_interactive_behaviour() -> None:

@@ -53,6 +53,13 @@ def test_jobs_are_seeded_per_behaviour_and_index() -> None:
         GenerateConfig(out="x", behaviours=("dance",))
 
 
+def test_sequence_jobs_are_chained_scenes_of_their_own() -> None:
+    chained = jobs(GenerateConfig(out="x", scene="sequence", episodes=2, seed=7))
+    assert [(j.episode_id, j.behaviour) for j in chained] == [("sim-sequence-00000", "sequence"), ("sim-sequence-00001", "sequence")]
+    single = jobs(GenerateConfig(out="x", episodes=2, seed=7))
+    assert len({j.scene_seed for j in chained + single}) == len(chained + single)
+
+
 def test_takeover_jobs_are_scenes_of_their_own() -> None:
     demos = jobs(GenerateConfig(out="x", behaviours=("handwave",), episodes=3, seed=7))
     takeovers = jobs(GenerateConfig(out="x", behaviours=("handwave",), episodes=3, seed=7, takeover_policy=object))

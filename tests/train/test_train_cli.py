@@ -54,3 +54,14 @@ def test_augment_preview_writes_a_grid(dataset: Path, tmp_path: Path) -> None:
     assert main(["augment-preview", str(dataset), str(out), "--frames", "3", "--rows", "2"]) == 0
     grid = np.asarray(Image.open(out))
     assert grid.shape == (3 * 64, 3 * 64, 3) and grid.dtype == np.uint8
+
+
+def test_keep_failed_demos_flag_reaches_the_config() -> None:
+    from xbg.cli.main import build_parser
+    from xbg.cli.train import overrides_from_args
+    from xbg.train.config import load_config
+
+    parser = build_parser()
+    assert load_config(None, overrides_from_args(parser.parse_args(["train"]))).skip_failed_demos is True
+    kept = load_config(None, overrides_from_args(parser.parse_args(["train", "--keep-failed-demos"])))
+    assert kept.skip_failed_demos is False

@@ -51,6 +51,16 @@ def test_epochs_write_evaluable_checkpoints_and_metrics(dataset: Path, tmp_path:
     assert (run / "epoch_0").is_dir() and any((run / "tensorboard").iterdir())
 
 
+def test_failed_demonstrations_are_left_out_and_listed(tmp_path: Path) -> None:
+    data = make_dataset(tmp_path / "ds", n_episodes=4, failed=(2,))
+    for name, skip, expected in (("skip", True, ["ep0", "ep1", "ep3"]), ("keep", False, ["ep0", "ep1", "ep2", "ep3"])):
+        run = train(tiny_config(data, tmp_path / name, skip_failed_demos=skip))
+        info = load_checkpoint(run / "epoch_0").info
+        assert sorted(info["train_episodes"] + info["val_episodes"]) == expected
+        left_out = json.loads((run / "config.json").read_text())["resolved"]["failed_demos_left_out"]
+        assert left_out == info["summary"]["failed_demos_left_out"] == (["ep2"] if skip else [])
+
+
 @pytest.mark.parametrize(("augment", "batch_size", "group", "schedule"),
                          [(False, 24, 1, "constant"), (True, 6, 1, "constant"), (False, 24, 4, "cosine")])
 def test_resume_after_2_steps_equals_4_uninterrupted(

@@ -12,10 +12,11 @@ from xbg.dataset.schema import OPERATOR_FIELD
 from xbg.dataset.stats import state_array
 from xbg.spec import ERGOCUB
 from xbg.spec.errors import DataError
-from xbg.windows.dataset import WindowConfig, WindowDataset, image_bytes, read_frames, split_episodes
+from xbg.windows.dataset import WindowConfig, WindowDataset, failed_demonstrations, image_bytes, read_frames, split_episodes
 
 
-def _episode(root: Path, name: str, n: int, behaviour: str, gap_at: int | None = None, operator_from: int | None = None) -> None:
+def _episode(root: Path, name: str, n: int, behaviour: str, gap_at: int | None = None, operator_from: int | None = None,
+             meta: dict[str, object] | None = None) -> None:
     k = np.arange(n)
     rgb = np.zeros((n, 8, 8, 3), np.uint8)
     rgb[..., 0] = (k % 256)[:, None, None]
@@ -23,7 +24,7 @@ def _episode(root: Path, name: str, n: int, behaviour: str, gap_at: int | None =
     seg = np.zeros(n, np.int32) if gap_at is None else (k >= gap_at).astype(np.int32)
     takeover = {} if operator_from is None else {OPERATOR_FIELD.name: k >= operator_from}
     extra = {OPERATOR_FIELD.name: OPERATOR_FIELD} if takeover else None
-    with EpisodeWriter(root, name, spec=ERGOCUB, meta={"behaviour": behaviour}, extra_fields=extra) as w:
+    with EpisodeWriter(root, name, spec=ERGOCUB, meta={"behaviour": behaviour, **(meta or {})}, extra_fields=extra) as w:
         w.append_many({**takeover,
             "timestamp_s": k / 30.0, "rgb": rgb,
             "depth_mm": np.broadcast_to((k * 50 % 6000).astype(np.uint16)[:, None, None], (n, 8, 8)).copy(),
@@ -110,6 +111,21 @@ def test_split_is_by_episode_stratified_and_deterministic(dataset: Dataset) -> N
     assert {labels[e] for e in val} == {"walk", "handwave"} == {labels[e] for e in train}
     assert split_episodes(dataset, val_fraction=0.5, seed=3) == (train, val)
     assert split_episodes(dataset, val_fraction=0.0, seed=3) == (["a", "b", "c", "d"], [])
+
+
+def test_failed_demonstrations_are_listed_and_split_leaves_them_out(tmp_path: Path) -> None:
+    create_dataset(tmp_path, ERGOCUB, image_size=8)
+    failed = {"expert": {"success": False, "reason": "dropped_payload"}}
+    _episode(tmp_path, "ok", 90, "walk", meta={"expert": {"success": True}})
+    _episode(tmp_path, "miss", 90, "walk", meta=failed)
+    _episode(tmp_path, "takeover_miss", 90, "walk", meta={**failed, "takeover": {"frame": 40}})
+    _episode(tmp_path, "robot_log", 90, "walk")  # no expert record: a real log is kept
+    dataset = Dataset(tmp_path)
+    assert failed_demonstrations(dataset) == ["miss"]
+    train, val = split_episodes(dataset, val_fraction=0.3, seed=0, exclude=["miss"])
+    assert sorted(train + val) == ["ok", "robot_log", "takeover_miss"]
+    with pytest.raises(DataError, match="no episodes left after excluding 4"):
+        split_episodes(dataset, val_fraction=0.3, seed=0, exclude=["ok", "miss", "takeover_miss", "robot_log"])
 
 
 def test_in_memory_items_equal_streamed_items(dataset: Dataset) -> None:

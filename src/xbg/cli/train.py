@@ -26,6 +26,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--loss", help="mse (the paper) or l1 per output value")
     p.add_argument("--seed", type=int)
     p.add_argument("--val-fraction", type=float)
+    p.add_argument("--keep-failed-demos", action="store_true",
+                   help="also train on demonstrations the simulator scored as failed (left out by default)")
     p.add_argument("--average-last-epochs", type=int, metavar="K",
                    help="also write RUN/average, the mean of the last K epochs' weights (0 = off)")
     p.add_argument("--max-steps", type=int, help="stop after this many optimiser steps (state saved in RUN/last)")
@@ -72,6 +74,8 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
         out["augment"] = {"enabled": args.augment != "off", **({"per": args.augment} if args.augment != "off" else {})}
     if args.no_feature_cache:
         out["feature_cache"] = "off"
+    if args.keep_failed_demos:
+        out["skip_failed_demos"] = False
     if args.no_progress:
         out["progress"] = False
     return out

@@ -33,6 +33,10 @@ class TrainConfig:
             (``xbg.train.schedule``).
         loss: "mse" (the paper) or "l1" per output value (``xbg.train.keyframes.weighted_loss``).
         val_fraction: share of episodes held out for validation (split by episode).
+        skip_failed_demos: leave out the episodes whose metadata records a failed
+            demonstration (``xbg.windows.dataset.failed_demonstrations``: the simulator's
+            scripted operator missed its own predicates), so the network is not taught the
+            miss; the ids left out are listed in ``config.json`` and the checkpoint.
         seed: seeds the split, the model init, the sampler, dropout and augmentation.
         precision: "auto" = bf16 autocast where the device supports it, else fp32.
         channels_last: NHWC convolutions.
@@ -79,6 +83,7 @@ class TrainConfig:
     lr_schedule: Literal["constant", "cosine"] = "constant"
     loss: Literal["mse", "l1"] = "mse"
     val_fraction: float = 0.2
+    skip_failed_demos: bool = True
     seed: int = 0
     precision: Literal["auto", "fp32", "bf16"] = "auto"
     channels_last: bool = True

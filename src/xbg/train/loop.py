@@ -41,7 +41,7 @@ from xbg.train.metrics import MetricsLog
 from xbg.train.schedule import scheduled_lr
 from xbg.train.state import Position, TrainState, load_train_state, restore_rng, save_train_state
 from xbg.train.validate import validate
-from xbg.windows.dataset import DistinctBatches, WindowDataset, image_bytes, split_episodes
+from xbg.windows.dataset import DistinctBatches, WindowDataset, failed_demonstrations, image_bytes, split_episodes
 from xbg.windows.index import grouped_order
 
 # Settings that may change between a run and its resumption without changing the result.
@@ -134,7 +134,10 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     # --- data: split by episode, statistics from the training episodes only ----------------
     dataset = Dataset(Path(config.dataset))
     spec = dataset.spec
-    train_ids, val_ids = split_episodes(dataset, val_fraction=config.val_fraction, seed=config.seed)
+    skipped = failed_demonstrations(dataset) if config.skip_failed_demos else []
+    if skipped and rank == 0:
+        print(f"[train] left out {len(skipped)} failed demonstration(s): {', '.join(skipped)}", flush=True)
+    train_ids, val_ids = split_episodes(dataset, val_fraction=config.val_fraction, seed=config.seed, exclude=skipped)
     stats = compute_stats([dataset.episode(e) for e in train_ids], spec)
     in_memory = image_bytes(dataset, train_ids + val_ids) <= config.in_memory_gb * 1e9
     train_set = WindowDataset(dataset, train_ids, stats, config.window, in_memory=in_memory)
@@ -189,6 +192,7 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
         "feature_cache": cache is not None,
         "images_in_memory": in_memory,
         "world_size": world,
+        "failed_demos_left_out": skipped,
     }
     if rank == 0:
         import yaml

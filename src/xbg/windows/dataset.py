@@ -203,19 +203,35 @@ class DistinctBatches(TorchDataset[dict[str, torch.Tensor]]):
         return self.windows.distinct_batch(self.order[b * self.batch_size : (b + 1) * self.batch_size])
 
 
-def split_episodes(dataset: Dataset, *, val_fraction: float, seed: int) -> tuple[list[str], list[str]]:
+def failed_demonstrations(dataset: Dataset) -> list[str]:
+    """Ids of episodes whose metadata records a failed demonstration, sorted.
+
+    The simulator writes ``meta["expert"]["success"]`` (its predicates scored the scripted
+    operator); episodes without that record (robot logs) are never listed, nor are takeover
+    episodes (``meta["takeover"]``), whose outcome also counts the policy's part before the
+    operator took over, and whose recoveries are what they are for.
+    """
+    return sorted(ep.episode_id for ep in dataset.episodes
+                  if ep.meta.get("expert", {}).get("success") is False and "takeover" not in ep.meta)  # fmt: skip
+
+
+def split_episodes(dataset: Dataset, *, val_fraction: float, seed: int,
+                   exclude: Sequence[str] = ()) -> tuple[list[str], list[str]]:  # fmt: skip
     """Deterministic train/validation split **by episode** (never by window).
 
     Stratified by behaviour label where labels exist, so each behaviour with >= 2 episodes
     keeps at least one in training and, when ``val_fraction > 0``, one in validation.
+    Episodes in ``exclude`` are in neither list.
     """
     if not 0.0 <= val_fraction < 1.0:
         raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
     by_label: dict[str, list[str]] = {}
     for ep in dataset.episodes:
-        by_label.setdefault(str(ep.meta.get("behaviour", "unknown")), []).append(ep.episode_id)
+        if ep.episode_id not in exclude:
+            by_label.setdefault(str(ep.meta.get("behaviour", "unknown")), []).append(ep.episode_id)
     if not by_label:
-        raise DataError("dataset has no episodes", source=str(dataset.root))
+        raise DataError("dataset has no episodes" + (f" left after excluding {len(exclude)}" if exclude else ""),
+                        source=str(dataset.root))  # fmt: skip
     rng = np.random.default_rng(seed)
     train, val = [], []
     for label in sorted(by_label):
