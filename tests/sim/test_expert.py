@@ -33,10 +33,10 @@ def test_expert_succeeds(behaviour: str) -> None:
 
 @pytest.mark.slow
 def test_expert_succeeds_in_sequence_scenes() -> None:
-    # Seed 9 chains payload reception, walk, handshake, walk with payload: the box is taken
-    # back, then the robot walks, shakes hands and is handed the box again.
+    # Seed 9 chains payload reception, walk with payload, walk, handshake: the box is taken
+    # back, handed over again, carried and taken back again, then the robot walks and shakes hands.
     scene = Scene.sample("sequence", 9)
-    assert [s.behaviour for s in scene.segments] == ["payload_reception", "walk", "handshake", "walk_with_payload"]
+    assert [s.behaviour for s in scene.segments] == ["payload_reception", "walk_with_payload", "walk", "handshake"]
     outcome = _run(SimEnv(render=False), scene)
     assert outcome.success and len(outcome.segments) == 4, outcome
 

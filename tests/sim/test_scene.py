@@ -45,18 +45,25 @@ def test_sequence_chains_segments_back_to_back() -> None:
     assert scene.segment_at(scene.segments[1].start_s + 0.01) is scene.segments[1]
 
 
-def test_sequence_places_every_behaviour_anywhere_but_walk_with_payload_last() -> None:
-    """Chained demonstrations show each behaviour, payload reception included, before another
-    request (with it only last, none showed a request after a carry). Walk with payload has
-    no take-back, so anything after it would drop the box: it comes only last."""
+def test_sequence_places_every_behaviour_anywhere() -> None:
+    """Chained demonstrations show each behaviour, the payload ones included, before another
+    request (with payload reception only last, none showed a request after a carry)."""
     seen: set[tuple[str, int]] = set()
     for seed in range(200):
         names = [s.behaviour for s in Scene.sample("sequence", seed).segments]
         assert len(names) == SEQUENCE_LENGTH == len(set(names)) and set(names) <= set(BEHAVIOURS)
         seen |= {(name, i) for i, name in enumerate(names)}
-    others = [name for name in BEHAVIOURS if name != "walk_with_payload"]
-    expected = {(name, i) for name in others for i in range(SEQUENCE_LENGTH)} | {("walk_with_payload", SEQUENCE_LENGTH - 1)}
-    assert seen == expected
+    assert seen == {(name, i) for name in BEHAVIOURS for i in range(SEQUENCE_LENGTH)}
+
+
+def test_a_walk_with_payload_followed_by_more_ends_with_the_box_taken_back() -> None:
+    # Without a take-back the box fell when the next behaviour lowered the arms.
+    middle, last = Scene.chain(["walk_with_payload", "handshake", "walk_with_payload"], 4).segments[::2]
+    walk_end_s = middle.walk_start_s + 0.8 + middle.walk_s
+    assert walk_end_s < middle.return_s < middle.takeback_s < middle.end_s - 4.0
+    assert last.return_s == last.takeback_s == 0.0
+    single = Scene.sample("walk_with_payload", 4).segments[0]  # single scenes are as before
+    assert single.return_s == single.takeback_s == 0.0
 
 
 def test_chain_is_exactly_the_given_behaviours_back_to_back() -> None:

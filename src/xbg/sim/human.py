@@ -27,6 +27,7 @@ SHAKE_POINT_ROBOT_M = (0.29, -0.05, 0.86)
 """Where the human offers its right hand, in the robot frame (x forward, y left, z up)."""
 OFFER_POINT_ROBOT_M = (0.25, 0.0, 0.82)
 """Where the human holds the payload centre before releasing it, robot frame."""
+RETURN_STAND_M = 0.6  # where the person stops in front of the robot to take the box back
 
 
 def _arm_joints(side: str) -> list[str]:
@@ -101,6 +102,8 @@ class HumanPuppet:
         self.box_held = False
         self.grip_target = np.zeros(3)
         self.takeback_from: np.ndarray | None = None
+        self.return_from: np.ndarray | None = None  # where a walk with payload's return began
+        self.return_to = np.zeros(2)
         data.qpos[self.human_qpos] = self.model.qpos0[self.human_qpos]
         self._pose_root(data, walking=False)
         # Rest posture: arms hanging, solved once from the T-pose, then the IK's preferred pose.
@@ -180,6 +183,7 @@ class HumanPuppet:
         self.seg_from = self.xy.copy()
         self.takeback_from = None
         self.walk_started = False
+        self.return_from = None
         if seg.start_s > 0.0:
             if seg.uses_payload and not self.box_held:
                 self._grab_box(data, self._carry_point())  # the box appears in the hands (documented)
@@ -210,6 +214,8 @@ class HumanPuppet:
                 self.heading = _wrap(away)
                 self.xy = self.xy + ramp * seg.walk_speed_m_s * FRAME_DT_S * np.array([np.cos(away), np.sin(away)])
                 walking = True
+            elif seg.return_s > 0 and t >= seg.return_s:
+                walking = self._return_to_robot(seg, t, robot_pose)
             else:
                 face = self._face_robot(robot_pose)
                 self.heading = _wrap(away + min_jerk((e - total) / 1.0) * _wrap(face - away))
@@ -229,6 +235,18 @@ class HumanPuppet:
         step_m = float(np.linalg.norm(self.xy - prev))
         self.gait_phase += 2 * np.pi * step_m / (1.1 * self.scale)  # one stride = 1.1 m
         return walking or step_m > 0.004
+
+    def _return_to_robot(self, seg: Segment, t: float, robot_pose: np.ndarray) -> bool:
+        """Walk back up to the robot (to where a payload is handed over), facing it; returns
+        whether still walking. Paced to arrive within 3 s (0.8 m/s, at least 1 s)."""
+        if self.return_from is None:
+            self.return_from = self.xy.copy()
+            self.return_to = robot_to_world(robot_pose, (RETURN_STAND_M, 0.0, 0.0))[:2]
+        travel = self.return_to - self.return_from
+        u = (t - seg.return_s) / float(np.clip(np.linalg.norm(travel) / 0.8, 1.0, 3.0))
+        self.xy = self.return_from + min_jerk(u) * travel
+        self.heading = _wrap(self.heading + 0.2 * _wrap(self._face_robot(robot_pose) - self.heading))
+        return u < 1.0
 
     def _pose_root(self, data: mujoco.MjData, *, walking: bool) -> None:
         s = self.scale

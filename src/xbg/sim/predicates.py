@@ -14,7 +14,8 @@ taken in an ``idle`` or ``passerby`` scene is a ``false_trigger``.
   robot's arms from 0.5 s after the release until the human takes it back, never on the floor.
 * walk: the robot starts walking within 3 s of the person walking away, then keeps the
   person at 0.8-2.5 m and within 30 deg of its heading until the person stops.
-* walk_with_payload: reception, then walk, with the box on the arms throughout.
+* walk_with_payload: reception, then walk, with the box on the arms throughout (until the
+  person takes it back, in a chain).
 """
 
 from __future__ import annotations
@@ -190,7 +191,7 @@ def score_walk(seg: Segment, log: TrialLog) -> Outcome:
 def score_walk_with_payload(seg: Segment, log: TrialLog) -> Outcome:
     if np.any(walking(log) & log.window(seg.start_s, seg.walk_start_s)):
         return _fail("false_trigger")
-    handover = _reception(seg, log, seg.end_s)
+    handover = _reception(seg, log, seg.takeback_s + 1.0 if seg.takeback_s else seg.end_s)
     if not handover.success:
         return handover
     return _follow(seg, log)

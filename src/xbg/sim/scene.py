@@ -49,6 +49,8 @@ class Segment:
     Times are absolute (episode seconds): ``cue_s`` the request, ``release_s`` / ``takeback_s``
     the payload hand-over and take-back (0 = none), ``beckon_s`` / ``walk_start_s`` the beckon
     and the walk-away of the walking behaviours (``walk_s`` seconds at ``walk_speed_m_s``).
+    A walk with payload followed by another segment has ``return_s``: the person turns back
+    and walks up to the robot, then takes the box back at ``takeback_s``; else both are 0.
     Human positions ``start_xy_m`` / ``stand_xy_m`` are where the person starts and where it
     stops to interact; ``None`` start = wherever the previous segment left it.
     """
@@ -73,6 +75,7 @@ class Segment:
     walk_speed_m_s: float = 0.4
     walk_turn_rate_rad_s: float = 0.0
     walk_s: float = 0.0
+    return_s: float = 0.0
     look_amp_rad: float = 0.3
 
     @property
@@ -109,13 +112,11 @@ class Scene:
         rng = np.random.default_rng([int(seed), 0x5CE7E])
         look = Appearance.sample(rng, appearance)
         if behaviour == "sequence":
-            # Any behaviour at any place, payload reception included: with it only last, no
-            # demonstration showed a request after a carry, and a policy trained on them held
-            # the carry pose through a blending chain (observed). Walk with payload has no
-            # take-back, so the box falls when the next behaviour lowers the arms: it goes
-            # last, or the demonstrations teach dropping the box (observed, 3 of 6 scenes).
+            # Any behaviour at any place, the payload ones included: with payload reception
+            # only last, no demonstration showed a request after a carry, and a policy trained
+            # on them held the carry pose through a blending chain (observed). A walk with
+            # payload that is not last ends with the person taking the box back (``return_s``).
             names = [BEHAVIOURS[int(i)] for i in rng.choice(len(BEHAVIOURS), size=SEQUENCE_LENGTH, replace=False)]
-            names.sort(key=lambda name: name == "walk_with_payload")  # stable: the rest keep their order
         elif behaviour in BEHAVIOURS:
             names = [behaviour]
         else:
@@ -163,7 +164,8 @@ class Scene:
 def _chain_segments(rng: np.random.Generator, behaviours: Sequence[str]) -> tuple[Segment, ...]:
     segments: list[Segment] = []
     for i, name in enumerate(behaviours):
-        segments.append(_sample_segment(rng, name, start_s=segments[-1].end_s if segments else 0.0, first=i == 0))
+        start_s = segments[-1].end_s if segments else 0.0
+        segments.append(_sample_segment(rng, name, start_s=start_s, first=i == 0, last=i == len(behaviours) - 1))
     return tuple(segments)
 
 
@@ -173,7 +175,13 @@ def _polar(rng: np.random.Generator, r: tuple[float, float], angle_deg: float) -
     return float(d * np.cos(a)), float(d * np.sin(a))
 
 
-def _sample_segment(rng: np.random.Generator, name: str, *, start_s: float, first: bool) -> Segment:
+RETURN_AFTER_WALK_S = 1.8
+"""A walk with payload's person turns back this long after the walk's end (0.8 s turn + walk)."""
+TAKEBACK_AFTER_RETURN_S = 3.5
+"""...and takes the box back this long after setting off back (at most 3 s of walking)."""
+
+
+def _sample_segment(rng: np.random.Generator, name: str, *, start_s: float, first: bool, last: bool) -> Segment:
     length = EPISODE_S[name]
     start_xy = _polar(rng, (1.5, 3.0), 45.0) if first else None
     stand_r = {"handwave": (1.4, 2.2), "handshake": (0.58, 0.64), "payload_reception": (0.58, 0.63),
@@ -227,6 +235,12 @@ def _sample_segment(rng: np.random.Generator, name: str, *, start_s: float, firs
             walk_turn_rate_rad_s=float(rng.uniform(-0.08, 0.08)), walk_s=float(rng.uniform(6.0, 8.0)),
         )  # fmt: skip
         length = max(length, walk_from + common["walk_s"] + 3.0 - start_s)
+        if name == "walk_with_payload" and not last:
+            # Without a take-back the box fell when the next behaviour lowered the arms, and
+            # chained demonstrations taught dropping it (observed, 3 of 6 scenes).
+            back = walk_from + 0.8 + common["walk_s"] + RETURN_AFTER_WALK_S
+            common.update(return_s=back, takeback_s=back + TAKEBACK_AFTER_RETURN_S)
+            length = common["takeback_s"] + 4.5 - start_s  # lifted by +2.5 s, the arms down by ~+4.2 s
     duration = length if name in ("idle", "passerby", "walk", "walk_with_payload") else max(length, cue + 7.0 - start_s)
     if name == "payload_reception":
         duration = max(duration, common["takeback_s"] + 3.0 - start_s)
