@@ -176,9 +176,10 @@ def _polar(rng: np.random.Generator, r: tuple[float, float], angle_deg: float) -
 
 
 RETURN_AFTER_WALK_S = 1.8
-"""A walk with payload's person turns back this long after the walk's end (0.8 s turn + walk)."""
+"""A chained walk with payload's person sets off back to the robot this long after its walk
+ends (it turns to face the robot in the first second)."""
 TAKEBACK_AFTER_RETURN_S = 3.5
-"""...and takes the box back this long after setting off back (at most 3 s of walking)."""
+"""...and takes the box back this long after setting off (the walk back takes at most 3 s)."""
 
 
 def _sample_segment(rng: np.random.Generator, name: str, *, start_s: float, first: bool, last: bool) -> Segment:
