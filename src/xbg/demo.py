@@ -55,9 +55,11 @@ class DemoConfig:
     sequence_episodes: int = 0
     """Chained scenes added to the demonstrations (4 behaviours one after another,
     ``Scene.sample("sequence")``, ~60 s each), so the networks see one interaction follow
-    another. 8 of them scored 52 against 38 % on single scenes and 9/60 against 15/60 in
-    blending, with more boxes dropped; 8 of the earlier draw (payload reception only
-    last) 60 % and the same 15/60. One run each (README): not the default on that evidence."""
+    another. 8 of them (walk with payload then only last, no take-back) scored 52 against
+    38 % on single scenes and 9/60 against 15/60 in blending, with more boxes dropped; 8 of
+    the earlier draw (payload reception only last) 60 % and the same 15/60. One run each
+    (README): not the default on that evidence. The current draw, with take-backs, is
+    unmeasured."""
     image_size: int = 96
     epochs: int = 5
     batch_size: int = 64
