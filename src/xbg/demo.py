@@ -58,8 +58,8 @@ class DemoConfig:
     another. 8 of them (walk with payload then only last, no take-back) scored 52 against
     38 % on single scenes and 9/60 against 15/60 in blending, with more boxes dropped; 8 of
     the earlier draw (payload reception only last) 60 % and the same 15/60. One run each
-    (README): not the default on that evidence. The current draw, with take-backs, is
-    unmeasured."""
+    (README): not the default on that evidence. 8 of the current draw (take-backs):
+    52 % again, blending 1/30 on the first chain with 8 boxes dropped."""
     image_size: int = 96
     epochs: int = 5
     batch_size: int = 64
