@@ -58,7 +58,7 @@ def test_demo_runs_end_to_end(tmp_path: Path, tiny_dataset: Path) -> None:
 
 def test_chained_scenes_are_generated_after_the_single_ones_with_the_same_seed(tmp_path: Path) -> None:
     # Generating a chained scene (~60 s of footage) would triple this module's time; the
-    # simulator's tests generate and score them (tests/sim/test_expert.py, test_generate.py).
+    # simulator's tests run one (tests/sim/test_expert.py) and list their jobs (test_generate.py).
     single, chained = generate_configs(tmp_path, replace(TINY, sequence_episodes=3))
     assert single.scene == "single" and single.behaviours == ("idle",) and single.episodes == 2
     assert chained == replace(single, scene="sequence", episodes=3)
