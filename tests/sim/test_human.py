@@ -43,7 +43,7 @@ def test_handshake_hand_reaches_the_meeting_point() -> None:
 def test_person_walks_away_from_the_robot() -> None:
     scene = Scene.sample("walk", 4)
     seg = scene.segments[0]
-    env, _ = _run("walk", 4, seg.walk_start_s + 0.8 + seg.walk_s)
+    env, _ = _run("walk", 4, seg.walk_end_s)
     log = env.trial_log()
     start = np.linalg.norm(log.human_xy[log.window(seg.walk_start_s, seg.walk_start_s + 0.1)][0])
     assert np.linalg.norm(log.human_xy[-1]) > start + 0.8 * seg.walk_speed_m_s * seg.walk_s

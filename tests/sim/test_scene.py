@@ -59,8 +59,7 @@ def test_sequence_places_every_behaviour_anywhere() -> None:
 def test_a_walk_with_payload_followed_by_more_ends_with_the_box_taken_back() -> None:
     # Without a take-back the box fell when the next behaviour lowered the arms.
     middle, last = Scene.chain(["walk_with_payload", "handshake", "walk_with_payload"], 4).segments[::2]
-    walk_end_s = middle.walk_start_s + 0.8 + middle.walk_s
-    assert walk_end_s < middle.return_s < middle.takeback_s < middle.end_s - 4.0
+    assert middle.walk_end_s < middle.return_s < middle.takeback_s < middle.end_s - 4.0
     assert last.return_s == last.takeback_s == 0.0
     single = Scene.sample("walk_with_payload", 4).segments[0]  # single scenes are as before
     assert single.return_s == single.takeback_s == 0.0

@@ -17,7 +17,7 @@ import numpy as np
 
 from xbg.sim.ik import IkChain, IkConfig, solve_site_positions
 from xbg.sim.min_jerk import min_jerk
-from xbg.sim.scene import Scene, Segment
+from xbg.sim.scene import TURN_AWAY_S, Scene, Segment
 from xbg.sim.world import HUMAN_PREFIX, PAYLOAD_SIZE_M
 
 ROOT_HEIGHT_M = 0.89  # pelvis above the floor at scale 1
@@ -203,7 +203,7 @@ class HumanPuppet:
                 self.walk_started = True
                 self.walk_turn_from = self.heading
                 self.walk_heading = _wrap(self._face_robot(robot_pose) + np.pi + seg.walk_heading_rad)
-            turn_s, total = 0.8, 0.8 + seg.walk_s
+            turn_s, total = TURN_AWAY_S, TURN_AWAY_S + seg.walk_s
             away = self.walk_heading + seg.walk_turn_rate_rad_s * max(e - turn_s, 0.0)
             if e < turn_s:
                 start = self.walk_turn_from

@@ -170,7 +170,7 @@ def _follow(seg: Segment, log: TrialLog) -> Outcome:
     response = float(log.time_s[int(np.argmax(moving))] - seg.walk_start_s)
     if response > RESPONSE_DEADLINE_S:
         return _fail("late", response)
-    judged = log.window(seg.walk_start_s + RESPONSE_DEADLINE_S, seg.walk_start_s + 0.8 + seg.walk_s + 1.0)
+    judged = log.window(seg.walk_start_s + RESPONSE_DEADLINE_S, seg.walk_end_s + 1.0)
     rel = log.human_xy - log.base_pose[:, :2]
     dist = np.linalg.norm(rel, axis=1)
     heading_err = np.abs((np.arctan2(rel[:, 1], rel[:, 0]) - log.base_pose[:, 2] + np.pi) % (2 * np.pi) - np.pi)

@@ -37,6 +37,9 @@ EPISODE_S: dict[str, float] = {
 }
 """Episode length per behaviour, seconds (a single-behaviour scene lasts exactly this long)."""
 
+TURN_AWAY_S = 0.8
+"""A walking behaviour's person turns away for this long before walking ``walk_s`` seconds."""
+
 SEQUENCE_LENGTH = 4
 """Behaviours in a ``"sequence"`` scene: distinct, drawn in random order from ``BEHAVIOURS``."""
 
@@ -81,6 +84,11 @@ class Segment:
     @property
     def end_s(self) -> float:
         return self.start_s + self.duration_s
+
+    @property
+    def walk_end_s(self) -> float:
+        """When the person stops walking away (walking behaviours only)."""
+        return self.walk_start_s + TURN_AWAY_S + self.walk_s
 
     @property
     def uses_payload(self) -> bool:
@@ -239,7 +247,7 @@ def _sample_segment(rng: np.random.Generator, name: str, *, start_s: float, firs
         if name == "walk_with_payload" and not last:
             # Without a take-back the box fell when the next behaviour lowered the arms, and
             # chained demonstrations taught dropping it (observed, 3 of 6 scenes).
-            back = walk_from + 0.8 + common["walk_s"] + RETURN_AFTER_WALK_S
+            back = walk_from + TURN_AWAY_S + common["walk_s"] + RETURN_AFTER_WALK_S
             common.update(return_s=back, takeback_s=back + TAKEBACK_AFTER_RETURN_S)
             length = common["takeback_s"] + 4.5 - start_s  # lifted by +2.5 s, the arms down by ~+4.2 s
     duration = length if name in ("idle", "passerby", "walk", "walk_with_payload") else max(length, cue + 7.0 - start_s)
