@@ -63,3 +63,17 @@ def test_ensemble_names_tell_members_with_equal_names_apart() -> None:
     assert ensemble_name([Path("/x/m0/run/epoch_4"), Path("/x/m1/run/epoch_4")]) == "ensemble(m0/run/epoch_4+m1/run/epoch_4)"
     assert ensemble_name([Path("/o/run/average"), Path("/o/run_1/average")]) == "ensemble(run/average+run_1/average)"
     assert ensemble_name([Path("/r/run/epoch_3"), Path("/r/run/epoch_4")]) == "ensemble(run/epoch_3+run/epoch_4)"
+
+
+def test_no_walk_start_reaches_the_policy_gate(tmp_path: Path) -> None:
+    """``--no-walk-start`` (eval and run) gives the gate without its walk-start rule; the
+    default keeps it."""
+    from xbg.cli.main import build_parser
+    from xbg.runtime.gate_config import default_gate
+
+    ck = tiny_checkpoint(tmp_path / "ck", rest_rad=rest_pose_rad(ICUB_SIM))
+    for argv, expected in ((["eval"], True), (["eval", "--no-walk-start"], False), (["run", "--no-walk-start"], False)):
+        args = build_parser().parse_args([*argv, "--checkpoint", str(ck)])
+        policy = CheckpointPolicy(ck, ICUB_SIM, gate=default_gate(args.no_walk_start))
+        policy.reset(scene=None, env=None)
+        assert policy.gate.config.on("walk_start") is expected, argv

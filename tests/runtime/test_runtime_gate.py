@@ -127,3 +127,26 @@ def test_arm_refuses_non_finite_measurement() -> None:
 def test_unknown_protection_is_rejected() -> None:
     with pytest.raises(ValueError, match="unknown protections"):
         GateConfig(protections=frozenset({"finite", "seatbelt"}))
+
+
+def test_walk_start_rule_applies_from_standing_only() -> None:
+    """Weak values keep a standing robot standing but do not stop a walking one; after a
+    HOLD the robot stands again and needs a held strong command to start."""
+    q0 = home_rad()
+    gate = _armed_gate(q0)
+    gate.step(now_s=0.0, proposal=np.concatenate([q0, np.zeros(3)]))  # the arming tick
+    n = CFG.walk_start_cycles
+
+    def walk(value: float, k: int) -> np.ndarray:
+        cmd = gate.step(now_s=k * DT, proposal=np.concatenate([q0, [value, 0.0, 0.0]]))
+        assert cmd is not None
+        return cmd.walk_goal
+
+    weak = 0.5 * (CFG.walk_deadband + CFG.walk_start_threshold)
+    assert all(np.all(walk(weak, 1 + k) == 0) for k in range(3 * n)), "a weak command started the walk"
+    sent = [walk(0.5, 100 + k) for k in range(n)]
+    assert np.all(np.stack(sent[:-1]) == 0) and sent[-1][0] > 0, "walk did not start after walk_start_s"
+    moving = [walk(weak, 200 + k) for k in range(3 * n)]
+    assert all(w[0] > 0 for w in moving), "a weak command stopped a walk already under way"
+    gate.step(now_s=300 * DT, proposal=None)  # HOLD: walking goal 0
+    assert np.all(walk(0.5, 301) == 0), "after a HOLD the walk restarted without a held command"

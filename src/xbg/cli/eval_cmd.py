@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from xbg.runtime.gate_config import default_gate
 from xbg.spec.behaviours import BEHAVIOURS
 
 
@@ -44,6 +45,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--device", default="cpu", help="torch device for the network")
     p.add_argument("--schedule", choices=("due", "now"), default="due",
                    help="send each output when the time it predicts comes (default) or at once (the authors')")
+    p.add_argument("--no-walk-start", action="store_true",
+                   help="the gate without its walk-start rule: the dead-band alone starts a walk (the paper's runtime)")
     p.add_argument("--image-size", type=int, default=None,
                    help="rendered head-camera size in px (default: the checkpoint's input size, else 224)")  # fmt: skip
     p.add_argument("--threads", type=int, default=None,
@@ -97,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
         robot=args.robot,
         device=args.device,
         schedule=args.schedule,
+        gate=default_gate(args.no_walk_start),
         image_size=args.image_size,
     )
     run_experiment(config)
@@ -135,7 +139,8 @@ def _trace(args: argparse.Namespace) -> int:
         return 2
     spec = robot_spec(args.robot)
     dataset = Dataset(args.trace)
-    policy = CheckpointPolicy(args.checkpoint[0], spec, device=args.device, schedule=args.schedule)
+    policy = CheckpointPolicy(args.checkpoint[0], spec, device=args.device, schedule=args.schedule,
+                              gate=default_gate(args.no_walk_start))
     size = args.image_size or int(dataset.episode(args.episodes[0])["rgb"].shape[1])
     sim = SimAdapter(spec, image_size=size)
     args.out.mkdir(parents=True, exist_ok=True)

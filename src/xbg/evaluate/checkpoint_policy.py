@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from xbg.evaluate.policy import Command
+from xbg.runtime.gate_config import GateConfig
 from xbg.spec.robot import RobotSpec
 
 
@@ -25,7 +26,7 @@ class CheckpointPolicy:
     (``EnsembleRunner``: outputs averaged before the gate); ``name`` is the directory name."""
 
     def __init__(self, checkpoint: Path | Sequence[Path], spec: RobotSpec, *, device: str = "cpu",
-                 name: str | None = None, schedule: str = "due") -> None:
+                 name: str | None = None, schedule: str = "due", gate: GateConfig | None = None) -> None:
         from xbg.runtime.ensemble import load_runner
         from xbg.runtime.runner import RunnerConfig
 
@@ -33,6 +34,7 @@ class CheckpointPolicy:
         self.checkpoint = paths[0]
         self.name = name or (paths[0].name if len(paths) == 1 else ensemble_name(paths))
         self.spec = spec
+        self.gate_config = gate or GateConfig()
         self.runner: Any = load_runner(paths, spec=spec, config=RunnerConfig(device=device, schedule=schedule))
         self.gate: Any = None
         self.interventions: dict[str, int] = {}
@@ -46,7 +48,7 @@ class CheckpointPolicy:
 
         self.runner.reset()
         self.proposal = None
-        self.gate = SafetyGate(self.spec)
+        self.gate = SafetyGate(self.spec, self.gate_config)
         self._sent_walk = np.zeros(self.spec.n_walk)
         self._first_tick = True
 

@@ -14,6 +14,7 @@ from typing import Any, Literal
 from xbg.evaluate.policy import AlwaysWavePolicy, FrozenPolicy, Policy
 from xbg.evaluate.rollout import SEEDS_PER_BEHAVIOUR, EvalConfig, Simulation, evaluate_policy
 from xbg.evaluate.trial import TrialResult
+from xbg.runtime.gate_config import GateConfig
 from xbg.spec.errors import CheckpointError
 from xbg.spec.robot import RobotSpec, robot_spec
 
@@ -48,6 +49,8 @@ class ExperimentConfig:
     device: str = "cpu"
     schedule: str = "due"
     """When a checkpoint's outputs are sent (``RunnerConfig.schedule``): "due" or "now"."""
+    gate: GateConfig = field(default_factory=GateConfig)
+    """The safety gate a checkpoint's outputs pass, as on the robot."""
     image_size: int | None = None
     """Rendered head-camera size; None = the first checkpoint's model input size (else 224)."""
     progress: bool = True
@@ -57,6 +60,7 @@ class ExperimentConfig:
         out["checkpoints"] = [str(p) for p in self.checkpoints]
         out["ablation"] = {k: str(v) for k, v in self.ablation}
         out["out_dir"] = str(self.out_dir)
+        out["gate"]["protections"] = sorted(self.gate.protections)
         return out
 
 
@@ -101,7 +105,7 @@ def render_size(config: ExperimentConfig) -> int:
 
 
 def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | Sequence[Path] | None = None,
-                device: str = "cpu", schedule: str = "due") -> Policy:
+                device: str = "cpu", schedule: str = "due", gate: GateConfig | None = None) -> Policy:
     """A reference policy, or a checkpoint's (several checkpoints: their ensemble)."""
     if kind == "frozen":
         return FrozenPolicy(spec)
@@ -115,7 +119,7 @@ def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | Sequenc
         raise CheckpointError("policy 'checkpoint' needs --checkpoint DIR")
     from xbg.evaluate.checkpoint_policy import CheckpointPolicy
 
-    return CheckpointPolicy(checkpoint, spec, device=device, schedule=schedule)
+    return CheckpointPolicy(checkpoint, spec, device=device, schedule=schedule, gate=gate)
 
 
 def _evaluate_checkpoints(
@@ -130,7 +134,7 @@ def _evaluate_checkpoints(
 
     def run(path: Path | list[Path], evaluation: EvalConfig) -> list[TrialResult]:
         policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device,
-                             schedule=config.schedule)
+                             schedule=config.schedule, gate=config.gate)
         return evaluate_policy(sim, policy, evaluation, progress=config.progress)
 
     if config.ensemble:
@@ -179,7 +183,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         measured: dict[str, dict[str, Any]] = {}
         variant_trials: dict[str, list[TrialResult]] = {}
         for variant, path in config.ablation:
-            policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device, schedule=config.schedule)
+            policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device,
+                                 schedule=config.schedule, gate=config.gate)
             trials = evaluate_policy(sim, policy, ev, progress=config.progress)
             variant_trials[variant] = trials
             measured[variant] = build_report(trials, policy=variant)["behaviours"]
@@ -205,7 +210,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         if selection:
             path = [Path(m) for m in selection["members"]] if "members" in selection else Path(selection["selected"])
         kind = config.policy if not config.ablation else "checkpoint"
-        policy = make_policy(kind, spec, checkpoint=path, device=config.device, schedule=config.schedule)
+        policy = make_policy(kind, spec, checkpoint=path, device=config.device,
+                             schedule=config.schedule, gate=config.gate)
         blending = run_blending(sim, policy, n_interactions=config.blending, seed=ev.seed_base, appearance=ev.appearance)
     report = build_report(trials, policy=label, checkpoints=checkpoints, config=config.to_json(),
                           selection=selection, blending=blending, ablation=ablation)  # fmt: skip
