@@ -45,8 +45,9 @@ class GateConfig:
             walking value has been at least ``walk_start_threshold`` for ``walk_start_s``
             without a break; once walking, the dead-band alone applies. The network's output
             is an expectation, so a walk it is unsure of shows as a brief or weak rise; in the
-            simulator these started steps in gestures and before the person left (chosen on
-            separate scenes, README "Runtime").
+            simulator these started steps during gestures and before the person left. Both
+            figures were chosen on scenes kept apart from the reported ones (README, "What
+            `make demo` does": what the rule gained and what it cost).
         camera_max_age_s / joint_max_age_s: freshness bounds (R-08).
         frozen_cycles: cycles with an unchanged camera timestamp that count as frozen (R-09).
         depth_sync_s: largest RGB-depth stamp difference accepted (one frame + 1 ms).
