@@ -65,15 +65,14 @@ def test_ensemble_names_tell_members_with_equal_names_apart() -> None:
     assert ensemble_name([Path("/r/run/epoch_3"), Path("/r/run/epoch_4")]) == "ensemble(run/epoch_3+run/epoch_4)"
 
 
-def test_no_walk_start_reaches_the_policy_gate(tmp_path: Path) -> None:
-    """``--no-walk-start`` (eval and run) gives the gate without its walk-start rule; the
-    default keeps it."""
+def test_walk_start_s_reaches_the_policy_gate(tmp_path: Path) -> None:
+    """``--walk-start-s`` (eval and run) sets the gate's walk-start rule; off by default."""
     from xbg.cli.main import build_parser
-    from xbg.runtime.gate_config import default_gate
+    from xbg.runtime.gate_config import GateConfig
 
     ck = tiny_checkpoint(tmp_path / "ck", rest_rad=rest_pose_rad(ICUB_SIM))
-    for argv, expected in ((["eval"], True), (["eval", "--no-walk-start"], False), (["run", "--no-walk-start"], False)):
+    for argv, cycles in ((["eval"], 0), (["eval", "--walk-start-s", "0.4"], 12), (["run", "--walk-start-s", "0.2"], 6)):
         args = build_parser().parse_args([*argv, "--checkpoint", str(ck)])
-        policy = CheckpointPolicy(ck, ICUB_SIM, gate=default_gate(args.no_walk_start))
+        policy = CheckpointPolicy(ck, ICUB_SIM, gate=GateConfig(walk_start_s=args.walk_start_s))
         policy.reset(scene=None, env=None)
-        assert policy.gate.config.on("walk_start") is expected, argv
+        assert policy.gate.config.walk_start_cycles == cycles, argv

@@ -347,26 +347,6 @@ def small_walking_values_are_zero(cfg: GateConfig) -> None:
     assert np.all(w[90:] == 0), "values under the 0.2 dead-band were sent"
 
 
-@scenario("WALKSTART")
-def walking_starts_only_on_a_strong_sustained_command(cfg: GateConfig) -> None:
-    # From standing: weak values (above the dead-band, under the start threshold), then
-    # strong spikes shorter than walk_start_s, then a strong command held.
-    def walk(k: int) -> tuple[float, float, float]:
-        if k < 70:
-            return (0.25, -0.28, 0.0)
-        if k < 110:
-            return (0.6, 0.0, 0.0) if k % 10 < 5 else (0.0, 0.0, 0.0)
-        return (0.0, 0.6, 0.0)
-
-    t = run(cfg, ticks=160, script=lambda k: target(HOME, walk(k)))
-    w = t.walks()
-    moving = np.flatnonzero(np.any(w != 0, axis=1))
-    assert len(moving), "a held strong command never started the walk"
-    first = moving[0]
-    assert first >= 110 + cfg.walk_start_cycles - 1, f"walking started at tick {first}, before a held strong command"
-    assert first <= 110 + cfg.walk_start_cycles + 1, f"walking started late, at tick {first}"
-
-
 @scenario("FI22")
 def output_dimension_mismatch_holds(cfg: GateConfig) -> None:
     t = run(cfg, ticks=15, script=lambda k: np.zeros(23) if k == 10 else target(HOME))

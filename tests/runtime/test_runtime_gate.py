@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -129,24 +131,43 @@ def test_unknown_protection_is_rejected() -> None:
         GateConfig(protections=frozenset({"finite", "seatbelt"}))
 
 
-def test_walk_start_rule_applies_from_standing_only() -> None:
-    """Weak values keep a standing robot standing but do not stop a walking one; after a
-    HOLD the robot stands again and needs a held strong command to start."""
+def _walk_sender(config: GateConfig) -> tuple[SafetyGate, Callable[[float, int], np.ndarray]]:
+    """An armed gate past its arming tick, and ``send(value, tick)`` -> the walking goal sent
+    for a proposal of ``value`` on the forward axis (joints held at home)."""
     q0 = home_rad()
-    gate = _armed_gate(q0)
-    gate.step(now_s=0.0, proposal=np.concatenate([q0, np.zeros(3)]))  # the arming tick
-    n = CFG.walk_start_cycles
+    gate = SafetyGate(SPEC, config)
+    gate.arm(q0)
+    gate.step(now_s=0.0, proposal=np.concatenate([q0, np.zeros(3)]))
 
-    def walk(value: float, k: int) -> np.ndarray:
-        cmd = gate.step(now_s=k * DT, proposal=np.concatenate([q0, [value, 0.0, 0.0]]))
+    def send(value: float, tick: int) -> np.ndarray:
+        cmd = gate.step(now_s=tick * DT, proposal=np.concatenate([q0, [value, 0.0, 0.0]]))
         assert cmd is not None
         return cmd.walk_goal
 
-    weak = 0.5 * (CFG.walk_deadband + CFG.walk_start_threshold)
-    assert all(np.all(walk(weak, 1 + k) == 0) for k in range(3 * n)), "a weak command started the walk"
-    sent = [walk(0.5, 100 + k) for k in range(n)]
+    return gate, send
+
+
+def test_walk_start_is_off_by_default_as_in_the_paper() -> None:
+    _, send = _walk_sender(CFG)
+    assert CFG.walk_start_cycles == 0
+    assert send(0.25, 1)[0] > 0, "the default gate should start on any value past the dead-band"
+
+
+def test_walk_start_rule_applies_from_standing_only() -> None:
+    """With ``walk_start_s``: weak values and short strong spikes keep a standing robot
+    standing, a held strong command starts it, weak values do not stop a walking one, and
+    after a HOLD it stands again and needs a held strong command to start."""
+    cfg = GateConfig(walk_start_s=0.4)
+    gate, send = _walk_sender(cfg)
+    n = cfg.walk_start_cycles
+    assert n == 12
+    weak = 0.5 * (cfg.walk_deadband + cfg.walk_start_threshold)
+    assert all(np.all(send(weak, 1 + k) == 0) for k in range(3 * n)), "a weak command started the walk"
+    spikes = [send(0.6 if k % n < n - 1 else 0.0, 50 + k) for k in range(3 * n)]
+    assert np.all(np.stack(spikes) == 0), "strong spikes shorter than walk_start_s started the walk"
+    sent = [send(0.5, 100 + k) for k in range(n)]
     assert np.all(np.stack(sent[:-1]) == 0) and sent[-1][0] > 0, "walk did not start after walk_start_s"
-    moving = [walk(weak, 200 + k) for k in range(3 * n)]
+    moving = [send(weak, 200 + k) for k in range(3 * n)]
     assert all(w[0] > 0 for w in moving), "a weak command stopped a walk already under way"
     gate.step(now_s=300 * DT, proposal=None)  # HOLD: walking goal 0
-    assert np.all(walk(0.5, 301) == 0), "after a HOLD the walk restarted without a held command"
+    assert np.all(send(0.5, 301) == 0), "after a HOLD the walk restarted without a held command"

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from xbg.runtime.gate_config import default_gate
 from xbg.spec.behaviours import BEHAVIOURS
 
 
@@ -45,8 +44,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--device", default="cpu", help="torch device for the network")
     p.add_argument("--schedule", choices=("due", "now"), default="due",
                    help="send each output when the time it predicts comes (default) or at once (the authors')")
-    p.add_argument("--no-walk-start", action="store_true",
-                   help="the gate without its walk-start rule: the dead-band alone starts a walk (the paper's runtime)")
+    p.add_argument("--walk-start-s", type=float, default=0.0,
+                   help="start walking from standing only on a walking value >= 0.3 held this long "
+                        "(0: off, the dead-band alone as in the paper; see the README for 0.4)")
     p.add_argument("--image-size", type=int, default=None,
                    help="rendered head-camera size in px (default: the checkpoint's input size, else 224)")  # fmt: skip
     p.add_argument("--threads", type=int, default=None,
@@ -62,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; before mujoco loads
     from xbg.evaluate.experiment import ExperimentConfig, run_experiment
     from xbg.evaluate.rollout import EVAL_SEED_BASE, EvalConfig
+    from xbg.runtime.gate_config import GateConfig
 
     if args.threads is not None:
         import torch
@@ -100,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         robot=args.robot,
         device=args.device,
         schedule=args.schedule,
-        gate=default_gate(args.no_walk_start),
+        gate=GateConfig(walk_start_s=args.walk_start_s),
         image_size=args.image_size,
     )
     run_experiment(config)
@@ -132,6 +133,7 @@ def _trace(args: argparse.Namespace) -> int:
     from xbg.evaluate.checkpoint_policy import CheckpointPolicy
     from xbg.evaluate.sim_adapter import SimAdapter
     from xbg.evaluate.trace import replay, summarise, write_trace
+    from xbg.runtime.gate_config import GateConfig
     from xbg.spec.robot import robot_spec
 
     if len(args.checkpoint) != 1 or not args.episodes:
@@ -140,7 +142,7 @@ def _trace(args: argparse.Namespace) -> int:
     spec = robot_spec(args.robot)
     dataset = Dataset(args.trace)
     policy = CheckpointPolicy(args.checkpoint[0], spec, device=args.device, schedule=args.schedule,
-                              gate=default_gate(args.no_walk_start))
+                              gate=GateConfig(walk_start_s=args.walk_start_s))
     size = args.image_size or int(dataset.episode(args.episodes[0])["rgb"].shape[1])
     sim = SimAdapter(spec, image_size=size)
     args.out.mkdir(parents=True, exist_ok=True)

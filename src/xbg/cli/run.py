@@ -7,7 +7,6 @@ import json
 import sys
 from pathlib import Path
 
-from xbg.runtime.gate_config import default_gate
 from xbg.spec.behaviours import BEHAVIOURS
 
 
@@ -28,8 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--bf16", action="store_true", help="bf16 convolutions (AMX CPUs, CUDA); LSTM stays fp32")
     p.add_argument("--schedule", choices=("due", "now"), default="due",
                    help="send each output when the time it predicts comes (default) or at once (the authors')")
-    p.add_argument("--no-walk-start", action="store_true",
-                   help="the gate without its walk-start rule: the dead-band alone starts a walk (the paper's runtime)")
+    p.add_argument("--walk-start-s", type=float, default=0.0,
+                   help="start walking from standing only on a walking value >= 0.3 held this long "
+                        "(0: off, the dead-band alone as in the paper; see the README for 0.4)")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads (0: torch's default)")
     p.add_argument("--status-every-s", type=float, default=1.0, help="console status period")
     p.add_argument("--yarp-prefix", default="/xbg", help="local YARP port prefix")
@@ -55,6 +55,7 @@ def _stdin_arm_request() -> bool:
 def run(args: argparse.Namespace) -> int:
     import logging
 
+    from xbg.runtime.gate_config import GateConfig
     from xbg.runtime.loop import LoopConfig
     from xbg.runtime.session import SessionConfig, run_session
     from xbg.runtime.stop import StopFlag, stop_on_signals
@@ -66,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         checkpoint=tuple(args.checkpoint), backend=args.backend, robot=args.robot, behaviour=args.behaviour,
         seed=args.seed, appearance=args.appearance, record=args.record, episode_id=args.episode_id,
         device=args.device, bf16=args.bf16, schedule=args.schedule, torch_threads=args.threads or None,
-        gate=default_gate(args.no_walk_start),
+        gate=GateConfig(walk_start_s=args.walk_start_s),
         loop=LoopConfig(duration_s=args.duration_s, status_every_s=args.status_every_s),
         yarp=YarpConfig(local_prefix=args.yarp_prefix, rgb_port=args.yarp_rgb_port, depth_port=args.yarp_depth_port,
                         joints_port=args.yarp_joints_port, goal_port=args.yarp_goal_port,

@@ -9,7 +9,8 @@ keep the last safe joint targets, walking goal 0. Modes:
 * ``HOLD``: a fault this cycle, warm-up, or waiting for ``resume_cycles`` good cycles.
 * ``ACTIVE``: the proposal, made safe: finite (R-01), inside the limits minus a margin
   (R-02), step-capped preserving direction (R-03); walking clipped, dead-banded, slew-limited
-  (R-06), and started from standing only on a strong command held for ``walk_start_s``.
+  (R-06); optionally started from standing only on a strong command held for
+  ``walk_start_s``.
 
 Every intervention increments ``counters[name]`` and is logged with the cycle index.
 """
@@ -244,7 +245,7 @@ class SafetyGate:
             walk = np.where(np.abs(walk) < cfg.walk_deadband, 0.0, walk)
             if small.any():
                 reasons.append("walk_deadband")
-        if cfg.on("walk_start"):
+        if cfg.walk_start_cycles:
             strong = bool(np.abs(walk).max(initial=0.0) >= cfg.walk_start_threshold)
             self._strong_cycles = self._strong_cycles + 1 if strong else 0
             standing = not np.any(self._last_walk)

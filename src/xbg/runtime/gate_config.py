@@ -16,7 +16,6 @@ PROTECTIONS: tuple[str, ...] = (
     "walk_clip",  # R-06: walking goal clipped to [-1, 1]
     "walk_deadband",  # R-06 / paper: |v| < deadband -> 0
     "walk_slew",  # R-06: walking goal slew-limited per cycle
-    "walk_start",  # a standing robot starts walking only on a strong, sustained command
     "start_ramp",  # R-05: first command = measured position, then ramp
     "camera_fresh",  # R-08: camera (RGB and depth) age bound
     "joint_fresh",  # R-08: joint-state age bound
@@ -41,13 +40,14 @@ class GateConfig:
         vel_fraction: step cap = ``vel_fraction * spec.vel_max_rad_s * dt_s`` (R-03).
         walk_deadband: walking values with ``|v| <`` this become 0 (paper: 20 % of full scale).
         walk_slew_per_cycle: largest change of a walking value per cycle (full scale in 0.5 s).
-        walk_start_threshold / walk_start_s: a standing robot starts walking only after some
-            walking value has been at least ``walk_start_threshold`` for ``walk_start_s``
-            without a break; once walking, the dead-band alone applies. The network's output
+        walk_start_s / walk_start_threshold: with ``walk_start_s > 0``, a standing robot
+            starts walking only after some walking value has been at least
+            ``walk_start_threshold`` for ``walk_start_s`` without a break; once walking, the
+            dead-band alone applies. Off by default (0), as in the paper. The network's output
             is an expectation, so a walk it is unsure of shows as a brief or weak rise; in the
-            simulator these started steps during gestures and before the person left. Both
-            figures were chosen on scenes kept apart from the reported ones (README, "What
-            `make demo` does": what the rule gained and what it cost).
+            simulator such rises started steps during gestures and before the person left.
+            0.4 s / 0.3 were chosen on scenes kept apart from the reported ones; what they
+            gained and cost is in the README ("What `make demo` does").
         camera_max_age_s / joint_max_age_s: freshness bounds (R-08).
         frozen_cycles: cycles with an unchanged camera timestamp that count as frozen (R-09).
         depth_sync_s: largest RGB-depth stamp difference accepted (one frame + 1 ms).
@@ -65,8 +65,8 @@ class GateConfig:
     vel_fraction: float = 0.5
     walk_deadband: float = 0.2
     walk_slew_per_cycle: float = 0.067
+    walk_start_s: float = 0.0
     walk_start_threshold: float = 0.3
-    walk_start_s: float = 0.4
     camera_max_age_s: float = 0.100
     joint_max_age_s: float = 0.050
     frozen_cycles: int = 3
@@ -93,8 +93,8 @@ class GateConfig:
 
     @property
     def walk_start_cycles(self) -> int:
-        """Consecutive strong cycles before a standing robot takes its first step."""
-        return max(1, int(round(self.walk_start_s / self.dt_s)))
+        """Consecutive strong cycles before a standing robot takes its first step (0: off)."""
+        return int(round(self.walk_start_s / self.dt_s)) if self.walk_start_s > 0 else 0
 
     def on(self, protection: str) -> bool:
         return protection in self.protections
@@ -107,7 +107,3 @@ class GateConfig:
             raise ValueError(f"unknown protection {protection!r}")
         return replace(self, protections=self.protections - {protection})
 
-
-def default_gate(no_walk_start: bool = False) -> GateConfig:
-    """The default gate, or (``no_walk_start``) the default without its walk-start rule."""
-    return GateConfig().without("walk_start") if no_walk_start else GateConfig()
