@@ -106,4 +106,3 @@ class GateConfig:
         if protection not in PROTECTIONS:
             raise ValueError(f"unknown protection {protection!r}")
         return replace(self, protections=self.protections - {protection})
-
