@@ -94,7 +94,8 @@ class GateConfig:
     @property
     def walk_start_cycles(self) -> int:
         """Consecutive strong cycles before a standing robot takes its first step (0: off)."""
-        return int(round(self.walk_start_s / self.dt_s)) if self.walk_start_s > 0 else 0
+        # Any positive time holds at least one cycle: a setting shorter than a tick is not "off".
+        return max(1, int(round(self.walk_start_s / self.dt_s))) if self.walk_start_s > 0 else 0
 
     def on(self, protection: str) -> bool:
         return protection in self.protections
