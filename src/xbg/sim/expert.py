@@ -3,10 +3,11 @@
 It reacts like a human operator (a reaction delay of 0.3-0.7 s drawn per scene), moves the
 arms along minimum-jerk profiles (joint space for the wave and the reception posture,
 damped least-squares IK on MuJoCo Jacobians to reach the human's hand), looks at the person
-with the neck and follows a walking person at 1-2 m. It commands the robot only through the
-learned policy's interface: ``act(env) -> (joint_ref_rad (21,), walk_goal (3,))`` at 30 Hz,
-within the limits a policy meets there: still through the runtime's warm-up, no faster than
-the safety gate's step cap and walking slew. It glances away and lapses now and then, and
+with the neck and follows a walking person at 1-1.5 m, on their distance (and optionally their pace).
+It commands the robot only through the learned policy's interface: ``act(env) ->
+(joint_ref_rad (21,), walk_goal (3,))`` at 30 Hz, within the limits a policy meets there:
+still through the runtime's warm-up, no faster than the safety gate's step cap and walking
+slew. It glances away and lapses now and then, and
 recovers, so the demonstrations also show the recoveries a policy needs closed loop.
 It reads the env's model and data (privileged), never writes them: IK runs on its own MjData.
 """
@@ -35,6 +36,13 @@ class ExpertConfig:
     reaction_s: tuple[float, float] = (0.3, 0.7)
     move_s: float = 0.9  # minimum-jerk duration of an arm move
     follow_m: float = 0.9  # distance the operator keeps to a walking person
+    # Fraction of the person's speed away from the robot added to the following speed. On
+    # distance alone, an operator who handed over a box at 0.6 m sets off 2.1-2.5 s after the
+    # person turns away (of the predicate's 3 s); at 0.5, 1.6-1.9 s. Off: trained on it, a
+    # policy's late starts became follows too close when the person stopped, because with
+    # this dead-banded linear law an earlier start is a closer follow (README, simulator).
+    follow_feedforward: float = 0.0
+    person_speed_tau_s: float = 0.2  # low-pass of the person's speed as the operator perceives it
     gaze_gain: float = 0.85  # fraction of the bearing the neck turns
     gaze_tau_s: float = 0.3
     # The learned policy holds still until its first output is due (warm-up, then the 1 s
@@ -76,6 +84,8 @@ class Expert:
         self._arm_mode = "rest"
         self._arm_since = -1.0
         self._gaze = np.zeros(3)
+        self._person_seen: tuple[float, np.ndarray] | None = None  # (time_s, world xy m)
+        self._person_away_m_s = 0.0
         rng = np.random.default_rng([scene.seed, 3])
         span = dict(start_s=cfg.warmup_hold_s, end_s=scene.duration_s)
         self.glances = [(a, b, float(rng.choice([-0.5, 0.5]) * rng.uniform(*cfg.glance_rad)),
@@ -158,6 +168,7 @@ class Expert:
     def act(self, env: SimEnv) -> tuple[np.ndarray, np.ndarray]:
         """The next command: joint references (21,) rad and walking goal (3,) in [-1, 1]."""
         dt_s = TIMING.frame_dt_s
+        self._watch_person(env)
         if env.time_s < self.config.warmup_hold_s - 0.5 * dt_s:
             return self.rest.copy(), np.zeros(3)
         t = env.time_s + dt_s  # the command is applied during the coming frame
@@ -192,6 +203,18 @@ class Expert:
         rel = env.human.xy - pose[:2]
         c, s = np.cos(pose[2]), np.sin(pose[2])
         return np.array([c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]])
+
+    def _watch_person(self, env: SimEnv) -> None:
+        """Update the person's low-passed speed (m/s) along the line from the robot to them:
+        positive when they walk away, whatever the robot itself does."""
+        xy, now = env.human.xy.copy(), env.time_s
+        if self._person_seen is not None and now > self._person_seen[0]:
+            seen_s, seen_xy = self._person_seen
+            line = xy - env.robot_pose[:2]
+            away = float((xy - seen_xy) @ line) / max(float(np.linalg.norm(line)), 1e-6) / (now - seen_s)
+            k = 1.0 - np.exp(-(now - seen_s) / self.config.person_speed_tau_s)
+            self._person_away_m_s += k * (away - self._person_away_m_s)
+        self._person_seen = (now, xy)
 
     def _gaze_ref(self, env: SimEnv) -> np.ndarray:
         """[neck_pitch, neck_roll, neck_yaw, camera_tilt]: look at the person's upper body, smoothed.
@@ -232,7 +255,8 @@ class Expert:
         dist = float(np.hypot(*rel))
         bearing = float(np.arctan2(rel[1], rel[0]))
         yaw = np.clip(1.5 * bearing, -1.0, 1.0)
-        speed = np.clip(0.9 * (dist - self.config.follow_m), 0.0, 0.5) * max(np.cos(bearing), 0.0)
+        pace = 0.9 * (dist - self.config.follow_m) + self.config.follow_feedforward * self._person_away_m_s
+        speed = np.clip(pace, 0.0, 0.5) * max(np.cos(bearing), 0.0)
         return np.array([speed / self.spec.walk_goal_scaling[0], yaw, 0.0])
 
 
