@@ -201,29 +201,36 @@ def test_an_expert_taking_over_steps_from_the_robot_and_still_answers_in_time() 
     assert score(scene, env.trial_log()).success
 
 
-def test_the_operator_sets_off_as_the_person_walks_away_not_once_they_are_far() -> None:
+def test_the_persons_pace_sets_the_operator_off_sooner_and_a_lower_gain_keeps_its_distance() -> None:
     # Handing over a box at 0.6 m, an operator who follows on distance alone sets off only
     # once the person is past 1 m (measured: 2.1-2.5 s after they turn, of the predicate's
-    # 3 s), and a policy that imitates it answers late. Adding the person's speed away from
-    # the robot (``follow_feedforward``, off by default) makes it set off while they walk,
-    # still within the predicate's distance, but nearer: the trade that keeps it off.
+    # 3 s), and a policy that imitates it answers late. Adding the person's pace away from
+    # the robot sets it off sooner. With the same distance gain it then follows nearer (the
+    # distances where it sets off and where it settles are (pace - 0.1 m/s) / gain apart);
+    # with a lower gain and a longer follow distance it does not.
     from xbg.sim.predicates import FOLLOW_RANGE_M
 
+    configs = {
+        "distance": ExpertConfig(),
+        "pace": ExpertConfig(follow_feedforward=0.5),
+        "pace, low gain": ExpertConfig(follow_feedforward=1.0, follow_gain_per_s=0.5, follow_m=1.3),
+    }
     env = SimEnv(render=False)
     scene = Scene.sample("walk_with_payload", 100)
+    seg = scene.segments[0]
     response, nearest = {}, {}
-    for feedforward in (0.0, 0.5):
+    for name, config in configs.items():
         env.reset(scene)
-        expert = Expert(scene, config=ExpertConfig(follow_feedforward=feedforward))
+        expert = Expert(scene, config=config)
         for _ in range(scene.n_frames - 1):
             env.step(*expert.act(env))
         log = env.trial_log()
         outcome = score(scene, log)
-        assert outcome.success, (feedforward, outcome)
-        response[feedforward] = outcome.response_time_s
-        seg = scene.segments[0]
+        assert outcome.success, (name, outcome)
+        response[name] = outcome.response_time_s
         judged = log.window(seg.walk_start_s + 3.0, seg.walk_end_s + 1.0)
-        dist = np.linalg.norm(log.human_xy - log.base_pose[:, :2], axis=1)[judged]
-        nearest[feedforward] = dist.min()
-    assert nearest[0.5] >= FOLLOW_RANGE_M[0] + 0.05 and nearest[0.5] < nearest[0.0] - 0.05, nearest
-    assert response[0.0] > 2.0 and response[0.5] < response[0.0] - 0.4, response
+        nearest[name] = np.linalg.norm(log.human_xy - log.base_pose[:, :2], axis=1)[judged].min()
+    assert response["distance"] > 2.0, response
+    assert max(response["pace"], response["pace, low gain"]) < response["distance"] - 0.4, response
+    assert FOLLOW_RANGE_M[0] + 0.05 <= nearest["pace"] < nearest["distance"] - 0.05, nearest
+    assert nearest["pace, low gain"] >= nearest["distance"], nearest

@@ -36,11 +36,12 @@ class ExpertConfig:
     reaction_s: tuple[float, float] = (0.3, 0.7)
     move_s: float = 0.9  # minimum-jerk duration of an arm move
     follow_m: float = 0.9  # distance the operator keeps to a walking person
+    follow_gain_per_s: float = 0.9  # following speed (m/s) per metre beyond follow_m
     # Fraction of the person's speed away from the robot added to the following speed. On
     # distance alone, an operator who handed over a box at 0.6 m sets off 2.1-2.5 s after the
-    # person turns away (of the predicate's 3 s); at 0.5, 1.6-1.9 s. Off: trained on it, a
-    # policy's late starts became follows too close when the person stopped, because with
-    # this dead-banded linear law an earlier start is a closer follow (README, simulator).
+    # person turns away (of the predicate's 3 s); at 0.5, 1.6-1.9 s, but at the same gain it
+    # then follows nearer, and a policy trained on it came within 0.8 m when the person
+    # stopped. Off by default; see the README for the lower-gain variant.
     follow_feedforward: float = 0.0
     person_speed_tau_s: float = 0.2  # low-pass of the person's speed as the operator perceives it
     gaze_gain: float = 0.85  # fraction of the bearing the neck turns
@@ -255,7 +256,8 @@ class Expert:
         dist = float(np.hypot(*rel))
         bearing = float(np.arctan2(rel[1], rel[0]))
         yaw = np.clip(1.5 * bearing, -1.0, 1.0)
-        pace = 0.9 * (dist - self.config.follow_m) + self.config.follow_feedforward * self._person_away_m_s
+        cfg = self.config
+        pace = cfg.follow_gain_per_s * (dist - cfg.follow_m) + cfg.follow_feedforward * self._person_away_m_s
         speed = np.clip(pace, 0.0, 0.5) * max(np.cos(bearing), 0.0)
         return np.array([speed / self.spec.walk_goal_scaling[0], yaw, 0.0])
 
