@@ -208,7 +208,7 @@ def test_the_persons_pace_sets_the_operator_off_sooner_and_a_lower_gain_keeps_it
     # the robot sets it off sooner. With the same distance gain it then follows nearer (the
     # distances where it sets off and where it settles are (pace - 0.1 m/s) / gain apart);
     # with a lower gain and a longer follow distance it does not.
-    from xbg.sim.predicates import FOLLOW_RANGE_M
+    from xbg.sim.predicates import FOLLOW_RANGE_M, RESPONSE_DEADLINE_S
 
     configs = {
         "distance": ExpertConfig(),
@@ -228,7 +228,7 @@ def test_the_persons_pace_sets_the_operator_off_sooner_and_a_lower_gain_keeps_it
         outcome = score(scene, log)
         assert outcome.success, (name, outcome)
         response[name] = outcome.response_time_s
-        judged = log.window(seg.walk_start_s + 3.0, seg.walk_end_s + 1.0)
+        judged = log.window(seg.walk_start_s + RESPONSE_DEADLINE_S, seg.walk_end_s + 1.0)
         nearest[name] = np.linalg.norm(log.human_xy - log.base_pose[:, :2], axis=1)[judged].min()
     assert response["distance"] > 2.0, response
     assert max(response["pace"], response["pace, low gain"]) < response["distance"] - 0.4, response

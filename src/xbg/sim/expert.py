@@ -3,12 +3,12 @@
 It reacts like a human operator (a reaction delay of 0.3-0.7 s drawn per scene), moves the
 arms along minimum-jerk profiles (joint space for the wave and the reception posture,
 damped least-squares IK on MuJoCo Jacobians to reach the human's hand), looks at the person
-with the neck and follows a walking person at 1-1.5 m, on their distance (and optionally their pace).
-It commands the robot only through the learned policy's interface: ``act(env) ->
-(joint_ref_rad (21,), walk_goal (3,))`` at 30 Hz, within the limits a policy meets there:
+with the neck and follows a walking person at 1-1.7 m, on their distance (and optionally
+their pace). It commands the robot only through the learned policy's interface: ``act(env)
+-> (joint_ref_rad (21,), walk_goal (3,))`` at 30 Hz, within the limits a policy meets there:
 still through the runtime's warm-up, no faster than the safety gate's step cap and walking
-slew. It glances away and lapses now and then, and
-recovers, so the demonstrations also show the recoveries a policy needs closed loop.
+slew. It glances away and lapses now and then, and recovers, so the demonstrations also
+show the recoveries a policy needs closed loop.
 It reads the env's model and data (privileged), never writes them: IK runs on its own MjData.
 """
 
