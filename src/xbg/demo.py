@@ -58,7 +58,7 @@ class DemoConfig:
     another. 8 of them (walk with payload then only last, no take-back) scored 52 against
     38 % on single scenes and 9/60 against 15/60 in blending, with more boxes dropped; 8 of
     the earlier draw (payload reception only last) 60 % and the same 15/60. One run each
-    (README): not the default on that evidence. 8 of the current draw (take-backs):
+    (docs/experiments.md): not the default on that evidence. 8 of the current draw (take-backs):
     52 % again, blending 1/30 on the first chain with 8 boxes dropped."""
     image_size: int = 96
     epochs: int = 5
@@ -67,7 +67,8 @@ class DemoConfig:
     """Runs of 8 neighbouring windows per batch: 184 distinct frames encoded per 64 windows."""
     lr: float = 1e-3
     lr_schedule: str = "constant"
-    """``TrainConfig.lr_schedule``: the cosine schedule scored worse closed loop (README)."""
+    """``TrainConfig.lr_schedule``: the cosine schedule scored worse closed loop
+    (docs/experiments.md)."""
     keyframe_weight: float = 1.0
     """Windows its own state's extrapolation misses weigh more (``TrainConfig.keyframe_weight``)."""
     behaviour_weight: float = 0.1
@@ -75,7 +76,7 @@ class DemoConfig:
     (``TrainConfig.behaviour_weight``; adds ``behaviour_classes`` to the model when > 0)."""
     average_last_epochs: int = 0
     """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
-    The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (README)."""
+    The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (docs/experiments.md)."""
     ensemble: int = 1
     """Networks trained (seeds ``seed``, ``seed + 1``, ...; ``run``, ``run_1``, ...) and evaluated
     as one policy, their outputs averaged before the gate (``xbg.runtime.ensemble``)."""
@@ -84,7 +85,8 @@ class DemoConfig:
     """Per behaviour, after training: takeover rollouts of the trained network (the operator
     takes over at a random time; ``xbg.sim.generate``), then the networks are retrained from
     scratch on demonstrations + takeovers into ``out/takeover/`` and those are evaluated.
-    0 = none: the round doubles the training time, past the 30-minute budget (README)."""
+    0 = none: the round doubles the training time, past the 30-minute budget
+    (docs/experiments.md)."""
     ablation: bool = False
     """Also train the RGB-only and depth-only variants on the same data and seed (into
     ``out/rgb``, ``out/depth``) and evaluate all three on the same trials: the paper's

@@ -46,7 +46,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="send each output when the time it predicts comes (default) or at once (the authors')")
     p.add_argument("--walk-start-s", type=float, default=0.0,
                    help="start walking from standing only on a walking value >= 0.3 held this long "
-                        "(0: off, the dead-band alone as in the paper; see the README for 0.4)")
+                        "(0: off, the dead-band alone as in the paper; 0.4: docs/experiments.md)")
     p.add_argument("--image-size", type=int, default=None,
                    help="rendered head-camera size in px (default: the checkpoint's input size, else 224)")  # fmt: skip
     p.add_argument("--threads", type=int, default=None,

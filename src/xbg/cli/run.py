@@ -29,7 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="send each output when the time it predicts comes (default) or at once (the authors')")
     p.add_argument("--walk-start-s", type=float, default=0.0,
                    help="start walking from standing only on a walking value >= 0.3 held this long "
-                        "(0: off, the dead-band alone as in the paper; see the README for 0.4)")
+                        "(0: off, the dead-band alone as in the paper; 0.4: docs/experiments.md)")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads (0: torch's default)")
     p.add_argument("--status-every-s", type=float, default=1.0, help="console status period")
     p.add_argument("--yarp-prefix", default="/xbg", help="local YARP port prefix")

@@ -3,7 +3,7 @@
 Averaging the last epochs of one constant-rate run (stochastic weight averaging, Izmailov et
 al. 2018) lands nearer the middle of the region the optimiser wanders in at the end, where
 any single epoch is one noisy point of it (on this project's CPU demo it did not raise the
-closed-loop success: README). Only checkpoints of one run are meant: networks
+closed-loop success: docs/experiments.md). Only checkpoints of one run are meant: networks
 trained apart share no basin, and their mean is not a network of either.
 
 Floating-point tensors are averaged in float64 and stored in their own dtype; every other

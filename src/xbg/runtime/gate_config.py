@@ -47,7 +47,7 @@ class GateConfig:
             is an expectation, so a walk it is unsure of shows as a brief or weak rise; in the
             simulator such rises started steps during gestures and before the person left.
             0.4 s / 0.3 were chosen on scenes kept apart from the reported ones; what they
-            gained and cost is in the README ("What `make demo` does").
+            gained and cost is in docs/experiments.md.
         camera_max_age_s / joint_max_age_s: freshness bounds (R-08).
         frozen_cycles: cycles with an unchanged camera timestamp that count as frozen (R-09).
         depth_sync_s: largest RGB-depth stamp difference accepted (one frame + 1 ms).

@@ -41,7 +41,7 @@ class ExpertConfig:
     # distance alone, an operator who handed over a box at 0.6 m sets off 2.1-2.5 s after the
     # person turns away (of the predicate's 3 s); at 0.5, 1.6-1.9 s, but at the same gain it
     # then follows nearer, and a policy trained on it came within 0.8 m when the person
-    # stopped. Off by default; see the README for the lower-gain variant.
+    # stopped. Off by default; docs/experiments.md has the lower-gain variant.
     follow_feedforward: float = 0.0
     person_speed_tau_s: float = 0.2  # low-pass of the person's speed as the operator perceives it
     gaze_gain: float = 0.85  # fraction of the bearing the neck turns
