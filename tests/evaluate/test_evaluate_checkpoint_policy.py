@@ -66,12 +66,12 @@ def test_ensemble_names_tell_members_with_equal_names_apart() -> None:
 
 
 def test_walk_start_s_reaches_the_policy_gate(tmp_path: Path) -> None:
-    """``--walk-start-s`` (eval and run) sets the gate's walk-start rule; off by default."""
+    """``--walk-start-s`` (eval and run) sets the gate's walk-start rule; 0.4 s by default, 0 turns it off."""
     from xbg.cli.main import build_parser
     from xbg.runtime.gate_config import GateConfig
 
     ck = tiny_checkpoint(tmp_path / "ck", rest_rad=rest_pose_rad(ICUB_SIM))
-    for argv, cycles in ((["eval"], 0), (["eval", "--walk-start-s", "0.4"], 12), (["run", "--walk-start-s", "0.2"], 6)):
+    for argv, cycles in ((["eval"], 12), (["eval", "--walk-start-s", "0"], 0), (["run"], 12), (["run", "--walk-start-s", "0.2"], 6)):
         args = build_parser().parse_args([*argv, "--checkpoint", str(ck)])
         policy = CheckpointPolicy(ck, ICUB_SIM, gate=GateConfig(walk_start_s=args.walk_start_s))
         policy.reset(scene=None, env=None)

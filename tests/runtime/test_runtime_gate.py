@@ -147,10 +147,12 @@ def _walk_sender(config: GateConfig) -> tuple[SafetyGate, Callable[[float, int],
     return gate, send
 
 
-def test_walk_start_is_off_by_default_as_in_the_paper() -> None:
-    _, send = _walk_sender(CFG)
-    assert CFG.walk_start_cycles == 0
-    assert send(0.25, 1)[0] > 0, "the default gate should start on any value past the dead-band"
+def test_walk_start_off_starts_on_any_value_past_the_deadband_as_in_the_paper() -> None:
+    assert CFG.walk_start_cycles == 12, "the default rule holds 0.4 s at 30 Hz"
+    off = GateConfig(walk_start_s=0.0)
+    _, send = _walk_sender(off)
+    assert off.walk_start_cycles == 0
+    assert send(0.25, 1)[0] > 0, "with the rule off the gate should start on any value past the dead-band"
 
 
 def test_walk_start_rule_applies_from_standing_only() -> None:

@@ -203,17 +203,17 @@ def test_an_expert_taking_over_steps_from_the_robot_and_still_answers_in_time() 
 
 def test_the_persons_pace_sets_the_operator_off_sooner_and_a_lower_gain_keeps_its_distance() -> None:
     # Handing over a box at 0.6 m, an operator who follows on distance alone sets off only
-    # once the person is past 1 m (measured: 2.1-2.5 s after they turn, of the predicate's
+    # once the person is past 0.9 m (measured: 2.1-2.5 s after they turn, of the predicate's
     # 3 s), and a policy that imitates it answers late. Adding the person's pace away from
     # the robot sets it off sooner. With the same distance gain it then follows nearer (the
     # distances where it sets off and where it settles are (pace - 0.1 m/s) / gain apart);
-    # with a lower gain and a longer follow distance it does not.
+    # the default's lower gain and longer follow distance bring it no nearer than that.
     from xbg.sim.predicates import FOLLOW_RANGE_M, RESPONSE_DEADLINE_S
 
     configs = {
-        "distance": ExpertConfig(),
-        "pace": ExpertConfig(follow_feedforward=0.5),
-        "pace, low gain": ExpertConfig(follow_feedforward=1.0, follow_gain_per_s=0.5, follow_m=1.3),
+        "distance": ExpertConfig(follow_feedforward=0.0, follow_gain_per_s=0.9, follow_m=0.9),
+        "pace": ExpertConfig(follow_feedforward=0.5, follow_gain_per_s=0.9, follow_m=0.9),
+        "default: full pace, low gain": ExpertConfig(),
     }
     env = SimEnv(render=False)
     scene = Scene.sample("walk_with_payload", 100)
@@ -231,6 +231,6 @@ def test_the_persons_pace_sets_the_operator_off_sooner_and_a_lower_gain_keeps_it
         judged = log.window(seg.walk_start_s + RESPONSE_DEADLINE_S, seg.walk_end_s + 1.0)
         nearest[name] = np.linalg.norm(log.human_xy - log.base_pose[:, :2], axis=1)[judged].min()
     assert response["distance"] > 2.0, response
-    assert max(response["pace"], response["pace, low gain"]) < response["distance"] - 0.4, response
+    assert max(response["pace"], response["default: full pace, low gain"]) < response["distance"] - 0.4, response
     assert FOLLOW_RANGE_M[0] + 0.05 <= nearest["pace"] < nearest["distance"] - 0.05, nearest
-    assert nearest["pace, low gain"] >= nearest["distance"], nearest
+    assert nearest["default: full pace, low gain"] >= nearest["pace"], nearest

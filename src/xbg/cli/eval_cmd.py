@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from xbg.runtime.gate_config import GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
 
 
@@ -44,9 +45,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--device", default="cpu", help="torch device for the network")
     p.add_argument("--schedule", choices=("due", "now"), default="due",
                    help="send each output when the time it predicts comes (default) or at once (the authors')")
-    p.add_argument("--walk-start-s", type=float, default=0.0,
+    p.add_argument("--walk-start-s", type=float, default=GateConfig().walk_start_s,
                    help="start walking from standing only on a walking value >= 0.3 held this long "
-                        "(0: off, the dead-band alone as in the paper; 0.4: docs/experiments.md)")
+                        "(default %(default)s; 0: off, the dead-band alone as in the paper)")
     p.add_argument("--image-size", type=int, default=None,
                    help="rendered head-camera size in px (default: the checkpoint's input size, else 224)")  # fmt: skip
     p.add_argument("--threads", type=int, default=None,
@@ -62,7 +63,6 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; before mujoco loads
     from xbg.evaluate.experiment import ExperimentConfig, run_experiment
     from xbg.evaluate.rollout import EVAL_SEED_BASE, EvalConfig
-    from xbg.runtime.gate_config import GateConfig
 
     if args.threads is not None:
         import torch
@@ -133,7 +133,6 @@ def _trace(args: argparse.Namespace) -> int:
     from xbg.evaluate.checkpoint_policy import CheckpointPolicy
     from xbg.evaluate.sim_adapter import SimAdapter
     from xbg.evaluate.trace import replay, summarise, write_trace
-    from xbg.runtime.gate_config import GateConfig
     from xbg.spec.robot import robot_spec
 
     if len(args.checkpoint) != 1 or not args.episodes:

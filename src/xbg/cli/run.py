@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from xbg.runtime.gate_config import GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
 
 
@@ -27,9 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--bf16", action="store_true", help="bf16 convolutions (AMX CPUs, CUDA); LSTM stays fp32")
     p.add_argument("--schedule", choices=("due", "now"), default="due",
                    help="send each output when the time it predicts comes (default) or at once (the authors')")
-    p.add_argument("--walk-start-s", type=float, default=0.0,
+    p.add_argument("--walk-start-s", type=float, default=GateConfig().walk_start_s,
                    help="start walking from standing only on a walking value >= 0.3 held this long "
-                        "(0: off, the dead-band alone as in the paper; 0.4: docs/experiments.md)")
+                        "(default %(default)s; 0: off, the dead-band alone as in the paper)")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads (0: torch's default)")
     p.add_argument("--status-every-s", type=float, default=1.0, help="console status period")
     p.add_argument("--yarp-prefix", default="/xbg", help="local YARP port prefix")
@@ -55,7 +56,6 @@ def _stdin_arm_request() -> bool:
 def run(args: argparse.Namespace) -> int:
     import logging
 
-    from xbg.runtime.gate_config import GateConfig
     from xbg.runtime.loop import LoopConfig
     from xbg.runtime.session import SessionConfig, run_session
     from xbg.runtime.stop import StopFlag, stop_on_signals

@@ -43,7 +43,7 @@ class GateConfig:
         walk_start_s / walk_start_threshold: with ``walk_start_s > 0``, a standing robot
             starts walking only after some walking value has been at least
             ``walk_start_threshold`` for ``walk_start_s`` without a break; once walking, the
-            dead-band alone applies. Off by default (0), as in the paper. The network's output
+            dead-band alone applies (0: off, the paper's dead-band alone). The network's output
             is an expectation, so a walk it is unsure of shows as a brief or weak rise; in the
             simulator such rises started steps during gestures and before the person left.
             0.4 s / 0.3 were chosen on scenes kept apart from the reported ones; what they
@@ -65,7 +65,7 @@ class GateConfig:
     vel_fraction: float = 0.5
     walk_deadband: float = 0.2
     walk_slew_per_cycle: float = 0.067
-    walk_start_s: float = 0.0
+    walk_start_s: float = 0.4
     walk_start_threshold: float = 0.3
     camera_max_age_s: float = 0.100
     joint_max_age_s: float = 0.050

@@ -3,8 +3,8 @@
 It reacts like a human operator (a reaction delay of 0.3-0.7 s drawn per scene), moves the
 arms along minimum-jerk profiles (joint space for the wave and the reception posture,
 damped least-squares IK on MuJoCo Jacobians to reach the human's hand), looks at the person
-with the neck and follows a walking person at 1-1.7 m, on their distance (and optionally
-their pace). It commands the robot only through the learned policy's interface: ``act(env)
+with the neck and follows a walking person at 0.9-1.8 m, on their distance and
+their pace. It commands the robot only through the learned policy's interface: ``act(env)
 -> (joint_ref_rad (21,), walk_goal (3,))`` at 30 Hz, within the limits a policy meets there:
 still through the runtime's warm-up, no faster than the safety gate's step cap and walking
 slew. It glances away and lapses now and then, and recovers, so the demonstrations also
@@ -35,14 +35,14 @@ GAZE_HEIGHT = 1.0  # m (x the person's scale): between the chest and the hands o
 class ExpertConfig:
     reaction_s: tuple[float, float] = (0.3, 0.7)
     move_s: float = 0.9  # minimum-jerk duration of an arm move
-    follow_m: float = 0.9  # distance the operator keeps to a walking person
-    follow_gain_per_s: float = 0.9  # following speed (m/s) per metre beyond follow_m
+    follow_m: float = 1.1  # distance the operator keeps to a walking person
+    follow_gain_per_s: float = 0.5  # following speed (m/s) per metre beyond follow_m
     # Fraction of the person's speed away from the robot added to the following speed. On
-    # distance alone, an operator who handed over a box at 0.6 m sets off 2.1-2.5 s after the
-    # person turns away (of the predicate's 3 s); at 0.5, 1.6-1.9 s, but at the same gain it
-    # then follows nearer, and a policy trained on it came within 0.8 m when the person
-    # stopped. Off by default; docs/experiments.md has the lower-gain variant.
-    follow_feedforward: float = 0.0
+    # distance alone (gain 0.9, 0.9 m), an operator who handed over a box at 0.6 m set off
+    # 2.1-2.5 s after the person turned away (of the predicate's 3 s), and a policy behind the
+    # gate's walk-start rule answered late. With the full pace it sets off 1.4-1.8 s after;
+    # the lower gain keeps it from then following nearer (docs/experiments.md).
+    follow_feedforward: float = 1.0
     person_speed_tau_s: float = 0.2  # low-pass of the person's speed as the operator perceives it
     gaze_gain: float = 0.85  # fraction of the bearing the neck turns
     gaze_tau_s: float = 0.3
