@@ -10,12 +10,15 @@ import pytest
 from xbg.sim.generate import (
     EpisodeJob,
     GenerateConfig,
+    check_kept_episode,
     episode_seed,
     generate,
     jobs,
+    operator_settings,
     rollout,
     takeover_frame,
 )
+from xbg.spec.errors import DataError
 
 
 def _arrays(job: EpisodeJob, *, render: bool, n: int) -> dict[str, np.ndarray]:
@@ -109,9 +112,44 @@ def test_generate_writes_a_labelled_dataset(tmp_path: Path, gl_context: None) ->
     assert ep["rgb"].shape == (ep.n_frames, 24, 24, 3)
     assert set(ep.load("behaviour_id").tolist()) == {behaviour_id("idle")}
     assert ep.load("sim_qpos").shape[0] == ep.n_frames
+    assert ep.meta["expert"]["config"] == operator_settings()
     # Running again keeps the finished episode and writes nothing new.
     assert generate(GenerateConfig(out=tmp_path / "ds", behaviours=("idle",), episodes=1, seed=0, image_size=24,
                                    progress=False)) == []  # fmt: skip
+    # Extending it with another seed would keep episode 0 of seed 0 among seed 1's: refused, nothing written.
+    with pytest.raises(DataError, match="sim-idle-00000.*seed="):
+        generate(GenerateConfig(out=tmp_path / "ds", behaviours=("idle",), episodes=2, seed=1, image_size=24, progress=False))
+    assert [e.episode_id for e in Dataset(tmp_path / "ds").episodes] == ["sim-idle-00000"]
+
+
+def test_a_kept_episode_must_record_the_settings_it_would_be_generated_with() -> None:
+    job = EpisodeJob(episode_id="sim-walk-00003", behaviour="walk", scene_seed=episode_seed(0, "walk", 3))
+    same = {"seed": job.scene_seed, "appearance": "train", "operator": operator_settings()}
+    check_kept_episode(Path("ep"), same, job, appearance="train")  # nothing to refuse
+    older_operator = {**same, "operator": {**operator_settings(), "follow_m": 0.9, "follow_feedforward": 0.0}}
+    with pytest.raises(DataError, match=r"^ep: .*operator follow_feedforward=0.0, now 1.0; operator follow_m=0.9, now 1.1"):
+        check_kept_episode(Path("ep"), older_operator, job, appearance="train")
+    with pytest.raises(DataError, match="no operator recorded"):
+        check_kept_episode(Path("ep"), {**same, "operator": None}, job, appearance="train")
+    with pytest.raises(DataError, match="appearance='train', now 'heldout'"):
+        check_kept_episode(Path("ep"), same, job, appearance="heldout")
+
+
+def test_a_resumed_blf_generation_refuses_a_recording_of_another_seed(tmp_path: Path) -> None:
+    import json
+
+    from xbg.sim.blf_export import generate_blf
+
+    config = GenerateConfig(out=tmp_path, behaviours=("idle",), episodes=1, seed=0, format="blf", progress=False)
+    (job,) = jobs(config)
+    (tmp_path / job.episode_id).mkdir()
+    (tmp_path / job.episode_id / f"{job.episode_id}.mat").write_bytes(b"")
+    scene = {"seed": episode_seed(1, "idle", 0), "appearance": "train", "expert_config": operator_settings()}
+    (tmp_path / job.episode_id / "scene.json").write_text(json.dumps(scene))
+    with pytest.raises(DataError, match="scene.json: kept episode was generated with other settings: seed="):
+        generate_blf(tmp_path, config)
+    (tmp_path / job.episode_id / "scene.json").write_text(json.dumps({**scene, "seed": job.scene_seed}))
+    assert generate_blf(tmp_path, config) == []  # the same settings: kept, nothing to write
 
 
 @pytest.mark.gl

@@ -20,7 +20,8 @@ import numpy as np
 from xbg.dataset.atomic import write_json_atomic
 from xbg.ingest import blf_layout as L
 from xbg.ingest.blf_writer import BlfChannel, BlfRecording, logger_joint_matrix, write_blf_recording
-from xbg.sim.generate import EpisodeJob, GenerateConfig, jobs, rollout
+from xbg.sim.generate import EpisodeJob, GenerateConfig, check_kept_episode, jobs, operator_settings, rollout
+from xbg.spec.errors import DataError
 from xbg.spec.robot import ICUB_SIM
 
 LOG_START_S = 1000.0  # the logger clock is absolute; any offset works for ingestion
@@ -57,6 +58,7 @@ def record_episode(root: Path, job: EpisodeJob, *, image_size: int, appearance: 
     path = write_blf_recording(root, rec)
     outcome = score(env.scene, env.trial_log())
     write_json_atomic(path / "scene.json", {"behaviour": job.behaviour, "seed": job.scene_seed, "scene": env.scene.to_json(),
+                                             "appearance": appearance, "expert_config": operator_settings(),
                                              "expert_success": outcome.success, "expert_reason": outcome.reason})  # fmt: skip
     return {"episode_id": job.episode_id, "frames": len(stamps), "success": outcome.success, "reason": outcome.reason}
 
@@ -67,7 +69,18 @@ def generate_blf(root: Path, config: GenerateConfig) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
     root.mkdir(parents=True, exist_ok=True)
-    todo = [j for j in jobs(config) if not (root / j.episode_id / f"{j.episode_id}.mat").exists()]
+    todo = []
+    for job in jobs(config):
+        if not (root / job.episode_id / f"{job.episode_id}.mat").exists():
+            todo.append(job)
+            continue
+        scene_path = root / job.episode_id / "scene.json"
+        try:
+            written = json.loads(scene_path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise DataError(f"kept recording's scene record is unreadable ({exc})", source=str(scene_path)) from exc
+        recorded = {"seed": written.get("seed"), "appearance": written.get("appearance"), "operator": written.get("expert_config")}
+        check_kept_episode(scene_path, recorded, job, appearance=config.appearance)
     results = []
     for job in tqdm(todo, unit="recording", disable=not config.progress):
         results.append(record_episode(root, job, image_size=config.image_size, appearance=config.appearance))

@@ -15,18 +15,20 @@ states the policy itself drives into, with the operator's way out of them as tar
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import threading
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from xbg.dataset import EpisodeWriter, FrameField, create_dataset
+from xbg.dataset import Episode, EpisodeWriter, FrameField, create_dataset
 from xbg.dataset.schema import OPERATOR_FIELD
 from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.errors import DataError
 from xbg.spec.robot import ICUB_SIM
 from xbg.spec.timing import TIMING
 
@@ -37,7 +39,8 @@ has operator-commanded windows (a window needs its 1 s lookahead)."""
 
 @dataclass(frozen=True, kw_only=True)
 class GenerateConfig:
-    """``out`` is the dataset directory (created or extended; episodes already there are kept);
+    """``out`` is the dataset directory (created or extended; episodes already there are kept,
+    after checking they were generated with the same settings: ``check_kept_episode``);
     ``episodes`` is per behaviour (or the number of sequence scenes when ``scene="sequence"``).
 
     ``takeover_policy``: a picklable zero-argument factory of a policy (``reset(scene=, env=)``,
@@ -97,6 +100,34 @@ def jobs(config: GenerateConfig) -> list[EpisodeJob]:
         for name in names
         for i in range(config.episodes)
     ]  # fmt: skip
+
+
+def operator_settings() -> dict[str, Any]:
+    """The scripted operator's settings (``ExpertConfig``) as the episode metadata records them."""
+    from xbg.sim.expert import ExpertConfig
+
+    return json.loads(json.dumps(asdict(ExpertConfig())))
+
+
+def check_kept_episode(source: Path, recorded: dict[str, Any], job: EpisodeJob, *, appearance: str) -> None:
+    """Refuse to extend a dataset whose episode ``source`` (already there, so kept) records
+    another scene seed, appearance pool or operator than ``job`` would be generated with:
+    kept, it would mix two datasets without a trace (an older xbg's operator, another
+    ``--seed``). ``recorded`` holds ``seed``, ``appearance`` and ``operator`` as written."""
+    wanted = {"seed": job.scene_seed, "appearance": appearance, "operator": operator_settings()}
+    problems = []
+    for key, want in wanted.items():
+        have = recorded.get(key)
+        if have is None:
+            problems.append(f"no {key} recorded (an older xbg wrote it)")
+        elif key == "operator" and isinstance(have, dict):
+            problems += [f"operator {name}={have.get(name)!r}, now {want.get(name)!r}"
+                         for name in sorted(set(have) | set(want)) if have.get(name) != want.get(name)]  # fmt: skip
+        elif have != want:
+            problems.append(f"{key}={have!r}, now {want!r}")
+    if problems:
+        raise DataError(f"kept episode was generated with other settings: {'; '.join(problems)}. Generate into a new "
+                        f"directory, or delete the episodes to regenerate them", source=str(source))  # fmt: skip
 
 
 def takeover_frame(scene_seed: int, n_frames: int) -> int:
@@ -180,7 +211,7 @@ def write_episode(root: Path, job: EpisodeJob, *, image_size: int, appearance: s
         "appearance": appearance,
         "scene": env.scene.to_json(),
         "expert": {"reaction_s": Expert(env.scene).delay_s, "success": outcome.success, "reason": outcome.reason,
-                   "response_time_s": outcome.response_time_s},
+                   "response_time_s": outcome.response_time_s, "config": operator_settings()},
         "simulator": {"engine": f"mujoco {mujoco.__version__}", "robot_model": "icub-models iCubGazeboV2_7",
                       "human_model": "dm_control suite/humanoid_CMU.xml", "image_size": image_size},
     }  # fmt: skip
@@ -208,7 +239,15 @@ def generate(config: GenerateConfig) -> list[dict[str, Any]]:
 
         return generate_blf(root, config)
     create_dataset(Path(root), ICUB_SIM, image_size=config.image_size)
-    todo = [j for j in jobs(config) if not (Path(root) / "episodes" / j.episode_id).exists()]
+    todo = []
+    for job in jobs(config):
+        path = root / "episodes" / job.episode_id
+        if not path.exists():
+            todo.append(job)
+            continue
+        meta = Episode(path).meta
+        recorded = {"seed": meta.get("seed"), "appearance": meta.get("appearance"), "operator": meta.get("expert", {}).get("config")}
+        check_kept_episode(path, recorded, job, appearance=config.appearance)
     args = [(str(root), j, config.image_size, config.appearance, config.takeover_policy) for j in todo]
     results: list[dict[str, Any]] = []
     # A thread lock: tqdm's default multiprocessing lock leaks a semaphore with "spawn" pools.
