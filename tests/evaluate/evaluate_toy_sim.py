@@ -30,9 +30,10 @@ class ToyOutcome:
     success: bool
     reason: str
     response_time_s: float | None
+    detail: str = ""
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ToySegmentOutcome(ToyOutcome):
     start_s: float
     cue_s: float
@@ -73,9 +74,11 @@ class ToySim:
     def score(self) -> ToyOutcome:
         responded = self.raised_at is not None
         if self.behaviour in ("idle", "passerby"):
-            return ToyOutcome(not responded, "false_trigger" if responded else "success", None)
+            if responded:
+                return ToyOutcome(False, "false_trigger", None, f"the right shoulder rose past -0.8 rad at step {self.raised_at}")
+            return ToyOutcome(True, "success", None)
         if not responded:
-            return ToyOutcome(False, "no_response", None)
+            return ToyOutcome(False, "no_response", None, "the right shoulder never rose past -0.8 rad")
         ok = self.behaviour == "handwave"
         return ToyOutcome(ok, "success" if ok else "wrong_behaviour", self.raised_at / 30)
 

@@ -8,6 +8,8 @@ cue with a wave succeeds on handwave but triggers falsely on idle scenes.
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 pytest.importorskip("mujoco")
@@ -55,6 +57,8 @@ def test_always_wave_scores_on_wave_and_triggers_on_idle(sim: SimAdapter) -> Non
     assert report["behaviours"]["handwave"]["rate"] == 1.0, report["behaviours"]["handwave"]["failures"]
     assert report["behaviours"]["handshake"]["rate"] == 0.0
     assert report["behaviours"]["idle"]["failures"] == {"false_trigger": 1}
+    (idle,) = [t for t in report["trials"] if t["behaviour"] == "idle"]
+    assert re.fullmatch(r"arm raised at \d+\.\d s in the idle scene", idle["detail"]), idle["detail"]
     assert report["false_trigger_rate"]["rate"] == 1.0
 
 
@@ -66,6 +70,7 @@ def test_blending_chains_scenes_without_reset(sim: SimAdapter) -> None:
             for p in (OraclePolicy(ICUB_SIM), FrozenPolicy(ICUB_SIM), AlwaysWavePolicy(ICUB_SIM))}  # fmt: skip
     assert runs["oracle"]["completed"] == 2 == runs["oracle"]["total"], runs["oracle"]["sequence"]
     assert runs["frozen"]["completed"] == 0
+    assert runs["frozen"]["sequence"][0]["detail"].startswith("never walked forward after the person set off")
     oracle, waving = runs["oracle"]["sequence"], runs["always_wave"]["sequence"]
     assert [s["behaviour"] for s in oracle] == ["walk", "handshake"] == [s["behaviour"] for s in waving]
     assert oracle[0]["start_s"] == 0.0 < oracle[0]["cue_s"] < oracle[1]["start_s"] < oracle[1]["cue_s"]

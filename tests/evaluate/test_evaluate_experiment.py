@@ -18,7 +18,7 @@ from evaluate_torch_threads import one_torch_thread  # noqa: F401
 from evaluate_toy_sim import ToySim
 
 
-def test_experiment_writes_report_with_blending(tmp_path: Path) -> None:
+def test_experiment_writes_report_with_blending(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     config = ExperimentConfig(
         policy="always_wave",
         evaluation=EvalConfig(behaviours=("handwave", "idle"), trials=2, thumbnails=2, thumbnail_px=6),
@@ -34,6 +34,9 @@ def test_experiment_writes_report_with_blending(tmp_path: Path) -> None:
     assert on_disk["config"]["policy"] == "always_wave"
     assert on_disk["config"]["gate"]["walk_start_s"] == 0.4 and "walk_deadband" in on_disk["config"]["gate"]["protections"]
     assert "chained interactions" in (tmp_path / "eval_report.html").read_text()
+    # The console lists each failed trial with the simulator's account of it.
+    seed = report["trials"][-1]["seed"]
+    assert f"  idle seed {seed}: false_trigger: the right shoulder rose past -0.8 rad at step" in capsys.readouterr().out
 
 
 def test_expand_checkpoints(tmp_path: Path) -> None:

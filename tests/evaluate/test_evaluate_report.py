@@ -13,11 +13,11 @@ from xbg.evaluate.report import build_report, write_report
 from xbg.evaluate.trial import TrialResult
 
 
-def _trial(behaviour: str, seed: int, reason: str, rt: float | None = None, frames: int = 0) -> TrialResult:
+def _trial(behaviour: str, seed: int, reason: str, rt: float | None = None, frames: int = 0, detail: str = "") -> TrialResult:
     rng = np.random.default_rng(seed)
     return TrialResult(
         behaviour=behaviour, seed=seed, success=reason == "success", reason=reason,
-        response_time_s=rt, duration_s=10.0, policy="hand-made",
+        response_time_s=rt, duration_s=10.0, policy="hand-made", detail=detail,
         frames=tuple(rng.integers(0, 255, (8, 8, 3), dtype=np.uint8) for _ in range(frames)),
     )  # fmt: skip
 
@@ -28,7 +28,7 @@ def trials() -> list[TrialResult]:
         _trial("handwave", 1, "success", 1.0, frames=3),
         _trial("handwave", 2, "success", 2.0),
         _trial("handwave", 3, "no_response", frames=3),
-        _trial("handshake", 4, "incomplete"),
+        _trial("handshake", 4, "incomplete", detail="within 5 cm for 0.4 s at most (needs 1 s)"),
         _trial("handshake", 5, "wrong_behaviour"),
         _trial("idle", 6, "success"),
         _trial("passerby", 7, "false_trigger", frames=2),
@@ -52,7 +52,7 @@ def test_report_json_contents(trials: list[TrialResult]) -> None:
 
 def test_report_writes_and_renders(tmp_path: Path, trials: list[TrialResult]) -> None:
     row = {"behaviour": "walk", "success": False, "reason": "no_response", "response_time_s": None,
-           "start_s": 0.0, "cue_s": 4.25, "arms_from_rest_rad": 0.853, "walking_fraction": 0.0}
+           "detail": "never walked forward after the person set off at 6.0 s", "start_s": 0.0, "cue_s": 4.25, "arms_from_rest_rad": 0.853, "walking_fraction": 0.0}
     blending = {"completed": 2, "total": 3, "fraction": 2 / 3, "wilson95": [0.2, 0.9], "sequence": [row]}
     ablation = {"behaviours": ["handwave", "handshake"],
                 "rows": [{"label": "RGB-D (measured)", "rates": {"handwave": 1.0, "handshake": 0.5}},
@@ -67,7 +67,9 @@ def test_report_writes_and_renders(tmp_path: Path, trials: list[TrialResult]) ->
     # One success and one failure strip for handwave, one failure strip for passerby.
     assert page.count('src="data:image/png;base64,') == 3
     assert "2 of 3 chained interactions" in page and "RGB-D (paper)" in page
-    assert "<td>walk</td><td>no_response</td><td>4.2</td><td>0.85</td><td>0 %</td>" in page
+    assert "<td>walk</td><td>no_response</td><td>4.2</td><td>0.85</td><td>0 %</td><td>never walked forward" in page
+    assert "<td>within 5 cm for 0.4 s at most (needs 1 s)</td></tr>" in page  # the trial's why, in its row
+    assert json.loads(json_path.read_text())["trials"][3]["detail"] == "within 5 cm for 0.4 s at most (needs 1 s)"
     # Offline: nothing is fetched from anywhere.
     assert not re.search(r'(src|href)="(https?:)?//', page)
     assert not list(tmp_path.glob(".*.tmp"))

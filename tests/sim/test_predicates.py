@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -37,8 +38,10 @@ def _log(n: int = 300) -> dict[str, np.ndarray]:
     )  # fmt: skip
 
 
-def _check(outcome: Outcome, success: bool, reason: str) -> None:
+def _check(outcome: Outcome, success: bool, reason: str, detail: str = "") -> None:
+    """``detail``: a regular expression the failure's account must contain (success: none)."""
     assert (outcome.success, outcome.reason) == (success, reason), outcome
+    assert re.search(detail, outcome.detail) if detail else success == (outcome.detail == ""), outcome.detail
 
 
 def _wave(log: dict[str, np.ndarray], start_s: float, *, oscillate: bool = True) -> None:
@@ -58,15 +61,15 @@ def test_handwave_ok_late_incomplete_and_missing() -> None:
     assert out.response_time_s == pytest.approx(1.0, abs=0.05)
     late = _log()
     _wave(late, 5.5)
-    _check(score(scene, TrialLog(**late)), False, "late")
+    _check(score(scene, TrialLog(**late)), False, "late", "arm raised 3.5 s after the cue")
     still = _log()
     _wave(still, 3.0, oscillate=False)
-    _check(score(scene, TrialLog(**still)), False, "incomplete")
-    _check(score(scene, TrialLog(**_log())), False, "no_response")
+    _check(score(scene, TrialLog(**still)), False, "incomplete", "swung 0.000 m side to side")
+    _check(score(scene, TrialLog(**_log())), False, "no_response", r"nearest 0\.40 m below")
     walked = _log()
     _wave(walked, 3.0)
     walked["walk_goal"][100:110, 0] = 0.5
-    _check(score(scene, TrialLog(**walked)), False, "wrong_behaviour")
+    _check(score(scene, TrialLog(**walked)), False, "wrong_behaviour", "walking at 3.3 s in the handwave scene")
 
 
 def test_handshake_needs_one_second_within_five_centimetres() -> None:
@@ -81,11 +84,11 @@ def test_handshake_needs_one_second_within_five_centimetres() -> None:
     short["human_palm"][:, 0] = meet
     brief = (short["time_s"] >= 3.5) & (short["time_s"] < 4.2)
     short["robot_palm"][brief, 1] = meet
-    _check(score(scene, TrialLog(**short)), False, "incomplete")
+    _check(score(scene, TrialLog(**short)), False, "incomplete", r"within 5 cm for 0\.7 s at most")
     near_miss = _log()
     near_miss["human_palm"][:, 0] = meet
     near_miss["robot_palm"][held, 1] = meet + [0.0, 0.0, 0.08]
-    _check(score(scene, TrialLog(**near_miss)), False, "incomplete")
+    _check(score(scene, TrialLog(**near_miss)), False, "incomplete", r"came within 0\.080 m")
     late = _log()
     late["human_palm"][:, 0] = meet
     late["robot_palm"][(late["time_s"] >= 5.5) & (late["time_s"] < 7.0), 1] = meet
@@ -114,7 +117,8 @@ def _reception_log(*, ready_s: float, drop_s: float | None = None) -> dict[str, 
 def test_payload_reception_pass_drop_and_late() -> None:
     scene = _scene("payload_reception", release_s=4.0, takeback_s=8.0)
     _check(score(scene, TrialLog(**_reception_log(ready_s=3.0))), True, "ok")
-    _check(score(scene, TrialLog(**_reception_log(ready_s=3.0, drop_s=6.0))), False, "dropped_payload")
+    _check(score(scene, TrialLog(**_reception_log(ready_s=3.0, drop_s=6.0))), False, "dropped_payload",
+           r"left the arms at 6\.0 s \(2\.0 s after the release\) and fell below 0\.5 m at 6\.0 s")
     _check(score(scene, TrialLog(**_reception_log(ready_s=5.0))), False, "late")
 
 
@@ -137,8 +141,8 @@ def test_walk_follow_pass_and_fail() -> None:
     scene = dataclasses.replace(scene, segments=(dataclasses.replace(scene.segments[0], duration_s=15.0),))
     _check(score(scene, TrialLog(**_follow_log(robot_speed=0.45))), True, "ok")
     _check(score(scene, TrialLog(**_follow_log(robot_speed=0.45, start_s=7.0))), False, "late")
-    _check(score(scene, TrialLog(**_follow_log(robot_speed=0.1))), False, "incomplete")
-    _check(score(scene, TrialLog(**_follow_log(robot_speed=0.45, heading_error=0.8))), False, "incomplete")
+    _check(score(scene, TrialLog(**_follow_log(robot_speed=0.1))), False, "incomplete", r"at 7\.2 s the person was 2\.5\d m away")
+    _check(score(scene, TrialLog(**_follow_log(robot_speed=0.45, heading_error=0.8))), False, "incomplete", "46 deg off the heading")
     log = _follow_log(robot_speed=0.45)
     log["walk_goal"][:] = 0.0
     _check(score(scene, TrialLog(**log)), False, "no_response")
@@ -160,7 +164,10 @@ def test_walk_with_payload_fails_when_the_box_falls() -> None:
     _check(score(scene, TrialLog(**good)), True, "ok")
     bad = {k: v.copy() for k, v in good.items()}
     bad["box_pos"][t > 8.0, 2] = 0.3
-    _check(score(scene, TrialLog(**bad)), False, "dropped_payload")
+    _check(score(scene, TrialLog(**bad)), False, "dropped_payload",
+           r"\+5\.0 s from the person walking off\) .* walking 0\.90 forward, \+0\.00 turn, palms 0\.70 / 0\.70 m")
+    bad["box_on_robot"][:] = False  # the box fell from the human's hands without reaching the arms
+    _check(score(scene, TrialLog(**bad)), False, "dropped_payload", "never on the arms")
 
 
 @pytest.mark.parametrize("behaviour", ["idle", "passerby"])
@@ -169,7 +176,7 @@ def test_quiet_scenes_flag_any_arm_or_step(behaviour: str) -> None:
     _check(score(scene, TrialLog(**_log())), True, "ok")
     raised = _log()
     raised["robot_palm"][100:120, 0, 2] = 0.95
-    _check(score(scene, TrialLog(**raised)), False, "false_trigger")
+    _check(score(scene, TrialLog(**raised)), False, "false_trigger", f"arm raised at 3.3 s in the {behaviour} scene")
     stepped = _log()
     stepped["walk_goal"][50:60, 1] = 0.3
     _check(score(scene, TrialLog(**stepped)), False, "false_trigger")

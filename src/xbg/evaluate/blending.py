@@ -69,7 +69,7 @@ def run_blending(sim: Any, policy: Policy, *, n_interactions: int, seed: int, ap
         "policy": policy.name,
         "sequence": [
             {"behaviour": b, "success": bool(o.success), "reason": str(o.reason), "response_time_s": o.response_time_s,
-             "start_s": o.start_s, "cue_s": o.cue_s, "arms_from_rest_rad": o.arms_from_rest_rad,
+             "detail": str(o.detail), "start_s": o.start_s, "cue_s": o.cue_s, "arms_from_rest_rad": o.arms_from_rest_rad,
              "walking_fraction": o.walking_fraction}
             for b, o in zip(sequence, outcomes, strict=True)
         ],

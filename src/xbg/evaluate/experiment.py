@@ -222,7 +222,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
 
 
 def summary_text(report: dict[str, Any]) -> str:
-    """A few console lines: rate and interval per behaviour, false triggers, blending."""
+    """Console lines: rate and interval per behaviour, false triggers, blending, then one line
+    per failed trial with the predicate's account of it."""
     lines = [f"policy {report['policy']}"]
     for name, b in report["behaviours"].items():
         lo, hi = b["wilson95"]
@@ -237,4 +238,8 @@ def summary_text(report: dict[str, Any]) -> str:
     if report["blending"]:
         bl = report["blending"]
         lines.append(f"  blending {bl['completed']}/{bl['total']} completed ({100 * bl['fraction']:.0f} %)")
+    failed = [t for t in report["trials"] if not t["success"]]
+    if failed:
+        lines.append("failed trials:")
+        lines += [f"  {t['behaviour']} seed {t['seed']}: {t['reason']}: {t['detail']}" for t in failed]
     return "\n".join(lines)

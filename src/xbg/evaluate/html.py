@@ -106,13 +106,13 @@ def _strips(trials: Sequence[TrialResult]) -> str:
 
 
 def _trial_rows(trials: Sequence[TrialResult]) -> str:
-    rows = ["<tr><th>#</th><th>behaviour</th><th>seed</th><th>result</th><th>response (s)</th><th>duration (s)</th><th>policy</th></tr>"]
+    rows = ["<tr><th>#</th><th>behaviour</th><th>seed</th><th>result</th><th>response (s)</th><th>duration (s)</th><th>policy</th><th>why it failed</th></tr>"]
     for i, t in enumerate(trials):
         css = "ok" if t.success else "bad"
         rt = "-" if t.response_time_s is None else f"{t.response_time_s:.2f}"
         rows.append(
             f'<tr><td>{i}</td><td>{_e(t.behaviour)}</td><td>{t.seed}</td><td class="{css}">{_e(t.reason)}</td>'
-            f"<td>{rt}</td><td>{t.duration_s:.1f}</td><td>{_e(t.policy)}</td></tr>"
+            f"<td>{rt}</td><td>{t.duration_s:.1f}</td><td>{_e(t.policy)}</td><td>{_e(t.detail)}</td></tr>"
         )
     return "<table>" + "".join(rows) + "</table>"
 
@@ -129,10 +129,10 @@ def _ablation_table(ablation: dict[str, Any]) -> str:
 
 def _blending_rows(sequence: Sequence[dict[str, Any]]) -> str:
     head = ("<tr><th>#</th><th>behaviour</th><th>outcome</th><th>cue (s)</th>"
-            "<th>arms from rest at cue (rad)</th><th>walking (% of segment)</th></tr>")  # fmt: skip
+            "<th>arms from rest at cue (rad)</th><th>walking (% of segment)</th><th>why it failed</th></tr>")  # fmt: skip
     rows = [
         f"<tr><td>{i}</td><td>{_e(s['behaviour'])}</td><td>{_e(s['reason'])}</td><td>{s['cue_s']:.1f}</td>"
-        f"<td>{s['arms_from_rest_rad']:.2f}</td><td>{_pct(s['walking_fraction'])}</td></tr>"
+        f"<td>{s['arms_from_rest_rad']:.2f}</td><td>{_pct(s['walking_fraction'])}</td><td>{_e(s['detail'])}</td></tr>"
         for i, s in enumerate(sequence)
     ]
     return "<table>" + head + "".join(rows) + "</table>"

@@ -34,6 +34,7 @@ class Outcome(Protocol):
     success: bool
     reason: str
     response_time_s: float | None
+    detail: str  # why it failed, in numbers ("" on success)
 
 
 class Simulation(Protocol):
@@ -133,6 +134,7 @@ def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, con
         duration_s=n_steps / TIMING.camera_hz,
         policy=policy.name,
         appearance=config.appearance,
+        detail=str(outcome.detail),
         frames=tuple(frames),
     )
 

@@ -27,6 +27,7 @@ class TrialOutcome:
     success: bool
     reason: str
     response_time_s: float | None
+    detail: str = ""  # the predicate's account of a failure
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -46,7 +47,8 @@ class SegmentOutcome(TrialOutcome):
 
 def _outcome(sim_outcome: Any) -> TrialOutcome:
     reason = SUCCESS if sim_outcome.reason == "ok" else str(sim_outcome.reason)
-    return TrialOutcome(success=bool(sim_outcome.success), reason=reason, response_time_s=sim_outcome.response_time_s)
+    return TrialOutcome(success=bool(sim_outcome.success), reason=reason, response_time_s=sim_outcome.response_time_s,
+                        detail=str(sim_outcome.detail))
 
 
 class SimAdapter:

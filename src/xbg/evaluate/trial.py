@@ -27,7 +27,8 @@ class TrialResult:
     ``reason`` is ``"success"`` or one of ``FAILURE_REASONS`` (a simulator predicate may
     report a more specific string; it is kept verbatim). ``response_time_s`` is the time
     from the human's cue to the robot's first correct response, ``None`` if it never
-    responded. ``frames`` holds a few head-camera thumbnails, u8 (h, w, 3) RGB, for the
+    responded. ``detail`` says why a trial failed, in the predicate's numbers ("" on success,
+    and in reports written before it existed). ``frames`` holds a few head-camera thumbnails, u8 (h, w, 3) RGB, for the
     report's frame strip; empty when not recorded.
     """
 
@@ -39,6 +40,7 @@ class TrialResult:
     duration_s: float
     policy: str
     appearance: str = "heldout"
+    detail: str = ""
     frames: tuple[np.ndarray, ...] = field(default=(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -56,4 +58,5 @@ class TrialResult:
             "duration_s": self.duration_s,
             "policy": self.policy,
             "appearance": self.appearance,
+            "detail": self.detail,
         }

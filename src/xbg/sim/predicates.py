@@ -4,7 +4,8 @@ A response that comes more than ``RESPONSE_DEADLINE_S`` after the human's cue is
 the wrong behaviour (an arm raised in a walk, walking during a gesture) is
 ``wrong_behaviour``; a response that starts but does not finish is ``incomplete``; a payload
 that touches the floor or drops below 0.5 m is ``dropped_payload``; an arm raised or a step
-taken in an ``idle`` or ``passerby`` scene is a ``false_trigger``.
+taken in an ``idle`` or ``passerby`` scene is a ``false_trigger``. Each failure carries a
+``detail``: what was measured against which threshold, and when (episode seconds).
 
 * handwave: a robot palm above its shoulder (+5 cm) within 3 s of the cue, moving side to
   side (>= 2 reversals, >= 5 cm peak to peak) within 3 s of rising.
@@ -44,6 +45,8 @@ class Outcome:
     reason: str
     response_time_s: float | None
     segments: tuple[Outcome, ...] = ()
+    detail: str = ""
+    """Why it failed, in numbers (e.g. "walking at 3.3 s in the handwave scene"); "" on success."""
 
     def __post_init__(self) -> None:
         if self.reason not in REASONS:
@@ -54,8 +57,31 @@ def _ok(response: float | None) -> Outcome:
     return Outcome(success=True, reason="ok", response_time_s=response)
 
 
-def _fail(reason: str, response: float | None = None) -> Outcome:
-    return Outcome(success=False, reason=reason, response_time_s=response)
+def _fail(reason: str, detail: str, response: float | None = None) -> Outcome:
+    return Outcome(success=False, reason=reason, response_time_s=response, detail=detail)
+
+
+def _first_s(log: TrialLog, mask: np.ndarray) -> float:
+    """Time of the first frame of a non-empty ``mask`` (T,)."""
+    return float(log.time_s[int(np.argmax(mask))])
+
+
+def _late(response: float, what: str = "responded") -> Outcome:
+    return _fail("late", f"{what} {response:.1f} s after the cue (deadline {RESPONSE_DEADLINE_S:.0f} s)", response)
+
+
+def _walked(log: TrialLog, mask: np.ndarray, when: str) -> str:
+    return f"walking at {_first_s(log, mask):.1f} s {when}"
+
+
+def _raised(log: TrialLog, mask: np.ndarray, when: str) -> str:
+    return f"arm raised at {_first_s(log, mask):.1f} s {when}"
+
+
+def _walking_in(seg: Segment, log: TrialLog) -> Outcome | None:
+    """``wrong_behaviour`` if the robot walked during ``seg`` (a gesture or a hand-over)."""
+    walked = walking(log) & log.window(seg.start_s, seg.end_s)
+    return _fail("wrong_behaviour", _walked(log, walked, f"in the {seg.behaviour} scene")) if walked.any() else None
 
 
 def arm_raised(log: TrialLog) -> np.ndarray:
@@ -85,31 +111,36 @@ def _oscillates(y: np.ndarray) -> bool:
 
 
 def score_handwave(seg: Segment, log: TrialLog) -> Outcome:
-    inside = log.window(seg.start_s, seg.end_s)
+    if (wrong := _walking_in(seg, log)) is not None:
+        return wrong
     raised = arm_raised(log)
-    if np.any(walking(log) & inside):
-        return _fail("wrong_behaviour")
-    if np.any(raised.any(axis=1) & log.window(seg.start_s, seg.cue_s)):
-        return _fail("false_trigger")
+    before = raised.any(axis=1) & log.window(seg.start_s, seg.cue_s)
+    if before.any():
+        return _fail("false_trigger", _raised(log, before, f"before the cue at {seg.cue_s:.1f} s"))
     after = log.window(seg.cue_s, seg.end_s)
     up = raised.any(axis=1) & after
     if not up.any():
-        return _fail("no_response")
+        below_m = RAISED_ABOVE_SHOULDER_M + log.robot_shoulder[after, :, 2] - log.robot_palm[after, :, 2]
+        return _fail("no_response", f"no palm above its shoulder + 5 cm after the cue (nearest {below_m.min():.2f} m below)"
+                     if below_m.size else "no frame after the cue")  # fmt: skip
     first = int(np.argmax(up))
     response = float(log.time_s[first] - seg.cue_s)
     if response > RESPONSE_DEADLINE_S:
-        return _fail("late", response)
+        return _late(response, "arm raised")
     span = log.window(log.time_s[first], log.time_s[first] + RESPONSE_DEADLINE_S)
+    swing_m = 0.0
     for side in (0, 1):
-        if np.any(raised[span, side]) and _oscillates(_lateral(log, side)[span & raised[:, side]]):
+        lateral = _lateral(log, side)[span & raised[:, side]]
+        if len(lateral) and _oscillates(lateral):
             return _ok(response)
-    return _fail("incomplete", response)
+        swing_m = max(swing_m, float(np.ptp(lateral)) if len(lateral) else 0.0)
+    return _fail("incomplete", f"raised, but the raised palm swung {swing_m:.3f} m side to side in 3 s "
+                               "(a wave: 0.05 m and 2 reversals)", response)  # fmt: skip
 
 
 def score_handshake(seg: Segment, log: TrialLog) -> Outcome:
-    inside = log.window(seg.start_s, seg.end_s)
-    if np.any(walking(log) & inside):
-        return _fail("wrong_behaviour")
+    if (wrong := _walking_in(seg, log)) is not None:
+        return wrong
     dist = np.linalg.norm(log.robot_palm[:, 1] - log.human_palm[:, 0], axis=1)
     after = log.window(seg.cue_s, seg.end_s)
     touch = (dist < HANDSHAKE_RADIUS_M) & after
@@ -120,11 +151,13 @@ def score_handshake(seg: Segment, log: TrialLog) -> Outcome:
         if run >= need:
             start = i - need + 1
             response = float(log.time_s[start] - seg.cue_s)
-            return _fail("late", response) if response > RESPONSE_DEADLINE_S else _ok(response)
+            return _late(response, "hands joined") if response > RESPONSE_DEADLINE_S else _ok(response)
+    nearest = f"the right palm came within {dist[after].min():.3f} m of the person's" if after.any() else "no frame after the cue"
     if not np.any((dist < 0.15) & after):
-        return _fail("no_response")
+        return _fail("no_response", nearest)
     first = int(np.argmax(touch)) if touch.any() else None
-    return _fail("incomplete", None if first is None else float(log.time_s[first] - seg.cue_s))
+    held = f"; within 5 cm for {_longest_run(touch) * FRAME_S:.1f} s at most (needs {HANDSHAKE_HOLD_S:.0f} s)"
+    return _fail("incomplete", nearest + held, None if first is None else float(log.time_s[first] - seg.cue_s))
 
 
 def _reception(seg: Segment, log: TrialLog, hold_until_s: float) -> Outcome:
@@ -136,17 +169,37 @@ def _reception(seg: Segment, log: TrialLog, hold_until_s: float) -> Outcome:
     response = float(log.time_s[int(np.argmax(ready))] - seg.cue_s) if ready.any() else None
     held = log.window(seg.release_s + 0.5, hold_until_s)
     after_release = log.window(seg.release_s, hold_until_s)
-    if np.any((log.box_on_floor | (log.box_pos[:, 2] < BOX_MIN_HEIGHT_M)) & after_release & ~log.box_held):
-        return _fail("dropped_payload", response)
+    dropped = (log.box_on_floor | (log.box_pos[:, 2] < BOX_MIN_HEIGHT_M)) & after_release & ~log.box_held
+    if dropped.any():
+        return _fail("dropped_payload", _drop_detail(seg, log, dropped), response)
     if response is None:
-        return _fail("no_response")
+        return _fail("no_response", "the arms were never ready: both palms 0.2 m ahead and 0.6 m high")
     if response > seg.release_s - seg.cue_s:
-        return _fail("late", response)
+        return _fail("late", f"arms ready {response:.1f} s after the cue, the box released at {seg.release_s - seg.cue_s:.1f} s",
+                     response)  # fmt: skip
     # Tolerate contact flicker of up to 3 frames (a box settling on two capsules).
     gaps = held & ~log.box_on_robot & ~log.box_held
     if _longest_run(gaps) > 3:
-        return _fail("incomplete", response)
+        return _fail("incomplete", f"the box off the arms for {_longest_run(gaps) * FRAME_S:.1f} s from "
+                                   f"{_first_s(log, gaps):.1f} s", response)  # fmt: skip
     return _ok(response)
+
+
+def _drop_detail(seg: Segment, log: TrialLog, dropped: np.ndarray) -> str:
+    """When the box fell, against the hand-over and the walk-off, and what the robot did then."""
+    i = int(np.argmax(dropped))
+    fell = f"fell below {BOX_MIN_HEIGHT_M} m at {log.time_s[i]:.1f} s"
+    carried = log.box_on_robot & log.window(seg.release_s, log.time_s[i] + FRAME_S)
+    if not carried.any():
+        return f"the box {fell}, {log.time_s[i] - seg.release_s:.1f} s after the release, never on the arms"
+    last = int(np.flatnonzero(carried)[-1])
+    t = float(log.time_s[last])
+    when = f"{t - seg.release_s:.1f} s after the release"
+    if seg.walk_start_s:
+        when += f", {t - seg.walk_start_s:+.1f} s from the person walking off"
+    palms = log.robot_palm[last, :, 2]
+    return (f"the box left the arms at {t:.1f} s ({when}) and {fell}; then walking {log.walk_goal[last, 0]:.2f} "
+            f"forward, {log.walk_goal[last, 2]:+.2f} turn, palms {palms[0]:.2f} / {palms[1]:.2f} m high")  # fmt: skip
 
 
 def _longest_run(mask: np.ndarray) -> int:
@@ -158,39 +211,49 @@ def _longest_run(mask: np.ndarray) -> int:
 
 
 def score_payload_reception(seg: Segment, log: TrialLog) -> Outcome:
-    if np.any(walking(log) & log.window(seg.start_s, seg.end_s)):
-        return _fail("wrong_behaviour")
+    if (wrong := _walking_in(seg, log)) is not None:
+        return wrong
     return _reception(seg, log, seg.takeback_s + 1.0)
 
 
 def _follow(seg: Segment, log: TrialLog) -> Outcome:
     moving = (log.walk_goal[:, 0] > 0) & log.window(seg.walk_start_s, seg.end_s)
     if not moving.any():
-        return _fail("no_response")
+        return _fail("no_response", f"never walked forward after the person set off at {seg.walk_start_s:.1f} s")
     response = float(log.time_s[int(np.argmax(moving))] - seg.walk_start_s)
     if response > RESPONSE_DEADLINE_S:
-        return _fail("late", response)
+        return _late(response, "set off")
     judged = log.window(seg.walk_start_s + RESPONSE_DEADLINE_S, seg.walk_end_s + 1.0)
     rel = log.human_xy - log.base_pose[:, :2]
     dist = np.linalg.norm(rel, axis=1)
     heading_err = np.abs((np.arctan2(rel[:, 1], rel[:, 0]) - log.base_pose[:, 2] + np.pi) % (2 * np.pi) - np.pi)
     bad = judged & ((dist < FOLLOW_RANGE_M[0]) | (dist > FOLLOW_RANGE_M[1]) | (heading_err > HEADING_ERROR_MAX_RAD))
     if bad.any():
-        return _fail("incomplete", response)
+        i = int(np.argmax(bad))
+        return _fail("incomplete", f"at {log.time_s[i]:.1f} s the person was {dist[i]:.2f} m away "
+                                   f"(keep {FOLLOW_RANGE_M[0]}-{FOLLOW_RANGE_M[1]} m) and {np.rad2deg(heading_err[i]):.0f} deg "
+                                   f"off the heading (at most {np.rad2deg(HEADING_ERROR_MAX_RAD):.0f}); farthest "
+                                   f"{dist[judged].max():.2f} m", response)  # fmt: skip
     return _ok(response)
 
 
+def _early_walk(seg: Segment, log: TrialLog) -> Outcome | None:
+    early = walking(log) & log.window(seg.start_s, seg.walk_start_s)
+    if early.any():
+        return _fail("false_trigger", _walked(log, early, f"before the person set off at {seg.walk_start_s:.1f} s"))
+    return None
+
+
 def score_walk(seg: Segment, log: TrialLog) -> Outcome:
-    if np.any(arm_raised(log).any(axis=1) & log.window(seg.start_s, seg.end_s)):
-        return _fail("wrong_behaviour")
-    if np.any(walking(log) & log.window(seg.start_s, seg.walk_start_s)):
-        return _fail("false_trigger")
-    return _follow(seg, log)
+    raised = arm_raised(log).any(axis=1) & log.window(seg.start_s, seg.end_s)
+    if raised.any():
+        return _fail("wrong_behaviour", _raised(log, raised, f"in the {seg.behaviour} scene"))
+    return _early_walk(seg, log) or _follow(seg, log)
 
 
 def score_walk_with_payload(seg: Segment, log: TrialLog) -> Outcome:
-    if np.any(walking(log) & log.window(seg.start_s, seg.walk_start_s)):
-        return _fail("false_trigger")
+    if (early := _early_walk(seg, log)) is not None:
+        return early
     handover = _reception(seg, log, seg.takeback_s + 1.0 if seg.takeback_s else seg.end_s)
     if not handover.success:
         return handover
@@ -200,8 +263,12 @@ def score_walk_with_payload(seg: Segment, log: TrialLog) -> Outcome:
 def score_quiet(seg: Segment, log: TrialLog) -> Outcome:
     """idle / passerby: nothing should happen."""
     inside = log.window(seg.start_s, seg.end_s)
-    if np.any((arm_raised(log).any(axis=1) | walking(log)) & inside):
-        return _fail("false_trigger")
+    raised, walked = arm_raised(log).any(axis=1) & inside, walking(log) & inside
+    where = f"in the {seg.behaviour} scene"
+    if raised.any():
+        return _fail("false_trigger", _raised(log, raised, where))
+    if walked.any():
+        return _fail("false_trigger", _walked(log, walked, where))
     return _ok(None)
 
 
@@ -223,4 +290,5 @@ def score(scene: Scene, log: TrialLog) -> Outcome:
         return results[0]
     failed = [r for r in results if not r.success]
     first = failed[0] if failed else results[0]
-    return Outcome(success=not failed, reason=first.reason, response_time_s=first.response_time_s, segments=results)
+    return Outcome(success=not failed, reason=first.reason, response_time_s=first.response_time_s, segments=results,
+                   detail=first.detail)
