@@ -3,6 +3,8 @@
 Pass criteria: exit code 0, the last command sent has walking goal 0 and the last safe joint
 targets, the recording is finalised and readable. The parent waits for the child's own
 "READY" line, so no sleep decides the outcome (the timeouts only bound a hung child).
+The child's stderr goes to a file: a pipe nobody reads fills up (64 KiB of tick-overrun
+warnings on a busy CPU) and blocks the child mid-write, and the test with it.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 from pathlib import Path
 
 import pytest
@@ -60,6 +63,20 @@ CHILD = textwrap.dedent(
 )
 
 
+START_TIMEOUT_S = 300.0
+"""A child that has not printed what the test waits for by then is killed (a failure, not a hang)."""
+
+
+def _start(cmd: list[str], tmp_path: Path, env: dict[str, str]) -> tuple[subprocess.Popen[str], Path, threading.Timer]:
+    """The child, its stderr file, and the watchdog that kills it after ``START_TIMEOUT_S``."""
+    err_path = tmp_path / "stderr.txt"
+    with err_path.open("w") as err:
+        child = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, text=True, cwd=ROOT, env=env)
+    watchdog = threading.Timer(START_TIMEOUT_S, child.kill)
+    watchdog.start()
+    return child, err_path, watchdog
+
+
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("ckpt") / "tiny"
@@ -72,17 +89,19 @@ def test_signal_stops_loop_with_zero_walk_and_finalised_recording(sig: signal.Si
     script = tmp_path / "child.py"
     script.write_text(CHILD.format(here=str(HERE), ckpt=str(checkpoint), ds=str(tmp_path / "ds")))
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    child = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
+    child, err_path, watchdog = _start([sys.executable, str(script)], tmp_path, env)
     try:
         assert child.stdout is not None
         line = child.stdout.readline()
-        assert line.strip() == "READY", f"child did not start: {line!r} {child.stderr.read() if child.stderr else ''}"
+        watchdog.cancel()
+        assert line.strip() == "READY", f"child did not start: {line!r} {err_path.read_text()[-800:]}"
         child.send_signal(sig)
-        out, err = child.communicate(timeout=60)
+        out, _ = child.communicate(timeout=60)
     finally:
+        watchdog.cancel()
         if child.poll() is None:
             child.kill()
-    assert child.returncode == 0, err
+    assert child.returncode == 0, err_path.read_text()[-2000:]
     result = json.loads(out.strip().splitlines()[-1])
     assert result["stop"] == sig.name
     assert result["last_walk"] == [0.0, 0.0, 0.0] and result["last_q_matches"]
@@ -98,25 +117,28 @@ def test_xbg_run_sim_stops_on_sigterm(checkpoint: Path, tmp_path: Path) -> None:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     cmd = [sys.executable, "-m", "xbg.cli.main", "run", "--checkpoint", str(checkpoint), "--backend", "sim",
            "--record", str(tmp_path / "ds"), "--episode-id", "cli", "--status-every-s", "0.25"]
-    child = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
+    child, err_path, watchdog = _start(cmd, tmp_path, env)
     try:
         assert child.stdout is not None
         seen = []
-        for line in child.stdout:
+        for line in child.stdout:  # ends at EOF: the child exited, or the watchdog killed it
             seen.append(line)
             if "mode=ACTIVE" in line:
                 break
         else:
-            err = child.stderr.read() if child.stderr else ""
+            err = err_path.read_text()
             if "renderer" in err or "GL" in err:
                 pytest.skip(f"no GL context: {err[-300:]}")
-            pytest.fail(f"never reached ACTIVE: {''.join(seen)[-800:]} {err[-800:]}")
+            pytest.fail(f"never reached ACTIVE (exit {child.wait()}; killed after {START_TIMEOUT_S:.0f} s if negative): "
+                        f"{''.join(seen)[-800:]} {err[-800:]}")  # fmt: skip
+        watchdog.cancel()
         child.send_signal(signal.SIGTERM)
-        out, err = child.communicate(timeout=60)
+        out, _ = child.communicate(timeout=60)
     finally:
+        watchdog.cancel()
         if child.poll() is None:
             child.kill()
-    assert child.returncode == 0, err
+    assert child.returncode == 0, err_path.read_text()[-2000:]
     summary = json.loads(out.strip().splitlines()[-1])
     assert summary["stop_reason"] == "SIGTERM" and summary["modes"].get("ACTIVE", 0) >= 1
     ep = Dataset(tmp_path / "ds").episode("cli")
