@@ -66,8 +66,32 @@ def test_gaze_depends_on_where_the_person_is_not_on_what_the_arms_do() -> None:
     for mode in ("rest", "receive", "shake"):
         probe = Expert(scene)
         probe._arm_mode = mode
-        gaze[mode] = probe._gaze_ref(env)
+        gaze[mode] = probe._gaze_ref(env, carrying=False)
     assert np.allclose(gaze["rest"], gaze["receive"]) and np.allclose(gaze["rest"], gaze["shake"])
+
+
+def test_the_operator_looks_lower_only_while_the_box_rests_on_the_arms() -> None:
+    # The box shows at the bottom of the head camera; looking lower while carrying keeps it in
+    # view. Before the release (the request included) the gaze is the same point of the person.
+    env = SimEnv(render=False)
+    scene = Scene.sample("walk_with_payload", 100)
+    seg = scene.segments[0]
+    pitch = {}
+    for height in (1.0, 0.7):
+        env.reset(scene)
+        expert = Expert(scene, config=ExpertConfig(carry_gaze_height=height))
+        refs = []
+        for _ in range(scene.n_frames - 1):
+            q, walk = expert.act(env)
+            refs.append(q[0])  # neck_pitch
+            env.step(q, walk)
+        assert score(scene, env.trial_log()).success, height
+        pitch[height] = np.array(refs)
+    t = np.arange(1, scene.n_frames) / 30.0  # each command is applied during the frame after it
+    before = t <= seg.release_s + expert.delay_s
+    walking = (t > seg.walk_start_s + 2.0) & (t < seg.walk_end_s)
+    assert np.array_equal(pitch[1.0][before], pitch[0.7][before])
+    assert np.all(pitch[0.7][walking] < pitch[1.0][walking] - 0.05), (pitch[1.0] - pitch[0.7])[walking].min()
 
 
 def test_expert_holds_still_until_a_policy_first_commands() -> None:

@@ -45,6 +45,12 @@ class ExpertConfig:
     follow_feedforward: float = 1.0
     person_speed_tau_s: float = 0.2  # low-pass of the person's speed as the operator perceives it
     gaze_gain: float = 0.85  # fraction of the bearing the neck turns
+    # Where the operator looks while the box rests on the robot's arms (m x the person's
+    # scale; GAZE_HEIGHT otherwise). The box shows only as a band at the bottom of the head
+    # camera; a policy whose neck pitch sat 0.05-0.09 rad higher than the operator's lost it
+    # from view and lowered the arms once walking (9 of 10 walks with payload dropped; with
+    # the operator's gaze swapped in, 2 of 6).
+    carry_gaze_height: float = GAZE_HEIGHT
     gaze_tau_s: float = 0.3
     # The learned policy holds still until its first output is due (warm-up, then the 1 s
     # lookahead); an operator who moved then would record openings the policy is never in.
@@ -190,7 +196,7 @@ class Expert:
             goal_q = self._target(env, seg, mode, t)
             w = min_jerk((t - self._arm_since) / self.config.move_s)
             ref = self._arm_from + w * (goal_q - self._arm_from)
-        ref[:4] = self._gaze_ref(env)  # neck_pitch, neck_roll, neck_yaw, camera_tilt
+        ref[:4] = self._gaze_ref(env, carrying=self._carrying(seg, t))  # neck_pitch, neck_roll, neck_yaw, camera_tilt
         cap = self.config.vel_fraction * np.asarray(self.spec.vel_max_rad_s) * dt_s
         ref = self._last_ref + np.clip(ref - self._last_ref, -cap, cap)
         self._last_ref = ref.copy()
@@ -217,18 +223,27 @@ class Expert:
             self._person_away_m_s += k * (away - self._person_away_m_s)
         self._person_seen = (now, xy)
 
-    def _gaze_ref(self, env: SimEnv) -> np.ndarray:
-        """[neck_pitch, neck_roll, neck_yaw, camera_tilt]: look at the person's upper body, smoothed.
+    def _carrying(self, seg: Segment, t: float) -> bool:
+        """The box is on the robot's arms, as the operator sees it: from the release until the
+        person takes it back, each seen ``delay_s`` late."""
+        d = self.delay_s
+        return seg.uses_payload and 0 < seg.release_s <= t - d and not (0 < seg.takeback_s <= t - d)
 
-        Always the same point of the person, whatever the interaction: a gaze that dropped to
-        the box or the hand at the request made the request visible to a learned policy only
-        through the operator's own head motion (a causal shortcut it cannot take in closed
-        loop: observed, the policy then never looked down and never received the box).
+    def _gaze_ref(self, env: SimEnv, *, carrying: bool) -> np.ndarray:
+        """[neck_pitch, neck_roll, neck_yaw, camera_tilt]: look at the person, smoothed.
+
+        The same point of the person whatever the interaction, until the box rests on the
+        arms (``carrying``: then ``carry_gaze_height``). A gaze that dropped to the box or the
+        hand at the *request* made the request visible to a learned policy only through the
+        operator's own head motion (a causal shortcut it cannot take in closed loop: observed,
+        the policy then never looked down and never received the box); after the release the
+        box is already on the arms, in the policy's own state.
         """
         d = env.data
         assert d is not None
         pose = env.robot_pose
-        point = np.array([*env.human.xy, GAZE_HEIGHT * self.scene.appearance.human_scale])
+        height = self.config.carry_gaze_height if carrying else GAZE_HEIGHT
+        point = np.array([*env.human.xy, height * self.scene.appearance.human_scale])
         eye = d.cam_xpos[env.model.camera("head_cam").id]  # type: ignore[union-attr]
         c, s = np.cos(pose[2]), np.sin(pose[2])
         rel = point - eye
