@@ -140,7 +140,7 @@ def test_walk_follow_pass_and_fail() -> None:
     scene = dataclasses.replace(_scene("walk", walk_start_s=3.0, walk_s=8.0, beckon_s=2.0), duration_s=15.0)
     scene = dataclasses.replace(scene, segments=(dataclasses.replace(scene.segments[0], duration_s=15.0),))
     _check(score(scene, TrialLog(**_follow_log(robot_speed=0.45))), True, "ok")
-    _check(score(scene, TrialLog(**_follow_log(robot_speed=0.45, start_s=7.0))), False, "late")
+    _check(score(scene, TrialLog(**_follow_log(robot_speed=0.45, start_s=7.0))), False, "late", "set off 4.0 s after the person did")
     _check(score(scene, TrialLog(**_follow_log(robot_speed=0.1))), False, "incomplete", r"at 7\.2 s the person was 2\.5\d m away")
     _check(score(scene, TrialLog(**_follow_log(robot_speed=0.45, heading_error=0.8))), False, "incomplete", "46 deg off the heading")
     log = _follow_log(robot_speed=0.45)

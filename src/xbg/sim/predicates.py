@@ -66,8 +66,8 @@ def _first_s(log: TrialLog, mask: np.ndarray) -> float:
     return float(log.time_s[int(np.argmax(mask))])
 
 
-def _late(response: float, what: str = "responded") -> Outcome:
-    return _fail("late", f"{what} {response:.1f} s after the cue (deadline {RESPONSE_DEADLINE_S:.0f} s)", response)
+def _late(response: float, what: str, since: str = "the cue") -> Outcome:
+    return _fail("late", f"{what} {response:.1f} s after {since} (deadline {RESPONSE_DEADLINE_S:.0f} s)", response)
 
 
 def _walked(log: TrialLog, mask: np.ndarray, when: str) -> str:
@@ -222,7 +222,7 @@ def _follow(seg: Segment, log: TrialLog) -> Outcome:
         return _fail("no_response", f"never walked forward after the person set off at {seg.walk_start_s:.1f} s")
     response = float(log.time_s[int(np.argmax(moving))] - seg.walk_start_s)
     if response > RESPONSE_DEADLINE_S:
-        return _late(response, "set off")
+        return _late(response, "set off", "the person did")
     judged = log.window(seg.walk_start_s + RESPONSE_DEADLINE_S, seg.walk_end_s + 1.0)
     rel = log.human_xy - log.base_pose[:, :2]
     dist = np.linalg.norm(rel, axis=1)
