@@ -133,7 +133,7 @@ def test_glances_are_bounded_spaced_and_then_corrected() -> None:
     gaps = []
     for k in range(int((end_s + 1.5) * 30)):
         env.time_s = k / 30
-        gaps.append(expert._gaze_ref(env)[2] - steady._gaze_ref(env)[2])
+        gaps.append(expert._gaze_ref(env, carrying=False)[2] - steady._gaze_ref(env, carrying=False)[2])
     during, after = gaps[int(end_s * 30) - 1], gaps[-1]
     assert abs(during) > 0.5 * abs(yaw) and np.sign(during) == np.sign(yaw)
     assert abs(after) < 0.01

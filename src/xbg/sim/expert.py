@@ -3,8 +3,8 @@
 It reacts like a human operator (a reaction delay of 0.3-0.7 s drawn per scene), moves the
 arms along minimum-jerk profiles (joint space for the wave and the reception posture,
 damped least-squares IK on MuJoCo Jacobians to reach the human's hand), looks at the person
-with the neck and follows a walking person at 0.9-1.8 m, on their distance and
-their pace. It commands the robot only through the learned policy's interface: ``act(env)
+with the neck (lower while it carries the box, which keeps the box in view) and follows a
+walking person at 0.9-1.8 m, on their distance and their pace. It commands the robot only through the learned policy's interface: ``act(env)
 -> (joint_ref_rad (21,), walk_goal (3,))`` at 30 Hz, within the limits a policy meets there:
 still through the runtime's warm-up, no faster than the safety gate's step cap and walking
 slew. It glances away and lapses now and then, and recovers, so the demonstrations also
@@ -46,11 +46,13 @@ class ExpertConfig:
     person_speed_tau_s: float = 0.2  # low-pass of the person's speed as the operator perceives it
     gaze_gain: float = 0.85  # fraction of the bearing the neck turns
     # Where the operator looks while the box rests on the robot's arms (m x the person's
-    # scale; GAZE_HEIGHT otherwise). The box shows only as a band at the bottom of the head
-    # camera; a policy whose neck pitch sat 0.05-0.09 rad higher than the operator's lost it
-    # from view and lowered the arms once walking (9 of 10 walks with payload dropped; with
-    # the operator's gaze swapped in, 2 of 6).
-    carry_gaze_height: float = GAZE_HEIGHT
+    # scale; GAZE_HEIGHT otherwise). At GAZE_HEIGHT the box shows only as a thin band at the
+    # bottom of the head camera; a policy whose neck pitch sat 0.05-0.09 rad above the
+    # operator's lost it from view and lowered its arms once walking (9 of 10 walks with
+    # payload dropped the box; with the operator's gaze swapped in, 2 of 6). At 0.7 the box
+    # fills the bottom third of the image while carried: 0 such drops on the same data seed
+    # (docs/experiments.md).
+    carry_gaze_height: float = 0.7
     gaze_tau_s: float = 0.3
     # The learned policy holds still until its first output is due (warm-up, then the 1 s
     # lookahead); an operator who moved then would record openings the policy is never in.
