@@ -28,8 +28,8 @@ class TrialResult:
     report a more specific string; it is kept verbatim). ``response_time_s`` is the time
     from the human's cue to the robot's first correct response, ``None`` if it never
     responded. ``detail`` says why a trial failed, in the predicate's numbers ("" on success,
-    and in reports written before it existed). ``frames`` holds a few head-camera thumbnails, u8 (h, w, 3) RGB, for the
-    report's frame strip; empty when not recorded.
+    and in reports written before it existed). ``frames`` holds a few head-camera
+    thumbnails, u8 (h, w, 3) RGB, for the report's frame strip; empty when not recorded.
     """
 
     behaviour: str

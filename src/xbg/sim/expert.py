@@ -4,11 +4,11 @@ It reacts like a human operator (a reaction delay of 0.3-0.7 s drawn per scene),
 arms along minimum-jerk profiles (joint space for the wave and the reception posture,
 damped least-squares IK on MuJoCo Jacobians to reach the human's hand), looks at the person
 with the neck (lower while it carries the box, which keeps the box in view) and follows a
-walking person at 0.9-1.8 m, on their distance and their pace. It commands the robot only through the learned policy's interface: ``act(env)
--> (joint_ref_rad (21,), walk_goal (3,))`` at 30 Hz, within the limits a policy meets there:
-still through the runtime's warm-up, no faster than the safety gate's step cap and walking
-slew. It glances away and lapses now and then, and recovers, so the demonstrations also
-show the recoveries a policy needs closed loop.
+walking person at 0.9-1.8 m, on their distance and their pace. It commands the robot only
+through the learned policy's interface: ``act(env) -> (joint_ref_rad (21,), walk_goal (3,))``
+at 30 Hz, within the limits a policy meets there: still through the runtime's warm-up, no
+faster than the safety gate's step cap and walking slew. It glances away and lapses now and
+then, and recovers, so the demonstrations also show the recoveries a policy needs closed loop.
 It reads the env's model and data (privileged), never writes them: IK runs on its own MjData.
 """
 
