@@ -70,28 +70,54 @@ def test_gaze_depends_on_where_the_person_is_not_on_what_the_arms_do() -> None:
     assert np.allclose(gaze["rest"], gaze["receive"]) and np.allclose(gaze["rest"], gaze["shake"])
 
 
-def test_the_operator_looks_lower_only_while_the_box_rests_on_the_arms() -> None:
+def _neck_pitch_and_shoulder(env: SimEnv, scene: Scene, height: float, ends: str = "arms_lower") -> tuple[np.ndarray, np.ndarray, Expert]:
+    """The operator's neck pitch and left shoulder pitch commands (T-1,) rad over ``scene``
+    with ``carry_gaze_height=height``, ``carry_gaze_ends=ends``; the operator must succeed."""
+    env.reset(scene)
+    expert = Expert(scene, config=ExpertConfig(carry_gaze_height=height, carry_gaze_ends=ends))
+    pitch, shoulder = [], []
+    for _ in range(scene.n_frames - 1):
+        q, walk = expert.act(env)
+        pitch.append(q[0])
+        shoulder.append(q[expert.j["l_shoulder_pitch"]])
+        env.step(q, walk)
+    assert score(scene, env.trial_log()).success, (scene.behaviours, height)
+    return np.array(pitch), np.array(shoulder), expert
+
+
+def test_the_operator_looks_lower_while_the_arms_hold_the_box() -> None:
     # The box shows at the bottom of the head camera; looking lower while carrying keeps it in
     # view. Before the release (the request included) the gaze is the same point of the person.
     env = SimEnv(render=False)
     scene = Scene.sample("walk_with_payload", 100)
     seg = scene.segments[0]
-    pitch = {}
-    for height in (1.0, 0.7):
-        env.reset(scene)
-        expert = Expert(scene, config=ExpertConfig(carry_gaze_height=height))
-        refs = []
-        for _ in range(scene.n_frames - 1):
-            q, walk = expert.act(env)
-            refs.append(q[0])  # neck_pitch
-            env.step(q, walk)
-        assert score(scene, env.trial_log()).success, height
-        pitch[height] = np.array(refs)
+    (high, _, expert), (low, _, _) = (_neck_pitch_and_shoulder(env, scene, h) for h in (1.0, 0.7))
     t = np.arange(1, scene.n_frames) / 30.0  # each command is applied during the frame after it
     before = t <= seg.release_s + expert.delay_s
     walking = (t > seg.walk_start_s + 2.0) & (t < seg.walk_end_s)
-    assert np.array_equal(pitch[1.0][before], pitch[0.7][before])
-    assert np.all(pitch[0.7][walking] < pitch[1.0][walking] - 0.05), (pitch[1.0] - pitch[0.7])[walking].min()
+    assert np.array_equal(high[before], low[before])
+    assert np.all(low[walking] < high[walking] - 0.05), (high - low)[walking].min()
+
+
+def test_after_a_take_back_the_gaze_rises_with_the_arms_not_at_the_grasp() -> None:
+    # A gaze that rose when the person grasped the box, before the arms lowered, left a
+    # policy that missed the rise looking low with its arms up, as when carrying, and it walked.
+    env = SimEnv(render=False)
+    scene = Scene.sample("payload_reception", 100)
+    seg = scene.segments[0]
+    (high, _, expert), (low, shoulder, _) = (_neck_pitch_and_shoulder(env, scene, h) for h in (1.0, 0.7))
+    t = np.arange(1, scene.n_frames) / 30.0
+    lowering = int(np.argmax((t > seg.takeback_s) & (shoulder > shoulder.min() + 0.02)))  # first frame the arms lower
+    grasped = (t > seg.takeback_s + expert.delay_s + 0.5) & (t < t[lowering])
+    assert grasped.sum() > 30  # the arms stay up for more than a second after the grasp
+    assert np.all(low[grasped] < high[grasped] - 0.05), (high - low)[grasped].min()
+    rested = t > t[lowering] + 2.0  # arms down for a while: the same gaze again
+    assert rested.any() and np.allclose(low[rested], high[rested], atol=0.01), np.abs(low - high)[rested].max()
+    # The previous operator ("grasp") looked up at the grasp, well before the arms lowered.
+    early, _, _ = _neck_pitch_and_shoulder(env, scene, 0.7, "grasp")
+    assert np.all(early[grasped] > low[grasped] + 0.05), (early - low)[grasped].min()
+    with pytest.raises(ValueError, match="carry_gaze_ends"):
+        ExpertConfig(carry_gaze_ends="later")
 
 
 def test_expert_holds_still_until_a_policy_first_commands() -> None:

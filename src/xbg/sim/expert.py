@@ -45,7 +45,7 @@ class ExpertConfig:
     follow_feedforward: float = 1.0
     person_speed_tau_s: float = 0.2  # low-pass of the person's speed as the operator perceives it
     gaze_gain: float = 0.85  # fraction of the bearing the neck turns
-    # Where the operator looks while the box rests on the robot's arms (m x the person's
+    # Where the operator looks from the release until the arms lower again (m x the person's
     # scale; GAZE_HEIGHT otherwise). At GAZE_HEIGHT the box shows only as a thin band at the
     # bottom of the head camera; a policy whose neck pitch sat 0.05-0.09 rad above the
     # operator's lost it from view and lowered its arms once walking (9 of 10 walks with
@@ -53,6 +53,11 @@ class ExpertConfig:
     # fills the bottom third of the image while carried: 0 such drops on the same data seed
     # (docs/experiments.md).
     carry_gaze_height: float = 0.7
+    # When that gaze ends after a take-back: "arms_lower" (the arms leave the reception pose)
+    # or "grasp" (the person takes hold of the box; the default until a policy that missed
+    # the early rise kept looking low with its arms up, as when carrying, and walked: 7 of 10
+    # payload receptions on one data seed, none with "arms_lower"; docs/experiments.md).
+    carry_gaze_ends: str = "arms_lower"
     gaze_tau_s: float = 0.3
     # The learned policy holds still until its first output is due (warm-up, then the 1 s
     # lookahead); an operator who moved then would record openings the policy is never in.
@@ -75,6 +80,10 @@ class ExpertConfig:
     # data (observed: the neck lagged the operator's gaze, then settled off the person).
     vel_fraction: float = 0.5
     walk_slew_per_cycle: float = 0.067
+
+    def __post_init__(self) -> None:
+        if self.carry_gaze_ends not in ("arms_lower", "grasp"):
+            raise ValueError(f"carry_gaze_ends must be 'arms_lower' or 'grasp', got {self.carry_gaze_ends!r}")
 
 
 class Expert:
@@ -226,16 +235,21 @@ class Expert:
         self._person_seen = (now, xy)
 
     def _carrying(self, seg: Segment, t: float) -> bool:
-        """The box is on the robot's arms, as the operator sees it: from the release until the
-        person takes it back, each seen ``delay_s`` late."""
+        """The box has been released onto the arms (seen ``delay_s`` late) and, after a
+        take-back, the arms have not yet lowered (``carry_gaze_ends`` "arms_lower") or the
+        person has not yet grasped it ("grasp", also seen late)."""
         d = self.delay_s
-        return seg.uses_payload and 0 < seg.release_s <= t - d and not (0 < seg.takeback_s <= t - d)
+        if not (seg.uses_payload and 0 < seg.release_s <= t - d):
+            return False
+        if self.config.carry_gaze_ends == "grasp":
+            return not 0 < seg.takeback_s <= t - d
+        return self._mode(seg, t) == "receive"
 
     def _gaze_ref(self, env: SimEnv, *, carrying: bool) -> np.ndarray:
         """[neck_pitch, neck_roll, neck_yaw, camera_tilt]: look at the person, smoothed.
 
-        The same point of the person whatever the interaction, until the box rests on the
-        arms (``carrying``: then ``carry_gaze_height``). A gaze that dropped to the box or the
+        The same point of the person whatever the interaction, while the arms hold the
+        released box (``carrying``: then ``carry_gaze_height``). A gaze that dropped to the box or the
         hand at the *request* made the request visible to a learned policy only through the
         operator's own head motion (a causal shortcut it cannot take in closed loop: observed,
         the policy then never looked down and never received the box); after the release the
