@@ -81,7 +81,7 @@ def _neck_pitch_and_shoulder(env: SimEnv, scene: Scene, height: float, ends: str
         pitch.append(q[0])
         shoulder.append(q[expert.j["l_shoulder_pitch"]])
         env.step(q, walk)
-    assert score(scene, env.trial_log()).success, (scene.behaviours, height)
+    assert score(scene, env.trial_log()).success, (scene.segments[0].behaviour, height, ends)
     return np.array(pitch), np.array(shoulder), expert
 
 
