@@ -207,7 +207,7 @@ class Expert:
             goal_q = self._target(env, seg, mode, t)
             w = min_jerk((t - self._arm_since) / self.config.move_s)
             ref = self._arm_from + w * (goal_q - self._arm_from)
-        ref[:4] = self._gaze_ref(env, carrying=self._carrying(seg, t))  # neck_pitch, neck_roll, neck_yaw, camera_tilt
+        ref[:4] = self._gaze_ref(env, carrying=self._carrying(seg, t, mode))  # neck_pitch, neck_roll, neck_yaw, camera_tilt
         cap = self.config.vel_fraction * np.asarray(self.spec.vel_max_rad_s) * dt_s
         ref = self._last_ref + np.clip(ref - self._last_ref, -cap, cap)
         self._last_ref = ref.copy()
@@ -234,16 +234,17 @@ class Expert:
             self._person_away_m_s += k * (away - self._person_away_m_s)
         self._person_seen = (now, xy)
 
-    def _carrying(self, seg: Segment, t: float) -> bool:
+    def _carrying(self, seg: Segment, t: float, mode: str) -> bool:
         """The box has been released onto the arms (seen ``delay_s`` late) and, after a
-        take-back, the arms have not yet lowered (``carry_gaze_ends`` "arms_lower") or the
-        person has not yet grasped it ("grasp", also seen late)."""
+        take-back, the arms (in ``mode``, ``_mode(seg, t)``) have not yet lowered
+        (``carry_gaze_ends`` "arms_lower") or the person has not yet grasped it ("grasp",
+        also seen late)."""
         d = self.delay_s
         if not (seg.uses_payload and 0 < seg.release_s <= t - d):
             return False
         if self.config.carry_gaze_ends == "grasp":
             return not 0 < seg.takeback_s <= t - d
-        return self._mode(seg, t) == "receive"
+        return mode == "receive"
 
     def _gaze_ref(self, env: SimEnv, *, carrying: bool) -> np.ndarray:
         """[neck_pitch, neck_roll, neck_yaw, camera_tilt]: look at the person, smoothed.
