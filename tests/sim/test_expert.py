@@ -165,6 +165,21 @@ def test_glances_are_bounded_spaced_and_then_corrected() -> None:
     assert abs(after) < 0.01
 
 
+def test_the_operator_does_not_glance_away_while_it_follows_the_person() -> None:
+    scene = Scene.sample("walk", 102)
+    seg = scene.segments[0]
+    default, glancing = Expert(scene), Expert(scene, config=ExpertConfig(glance_while_following=True))
+
+    def during_walk(glances: list) -> list:
+        return [g for g in glances if g[0] < seg.walk_end_s and g[1] > seg.walk_start_s]
+
+    assert during_walk(glancing.glances) and not during_walk(default.glances)
+    # The same draws: the glances outside the walk are kept, and a scene without one keeps all.
+    assert default.glances == [g for g in glancing.glances if g not in during_walk(glancing.glances)]
+    still = Scene.sample("handshake", 7)
+    assert Expert(still).glances == Expert(still, config=ExpertConfig(glance_while_following=True)).glances
+
+
 def test_a_lapse_freezes_the_move_which_then_resumes_to_its_goal() -> None:
     env = SimEnv(render=False)
     scene = Scene.sample("handwave", 100)
@@ -251,12 +266,33 @@ def test_an_expert_taking_over_steps_from_the_robot_and_still_answers_in_time() 
     assert score(scene, env.trial_log()).success
 
 
+def test_the_operator_turns_smoothly_through_small_bearings_and_keeps_the_person_ahead() -> None:
+    # Behind the runtime's 0.2 dead-band, the operator turned only in pulses once the bearing
+    # passed 7.6 deg: most walking frames recorded no turn, and policies learned a turn rate
+    # under the dead-band for any bearing. With a joypad its small turns reach the robot.
+    env = SimEnv(render=False)
+    scene = Scene.sample("walk", 101)
+    seg = scene.segments[0]
+    env.reset(scene)
+    expert = Expert(scene)
+    for _ in range(scene.n_frames - 1):
+        env.step(*expert.act(env))
+    log = env.trial_log()
+    assert score(scene, log).success
+    walking = log.window(seg.walk_start_s + 3.0, seg.walk_end_s) & (log.walk_goal[:, 0] > 0)
+    yaw = np.abs(log.walk_goal[walking, 1])
+    assert np.mean((yaw > 0.0) & (yaw < 0.2)) > 0.5, np.percentile(yaw, [10, 50, 90])
+    rel = log.human_xy - log.base_pose[:, :2]
+    bearing = (np.arctan2(rel[:, 1], rel[:, 0]) - log.base_pose[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    assert np.abs(bearing[walking]).max() < np.deg2rad(6.0), np.rad2deg(np.abs(bearing[walking]).max())
+
+
 def test_the_persons_pace_sets_the_operator_off_sooner_and_a_lower_gain_keeps_its_distance() -> None:
     # Handing over a box at 0.6 m, an operator who follows on distance alone sets off only
     # once the person is past 0.9 m (measured: 2.1-2.5 s after they turn, of the predicate's
     # 3 s), and a policy that imitates it answers late. Adding the person's pace away from
     # the robot sets it off sooner. With the same distance gain it then follows nearer (the
-    # distances where it sets off and where it settles are (pace - 0.1 m/s) / gain apart);
+    # distances where it sets off and where it settles are (pace - the dead-zone speed) / gain apart);
     # the default's lower gain and longer follow distance bring it no nearer than that.
     from xbg.sim.predicates import FOLLOW_RANGE_M, RESPONSE_DEADLINE_S
 

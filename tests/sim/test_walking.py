@@ -1,4 +1,4 @@
-"""The walking goal: dead-band, scaling, and the displacement it integrates to in the world."""
+"""The walking goal: the joypad's dead-zone, scaling, and the displacement it integrates to in the world."""
 
 from __future__ import annotations
 
@@ -7,12 +7,24 @@ import pytest
 
 from xbg.sim.env import SimEnv, rest_pose_rad
 from xbg.sim.scene import Scene
-from xbg.sim.walking import WalkingConfig, WalkingCoordinator, apply_dead_band
+from xbg.sim.walking import WalkingConfig, WalkingCoordinator, joypad_goal
 
 
-def test_dead_band_zeroes_small_values_and_clips() -> None:
-    out = apply_dead_band(np.array([0.19, -0.2, 3.0]))
-    assert out.tolist() == [0.0, -0.2, 1.0]
+def test_the_joypad_sends_nothing_within_its_dead_zone_and_rescales_beyond_it() -> None:
+    out = joypad_goal(np.array([0.049, -0.525, 3.0]))
+    assert out == pytest.approx([0.0, -0.5, 1.0])
+    # Continuous at the dead-zone's edge: no jump the robot would feel.
+    assert joypad_goal(np.array([0.0501, -0.0501, 0.06]), deadzone=0.05) == pytest.approx(np.array([1e-4, -1e-4, 0.01]) / 0.95)
+
+
+def test_the_controller_acts_on_small_goals_and_clips_large_or_non_finite_ones() -> None:
+    # The walking controller has no dead-band: the runtime's 0.2 is applied to the network's
+    # outputs before they are sent (runtime.gate), a joypad's 0.05 by the joypad.
+    walker = WalkingCoordinator()
+    assert walker.set_goal(np.array([0.1, 3.0, np.nan])).tolist() == [0.1, 1.0, 0.0]
+    for _ in range(5000):
+        v = walker.advance(1e-3)
+    assert v == pytest.approx([0.05, 1.0, 0.0], abs=1e-4)
 
 
 def test_velocity_is_scaled_and_smoothed() -> None:

@@ -13,7 +13,7 @@ dm_control's CMU humanoid. This package is the simulator's stable API, used by
   ``trial_log() -> TrialLog``, ``sim_state() -> (qpos, qvel)``, ``robot_pose``, ``close()``.
 * ``SimObservation``: ``time_s``, ``rgb`` uint8 (S, S, 3) RGB, ``depth_mm`` uint16 (S, S),
   ``joint_pos_rad`` (21,), ``motor_current`` (8,) low-passed (A), ``walk_goal`` (3,) as
-  applied (after the 0.2 dead-band), ``behaviour`` / ``behaviour_id`` of the current segment.
+  applied (the joypad's or the gate's, clipped to [-1, 1]), ``behaviour`` / ``behaviour_id`` of the current segment.
 * ``score(scene, log) -> Outcome(success, reason, response_time_s, segments, detail)``; reasons
   are ``REASONS``, ``detail`` says why a trial failed in the predicate's numbers.
 * ``Expert(scene).act(env) -> (joint_ref_rad (21,), walk_goal (3,))``: the scripted operator.

@@ -5,7 +5,7 @@ bipedal-locomotion-framework robot logger, written by ``xbg.ingest.blf_writer``)
 RGB and depth PNG folders, so the real ingestion path (``xbg ingest OUT DATASET --robot
 icub_sim``) is exercised end to end. As on the robot, joint positions and *raw* (unfiltered)
 motor currents are logged at 100 Hz in the 43-joint logger order, the walking goal when it is
-sent (30 Hz, after the dead-band, as XBG sends it), and the camera frames with their stamps;
+sent (30 Hz: the operator's joypad goal, or XBG's after its dead-band), and the camera frames with their stamps;
 the low-pass happens in ingestion. Images are stored at the generation size (square).
 """
 

@@ -49,7 +49,7 @@ def rest_pose_rad(spec: RobotSpec = ICUB_SIM) -> np.ndarray:
 class SimObservation:
     """One 30 Hz frame. ``rgb`` uint8 (S, S, 3) RGB, ``depth_mm`` uint16 (S, S); ``joint_pos_rad``
     float64 (21,) measured; ``motor_current`` float64 (8,) low-passed, A; ``walk_goal`` float64 (3,)
-    as applied (after the dead-band); ``behaviour`` is the current scene segment's label."""
+    as applied (clipped to [-1, 1]); ``behaviour`` is the current scene segment's label."""
 
     time_s: float
     rgb: np.ndarray

@@ -23,6 +23,7 @@ from xbg.sim.env import SimEnv, rest_pose_rad
 from xbg.sim.ik import IkChain, IkConfig, solve_site_positions
 from xbg.sim.min_jerk import min_jerk
 from xbg.sim.scene import Scene, Segment
+from xbg.sim.walking import JOYPAD_DEADZONE, joypad_goal
 from xbg.spec.behaviours import WAVE
 from xbg.spec.robot import ICUB_SIM, RobotSpec
 from xbg.spec.timing import TIMING
@@ -68,6 +69,12 @@ class ExpertConfig:
     glance_rate_hz: float = 0.3
     glance_rad: tuple[float, float] = (0.1, 0.3)  # yaw offset; pitch gets half, either sign
     glance_s: tuple[float, float] = (0.4, 0.9)
+    # Whether it also glances while it walks after the person (from the walk's start to its
+    # end). There a glance (0.1-0.3 rad) outweighs the bearing the neck follows (std 0.07 rad
+    # in the demonstrations), so the neck no longer shows where the person is: a policy's
+    # predicted neck yaw in walks kept 5 % of the operator's variation (70-99 % elsewhere),
+    # and its turn rate 6 % (docs/experiments.md).
+    glance_while_following: bool = False
     # Pauses: the arms freeze and walking stops, then the move resumes from where it stopped.
     # The data then shows a half-done or not-yet-begun move being carried on, the state a
     # policy that reads its own motion gets stuck in (observed: a wave stalled half-raised,
@@ -80,8 +87,16 @@ class ExpertConfig:
     # data (observed: the neck lagged the operator's gaze, then settled off the person).
     vel_fraction: float = 0.5
     walk_slew_per_cycle: float = 0.067
+    # The operator walks the robot with a joypad (dead-zone, then rescaled; walking.joypad_goal),
+    # as on ergoCub. Until it had one, the simulator applied the runtime's 0.2 dead-band to the
+    # operator too: it turned in pulses whenever the bearing passed 7.6 deg, 83 % of its
+    # walking frames recorded no turn at all, and policies learned a turn rate of 0.03-0.06
+    # for bearings of 10-40 deg, under the dead-band (docs/experiments.md).
+    joypad_deadzone: float = JOYPAD_DEADZONE
 
     def __post_init__(self) -> None:
+        if not 0 <= self.joypad_deadzone < 1:
+            raise ValueError(f"joypad_deadzone must be in [0, 1), got {self.joypad_deadzone}")
         if self.carry_gaze_ends not in ("arms_lower", "grasp"):
             raise ValueError(f"carry_gaze_ends must be 'arms_lower' or 'grasp', got {self.carry_gaze_ends!r}")
 
@@ -109,6 +124,9 @@ class Expert:
         self.glances = [(a, b, float(rng.choice([-0.5, 0.5]) * rng.uniform(*cfg.glance_rad)),
                          float(rng.choice([-1.0, 1.0]) * rng.uniform(*cfg.glance_rad)))
                         for a, b in _poisson_intervals(rng, rate_hz=cfg.glance_rate_hz, length_s=cfg.glance_s, **span)]  # fmt: skip
+        if not cfg.glance_while_following:  # drawn first, so scenes without a walk keep theirs
+            follows = [(g.walk_start_s, g.walk_end_s) for g in scene.segments if g.walk_s > 0]
+            self.glances = [gl for gl in self.glances if not any(gl[0] < end and gl[1] > start for start, end in follows)]
         self.lapses = _poisson_intervals(rng, rate_hz=cfg.lapse_rate_hz, length_s=cfg.lapse_s, min_gap_s=cfg.lapse_gap_s, **span)
         self._in_lapse = False
 
@@ -211,7 +229,7 @@ class Expert:
         cap = self.config.vel_fraction * np.asarray(self.spec.vel_max_rad_s) * dt_s
         ref = self._last_ref + np.clip(ref - self._last_ref, -cap, cap)
         self._last_ref = ref.copy()
-        walk = np.zeros(3) if lapse else self._walk_goal(env, seg, t)
+        walk = np.zeros(3) if lapse else joypad_goal(self._walk_goal(env, seg, t), self.config.joypad_deadzone)
         slew = self.config.walk_slew_per_cycle
         self._last_walk = self._last_walk + np.clip(walk - self._last_walk, -slew, slew)
         return ref, self._last_walk.copy()

@@ -90,7 +90,7 @@ def arm_raised(log: TrialLog) -> np.ndarray:
 
 
 def walking(log: TrialLog) -> np.ndarray:
-    """(T,) bool: a non-zero walking goal was applied (after the dead-band)."""
+    """(T,) bool: a non-zero walking goal was applied."""
     return np.any(log.walk_goal != 0.0, axis=1)
 
 

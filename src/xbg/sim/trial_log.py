@@ -18,7 +18,7 @@ class TrialLog:
     robot_shoulder (T, 2, 3) [left, right]; human_xy (T, 2); human_heading (T,);
     human_palm (T, 2, 3) [right, left]; box_pos (T, 3); box_held (T,) bool (human holds it);
     box_on_robot (T,) bool (touches the robot's arms); box_on_floor (T,) bool;
-    walk_goal (T, 3) as applied (after the dead-band); joint_pos_rad (T, 21).
+    walk_goal (T, 3) as applied (clipped to [-1, 1]); joint_pos_rad (T, 21).
     """
 
     time_s: np.ndarray

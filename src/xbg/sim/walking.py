@@ -1,11 +1,12 @@
 """The walking coordinator as the simulator applies it: goal -> base velocity, head sway.
 
-As on ergoCub (xbg-reference.md §6, §9.4): each of the 3 goal values ``[forward, yaw_rate,
-lateral]`` in [-1, 1] is zeroed when ``|v| < dead_band`` (0.2), multiplied by the spec's
-``walk_goal_scaling`` (0.5 m/s, 1.0 rad/s, 0.5 m/s) and given to a unicycle: forward along
-the robot's heading, lateral to its left, yaw rate about the vertical. The real planner
-smooths velocity changes; here a first-order lag with ``smoothing_s`` does that, so a carried
-box feels accelerations a walking robot would produce.
+As on ergoCub (xbg-reference.md §9.4): the walking controller multiplies each of the 3 goal
+values ``[forward, yaw_rate, lateral]`` in [-1, 1] by the spec's ``walk_goal_scaling`` (0.5 m/s,
+1.0 rad/s, 0.5 m/s) and gives them to a unicycle: forward along the robot's heading, lateral to
+its left, yaw rate about the vertical. It has no dead-band of its own: the 0.2 one is XBG's, on
+the network's outputs (``runtime.gate``), and a teleoperator's joypad has its own 0.05
+dead-zone (``joypad_goal``). The real planner smooths velocity changes; here a first-order lag
+with ``smoothing_s`` does that, so a carried box feels accelerations a walking robot would produce.
 """
 
 from __future__ import annotations
@@ -17,18 +18,22 @@ import numpy as np
 from xbg.spec.robot import ICUB_SIM, RobotSpec
 
 
+JOYPAD_DEADZONE = 0.05
+"""The ergoCub ``JoypadModule``'s dead-zone, in the stick's full-scale fraction (§9.4)."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class WalkingConfig:
-    dead_band: float = 0.2
     smoothing_s: float = 0.35
     sway_amp_rad: float = 0.025  # neck roll amplitude at full forward speed
     step_hz: float = 1.6  # head sway frequency while walking
 
 
-def apply_dead_band(walk_goal: np.ndarray, dead_band: float = 0.2) -> np.ndarray:
-    """(3,) goal clipped to [-1, 1] with ``|v| < dead_band`` set to 0 (float64)."""
-    g = np.clip(np.nan_to_num(np.asarray(walk_goal, np.float64)), -1.0, 1.0)
-    return np.where(np.abs(g) < dead_band, 0.0, g)
+def joypad_goal(stick: np.ndarray, deadzone: float = JOYPAD_DEADZONE) -> np.ndarray:
+    """(3,) goal a joypad sends for stick deflections ``stick`` in [-1, 1]: 0 within
+    ``deadzone``, beyond it ``(|x| - deadzone) / (1 - deadzone)`` with the stick's sign."""
+    x = np.clip(np.asarray(stick, np.float64), -1.0, 1.0)
+    return np.sign(x) * np.maximum(np.abs(x) - deadzone, 0.0) / (1.0 - deadzone)
 
 
 class WalkingCoordinator:
@@ -47,8 +52,8 @@ class WalkingCoordinator:
         self.sway_phase = 0.0
 
     def set_goal(self, walk_goal: np.ndarray) -> np.ndarray:
-        """Apply a new goal; returns it after the dead-band (what the robot acts on)."""
-        self.applied_goal = apply_dead_band(walk_goal, self.config.dead_band)
+        """Apply a new goal; returns it clipped to [-1, 1], non-finite values 0 (what the robot acts on)."""
+        self.applied_goal = np.clip(np.nan_to_num(np.asarray(walk_goal, np.float64)), -1.0, 1.0)
         return self.applied_goal.copy()
 
     def advance(self, dt_s: float) -> np.ndarray:
