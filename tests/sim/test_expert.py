@@ -165,19 +165,19 @@ def test_glances_are_bounded_spaced_and_then_corrected() -> None:
     assert abs(after) < 0.01
 
 
-def test_the_operator_does_not_glance_away_while_it_follows_the_person() -> None:
+def test_an_operator_set_not_to_glance_while_following_keeps_its_other_glances() -> None:
     scene = Scene.sample("walk", 102)
     seg = scene.segments[0]
-    default, glancing = Expert(scene), Expert(scene, config=ExpertConfig(glance_while_following=True))
+    glancing, steady = Expert(scene), Expert(scene, config=ExpertConfig(glance_while_following=False))
 
     def during_walk(glances: list) -> list:
         return [g for g in glances if g[0] < seg.walk_end_s and g[1] > seg.walk_start_s]
 
-    assert during_walk(glancing.glances) and not during_walk(default.glances)
+    assert during_walk(glancing.glances) and not during_walk(steady.glances)
     # The same draws: the glances outside the walk are kept, and a scene without one keeps all.
-    assert default.glances == [g for g in glancing.glances if g not in during_walk(glancing.glances)]
+    assert steady.glances == [g for g in glancing.glances if g not in during_walk(glancing.glances)]
     still = Scene.sample("handshake", 7)
-    assert Expert(still).glances == Expert(still, config=ExpertConfig(glance_while_following=True)).glances
+    assert Expert(still).glances == Expert(still, config=ExpertConfig(glance_while_following=False)).glances
 
 
 def test_a_lapse_freezes_the_move_which_then_resumes_to_its_goal() -> None:

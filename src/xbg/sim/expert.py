@@ -70,11 +70,12 @@ class ExpertConfig:
     glance_rad: tuple[float, float] = (0.1, 0.3)  # yaw offset; pitch gets half, either sign
     glance_s: tuple[float, float] = (0.4, 0.9)
     # Whether it also glances while it walks after the person (from the walk's start to its
-    # end). There a glance (0.1-0.3 rad) outweighs the bearing the neck follows (std 0.07 rad
-    # in the demonstrations), so the neck no longer shows where the person is: a policy's
-    # predicted neck yaw in walks kept 5 % of the operator's variation (70-99 % elsewhere),
-    # and its turn rate 6 % (docs/experiments.md).
-    glance_while_following: bool = False
+    # end). There a glance (0.1-0.3 rad) outweighs the bearing the neck follows (std 0.07 rad),
+    # and networks predicted 5 % of the neck's variation in walks and under-turned. Without
+    # them they turned (walks that under-turned 9 -> 1 of 60) but fell behind (4 -> 14), and
+    # one run of three scored 16 % (means 46.0 against 59.3 %), so they stay on by default
+    # (docs/experiments.md).
+    glance_while_following: bool = True
     # Pauses: the arms freeze and walking stops, then the move resumes from where it stopped.
     # The data then shows a half-done or not-yet-begun move being carried on, the state a
     # policy that reads its own motion gets stuck in (observed: a wave stalled half-raised,
