@@ -73,7 +73,7 @@ class ExpertConfig:
     # end). There a glance (0.1-0.3 rad) outweighs the bearing the neck follows (std 0.07 rad),
     # and networks predicted 5 % of the neck's variation in walks and under-turned. Without
     # them they turned (walks that under-turned 9 -> 1 of 60) but fell behind (4 -> 14), and
-    # one run of three scored 16 % (means 46.0 against 59.3 %), so they stay on by default
+    # their four runs averaged 49.0 % against 60.5 % (one at 16 %), so they stay on by default
     # (docs/experiments.md).
     glance_while_following: bool = True
     # Pauses: the arms freeze and walking stops, then the move resumes from where it stopped.
@@ -91,7 +91,7 @@ class ExpertConfig:
     # The operator walks the robot with a joypad (dead-zone, then rescaled; walking.joypad_goal),
     # as on ergoCub. Until it had one, the simulator applied the runtime's 0.2 dead-band to the
     # operator too: it turned in pulses whenever the bearing passed 7.6 deg, 83 % of its
-    # walking frames recorded no turn at all, and policies learned a turn rate of 0.03-0.06
+    # walking frames recorded no turn at all, and policies learned a turn rate of 0.01-0.06
     # for bearings of 10-40 deg, under the dead-band (docs/experiments.md).
     joypad_deadzone: float = JOYPAD_DEADZONE
 
