@@ -320,3 +320,35 @@ def test_the_persons_pace_sets_the_operator_off_sooner_and_a_lower_gain_keeps_it
     assert max(response["pace"], response["default: full pace, low gain"]) < response["distance"] - 0.4, response
     assert FOLLOW_RANGE_M[0] + 0.05 <= nearest["pace"] < nearest["distance"] - 0.05, nearest
     assert nearest["default: full pace, low gain"] >= nearest["pace"], nearest
+
+
+def test_a_pause_in_following_lets_the_person_get_ahead_then_the_operator_catches_up() -> None:
+    # Without pauses no demonstration showed a walking person past 1.8 m; networks that set
+    # off late met that state and stopped.
+    from xbg.sim.predicates import FOLLOW_RANGE_M
+
+    env = SimEnv(render=False)
+    scene = Scene.sample("walk", 101)
+    seg = scene.segments[0]
+    env.reset(scene)
+    expert = Expert(scene, config=ExpertConfig(catch_up_fraction=1.0))
+    ((start_s, resume_m),) = expert.pauses.values()
+    assert seg.walk_start_s + 1.0 < start_s < seg.walk_end_s - 3.0 and 1.7 <= resume_m <= 2.0
+    forward, dist_m = [], []  # the command chosen at each frame, and the distance it saw
+    for _ in range(scene.n_frames - 1):
+        q, walk = expert.act(env)
+        forward.append(walk[0])
+        dist_m.append(float(np.linalg.norm(env.human.xy - env.robot_pose[:2])))
+        env.step(q, walk)
+    begin = int(np.ceil(start_s * 30)) - 1  # the first command applied after the pause starts
+    resume = begin + int(np.argmax(np.array(dist_m[begin:]) >= resume_m))
+    assert resume - begin > 30 and max(forward[begin + 15 : resume]) == 0.0  # let go, slewed to 0
+    assert max(forward[resume : resume + 30]) > 0.5  # then catches up
+    log = env.trial_log()
+    assert score(scene, log).success
+    walked = log.window(seg.walk_start_s, seg.walk_end_s)
+    assert 1.9 < np.linalg.norm(log.human_xy - log.base_pose[:, :2], axis=1)[walked].max() < FOLLOW_RANGE_M[1]
+    # Its own draws: glances and lapses as without it; no pauses by default or off a walk.
+    assert (expert.glances, expert.lapses) == (Expert(scene).glances, Expert(scene).lapses)
+    assert not Expert(scene).pauses
+    assert not Expert(Scene.sample("handshake", 7), config=ExpertConfig(catch_up_fraction=1.0)).pauses

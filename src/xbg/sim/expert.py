@@ -22,7 +22,7 @@ import numpy as np
 from xbg.sim.env import SimEnv, rest_pose_rad
 from xbg.sim.ik import IkChain, IkConfig, solve_site_positions
 from xbg.sim.min_jerk import min_jerk
-from xbg.sim.scene import Scene, Segment
+from xbg.sim.scene import TURN_AWAY_S, Scene, Segment
 from xbg.sim.walking import JOYPAD_DEADZONE, joypad_goal
 from xbg.spec.behaviours import WAVE
 from xbg.spec.robot import ICUB_SIM, RobotSpec
@@ -83,6 +83,13 @@ class ExpertConfig:
     lapse_rate_hz: float = 0.25
     lapse_s: tuple[float, float] = (0.3, 0.7)
     lapse_gap_s: float = 2.0  # between lapses: three in a row once made a handshake 3.8 s late
+    # A pause in following: in this fraction of walks the operator lets go of the stick once,
+    # from 1 s into the person's walk to 3 s before they stop, while the person walks on (arms
+    # and gaze carry on), and catches up once they are ``catch_up_from_m`` away (or stop). Without it no
+    # demonstration showed a walking person past 1.8 m, and networks that set off late met
+    # that state and stopped (walks that fell behind past 2.5 m).
+    catch_up_fraction: float = 0.0
+    catch_up_from_m: tuple[float, float] = (1.7, 2.0)
     # No faster than the runtime's safety gate lets a policy move (GateConfig.vel_fraction and
     # walk_slew_per_cycle): a demonstration the gated policy cannot reproduce sends it off the
     # data (observed: the neck lagged the operator's gaze, then settled off the person).
@@ -96,6 +103,8 @@ class ExpertConfig:
     joypad_deadzone: float = JOYPAD_DEADZONE
 
     def __post_init__(self) -> None:
+        if not 0 <= self.catch_up_fraction <= 1:
+            raise ValueError(f"catch_up_fraction must be in [0, 1], got {self.catch_up_fraction}")
         if not 0 <= self.joypad_deadzone < 1:
             raise ValueError(f"joypad_deadzone must be in [0, 1), got {self.joypad_deadzone}")
         if self.carry_gaze_ends not in ("arms_lower", "grasp"):
@@ -130,6 +139,11 @@ class Expert:
             self.glances = [gl for gl in self.glances if not any(gl[0] < end and gl[1] > start for start, end in follows)]
         self.lapses = _poisson_intervals(rng, rate_hz=cfg.lapse_rate_hz, length_s=cfg.lapse_s, min_gap_s=cfg.lapse_gap_s, **span)
         self._in_lapse = False
+        rng = np.random.default_rng([scene.seed, 4])  # its own stream: glances and lapses stay as they were
+        # Per walking segment that has one: (pause start s, resume distance m).
+        self.pauses = {id(seg): (seg.walk_start_s + TURN_AWAY_S + float(rng.uniform(1.0, seg.walk_s - 3.0)), float(rng.uniform(*cfg.catch_up_from_m)))
+                       for seg in scene.segments if seg.walk_s > 0 and rng.random() < cfg.catch_up_fraction}  # fmt: skip
+        self._resumed: set[int] = set()
 
     # -- joint-space helpers --------------------------------------------------------------------
     def _arm_pose(self, base: np.ndarray, sides: tuple[str, ...], table: dict[str, float]) -> np.ndarray:
@@ -230,7 +244,8 @@ class Expert:
         cap = self.config.vel_fraction * np.asarray(self.spec.vel_max_rad_s) * dt_s
         ref = self._last_ref + np.clip(ref - self._last_ref, -cap, cap)
         self._last_ref = ref.copy()
-        walk = np.zeros(3) if lapse else joypad_goal(self._walk_goal(env, seg, t), self.config.joypad_deadzone)
+        paused = lapse or self._paused(env, seg, t)
+        walk = np.zeros(3) if paused else joypad_goal(self._walk_goal(env, seg, t), self.config.joypad_deadzone)
         slew = self.config.walk_slew_per_cycle
         self._last_walk = self._last_walk + np.clip(walk - self._last_walk, -slew, slew)
         return ref, self._last_walk.copy()
@@ -299,6 +314,16 @@ class Expert:
             if start_s <= t < end_s:
                 return np.array([pitch, yaw])
         return np.zeros(2)
+
+    def _paused(self, env: SimEnv, seg: Segment, t: float) -> bool:
+        """Whether ``seg``'s pause in following holds at ``t``: from its start until the
+        person is first past its resume distance or stops walking."""
+        if id(seg) not in self.pauses or id(seg) in self._resumed or t < self.pauses[id(seg)][0]:
+            return False
+        if float(np.hypot(*self._human_in_robot_frame(env))) >= self.pauses[id(seg)][1] or t >= seg.walk_end_s:
+            self._resumed.add(id(seg))
+            return False
+        return True
 
     def _walk_goal(self, env: SimEnv, seg: Segment, t: float) -> np.ndarray:
         if seg.walk_s <= 0 or t < seg.walk_start_s + self.delay_s:
