@@ -85,9 +85,9 @@ class ExpertConfig:
     lapse_gap_s: float = 2.0  # between lapses: three in a row once made a handshake 3.8 s late
     # A pause in following: in this fraction of walks the operator lets go of the stick once,
     # from 1 s into the person's walk to 3 s before they stop, while the person walks on (arms
-    # and gaze carry on), and catches up once they are ``catch_up_from_m`` away (or stop). Without it no
-    # demonstration showed a walking person past 1.8 m, and networks that set off late met
-    # that state and stopped (walks that fell behind past 2.5 m).
+    # and gaze carry on), and catches up once they are ``catch_up_from_m`` away (or stop).
+    # Without it no demonstration showed a walking person past 1.8 m, and networks that set
+    # off late met that state and stopped (walks that fell behind past 2.5 m).
     catch_up_fraction: float = 0.0
     catch_up_from_m: tuple[float, float] = (1.7, 2.0)
     # No faster than the runtime's safety gate lets a policy move (GateConfig.vel_fraction and
@@ -140,9 +140,9 @@ class Expert:
         self.lapses = _poisson_intervals(rng, rate_hz=cfg.lapse_rate_hz, length_s=cfg.lapse_s, min_gap_s=cfg.lapse_gap_s, **span)
         self._in_lapse = False
         rng = np.random.default_rng([scene.seed, 4])  # its own stream: glances and lapses stay as they were
-        # Per walking segment that has one: (pause start s, resume distance m).
-        self.pauses = {id(seg): (seg.walk_start_s + TURN_AWAY_S + float(rng.uniform(1.0, seg.walk_s - 3.0)), float(rng.uniform(*cfg.catch_up_from_m)))
-                       for seg in scene.segments if seg.walk_s > 0 and rng.random() < cfg.catch_up_fraction}  # fmt: skip
+        # {segment index: (pause start s, resume distance m)} for the walks that pause.
+        self.pauses = {i: (seg.walk_start_s + TURN_AWAY_S + float(rng.uniform(1.0, seg.walk_s - 3.0)), float(rng.uniform(*cfg.catch_up_from_m)))
+                       for i, seg in enumerate(scene.segments) if seg.walk_s > 0 and rng.random() < cfg.catch_up_fraction}  # fmt: skip
         self._resumed: set[int] = set()
 
     # -- joint-space helpers --------------------------------------------------------------------
@@ -318,10 +318,11 @@ class Expert:
     def _paused(self, env: SimEnv, seg: Segment, t: float) -> bool:
         """Whether ``seg``'s pause in following holds at ``t``: from its start until the
         person is first past its resume distance or stops walking."""
-        if id(seg) not in self.pauses or id(seg) in self._resumed or t < self.pauses[id(seg)][0]:
+        i = self.scene.segments.index(seg)
+        if i not in self.pauses or i in self._resumed or t < self.pauses[i][0]:
             return False
-        if float(np.hypot(*self._human_in_robot_frame(env))) >= self.pauses[id(seg)][1] or t >= seg.walk_end_s:
-            self._resumed.add(id(seg))
+        if float(np.hypot(*self._human_in_robot_frame(env))) >= self.pauses[i][1] or t >= seg.walk_end_s:
+            self._resumed.add(i)
             return False
         return True
 
