@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 from xbg.spec.behaviours import BEHAVIOURS
 
 if TYPE_CHECKING:
+    from xbg.sim.expert import ExpertConfig
     from xbg.sim.generate import GenerateConfig
     from xbg.train.config import TrainConfig
 
@@ -92,6 +93,8 @@ class DemoConfig:
     ``out/rgb``, ``out/depth``) and evaluate all three on the same trials: the paper's
     Table I in the simulator (``xbg eval --ablation``). Triples the training time."""
     model_overrides: dict[str, Any] = field(default_factory=dict)
+    operator: ExpertConfig | None = None
+    """The scripted operator's settings for the demonstrations (None: ``ExpertConfig()``)."""
     eval_behaviours: tuple[str, ...] = BEHAVIOURS
     trials: int = 3
     seed: int = 0
@@ -121,7 +124,7 @@ def generate_configs(out: Path, config: DemoConfig) -> list[GenerateConfig]:
     single = GenerateConfig(
         out=out / "dataset", behaviours=config.train_behaviours, episodes=config.episodes_per_behaviour,
         seed=config.seed, workers=config.workers, image_size=config.image_size, appearance="train",
-        progress=config.progress,
+        progress=config.progress, operator=config.operator,
     )  # fmt: skip
     chained = [replace(single, episodes=config.sequence_episodes, scene="sequence")] if config.sequence_episodes else []
     return [single, *chained]
@@ -173,7 +176,7 @@ def takeover_stage(dataset: Path, run_dirs: list[Path], out: Path, config: DemoC
     generate(GenerateConfig(
         out=dataset, behaviours=config.train_behaviours, episodes=config.takeover_episodes, seed=config.seed,
         workers=config.workers, image_size=config.image_size, appearance="train", progress=config.progress,
-        takeover_policy=partial(load_checkpoint_policy, checkpoints, ICUB_SIM),
+        takeover_policy=partial(load_checkpoint_policy, checkpoints, ICUB_SIM), operator=config.operator,
     ))  # fmt: skip
     return train_stage(dataset, out / "takeover", config)
 

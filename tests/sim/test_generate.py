@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from xbg.sim.expert import ExpertConfig
 from xbg.sim.generate import (
     EpisodeJob,
     GenerateConfig,
@@ -133,6 +134,26 @@ def test_a_kept_episode_must_record_the_settings_it_would_be_generated_with() ->
         check_kept_episode(Path("ep"), {**same, "operator": None}, job, appearance="train")
     with pytest.raises(DataError, match="appearance='train', now 'heldout'"):
         check_kept_episode(Path("ep"), same, job, appearance="heldout")
+    # A dataset generated with other operator settings is not extended with the defaults, nor the reverse.
+    pausing = ExpertConfig(catch_up_fraction=0.5)
+    (paused_job,) = jobs(GenerateConfig(out="ds", behaviours=("walk",), operator=pausing))
+    assert paused_job.operator == pausing
+    with pytest.raises(DataError, match=r"operator catch_up_fraction=0.0, now 0.5"):
+        check_kept_episode(Path("ep"), same, paused_job, appearance="train")
+    check_kept_episode(Path("ep"), {**same, "operator": operator_settings(pausing), "seed": paused_job.scene_seed},
+                       paused_job, appearance="train")  # fmt: skip
+
+
+def test_a_rollout_runs_the_operator_its_job_names() -> None:
+    from xbg.sim.expert_check import farthest_follow_m
+
+    def farthest(operator: ExpertConfig | None) -> float | None:
+        job = EpisodeJob(episode_id="sim-walk-00000", behaviour="walk", scene_seed=101, operator=operator)
+        *_, (_frame, env) = rollout(job, image_size=24, appearance="train", render=False)
+        return farthest_follow_m(env.scene, env.trial_log())
+
+    near_m, far_m = farthest(None), farthest(ExpertConfig(catch_up_fraction=1.0))
+    assert near_m is not None and far_m is not None and near_m < 1.8 < 1.9 < far_m
 
 
 def test_a_resumed_blf_generation_refuses_a_recording_of_another_seed(tmp_path: Path) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from xbg.cli.sim import add_operator_argument, operator_config
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     from xbg.demo import DemoConfig
@@ -23,6 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--ablation", action="store_true",
                    help="also train the RGB-only and depth-only variants and evaluate all three (the paper's Table I)")
     p.add_argument("--trials", type=int, default=None, help=f"evaluation trials per scene type (default {d.trials})")
+    add_operator_argument(p)
     p.add_argument("--paper", action="store_true", help="print the paper-scale command sequence (GPU) and exit")
     p.set_defaults(func=run)
 
@@ -38,6 +41,6 @@ def run(args: argparse.Namespace) -> int:
     config = DemoConfig()
     changes = {"episodes_per_behaviour": args.episodes, "sequence_episodes": args.sequences, "epochs": args.epochs, "trials": args.trials,
                "ensemble": args.ensemble, "max_steps": args.max_steps, "takeover_episodes": args.takeover,
-               "ablation": args.ablation or None}
+               "ablation": args.ablation or None, "operator": operator_config(args.operator)}
     config = replace(config, **{k: v for k, v in changes.items() if v is not None})
     return run_demo(args.out, config)

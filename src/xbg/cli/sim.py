@@ -3,6 +3,55 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from xbg.sim.expert import ExpertConfig
+
+
+def add_operator_argument(p: argparse.ArgumentParser) -> None:
+    """``--operator KEY=VALUE`` (repeatable): the scripted operator's settings."""
+    p.add_argument("--operator", action="append", type=operator_setting, default=[], metavar="KEY=VALUE",
+                   help="a scripted-operator setting (an ExpertConfig field, VALUE as JSON), e.g. "
+                        "catch_up_fraction=0.5 or glance_while_following=false; repeatable")  # fmt: skip
+
+
+def operator_setting(text: str) -> tuple[str, Any]:
+    """One ``KEY=VALUE`` of ``--operator``, VALUE read as JSON and checked against the field's default type."""
+    import json
+    from dataclasses import fields
+
+    from xbg.sim.expert import ExpertConfig
+
+    key, sep, raw = text.partition("=")
+    defaults = {f.name: getattr(ExpertConfig(), f.name) for f in fields(ExpertConfig)}
+    if not sep or key not in defaults:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected KEY=VALUE with KEY one of {', '.join(defaults)}")
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw  # a bare string such as arms_lower
+    default = defaults[key]
+    if isinstance(value, list):
+        value = tuple(value)
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if isinstance(default, tuple) and isinstance(value, tuple):
+        value = tuple(float(v) if isinstance(d, float) and isinstance(v, int) else v for d, v in zip(default, value, strict=False))
+    if type(value) is not type(default) or (isinstance(default, tuple) and len(value) != len(default)):
+        raise argparse.ArgumentTypeError(f"{key} takes a value like {json.dumps(default)}, got {raw!r}")
+    try:
+        ExpertConfig(**{key: value})
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from exc
+    return key, value
+
+
+def operator_config(settings: list[tuple[str, Any]]) -> ExpertConfig | None:
+    """The operator of ``--operator`` settings; None (the defaults) when there are none."""
+    from xbg.sim.expert import ExpertConfig
+
+    return ExpertConfig(**dict(settings)) if settings else None
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -20,6 +69,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     g.add_argument("--format", choices=("zarr", "blf"), default="zarr", help="episode dataset, or robot-logger .mat + PNG")
     g.add_argument("--takeover", metavar="CHECKPOINT", default=None,
                    help="takeover rollouts: this trained policy drives until the operator takes over (sim-takeover-* episodes)")
+    add_operator_argument(g)
     g.set_defaults(func=run_generate)
     v = cmds.add_parser("view", help="render head camera + third-person view of the expert in one scene")
     v.add_argument("out", metavar="OUT_VIDEO", help=".gif (pillow), .mp4 (needs PyAV), or .png: head-camera frames of every behaviour")
@@ -34,6 +84,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     c.add_argument("--seeds", type=int, default=10, help="scenes per behaviour")
     c.add_argument("--first-seed", type=int, default=0)
     c.add_argument("--appearance", choices=("train", "heldout"), default="train")
+    add_operator_argument(c)
     c.set_defaults(func=run_check_expert)
 
 
@@ -55,6 +106,7 @@ def run_generate(args: argparse.Namespace) -> int:
     config = GenerateConfig(
         out=args.out, behaviours=names, episodes=args.episodes, seed=args.seed, workers=args.workers, image_size=args.image_size,
         appearance=args.appearance, scene=args.scene, format=args.format, takeover_policy=takeover_policy,
+        operator=operator_config(args.operator),
     )  # fmt: skip
     start = time.perf_counter()
     results = generate(config)
@@ -96,9 +148,11 @@ def run_check_expert(args: argparse.Namespace) -> int:
 
     names = (*BEHAVIOURS, "sequence") if args.behaviours == "all" else tuple(b.strip() for b in args.behaviours.split(","))
     report = check_expert(ExpertCheckConfig(behaviours=names, seeds=args.seeds, first_seed=args.first_seed,
-                                            appearance=args.appearance))  # fmt: skip
+                                            appearance=args.appearance, operator=operator_config(args.operator)))  # fmt: skip
     for name in names:
         r = report[name]
-        print(f"{name:18s} {r['success_rate'] * 100:5.1f} % of {r['trials']}  {r['reasons']}")
+        far = r["farthest_follow_m"]
+        walked = f"  person farthest {min(far):.2f}-{max(far):.2f} m while walking" if far else ""
+        print(f"{name:18s} {r['success_rate'] * 100:5.1f} % of {r['trials']}  {r['reasons']}{walked}")
     print(json.dumps(report))
     return 0 if all(report[n]["success_rate"] >= 0.98 for n in names) else 1

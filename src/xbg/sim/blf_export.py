@@ -58,7 +58,7 @@ def record_episode(root: Path, job: EpisodeJob, *, image_size: int, appearance: 
     path = write_blf_recording(root, rec)
     outcome = score(env.scene, env.trial_log())
     write_json_atomic(path / "scene.json", {"behaviour": job.behaviour, "seed": job.scene_seed, "scene": env.scene.to_json(),
-                                             "appearance": appearance, "expert_config": operator_settings(),
+                                             "appearance": appearance, "expert_config": operator_settings(job.operator),
                                              "expert_success": outcome.success, "expert_reason": outcome.reason})  # fmt: skip
     return {"episode_id": job.episode_id, "frames": len(stamps), "success": outcome.success, "reason": outcome.reason}
 

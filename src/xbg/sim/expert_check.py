@@ -7,10 +7,13 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from xbg.sim.env import SimEnv
-from xbg.sim.expert import Expert
+from xbg.sim.expert import Expert, ExpertConfig
 from xbg.sim.predicates import score
 from xbg.sim.scene import Scene
+from xbg.sim.trial_log import TrialLog
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -19,23 +22,41 @@ class ExpertCheckConfig:
     seeds: int = 10
     first_seed: int = 0
     appearance: str = "train"
+    operator: ExpertConfig | None = None  # None: ExpertConfig()
+
+
+def farthest_follow_m(scene: Scene, log: TrialLog) -> float | None:
+    """The farthest the person got from the robot while walking (m); None without a walk."""
+    walking = np.zeros(len(log.time_s), dtype=bool)
+    for seg in scene.segments:
+        if seg.walk_s > 0:
+            walking |= log.window(seg.walk_start_s, seg.walk_end_s)
+    if not walking.any():
+        return None
+    return float(np.linalg.norm(log.human_xy - log.base_pose[:, :2], axis=1)[walking].max())
 
 
 def check_expert(config: ExpertCheckConfig) -> dict[str, Any]:
-    """``{behaviour: {"trials", "success_rate", "reasons", "mean_response_s"}, "wall_s": ...}``."""
+    """``{behaviour: {"trials", "success_rate", "reasons", "mean_response_s",
+    "farthest_follow_m"}, "wall_s": ...}``; ``farthest_follow_m`` lists ``farthest_follow_m()``
+    per trial of the behaviours with a walk (empty otherwise)."""
     env = SimEnv(render=False)
     report: dict[str, Any] = {}
     start = time.perf_counter()
     for behaviour in config.behaviours:
         reasons: Counter[str] = Counter()
         responses = []
+        farthest = []
         for seed in range(config.first_seed, config.first_seed + config.seeds):
             scene = Scene.sample(behaviour, seed, appearance=config.appearance)  # type: ignore[arg-type]
             env.reset(scene)
-            expert = Expert(scene)
+            expert = Expert(scene, config=config.operator)
             for _ in range(scene.n_frames - 1):
                 env.step(*expert.act(env))
-            outcome = score(scene, env.trial_log())
+            log = env.trial_log()
+            outcome = score(scene, log)
+            if (far_m := farthest_follow_m(scene, log)) is not None:
+                farthest.append(round(far_m, 3))
             reasons[outcome.reason] += 1
             if outcome.success and outcome.response_time_s is not None:
                 responses.append(outcome.response_time_s)
@@ -44,6 +65,7 @@ def check_expert(config: ExpertCheckConfig) -> dict[str, Any]:
             "success_rate": reasons["ok"] / config.seeds,
             "reasons": dict(reasons),
             "mean_response_s": sum(responses) / len(responses) if responses else None,
+            "farthest_follow_m": farthest,
         }
     report["wall_s"] = round(time.perf_counter() - start, 1)
     env.close()

@@ -21,7 +21,7 @@ import threading
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,6 +31,9 @@ from xbg.spec.behaviours import BEHAVIOURS
 from xbg.spec.errors import DataError
 from xbg.spec.robot import ICUB_SIM
 from xbg.spec.timing import TIMING
+
+if TYPE_CHECKING:
+    from xbg.sim.expert import ExpertConfig
 
 TAKEOVER_TAIL_S = 2.0
 """The operator takes over at least this long before a takeover scene ends, so the episode
@@ -48,6 +51,9 @@ class GenerateConfig:
     operator takes over, at a time drawn uniformly between the policy's first command and
     ``TAKEOVER_TAIL_S`` before the end. Those episodes are ``sim-takeover-*``, on scene seeds
     of their own. None: the operator drives throughout.
+
+    ``operator``: the scripted operator's settings (None: ``ExpertConfig()``'s defaults),
+    recorded in every episode's metadata.
     """
 
     out: Path | str
@@ -61,6 +67,7 @@ class GenerateConfig:
     format: str = "zarr"  # "zarr" or "blf"
     progress: bool = True
     takeover_policy: Callable[[], Any] | None = None
+    operator: ExpertConfig | None = None
 
     def __post_init__(self) -> None:
         unknown = set(self.behaviours) - set(BEHAVIOURS)
@@ -80,6 +87,7 @@ class EpisodeJob:
     behaviour: str  # a BEHAVIOURS name or "sequence"
     scene_seed: int
     takeover: bool = False
+    operator: ExpertConfig | None = None  # None: ExpertConfig()
 
 
 def episode_seed(seed: int, behaviour: str, index: int, *, takeover: bool = False) -> int:
@@ -96,17 +104,18 @@ def jobs(config: GenerateConfig) -> list[EpisodeJob]:
     prefix = "sim-takeover" if takeover else "sim"
     return [
         EpisodeJob(episode_id=f"{prefix}-{name}-{i:05d}", behaviour=name, takeover=takeover,
-                   scene_seed=episode_seed(config.seed, name, i, takeover=takeover))
+                   scene_seed=episode_seed(config.seed, name, i, takeover=takeover), operator=config.operator)
         for name in names
         for i in range(config.episodes)
     ]  # fmt: skip
 
 
-def operator_settings() -> dict[str, Any]:
-    """The scripted operator's settings (``ExpertConfig``) as the episode metadata records them."""
+def operator_settings(operator: ExpertConfig | None = None) -> dict[str, Any]:
+    """The scripted operator's settings (``operator``, or ``ExpertConfig()``) as the episode
+    metadata records them."""
     from xbg.sim.expert import ExpertConfig
 
-    return json.loads(json.dumps(asdict(ExpertConfig())))
+    return json.loads(json.dumps(asdict(operator or ExpertConfig())))
 
 
 def check_kept_episode(source: Path, recorded: dict[str, Any], job: EpisodeJob, *, appearance: str) -> None:
@@ -114,7 +123,7 @@ def check_kept_episode(source: Path, recorded: dict[str, Any], job: EpisodeJob, 
     another scene seed, appearance pool or operator than ``job`` would be generated with:
     kept, it would mix two datasets without a trace (an older xbg's operator, another
     ``--seed``). ``recorded`` holds ``seed``, ``appearance`` and ``operator`` as written."""
-    wanted = {"seed": job.scene_seed, "appearance": appearance, "operator": operator_settings()}
+    wanted = {"seed": job.scene_seed, "appearance": appearance, "operator": operator_settings(job.operator)}
     problems = []
     for key, want in wanted.items():
         have = recorded.get(key)
@@ -150,7 +159,7 @@ def rollout(job: EpisodeJob, *, image_size: int, appearance: str, render: bool =
         raise ValueError(f"{job.episode_id}: a takeover episode needs a policy")
     env = SimEnv(image_size=image_size, render=render)
     obs = env.reset(scene)
-    expert = Expert(scene)
+    expert = Expert(scene, config=job.operator)
     handover = takeover_frame(job.scene_seed, scene.n_frames) if job.takeover else 0
     try:
         if job.takeover:
@@ -210,8 +219,8 @@ def write_episode(root: Path, job: EpisodeJob, *, image_size: int, appearance: s
         "seed": job.scene_seed,
         "appearance": appearance,
         "scene": env.scene.to_json(),
-        "expert": {"reaction_s": Expert(env.scene).delay_s, "success": outcome.success, "reason": outcome.reason,
-                   "response_time_s": outcome.response_time_s, "config": operator_settings()},
+        "expert": {"reaction_s": Expert(env.scene, config=job.operator).delay_s, "success": outcome.success, "reason": outcome.reason,
+                   "response_time_s": outcome.response_time_s, "config": operator_settings(job.operator)},
         "simulator": {"engine": f"mujoco {mujoco.__version__}", "robot_model": "icub-models iCubGazeboV2_7",
                       "human_model": "dm_control suite/humanoid_CMU.xml", "image_size": image_size},
     }  # fmt: skip
