@@ -64,6 +64,10 @@ def test_chained_scenes_are_generated_after_the_single_ones_with_the_same_seed(t
     assert chained == replace(single, scene="sequence", episodes=3)
     assert single.out == tmp_path / "dataset" and single.appearance == "train" and single.seed == TINY.seed
     assert generate_configs(tmp_path, TINY) == [single]
+    from xbg.sim.expert import ExpertConfig
+
+    pausing = ExpertConfig(catch_up_fraction=0.5)  # `xbg demo --operator catch_up_fraction=0.5`
+    assert {c.operator for c in generate_configs(tmp_path, replace(TINY, operator=pausing, sequence_episodes=1))} == {pausing}
 
 
 @pytest.mark.gl
