@@ -31,20 +31,23 @@ def operator_setting(text: str) -> tuple[str, Any]:
         value = json.loads(raw)
     except json.JSONDecodeError:
         value = raw  # a bare string such as arms_lower
-    default = defaults[key]
-    if isinstance(value, list):
-        value = tuple(value)
-    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    if isinstance(default, tuple) and isinstance(value, tuple):
-        value = tuple(float(v) if isinstance(d, float) and isinstance(v, int) else v for d, v in zip(default, value, strict=False))
-    if type(value) is not type(default) or (isinstance(default, tuple) and len(value) != len(default)):
-        raise argparse.ArgumentTypeError(f"{key} takes a value like {json.dumps(default)}, got {raw!r}")
+    value = _like(defaults[key], value)
+    if type(value) is not type(defaults[key]):
+        raise argparse.ArgumentTypeError(f"{key} takes a value like {json.dumps(defaults[key])}, got {raw!r}")
     try:
         ExpertConfig(**{key: value})
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from exc
     return key, value
+
+
+def _like(default: Any, value: Any) -> Any:
+    """A JSON value in the type of ``default``: ints as floats, same-length lists as tuples."""
+    if isinstance(default, float) and type(value) is int:
+        return float(value)
+    if isinstance(default, tuple) and isinstance(value, list) and len(value) == len(default):
+        return tuple(_like(d, v) for d, v in zip(default, value, strict=True))
+    return value
 
 
 def operator_config(settings: list[tuple[str, Any]]) -> ExpertConfig | None:
