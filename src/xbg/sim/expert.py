@@ -72,9 +72,10 @@ class ExpertConfig:
     # Whether it also glances while it walks after the person (from the walk's start to its
     # end). There a glance (0.1-0.3 rad) outweighs the bearing the neck follows (std 0.07 rad),
     # and networks predicted 5 % of the neck's variation in walks and under-turned. Without
-    # them they turned (walks that under-turned 9 -> 1 of 60) but fell behind (4 -> 14), and
-    # their four runs averaged 49.0 % against 60.5 % (one at 16 %), so they stay on by default
-    # (docs/experiments.md).
+    # them they turned (walks that under-turned 9 -> 1 of 60) but fell behind (4 -> 14); with
+    # the catch-up pauses below as well, on three data seeds, 57.3 % against 48.7 % for the
+    # glancing operator, walks that under-turned 3 against 10 of 60. Not the default while
+    # the pauses are not (docs/experiments.md).
     glance_while_following: bool = True
     # Pauses: the arms freeze and walking stops, then the move resumes from where it stopped.
     # The data then shows a half-done or not-yet-begun move being carried on, the state a
@@ -86,8 +87,11 @@ class ExpertConfig:
     # A pause in following: in this fraction of walks the operator lets go of the stick once,
     # from 1 s into the person's walk to 3 s before they stop, while the person walks on (arms
     # and gaze carry on), and catches up once they are ``catch_up_from_m`` away (or stop).
-    # Without it no demonstration showed a walking person past 1.8 m, and networks that set
-    # off late met that state and stopped (walks that fell behind past 2.5 m).
+    # Without it no demonstration showed a walking person past 1.6 m, and networks that set
+    # off late met that state and stopped: with half the walks paused, walks that fell behind
+    # past 2.5 m went from 14 to 4 of 60 on three data seeds. Off by default: in a chained
+    # scene a pause 3.4 s before the person stopped left the operator still catching up 4.6 s
+    # later, as the next interaction began (sequence seed 9, a handshake; docs/experiments.md).
     catch_up_fraction: float = 0.0
     catch_up_from_m: tuple[float, float] = (1.7, 2.0)
     # No faster than the runtime's safety gate lets a policy move (GateConfig.vel_fraction and
