@@ -24,7 +24,8 @@ def operator_setting(text: str) -> tuple[str, Any]:
     from xbg.sim.expert import ExpertConfig
 
     key, sep, raw = text.partition("=")
-    defaults = {f.name: getattr(ExpertConfig(), f.name) for f in fields(ExpertConfig)}
+    default_config = ExpertConfig()
+    defaults = {f.name: getattr(default_config, f.name) for f in fields(default_config)}
     if not sep or key not in defaults:
         raise argparse.ArgumentTypeError(f"{text!r}: expected KEY=VALUE with KEY one of {', '.join(defaults)}")
     try:
