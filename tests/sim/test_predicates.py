@@ -118,8 +118,10 @@ def test_payload_reception_pass_drop_and_late() -> None:
     scene = _scene("payload_reception", release_s=4.0, takeback_s=8.0)
     _check(score(scene, TrialLog(**_reception_log(ready_s=3.0))), True, "ok")
     _check(score(scene, TrialLog(**_reception_log(ready_s=3.0, drop_s=6.0))), False, "dropped_payload",
-           r"left the arms at 6\.0 s \(2\.0 s after the release\) and fell below 0\.5 m at 6\.0 s")
+           r"^the box left the arms at 6\.0 s \(2\.0 s after the release\) and fell below 0\.5 m at 6\.0 s")
     _check(score(scene, TrialLog(**_reception_log(ready_s=5.0))), False, "late")
+    _check(score(scene, TrialLog(**_reception_log(ready_s=5.0, drop_s=4.5))), False, "dropped_payload",
+           r"^the arms were not ready at the release \(ready 3\.0 s after the cue\); the box left the arms at 4\.5 s")
 
 
 def _follow_log(*, robot_speed: float, start_s: float = 3.5, heading_error: float = 0.0) -> dict[str, np.ndarray]:

@@ -171,7 +171,12 @@ def _reception(seg: Segment, log: TrialLog, hold_until_s: float) -> Outcome:
     after_release = log.window(seg.release_s, hold_until_s)
     dropped = (log.box_on_floor | (log.box_pos[:, 2] < BOX_MIN_HEIGHT_M)) & after_release & ~log.box_held
     if dropped.any():
-        return _fail("dropped_payload", _drop_detail(seg, log, dropped), response)
+        detail = _drop_detail(seg, log, dropped)
+        if response is None or response > seg.release_s - seg.cue_s:
+            # The person hands over at a fixed time: arms raised too late drop it on the spot.
+            ready_s = "never" if response is None else f"{response:.1f} s after the cue"
+            detail = f"the arms were not ready at the release (ready {ready_s}); " + detail
+        return _fail("dropped_payload", detail, response)
     if response is None:
         return _fail("no_response", "the arms were never ready: both palms 0.2 m ahead and 0.6 m high")
     if response > seg.release_s - seg.cue_s:
