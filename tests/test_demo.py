@@ -66,7 +66,7 @@ def test_chained_scenes_are_generated_after_the_single_ones_with_the_same_seed(t
     assert generate_configs(tmp_path, TINY) == [single]
     from xbg.sim.expert import ExpertConfig
 
-    pausing = ExpertConfig(catch_up_fraction=0.5)  # `xbg demo --operator catch_up_fraction=0.5`
+    pausing = ExpertConfig(catch_up_fraction=1.0)  # `xbg demo --operator catch_up_fraction=1`
     assert {c.operator for c in generate_configs(tmp_path, replace(TINY, operator=pausing, sequence_episodes=1))} == {pausing}
 
 

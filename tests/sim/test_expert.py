@@ -168,7 +168,7 @@ def test_glances_are_bounded_spaced_and_then_corrected() -> None:
 def test_an_operator_set_not_to_glance_while_following_keeps_its_other_glances() -> None:
     scene = Scene.sample("walk", 102)
     seg = scene.segments[0]
-    glancing, steady = Expert(scene), Expert(scene, config=ExpertConfig(glance_while_following=False))
+    glancing, steady = Expert(scene, config=ExpertConfig(glance_while_following=True)), Expert(scene)  # the default
 
     def during_walk(glances: list) -> list:
         return [g for g in glances if g[0] < seg.walk_end_s and g[1] > seg.walk_start_s]
@@ -177,7 +177,7 @@ def test_an_operator_set_not_to_glance_while_following_keeps_its_other_glances()
     # The same draws: the glances outside the walk are kept, and a scene without one keeps all.
     assert steady.glances == [g for g in glancing.glances if g not in during_walk(glancing.glances)]
     still = Scene.sample("handshake", 7)
-    assert Expert(still).glances == Expert(still, config=ExpertConfig(glance_while_following=False)).glances
+    assert Expert(still).glances == Expert(still, config=ExpertConfig(glance_while_following=True)).glances
 
 
 def test_a_lapse_freezes_the_move_which_then_resumes_to_its_goal() -> None:
@@ -296,10 +296,11 @@ def test_the_persons_pace_sets_the_operator_off_sooner_and_a_lower_gain_keeps_it
     # the default's lower gain and longer follow distance bring it no nearer than that.
     from xbg.sim.predicates import FOLLOW_RANGE_M, RESPONSE_DEADLINE_S
 
+    # The follow law alone: none of them lets the person get ahead (catch_up_fraction 0).
     configs = {
-        "distance": ExpertConfig(follow_feedforward=0.0, follow_gain_per_s=0.9, follow_m=0.9),
-        "pace": ExpertConfig(follow_feedforward=0.5, follow_gain_per_s=0.9, follow_m=0.9),
-        "default: full pace, low gain": ExpertConfig(),
+        "distance": ExpertConfig(follow_feedforward=0.0, follow_gain_per_s=0.9, follow_m=0.9, catch_up_fraction=0.0),
+        "pace": ExpertConfig(follow_feedforward=0.5, follow_gain_per_s=0.9, follow_m=0.9, catch_up_fraction=0.0),
+        "default: full pace, low gain": ExpertConfig(catch_up_fraction=0.0),
     }
     env = SimEnv(render=False)
     scene = Scene.sample("walk_with_payload", 100)
@@ -331,7 +332,7 @@ def test_a_pause_in_following_lets_the_person_get_ahead_then_the_operator_catche
     scene = Scene.sample("walk", 101)
     seg = scene.segments[0]
     env.reset(scene)
-    expert = Expert(scene, config=ExpertConfig(catch_up_fraction=1.0))
+    expert = Expert(scene, config=ExpertConfig(catch_up_fraction=1.0, catch_up_from_m=(1.7, 2.0)))
     ((start_s, resume_m),) = expert.pauses.values()
     assert seg.walk_start_s + 1.0 < start_s < seg.walk_end_s - 3.0 and 1.7 <= resume_m <= 2.0
     forward, dist_m = [], []  # the command chosen at each frame, and the distance it saw
@@ -348,7 +349,11 @@ def test_a_pause_in_following_lets_the_person_get_ahead_then_the_operator_catche
     assert score(scene, log).success
     walked = log.window(seg.walk_start_s, seg.walk_end_s)
     assert 1.9 < np.linalg.norm(log.human_xy - log.base_pose[:, :2], axis=1)[walked].max() < FOLLOW_RANGE_M[1]
-    # Its own draws: glances and lapses as without it; no pauses by default or off a walk.
-    assert (expert.glances, expert.lapses) == (Expert(scene).glances, Expert(scene).lapses)
-    assert not Expert(scene).pauses
+    # Its own draws: glances and lapses as without it; no pauses when off or off a walk.
+    steady = Expert(scene, config=ExpertConfig(catch_up_fraction=0.0))
+    assert (expert.glances, expert.lapses) == (steady.glances, steady.lapses) and not steady.pauses
     assert not Expert(Scene.sample("handshake", 7), config=ExpertConfig(catch_up_fraction=1.0)).pauses
+    # The default pauses about half the walks, resuming at 1.5-1.7 m.
+    pauses = [Expert(Scene.sample("walk", s)).pauses for s in range(100, 120)]
+    assert 5 <= sum(map(bool, pauses)) <= 15
+    assert all(1.5 <= resume_m <= 1.7 for p in pauses for _, resume_m in p.values())

@@ -135,10 +135,10 @@ def test_a_kept_episode_must_record_the_settings_it_would_be_generated_with() ->
     with pytest.raises(DataError, match="appearance='train', now 'heldout'"):
         check_kept_episode(Path("ep"), same, job, appearance="heldout")
     # A dataset generated with other operator settings is not extended with the defaults, nor the reverse.
-    pausing = ExpertConfig(catch_up_fraction=0.5)
+    pausing = ExpertConfig(catch_up_fraction=1.0)
     (paused_job,) = jobs(GenerateConfig(out="ds", behaviours=("walk",), operator=pausing))
     assert paused_job.operator == pausing
-    with pytest.raises(DataError, match=r"operator catch_up_fraction=0.0, now 0.5"):
+    with pytest.raises(DataError, match=r"operator catch_up_fraction=0.5, now 1.0"):
         check_kept_episode(Path("ep"), same, paused_job, appearance="train")
     check_kept_episode(Path("ep"), {**same, "operator": operator_settings(pausing), "seed": paused_job.scene_seed},
                        paused_job, appearance="train")  # fmt: skip
@@ -152,7 +152,7 @@ def test_a_rollout_runs_the_operator_its_job_names() -> None:
         *_, (_frame, env) = rollout(job, image_size=24, appearance="train", render=False)
         return farthest_follow_m(env.scene, env.trial_log())
 
-    near_m, far_m = farthest(None), farthest(ExpertConfig(catch_up_fraction=1.0))
+    near_m, far_m = farthest(ExpertConfig(catch_up_fraction=0.0)), farthest(ExpertConfig(catch_up_fraction=1.0, catch_up_from_m=(1.7, 2.0)))
     assert near_m is not None and far_m is not None and near_m < 1.8 < 1.9 < far_m
 
 

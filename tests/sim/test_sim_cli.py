@@ -23,8 +23,8 @@ def test_operator_settings_take_the_type_of_the_field_they_set() -> None:
 @pytest.mark.parametrize(("text", "message"), [
     ("catch_up=0.5", "KEY one of .*catch_up_fraction"),
     ("catch_up_fraction", "expected KEY=VALUE"),
-    ("glance_while_following=1", "glance_while_following takes a value like true"),
-    ("catch_up_from_m=[2]", r"catch_up_from_m takes a value like \[1.7, 2.0\]"),
+    ("glance_while_following=1", "glance_while_following takes a value like false"),
+    ("catch_up_from_m=[2]", r"catch_up_from_m takes a value like \[1.5, 1.7\]"),
     ("catch_up_fraction=1.5", r"catch_up_fraction must be in \[0, 1\]"),
 ])  # fmt: skip
 def test_a_bad_operator_setting_is_refused_naming_the_field(text: str, message: str) -> None:

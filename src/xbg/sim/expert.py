@@ -7,8 +7,9 @@ with the neck (lower while it carries the box, which keeps the box in view) and 
 walking person at 0.9-1.8 m, on their distance and their pace. It commands the robot only
 through the learned policy's interface: ``act(env) -> (joint_ref_rad (21,), walk_goal (3,))``
 at 30 Hz, within the limits a policy meets there: still through the runtime's warm-up, no
-faster than the safety gate's step cap and walking slew. It glances away and lapses now and
-then, and recovers, so the demonstrations also show the recoveries a policy needs closed loop.
+faster than the safety gate's step cap and walking slew. It glances away (not while it
+follows) and lapses now and then, and in half the walks lets the person get ahead before it
+catches up, so the demonstrations also show the recoveries a policy needs closed loop.
 It reads the env's model and data (privileged), never writes them: IK runs on its own MjData.
 """
 
@@ -71,12 +72,9 @@ class ExpertConfig:
     glance_s: tuple[float, float] = (0.4, 0.9)
     # Whether it also glances while it walks after the person (from the walk's start to its
     # end). There a glance (0.1-0.3 rad) outweighs the bearing the neck follows (std 0.07 rad),
-    # and networks predicted 5 % of the neck's variation in walks and under-turned. Without
-    # them they turned (walks that under-turned 9 -> 1 of 60) but fell behind (4 -> 14); with
-    # the catch-up pauses below as well, on three data seeds, 57.3 % against 48.7 % for the
-    # glancing operator, walks that under-turned 3 against 10 of 60. Not the default while
-    # the pauses are not (docs/experiments.md).
-    glance_while_following: bool = True
+    # and networks predicted 5 % of the neck's variation in walks and under-turned: walks that
+    # under-turned 9 of 60 with glances, 1 without (three data seeds; docs/experiments.md).
+    glance_while_following: bool = False
     # Pauses: the arms freeze and walking stops, then the move resumes from where it stopped.
     # The data then shows a half-done or not-yet-begun move being carried on, the state a
     # policy that reads its own motion gets stuck in (observed: a wave stalled half-raised,
@@ -88,12 +86,12 @@ class ExpertConfig:
     # from 1 s into the person's walk to 3 s before they stop, while the person walks on (arms
     # and gaze carry on), and catches up once they are ``catch_up_from_m`` away (or stop).
     # Without it no demonstration showed a walking person past 1.6 m, and networks that set
-    # off late met that state and stopped: with half the walks paused, walks that fell behind
-    # past 2.5 m went from 14 to 4 of 60 on three data seeds. Off by default: in a chained
-    # scene a pause 3.4 s before the person stopped left the operator still catching up 4.6 s
-    # later, as the next interaction began (sequence seed 9, a handshake; docs/experiments.md).
-    catch_up_fraction: float = 0.0
-    catch_up_from_m: tuple[float, float] = (1.7, 2.0)
+    # off late met that state and stopped (without glances while following, walks that fell
+    # behind past 2.5 m: 14 of 60 without pauses, 4 with). Resuming at 1.7-2.0 m left the
+    # operator still catching up as the next interaction of a chained scene began (sequence
+    # seed 9); at 1.5-1.7 m it passes every chained scene checked (docs/experiments.md).
+    catch_up_fraction: float = 0.5
+    catch_up_from_m: tuple[float, float] = (1.5, 1.7)
     # No faster than the runtime's safety gate lets a policy move (GateConfig.vel_fraction and
     # walk_slew_per_cycle): a demonstration the gated policy cannot reproduce sends it off the
     # data (observed: the neck lagged the operator's gaze, then settled off the person).
