@@ -152,7 +152,8 @@ def test_a_rollout_runs_the_operator_its_job_names() -> None:
         *_, (_frame, env) = rollout(job, image_size=24, appearance="train", render=False)
         return farthest_follow_m(env.scene, env.trial_log())
 
-    near_m, far_m = farthest(ExpertConfig(catch_up_fraction=0.0)), farthest(ExpertConfig(catch_up_fraction=1.0, catch_up_from_m=(1.7, 2.0)))
+    near_m = farthest(ExpertConfig(catch_up_fraction=0.0))
+    far_m = farthest(ExpertConfig(catch_up_fraction=1.0, catch_up_from_m=(1.7, 2.0)))
     assert near_m is not None and far_m is not None and near_m < 1.8 < 1.9 < far_m
 
 

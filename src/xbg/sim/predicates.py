@@ -170,18 +170,20 @@ def _reception(seg: Segment, log: TrialLog, hold_until_s: float) -> Outcome:
     held = log.window(seg.release_s + 0.5, hold_until_s)
     after_release = log.window(seg.release_s, hold_until_s)
     dropped = (log.box_on_floor | (log.box_pos[:, 2] < BOX_MIN_HEIGHT_M)) & after_release & ~log.box_held
+    release_after_s = seg.release_s - seg.cue_s
+    in_time = response is not None and response <= release_after_s
     if dropped.any():
         detail = _drop_detail(seg, log, dropped)
-        if response is None or response > seg.release_s - seg.cue_s:
+        if not in_time:
             # The person hands over at a fixed time: arms raised too late drop it on the spot.
             ready_s = "never" if response is None else f"{response:.1f} s after the cue"
             detail = f"the arms were not ready at the release (ready {ready_s}); " + detail
         return _fail("dropped_payload", detail, response)
     if response is None:
         return _fail("no_response", "the arms were never ready: both palms 0.2 m ahead and 0.6 m high")
-    if response > seg.release_s - seg.cue_s:
-        return _fail("late", f"arms ready {response:.1f} s after the cue, the box released at {seg.release_s - seg.cue_s:.1f} s",
-                     response)  # fmt: skip
+    if not in_time:
+        return _fail("late", f"arms ready {response:.1f} s after the cue, the box released at "
+                             f"{release_after_s:.1f} s", response)  # fmt: skip
     # Tolerate contact flicker of up to 3 frames (a box settling on two capsules).
     gaps = held & ~log.box_on_robot & ~log.box_held
     if _longest_run(gaps) > 3:
