@@ -13,7 +13,7 @@ def add_operator_argument(p: argparse.ArgumentParser) -> None:
     """``--operator KEY=VALUE`` (repeatable): the scripted operator's settings."""
     p.add_argument("--operator", action="append", type=operator_setting, default=[], metavar="KEY=VALUE",
                    help="a scripted-operator setting (an ExpertConfig field, VALUE as JSON), e.g. "
-                        "catch_up_fraction=0.5 or glance_while_following=false; repeatable")  # fmt: skip
+                        "catch_up_fraction=0 or glance_while_following=true (the previous operator); repeatable")  # fmt: skip
 
 
 def operator_setting(text: str) -> tuple[str, Any]:
