@@ -14,11 +14,12 @@ from xbg.model.xbg_net import XBGNet
 from xbg.spec.robot import ICUB_SIM
 
 
-def tiny_checkpoint(path: Path, *, variant: str = "rgbd", rest_rad: np.ndarray | None = None) -> Path:
+def tiny_checkpoint(path: Path, *, variant: str = "rgbd", rest_rad: np.ndarray | None = None,
+                    behaviour_classes: int = 0) -> Path:
     """Stats centred on ``rest_rad`` (default zeros) with a small std, so outputs move."""
     torch.manual_seed(0)
     model = XBGNet(ModelConfig(variant=variant, preset="custom", image_size=32, hidden=16,  # type: ignore[arg-type]
-                               depth_channels=(4, 4, 4, 4, 4, 4, 8)))  # fmt: skip
+                               depth_channels=(4, 4, 4, 4, 4, 4, 8), behaviour_classes=behaviour_classes))  # fmt: skip
     joints = np.zeros(ICUB_SIM.n_joints) if rest_rad is None else rest_rad
     mean = np.concatenate([np.zeros(ICUB_SIM.n_currents), joints, np.zeros(ICUB_SIM.n_walk)])
     stats = NormStats(names=ICUB_SIM.state_names, mean=mean, std=np.full(ICUB_SIM.state_dim, 0.01), n_frames=1,

@@ -57,6 +57,23 @@ def test_checkpoint_policy_runs_closed_loop_inside_the_gate(tmp_path: Path) -> N
     assert not np.allclose(q[45:], q[0]) and policy.gate.mode == "ACTIVE"
 
 
+@pytest.mark.gl
+@pytest.mark.usefixtures("one_torch_thread")
+def test_a_checkpoint_with_a_behaviour_head_reports_what_it_read(tmp_path: Path) -> None:
+    from xbg.evaluate.belief import trace_arrays
+    from xbg.spec.behaviours import BEHAVIOURS
+
+    ck = tiny_checkpoint(tmp_path / "ck", rest_rad=rest_pose_rad(ICUB_SIM), behaviour_classes=len(BEHAVIOURS))
+    result = run_trial(_rendering_sim(), CheckpointPolicy(ck, ICUB_SIM), behaviour="idle", seed=123,
+                       config=EvalConfig(trials=1, thumbnails=0))  # fmt: skip
+    assert result.belief is not None and result.belief["read_as"] in BEHAVIOURS
+    times, p = trace_arrays(result.belief)
+    # One reading per 0.1 s from the first frame on (the head needs no warm-up).
+    assert times[0] == 0.0 and len(times) == round(result.duration_s * 10)
+    np.testing.assert_allclose(np.diff(times), 0.1, atol=2e-3)
+    np.testing.assert_allclose(p.sum(axis=1), 1.0, atol=0.04)
+
+
 def test_ensemble_names_tell_members_with_equal_names_apart() -> None:
     from xbg.evaluate.checkpoint_policy import ensemble_name
 

@@ -71,3 +71,27 @@ def test_the_robot_loop_drives_and_records_an_ensemble(tmp_path: Path) -> None:
     # As one runner: warm-up until frame 45, its output due 30 frames later.
     assert report.ticks == 90 and modes[75:] == ["ACTIVE"] * 15
     assert Dataset(tmp_path / "ds").episode("ep").n_frames == 90
+
+
+def test_ensemble_belief_is_the_members_mean_and_none_unless_all_have_one() -> None:
+    import torch
+
+    from rt_helpers import TINY_IMAGE
+    from xbg.model.config import model_preset
+    from xbg.model.xbg_net import XBGNet
+    from xbg.spec.behaviours import BEHAVIOURS
+
+    def reader(seed: int) -> PolicyRunner:
+        torch.manual_seed(seed)
+        config = model_preset("small", image_size=TINY_IMAGE, hidden=16, depth_channels=(4, 4, 4, 4, 4, 4, 8),
+                              behaviour_classes=len(BEHAVIOURS))  # fmt: skip
+        return PolicyRunner(XBGNet(config).eval(), tiny_stats(), SPEC)
+
+    both, alone = EnsembleRunner([reader(0), reader(1)]), [reader(0), reader(1)]
+    mixed = EnsembleRunner([reader(0), _members()[0]])
+    for frame in _frames(3):
+        both.push(frame), mixed.push(frame), [m.push(frame) for m in alone]
+    each = [m.latest_belief for m in alone]
+    assert each[0] is not None and each[1] is not None and not np.allclose(each[0], each[1])
+    np.testing.assert_allclose(both.latest_belief, (each[0] + each[1]) / 2, atol=1e-12)
+    assert mixed.latest_belief is None

@@ -142,3 +142,45 @@ def test_layout_mismatch_is_refused() -> None:
     wrong = XBGNet(model_preset("small", image_size=32, hidden=8, depth_channels=(2,) * 7, target_dim=23))
     with pytest.raises(CheckpointError, match="23"):
         PolicyRunner(wrong, stats, SPEC)
+
+
+def test_belief_is_the_behaviour_head_on_the_newest_frame_as_in_training() -> None:
+    from xbg.model.config import model_preset
+    from xbg.model.xbg_net import XBGNet
+    from xbg.spec.behaviours import BEHAVIOURS
+
+    torch.manual_seed(0)
+    config = model_preset("small", image_size=TINY_IMAGE, hidden=16, depth_channels=(4, 4, 4, 4, 4, 4, 8),
+                          behaviour_classes=len(BEHAVIOURS))  # fmt: skip
+    model = XBGNet(config).eval()
+    runner = PolicyRunner(model, tiny_stats(), SPEC, config=NOW)
+    frames = _frames(46)
+    assert runner.latest_belief is None
+    beliefs = []
+    for f in frames:
+        runner.push(f)
+        beliefs.append(runner.latest_belief)
+    # Training's per-frame logits (``with_behaviour``) of the window ending at the last frame.
+    stats = tiny_stats()
+    idx = [45 - 3 * (15 - i) for i in range(16)]
+    rgb = np.stack([resize_crop_rgb(frames[i].rgb, TINY_IMAGE) for i in idx]).transpose(0, 3, 1, 2)
+    depth = np.stack([depth_unit(resize_crop_depth(frames[i].depth_mm, TINY_IMAGE)) for i in idx])[:, None]
+    state = np.stack([np.concatenate([frames[i].motor_current, frames[i].joint_pos_rad, frames[i].walk_goal]) for i in idx])
+    with torch.no_grad():
+        _, logits = model(torch.from_numpy(rgb)[None].float() / 255.0, torch.from_numpy(depth)[None],
+                          torch.from_numpy(stats.state(state))[None], with_behaviour=True)  # fmt: skip
+    expected = torch.softmax(logits, dim=-1).numpy()
+    for k, i in enumerate(idx):  # belief exists from the first frame, before the window is full
+        assert beliefs[i] is not None and beliefs[i].shape == (len(BEHAVIOURS),)
+        np.testing.assert_allclose(beliefs[i], expected[k], atol=1e-5)
+        assert beliefs[i].sum() == pytest.approx(1.0)
+    assert not np.allclose(beliefs[0], beliefs[45])
+    runner.reset()
+    assert runner.latest_belief is None
+
+
+def test_a_network_without_behaviour_head_has_no_belief() -> None:
+    runner = PolicyRunner(tiny_model(variant="depth"), tiny_stats(), SPEC)
+    for f in _frames(3):
+        runner.push(f)
+    assert runner.latest_belief is None

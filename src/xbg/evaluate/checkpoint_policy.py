@@ -84,6 +84,10 @@ class CheckpointPolicy:
         self._sent_walk = np.asarray(command.walk_goal, np.float64)
         return command.joint_ref_rad, command.walk_goal
 
+    def behaviour_belief(self) -> np.ndarray | None:
+        """The runner's behaviour belief of the newest frame (``xbg.evaluate.belief``)."""
+        return self.runner.latest_belief
+
 
 def load_checkpoint_policy(checkpoints: str | Sequence[str], spec: RobotSpec, threads: int = 1) -> CheckpointPolicy:
     """A ``CheckpointPolicy`` (several checkpoints: their ensemble) with torch limited to

@@ -238,8 +238,16 @@ def summary_text(report: dict[str, Any]) -> str:
     if report["blending"]:
         bl = report["blending"]
         lines.append(f"  blending {bl['completed']}/{bl['total']} completed ({100 * bl['fraction']:.0f} %)")
+    if report.get("read_as"):
+        lines.append("read as (the behaviour head's reading, trials):")
+        lines += [f"  {scene:18s} " + ", ".join(f"{r} {n}" for r, n in row.items()) for scene, row in report["read_as"].items()]
     failed = [t for t in report["trials"] if not t["success"]]
     if failed:
         lines.append("failed trials:")
-        lines += [f"  {t['behaviour']} seed {t['seed']}: {t['reason']}: {t['detail']}" for t in failed]
+        lines += [f"  {t['behaviour']} seed {t['seed']}: {t['reason']}: {t['detail']}{_read_note(t)}" for t in failed]
     return "\n".join(lines)
+
+
+def _read_note(trial: dict[str, Any]) -> str:
+    belief = trial.get("belief")
+    return "" if belief is None else f" (read as {belief['read_as']})"

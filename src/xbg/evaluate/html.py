@@ -17,6 +17,7 @@ import numpy as np
 from PIL import Image
 
 from xbg.evaluate.trial import TrialResult
+from xbg.spec.behaviours import BEHAVIOURS
 
 _STYLE = """
 body{font-family:sans-serif;margin:2em;max-width:70em;color:#222}
@@ -105,15 +106,32 @@ def _strips(trials: Sequence[TrialResult]) -> str:
     return "".join(out)
 
 
+def _read_as(t: TrialResult) -> str:
+    if t.belief is None:
+        return "-"
+    read = t.belief["read_as"]
+    return f"{_e(read)} ({t.belief['mean'][read]:.2f})"
+
+
 def _trial_rows(trials: Sequence[TrialResult]) -> str:
-    rows = ["<tr><th>#</th><th>behaviour</th><th>seed</th><th>result</th><th>response (s)</th><th>duration (s)</th><th>policy</th><th>why it failed</th></tr>"]
+    rows = ["<tr><th>#</th><th>behaviour</th><th>seed</th><th>result</th><th>response (s)</th><th>duration (s)</th>"
+            "<th>policy</th><th>read as (mean p)</th><th>why it failed</th></tr>"]  # fmt: skip
     for i, t in enumerate(trials):
         css = "ok" if t.success else "bad"
         rt = "-" if t.response_time_s is None else f"{t.response_time_s:.2f}"
         rows.append(
             f'<tr><td>{i}</td><td>{_e(t.behaviour)}</td><td>{t.seed}</td><td class="{css}">{_e(t.reason)}</td>'
-            f"<td>{rt}</td><td>{t.duration_s:.1f}</td><td>{_e(t.policy)}</td><td>{_e(t.detail)}</td></tr>"
+            f"<td>{rt}</td><td>{t.duration_s:.1f}</td><td>{_e(t.policy)}</td><td>{_read_as(t)}</td><td>{_e(t.detail)}</td></tr>"
         )
+    return "<table>" + "".join(rows) + "</table>"
+
+
+def _read_as_table(read_as: dict[str, dict[str, int]]) -> str:
+    """Rows: scene type; columns: the behaviour its trials were read as."""
+    columns = [b for b in BEHAVIOURS if any(b in row for row in read_as.values())]
+    rows = ["<tr><th>scene</th>" + "".join(f"<th>{_e(c)}</th>" for c in columns) + "</tr>"]
+    for scene, row in read_as.items():
+        rows.append(f"<tr><td>{_e(scene)}</td>" + "".join(f"<td>{row.get(c, 0)}</td>" for c in columns) + "</tr>")
     return "<table>" + "".join(rows) + "</table>"
 
 
@@ -161,6 +179,12 @@ def render_html(report: dict[str, Any], trials: Sequence[TrialResult]) -> str:
         ]
     if report.get("ablation"):
         sections += ["<h2>Ablation (the paper's Table I layout)</h2>", _ablation_table(report["ablation"])]
+    if report.get("read_as"):
+        sections += [
+            "<h2>What the network read</h2><p>Trials per scene type by the behaviour the network's "
+            "behaviour head read most (mean probability over the trial's frames).</p>",
+            _read_as_table(report["read_as"]),
+        ]
     if report.get("selection"):
         sections += ["<h2>Checkpoint selection</h2>", f"<pre>{_e(json.dumps(report['selection'], indent=2))}</pre>"]
     sections += [

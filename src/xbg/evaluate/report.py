@@ -15,6 +15,7 @@ from typing import Any
 
 from xbg import __version__
 from xbg.dataset.atomic import write_bytes_atomic, write_json_atomic
+from xbg.evaluate.belief import read_as_counts
 from xbg.evaluate.stats import Rate, rate_of, time_summary
 from xbg.evaluate.trial import SUCCESS, TrialResult
 from xbg.spec.behaviours import BEHAVIOURS, INTERACTIVE
@@ -67,6 +68,8 @@ def build_report(
     means "did nothing". ``false_trigger_rate`` pools those scenes. ``mean_rate`` is the
     unweighted mean over the interactive behaviours evaluated. ``selection`` states how the
     checkpoint was chosen among several (``{"rule", "candidates", "selected"}``).
+    ``read_as`` counts, per scene type, the behaviour the network's behaviour head read its
+    trials as (``xbg.evaluate.belief``; None for policies without one).
     """
     by_behaviour: dict[str, list[TrialResult]] = {}
     for t in trials:
@@ -88,6 +91,7 @@ def build_report(
         "behaviours": behaviours,
         "mean_rate": sum(interactive_rates) / len(interactive_rates) if interactive_rates else None,
         "false_trigger_rate": false_trigger,
+        "read_as": read_as_counts(trials),
         "blending": blending,
         "ablation": ablation,
         "trials": [t.to_json() for t in trials],

@@ -14,6 +14,7 @@ from typing import Any, Protocol
 import numpy as np
 from PIL import Image
 
+from xbg.evaluate.belief import BeliefLog, ReadsBehaviour
 from xbg.evaluate.policy import Policy
 from xbg.evaluate.trial import TrialResult
 from xbg.spec.behaviours import BEHAVIOURS, INTERACTIVE
@@ -102,28 +103,38 @@ def thumbnail(rgb: np.ndarray, size_px: int) -> np.ndarray:
     return np.asarray(img)
 
 
-def drive(sim: Simulation, policy: Policy, scene: Any, *, n_steps: int, thumbnails: int, thumbnail_px: int) -> list[np.ndarray]:
-    """Reset ``sim`` to ``scene`` and run ``n_steps`` 30 Hz ticks of ``policy``.
+@dataclass(frozen=True, kw_only=True)
+class Drive:
+    """What a run of ticks leaves besides the simulator's log: ``thumbnails`` head-camera
+    frames spread evenly over the run, and the behaviour belief (None: the policy has none)."""
 
-    Returns ``thumbnails`` head-camera frames spread evenly over the run.
-    """
+    frames: list[np.ndarray]
+    belief: dict[str, Any] | None
+
+
+def drive(sim: Simulation, policy: Policy, scene: Any, *, n_steps: int, thumbnails: int, thumbnail_px: int) -> Drive:
+    """Reset ``sim`` to ``scene`` and run ``n_steps`` 30 Hz ticks of ``policy``."""
     keep = set(np.linspace(0, n_steps - 1, thumbnails).round().astype(int).tolist()) if thumbnails else set()
     obs = sim.reset(scene)
     policy.reset(scene=scene, env=sim.env)
     frames = []
+    beliefs = BeliefLog()
+    reads = isinstance(policy, ReadsBehaviour)
     for step in range(n_steps):
         if step in keep:
             frames.append(thumbnail(obs.rgb, thumbnail_px))
         joint_ref_rad, walk_goal = policy.act(obs)
+        if reads:
+            beliefs.add(float(obs.time_s), policy.behaviour_belief())
         obs = sim.step(np.asarray(joint_ref_rad, np.float64), np.asarray(walk_goal, np.float64))
-    return frames
+    return Drive(frames=frames, belief=beliefs.summary())
 
 
 def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, config: EvalConfig) -> TrialResult:
     """Run one scene to its end with ``policy`` in the loop and score it."""
     scene = sim.scene(behaviour, seed, config.appearance)
     n_steps = max(1, int(round(sim.duration_s(scene) * TIMING.camera_hz)))
-    frames = drive(sim, policy, scene, n_steps=n_steps, thumbnails=config.thumbnails, thumbnail_px=config.thumbnail_px)
+    run = drive(sim, policy, scene, n_steps=n_steps, thumbnails=config.thumbnails, thumbnail_px=config.thumbnail_px)
     outcome = sim.score()
     return TrialResult(
         behaviour=behaviour,
@@ -135,7 +146,8 @@ def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, con
         policy=policy.name,
         appearance=config.appearance,
         detail=str(outcome.detail),
-        frames=tuple(frames),
+        belief=run.belief,
+        frames=tuple(run.frames),
     )
 
 

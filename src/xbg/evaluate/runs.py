@@ -22,6 +22,7 @@ from typing import Any
 
 from scipy import stats
 
+from xbg.evaluate.belief import read_as_counts
 from xbg.evaluate.report import REPORT_SCHEMA, build_report
 from xbg.evaluate.stats import Rate
 from xbg.evaluate.trial import TrialResult
@@ -81,7 +82,8 @@ def summarise_runs(runs: Mapping[str, Sequence[TrialResult]]) -> dict[str, Any]:
 
     Returns ``{"runs": [{"run", "mean_rate", "false_trigger_rate", "behaviours": {b:
     [successes, trials]}}], "across": {"n_runs", "mean", "sd", "t95", "pooled": {b: Rate
-    JSON}}}``. Every run must have evaluated the same interactive behaviours.
+    JSON}, "read_as": the behaviour-head readings counted over every run (None without)}}``.
+    Every run must have evaluated the same interactive behaviours.
     """
     if not runs:
         raise ValueError("no run to summarise")
@@ -110,7 +112,8 @@ def summarise_runs(runs: Mapping[str, Sequence[TrialResult]]) -> dict[str, Any]:
     order = [b for b in BEHAVIOURS if b in pooled] + sorted(set(pooled) - set(BEHAVIOURS))
     return {"runs": rows, "across": {"n_runs": len(rows), "mean": mean, "sd": sd, "t95": t95,
                                      "pooled": {b: Rate(successes=pooled[b][0], trials=pooled[b][1]).to_json()
-                                                for b in order}}}  # fmt: skip
+                                                for b in order},
+                                     "read_as": read_as_counts([t for trials in runs.values() for t in trials])}}  # fmt: skip
 
 
 def format_runs(summary: Mapping[str, Any]) -> str:
@@ -130,6 +133,8 @@ def format_runs(summary: Mapping[str, Any]) -> str:
         lines.append(f"one run: mean {100 * a['mean']:.1f} % (no spread between runs from one run)")
     pooled = ", ".join(f"{b} {v['successes']}/{v['trials']}" for b, v in a["pooled"].items())
     lines.append(f"pooled over runs: {pooled}")
+    for scene, row in (a["read_as"] or {}).items():
+        lines.append(f"read as, {scene}: " + ", ".join(f"{r} {n}" for r, n in row.items()))
     return "\n".join(lines)
 
 

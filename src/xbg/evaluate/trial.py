@@ -30,6 +30,8 @@ class TrialResult:
     responded. ``detail`` says why a trial failed, in the predicate's numbers ("" on success,
     and in reports written before it existed). ``frames`` holds a few head-camera
     thumbnails, u8 (h, w, 3) RGB, for the report's frame strip; empty when not recorded.
+    ``belief`` is what the network's behaviour head read in the trial
+    (``xbg.evaluate.belief.BeliefLog.summary``), None for policies without one.
     """
 
     behaviour: str
@@ -41,6 +43,7 @@ class TrialResult:
     policy: str
     appearance: str = "heldout"
     detail: str = ""
+    belief: dict[str, Any] | None = field(default=None, repr=False)
     frames: tuple[np.ndarray, ...] = field(default=(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -59,4 +62,5 @@ class TrialResult:
             "policy": self.policy,
             "appearance": self.appearance,
             "detail": self.detail,
+            "belief": self.belief,
         }

@@ -94,6 +94,12 @@ class EnsembleRunner:
         outs = [member.latest_output for member in self.members]
         return None if any(o is None for o in outs) else np.mean(np.stack(outs), axis=0)  # type: ignore[arg-type]
 
+    @property
+    def latest_belief(self) -> np.ndarray | None:
+        """The members' mean behaviour belief; None unless every member has one."""
+        beliefs = [member.latest_belief for member in self.members]
+        return None if any(b is None for b in beliefs) else np.mean(np.stack(beliefs), axis=0)  # type: ignore[arg-type]
+
 
 def load_runner(
     paths: Sequence[Path], *, spec: RobotSpec | None = None, config: RunnerConfig | None = None

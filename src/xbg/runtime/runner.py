@@ -141,6 +141,7 @@ class PolicyRunner:
         self._cache: deque[torch.Tensor] = deque(maxlen=self.config.frames_needed)
         self._last_time_s: float | None = None
         self._last_output: np.ndarray | None = None
+        self._last_belief: np.ndarray | None = None
         self._pending: deque[tuple[float, np.ndarray]] = deque()
         self._due: np.ndarray | None = None
 
@@ -171,6 +172,7 @@ class PolicyRunner:
         self._cache.clear()
         self._last_time_s = None
         self._last_output = None
+        self._last_belief = None
         self._pending.clear()
         self._due = None
 
@@ -218,6 +220,7 @@ class PolicyRunner:
             feature = self.model.encode_frames(prepared.rgb, prepared.depth, prepared.state)[0].float()
             self._cache.append(feature)
             self._last_time_s = t
+            self._last_belief = self._belief(feature)
             if len(self._cache) < self.config.frames_needed:
                 return None
             window = torch.stack(list(self._cache)[:: self.config.stride_frames])[None]
@@ -241,10 +244,25 @@ class PolicyRunner:
                 self._due = self._pending.popleft()[1]
         return None if self._due is None else self._due.copy()
 
+    def _belief(self, feature: torch.Tensor) -> np.ndarray | None:
+        head = self.model.behaviour_head
+        if head is None:
+            return None
+        # The head reads one frame's fused image features (the first ``hidden`` values), as in training.
+        logits = head(feature[: self.model.config.hidden].to(head.weight.dtype))
+        return torch.softmax(logits.float(), dim=-1).cpu().numpy().astype(np.float64)
+
     @property
     def latest_output(self) -> np.ndarray | None:
         """The newest network output (24,), whether or not it is due yet."""
         return None if self._last_output is None else self._last_output.copy()
+
+    @property
+    def latest_belief(self) -> np.ndarray | None:
+        """(C,) probabilities over ``BEHAVIOURS`` that the newest frame shows each behaviour:
+        the training-time behaviour head on that frame alone (no LSTM, no history). None
+        before the first frame and for a network trained without the head."""
+        return None if self._last_belief is None else self._last_belief.copy()
 
     def push(self, frame: RunnerFrame) -> np.ndarray | None:
         """``infer(preprocess(frame))``: (24,) ``[joint_pos_rad 21, walk 3]`` or None (warm-up)."""

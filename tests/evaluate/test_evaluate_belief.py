@@ -1,0 +1,96 @@
+"""The behaviour belief kept per trial: 10 Hz readings, what it was read as, in the report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from xbg.evaluate.belief import BeliefLog, read_as_counts, trace_arrays
+from xbg.evaluate.report import build_report, write_report
+from xbg.evaluate.rollout import EvalConfig, evaluate_policy
+from xbg.evaluate.runs import format_runs, load_runs, summarise_runs
+from xbg.evaluate.trial import TrialResult
+from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.robot import ICUB_SIM
+
+from evaluate_toy_sim import ToySim
+
+WAVE, SHAKE = BEHAVIOURS.index("handwave"), BEHAVIOURS.index("handshake")
+
+
+def _onehot(index: int, p: float = 0.9) -> np.ndarray:
+    out = np.full(len(BEHAVIOURS), (1 - p) / (len(BEHAVIOURS) - 1))
+    out[index] = p
+    return out
+
+
+def test_readings_are_kept_at_10_hz_and_read_as_the_highest_mean() -> None:
+    log = BeliefLog()
+    for step in range(60):  # 2 s at 30 Hz: the first 0.5 s read as handshake, then handwave
+        log.add(step / 30, _onehot(SHAKE if step < 15 else WAVE, 0.6 + 0.005 * step))
+    summary = log.summary()
+    assert summary is not None and summary["read_as"] == "handwave"
+    times, p = trace_arrays(summary)
+    np.testing.assert_allclose(times, np.arange(20) / 10, atol=0.01)
+    assert p.shape == (20, len(BEHAVIOURS))
+    np.testing.assert_allclose(p[3], _onehot(SHAKE, 0.6 + 0.005 * 9), atol=0.005)  # percent rounding
+    np.testing.assert_allclose(p.sum(axis=1), 1.0, atol=0.04)
+    mean = np.mean([_onehot(SHAKE if s < 15 else WAVE, 0.6 + 0.005 * s) for s in range(0, 60, 3)], axis=0)
+    assert summary["mean"]["handwave"] == pytest.approx(mean[WAVE], abs=1e-3)
+
+
+def test_no_reading_no_summary_and_a_wrong_class_count_is_refused() -> None:
+    log = BeliefLog()
+    log.add(0.0, None)
+    assert log.summary() is None
+    with pytest.raises(ValueError, match="7 classes|expected 7"):
+        log.add(0.1, np.ones(3) / 3)
+
+
+class _ReadingPolicy:
+    """Holds still and reads every frame as ``read``: a stand-in for a checkpoint's head."""
+
+    name = "reader"
+
+    def __init__(self, read: int) -> None:
+        self.read = read
+        self.ticks = 0
+
+    def reset(self, *, scene: object, env: object) -> None:
+        self.ticks = 0
+
+    def act(self, obs: object) -> tuple[np.ndarray, np.ndarray]:
+        self.ticks += 1
+        return np.full(ICUB_SIM.n_joints, 0.1), np.zeros(ICUB_SIM.n_walk)
+
+    def behaviour_belief(self) -> np.ndarray | None:
+        return None if self.ticks < 5 else _onehot(self.read)  # none during a warm-up
+
+
+def test_trials_keep_the_belief_and_the_report_counts_what_each_scene_was_read_as(tmp_path: Path) -> None:
+    config = EvalConfig(behaviours=("handwave", "idle"), trials=2, thumbnails=0)
+    trials = evaluate_policy(ToySim(), _ReadingPolicy(SHAKE), config, progress=False)
+    assert all(t.belief is not None and t.belief["read_as"] == "handshake" for t in trials)
+    times, _ = trace_arrays(trials[0].belief)  # type: ignore[arg-type]
+    assert times[0] == pytest.approx(4 / 30, abs=1e-3) and len(times) == 9  # from the first reading, 1 s scene
+    report = build_report(trials, policy="reader")
+    assert report["read_as"] == {"handwave": {"handshake": 2}, "idle": {"handshake": 2}}
+    json_path, html_path = write_report(tmp_path, report, trials)
+    page = html_path.read_text()
+    assert "What the network read" in page and "handshake (0.90)" in page
+    # Pooling reads the rows back, belief included.
+    pooled = load_runs([json_path])
+    assert [t.belief for t in pooled["reader"]] == [t.belief for t in trials]
+    summary = summarise_runs({"a": pooled["reader"], "b": pooled["reader"][:1]})
+    assert summary["across"]["read_as"] == {"handwave": {"handshake": 3}, "idle": {"handshake": 2}}
+    assert "read as, handwave: handshake 3" in format_runs(summary)
+
+
+def test_policies_without_a_belief_leave_it_out() -> None:
+    plain = TrialResult(behaviour="walk", seed=1, success=True, reason="success", response_time_s=1.0,
+                        duration_s=5.0, policy="frozen")  # fmt: skip
+    assert read_as_counts([plain]) is None
+    report = build_report([plain], policy="frozen")
+    assert report["read_as"] is None and report["trials"][0]["belief"] is None
