@@ -98,6 +98,26 @@ def test_image_size_must_be_a_multiple_of_32() -> None:
         ModelConfig(image_size=100)
 
 
+def test_frame_index_gradients_are_bitwise_reproducible() -> None:
+    """Windows sharing frames accumulate their gradients in one fixed order: the same batch
+    gives the same bits every time (advanced indexing's backward, a parallel scatter-add
+    on CPU, did not, and two trainings of the same data and seed drifted apart)."""
+    torch.set_num_threads(2)  # the scatter-add's race needs two threads (the fixture restores the count)
+    torch.manual_seed(0)
+    model = XBGNet(ModelConfig(preset="custom", variant="depth", image_size=32, hidden=128,
+                               depth_channels=(4, 4, 4, 4, 4, 4, 8), drop_rate=0.0))  # fmt: skip
+    n, windows, steps = 200, 64, 16
+    depth, state = torch.rand(n, 1, 32, 32), torch.randn(n, 32)
+    index = torch.randint(0, n, (windows, steps), generator=torch.Generator().manual_seed(1))
+    grads = []
+    for _ in range(5):
+        model.zero_grad()
+        model(None, depth, state, frame_index=index).square().sum().backward()
+        grads.append({k: p.grad.clone() for k, p in model.named_parameters() if p.grad is not None})
+    differ = [k for k in grads[0] if not all(torch.equal(grads[0][k], g[k]) for g in grads[1:])]
+    assert not differ, f"gradients changed between identical backward passes: {differ}"
+
+
 @pytest.mark.parametrize("variant", ["rgbd", "rgb", "depth"])
 def test_frame_index_forward_equals_repeated_frames_with_gradients(variant: str) -> None:
     # 3 windows of 4 steps over 6 distinct frames: window w reads frames w..w+3.

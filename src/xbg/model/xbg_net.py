@@ -136,7 +136,11 @@ class XBGNet(nn.Module):
                 state,
                 rgb_features=self._frames(rgb_features),
             )
-            return self._outputs(feats, feats[frame_index], with_behaviour)
+            # index_select, not feats[frame_index]: the latter's backward is a parallel
+            # scatter-add on CPU whose sums change with thread timing (two trainings of the
+            # same data and seed drifted apart); index_select's accumulates in index order.
+            windows = feats.index_select(0, frame_index.reshape(-1)).reshape(*frame_index.shape, -1)
+            return self._outputs(feats, windows, with_behaviour)
         b, t = state.shape[:2]
 
         def flat(x: torch.Tensor | None) -> torch.Tensor | None:
