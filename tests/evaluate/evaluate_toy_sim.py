@@ -57,6 +57,9 @@ class ToySim:
     def duration_s(self, scene: Any) -> float:
         return float(len(scene["chain"])) if "chain" in scene else 1.0
 
+    def cue_s(self, scene: Any) -> float:
+        return 0.5
+
     def reset(self, scene: Any) -> ToyObs:
         self.q[:] = 0.1
         self.steps, self.raised_at, self.behaviour = 0, None, scene["behaviour"]

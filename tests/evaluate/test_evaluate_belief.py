@@ -26,19 +26,24 @@ def _onehot(index: int, p: float = 0.9) -> np.ndarray:
     return out
 
 
-def test_readings_are_kept_at_10_hz_and_read_as_the_highest_mean() -> None:
+def test_readings_are_kept_at_10_hz_and_read_as_the_highest_mean_after_the_cue() -> None:
     log = BeliefLog()
-    for step in range(60):  # 2 s at 30 Hz: the first 0.5 s read as handshake, then handwave
-        log.add(step / 30, _onehot(SHAKE if step < 15 else WAVE, 0.6 + 0.005 * step))
-    summary = log.summary()
-    assert summary is not None and summary["read_as"] == "handwave"
-    times, p = trace_arrays(summary)
-    np.testing.assert_allclose(times, np.arange(20) / 10, atol=0.01)
+    probability = [0.6 + 0.005 * step for step in range(60)]
+    for step in range(60):  # 2 s at 30 Hz: handshake for 1.5 s, then handwave
+        log.add(step / 30, _onehot(SHAKE if step < 45 else WAVE, probability[step]))
+    whole, after_cue = log.summary(), log.summary(read_from_s=1.5)
+    assert whole is not None and after_cue is not None
+    assert whole["read_as"] == "handshake" and after_cue["read_as"] == "handwave"
+    kept = list(range(0, 60, 3))
+    late = [_onehot(WAVE, probability[s]) for s in kept if s >= 45]
+    assert after_cue["mean"]["handwave"] == pytest.approx(np.mean(late, axis=0)[WAVE], abs=1e-3)
+    assert after_cue["trace"] == whole["trace"]  # the trace keeps every reading
+    times, p = trace_arrays(after_cue)
+    np.testing.assert_allclose(times, np.arange(20) / 10, atol=1e-3)
     assert p.shape == (20, len(BEHAVIOURS))
-    np.testing.assert_allclose(p[3], _onehot(SHAKE, 0.6 + 0.005 * 9), atol=0.005)  # percent rounding
+    np.testing.assert_allclose(p[3], _onehot(SHAKE, probability[9]), atol=0.005)  # percent rounding
     np.testing.assert_allclose(p.sum(axis=1), 1.0, atol=0.04)
-    mean = np.mean([_onehot(SHAKE if s < 15 else WAVE, 0.6 + 0.005 * s) for s in range(0, 60, 3)], axis=0)
-    assert summary["mean"]["handwave"] == pytest.approx(mean[WAVE], abs=1e-3)
+    assert log.summary(read_from_s=5.0)["read_as"] == "handshake"  # type: ignore[index]  # no reading that late: all
 
 
 def test_no_reading_no_summary_and_a_wrong_class_count_is_refused() -> None:
@@ -73,6 +78,7 @@ def test_trials_keep_the_belief_and_the_report_counts_what_each_scene_was_read_a
     config = EvalConfig(behaviours=("handwave", "idle"), trials=2, thumbnails=0)
     trials = evaluate_policy(ToySim(), _ReadingPolicy(SHAKE), config, progress=False)
     assert all(t.belief is not None and t.belief["read_as"] == "handshake" for t in trials)
+    assert all(t.belief["read_from_s"] == 0.5 for t in trials)  # type: ignore[index]  # the scene's cue
     times, _ = trace_arrays(trials[0].belief)  # type: ignore[arg-type]
     assert times[0] == pytest.approx(4 / 30, abs=1e-3) and len(times) == 9  # from the first reading, 1 s scene
     report = build_report(trials, policy="reader")

@@ -3,7 +3,8 @@
 A network trained with ``behaviour_weight > 0`` has a linear head that classifies each
 frame's fused image features into ``BEHAVIOURS`` (the scene's behaviour is every frame's
 label, cue or not). The runner evaluates it on every new frame (``latest_belief``); a trial
-keeps the readings at 10 Hz and the behaviour read most (highest mean probability), so a
+keeps the readings at 10 Hz and the behaviour read most after the scene's cue (highest
+mean probability), so a
 failure can be told apart as "saw the wrong behaviour" or "saw the right one and moved
 wrongly", and the report counts, per scene type, which behaviour its trials were read as.
 
@@ -53,21 +54,27 @@ class BeliefLog:
         self.times_s.append(float(time_s))
         self.probs.append(np.asarray(belief, np.float64))
 
-    def summary(self) -> dict[str, Any] | None:
-        """``{"read_as", "mean": {behaviour: p}, "trace": {...}}``, or None when nothing was read.
+    def summary(self, *, read_from_s: float = 0.0) -> dict[str, Any] | None:
+        """``{"read_as", "read_from_s", "mean": {behaviour: p}, "trace": {...}}``, or None when
+        nothing was read.
 
-        ``trace`` holds one space-separated string per key (a report of 200 trials stays a
-        few hundred kB, one line per behaviour): ``times_s`` the reading stamps [s], then per
-        behaviour its probability in whole percent; ``trace_arrays`` parses it back.
+        ``read_as`` and ``mean`` are over the readings from ``read_from_s`` on (the scene's
+        cue: before it every scene shows a person approaching or standing, which no reading
+        can tell apart), all readings if none is that late. ``trace`` keeps every reading,
+        one space-separated string per key (a report of 200 trials stays a few hundred kB,
+        one line per behaviour): ``times_s`` the stamps [s], then per behaviour its
+        probability in whole percent; ``trace_arrays`` parses it back.
         """
         if not self.probs:
             return None
         p = np.stack(self.probs)
-        mean = p.mean(axis=0)
+        late = np.asarray(self.times_s) >= read_from_s
+        mean = p[late].mean(axis=0) if late.any() else p.mean(axis=0)
         trace = {"times_s": " ".join(f"{t:.3f}" for t in self.times_s)}
         trace.update({b: " ".join(str(int(v)) for v in np.rint(100 * p[:, i])) for i, b in enumerate(BEHAVIOURS)})
         return {
             "read_as": BEHAVIOURS[int(np.argmax(mean))],
+            "read_from_s": round(float(read_from_s), 3),
             "mean": {b: round(float(m), 3) for b, m in zip(BEHAVIOURS, mean, strict=True)},
             "trace": trace,
         }

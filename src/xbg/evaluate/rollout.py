@@ -45,6 +45,10 @@ class Simulation(Protocol):
 
     def duration_s(self, scene: Any) -> float: ...
 
+    def cue_s(self, scene: Any) -> float:
+        """When the scene's (first) request becomes visible [s]."""
+        ...
+
     @property
     def env(self) -> Any: ...
 
@@ -106,10 +110,10 @@ def thumbnail(rgb: np.ndarray, size_px: int) -> np.ndarray:
 @dataclass(frozen=True, kw_only=True)
 class Drive:
     """What a run of ticks leaves besides the simulator's log: ``thumbnails`` head-camera
-    frames spread evenly over the run, and the behaviour belief (None: the policy has none)."""
+    frames spread evenly over the run, and the policy's behaviour readings (empty: it has none)."""
 
     frames: list[np.ndarray]
-    belief: dict[str, Any] | None
+    beliefs: BeliefLog
 
 
 def drive(sim: Simulation, policy: Policy, scene: Any, *, n_steps: int, thumbnails: int, thumbnail_px: int) -> Drive:
@@ -127,7 +131,7 @@ def drive(sim: Simulation, policy: Policy, scene: Any, *, n_steps: int, thumbnai
         if reads:
             beliefs.add(float(obs.time_s), policy.behaviour_belief())
         obs = sim.step(np.asarray(joint_ref_rad, np.float64), np.asarray(walk_goal, np.float64))
-    return Drive(frames=frames, belief=beliefs.summary())
+    return Drive(frames=frames, beliefs=beliefs)
 
 
 def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, config: EvalConfig) -> TrialResult:
@@ -146,7 +150,7 @@ def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, con
         policy=policy.name,
         appearance=config.appearance,
         detail=str(outcome.detail),
-        belief=run.belief,
+        belief=run.beliefs.summary(read_from_s=sim.cue_s(scene)),
         frames=tuple(run.frames),
     )
 

@@ -77,6 +77,9 @@ class SimAdapter:
     def duration_s(self, scene: Any) -> float:
         return float(scene.duration_s)
 
+    def cue_s(self, scene: Any) -> float:
+        return float(scene.segments[0].cue_s)
+
     def reset(self, scene: Any) -> Any:
         self._scene = scene
         return self._env.reset(scene)
