@@ -56,6 +56,31 @@ def test_demo_runs_end_to_end(tmp_path: Path, tiny_dataset: Path) -> None:
     assert episodes == ["sim-idle-00000", "sim-idle-00001"]
 
 
+@pytest.mark.gl
+@pytest.mark.slow
+def test_a_demo_of_several_runs_evaluates_each_network_apart_and_pools_them(tmp_path: Path, tiny_dataset: Path) -> None:
+    config = replace(TINY, ensemble=1, average_last_epochs=0, runs=2)
+    assert run_demo(demo_dir(tmp_path, tiny_dataset), config) == 0
+    seeds = [json.loads((tmp_path / run / "config.json").read_text())["seed"] for run in ("run", "run_1")]
+    assert seeds == [TINY.seed, TINY.seed + 1]
+    for run in ("run", "run_1"):  # each network on its own, on the same trial
+        report = json.loads((tmp_path / "eval" / run / "eval_report.json").read_text())
+        assert report["checkpoints"] == [str(tmp_path / run / "epoch_1")] and report["behaviours"]["idle"]["trials"] == 1
+        assert [t["seed"] for t in report["trials"]] == [905000000]
+    across = json.loads((tmp_path / "eval" / "runs_summary.json").read_text())
+    assert [r["run"] for r in across["runs"]] == [str(tmp_path / "run" / "epoch_1"), str(tmp_path / "run_1" / "epoch_1")]
+    assert across["across"]["n_runs"] == 2 and across["across"]["pooled"]["idle"]["trials"] == 2
+    summary = json.loads((tmp_path / "demo_summary.json").read_text())
+    assert summary["runs"] == across and summary["report"] == str(tmp_path / "eval" / "runs_summary.json")
+
+
+def test_several_runs_are_single_networks() -> None:
+    with pytest.raises(ValueError, match="runs"):
+        DemoConfig(runs=2, ensemble=2)
+    with pytest.raises(ValueError, match="runs"):
+        DemoConfig(runs=0)
+
+
 def test_chained_scenes_are_generated_after_the_single_ones_with_the_same_seed(tmp_path: Path) -> None:
     # Generating a chained scene (~60 s of footage) would triple this module's time; the
     # simulator's tests run one (tests/sim/test_expert.py) and list their jobs (test_generate.py).

@@ -81,6 +81,13 @@ class DemoConfig:
     ensemble: int = 1
     """Networks trained (seeds ``seed``, ``seed + 1``, ...; ``run``, ``run_1``, ...) and evaluated
     as one policy, their outputs averaged before the gate (``xbg.runtime.ensemble``)."""
+    runs: int = 1
+    """Networks trained with consecutive seeds on the same demonstrations (``run``, ``run_1``,
+    ...) and evaluated one by one (``eval/run``, ``eval/run_1``, ...), then pooled as ``xbg
+    eval-runs`` does (``eval/runs_summary.json``: mean, SD and 95 % t-interval across runs).
+    A run's success moves more with its training than with any setting measured (two
+    trainings of the same data and seed that differed only in float rounding scored 40 and
+    58 %), so settings are compared across runs. Each run adds a training and an evaluation."""
     max_steps: int | None = None
     takeover_episodes: int = 0
     """Per behaviour, after training: takeover rollouts of the trained network (the operator
@@ -109,6 +116,9 @@ class DemoConfig:
                              f"{self.ensemble}, {self.takeover_episodes}, {self.sequence_episodes}")
         if self.ablation and (self.ensemble > 1 or self.takeover_episodes):
             raise ValueError("the ablation compares single networks: no ensemble or takeover round with it")
+        if self.runs < 1 or (self.runs > 1 and (self.ensemble > 1 or self.takeover_episodes or self.ablation)):
+            raise ValueError(f"runs must be >= 1, and several runs are single networks evaluated apart: no ensemble, "
+                             f"takeover round or ablation with them (got runs={self.runs})")
 
 
 def _stage(name: str, times: dict[str, float], t0: float) -> None:
@@ -182,10 +192,10 @@ def takeover_stage(dataset: Path, run_dirs: list[Path], out: Path, config: DemoC
 
 
 def train_stage(dataset: Path, out: Path, config: DemoConfig) -> list[Path]:
-    """The run directories of the ``config.ensemble`` networks."""
+    """The run directories of the ``config.ensemble`` (or ``config.runs``) networks."""
     from xbg.train.loop import train
 
-    return [train(train_config(dataset, out, config, member=k)) for k in range(config.ensemble)]
+    return [train(train_config(dataset, out, config, member=k)) for k in range(max(config.ensemble, config.runs))]
 
 
 ABLATION_VARIANTS = ("rgb", "depth")
@@ -214,9 +224,6 @@ def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
 def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig, *, ablation: dict[str, Path] | None = None) -> dict[str, Any]:
     """Closed-loop evaluation of the networks (one ensemble policy when several) or, given the
     ``ablation`` variants' run directories, of each variant and the RGB-D network on the same trials."""
-    from xbg.evaluate.experiment import ExperimentConfig, run_experiment
-    from xbg.evaluate.rollout import EvalConfig
-
     # No selection: evaluating every epoch (the paper's selection) does not fit the demo's
     # budget. Several runs are one ensemble policy. The report states what was evaluated.
     checkpoints = evaluated_checkpoints(run_dirs)
@@ -224,10 +231,33 @@ def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig, *, ablation:
     variants: tuple[tuple[str, Path], ...] = ()
     if ablation:
         variants = (*zip(ablation, evaluated_checkpoints(list(ablation.values())), strict=True), ("rgbd", checkpoints[0]))
+    return _evaluate(checkpoints, out / "eval", config, variants=variants)
+
+
+def runs_eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig) -> dict[str, Any]:
+    """Each network evaluated on its own on the same trials (``out/eval/<run>``), then the
+    across-run summary (``xbg.evaluate.runs.summarise_runs``), written to ``out/eval/runs_summary.json``."""
+    from xbg.dataset.atomic import write_json_atomic
+    from xbg.evaluate.runs import format_runs, load_runs, summarise_runs
+
+    check_eval_seeds_unseen(out / "dataset", config)
+    for run_dir, checkpoint in zip(run_dirs, evaluated_checkpoints(run_dirs), strict=True):
+        _evaluate((checkpoint,), out / "eval" / run_dir.name, config)
+    summary = summarise_runs(load_runs([out / "eval" / run_dir.name for run_dir in run_dirs]))
+    write_json_atomic(out / "eval" / "runs_summary.json", summary)
+    print(format_runs(summary), flush=True)
+    return summary
+
+
+def _evaluate(checkpoints: tuple[Path, ...], out_dir: Path, config: DemoConfig, *,
+              variants: tuple[tuple[str, Path], ...] = ()) -> dict[str, Any]:
+    from xbg.evaluate.experiment import ExperimentConfig, run_experiment
+    from xbg.evaluate.rollout import EvalConfig
+
     experiment = ExperimentConfig(
         policy="checkpoint", checkpoints=checkpoints, ensemble=len(checkpoints) > 1, ablation=variants,
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
-        out_dir=out / "eval", image_size=config.image_size, progress=config.progress,
+        out_dir=out_dir, image_size=config.image_size, progress=config.progress,
     )  # fmt: skip
     import torch
 
@@ -264,7 +294,7 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     dataset = generate_stage(out, config)
     _stage("generate", times, t0)
     t0 = time.perf_counter()
-    networks = f"{config.ensemble} networks of " if config.ensemble > 1 else ""
+    networks = f"{max(config.ensemble, config.runs)} networks of " if max(config.ensemble, config.runs) > 1 else ""
     print(f"[demo] 2/3 training {networks}the 'small' preset (not the paper's network)", flush=True)
     if not _has_fast_bf16():
         print("[demo] this CPU has no AMX / AVX512-BF16, so training runs in fp32: the demo trained in 33 min "
@@ -283,21 +313,26 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         run_dirs = takeover_stage(dataset, run_dirs, out, config)
         _stage("takeover", times, t0)
     t0 = time.perf_counter()
-    print(f"[demo] 3/3 evaluating closed loop: {config.trials} held-out trials per scene type", flush=True)
-    report = eval_stage(run_dirs, out, config, ablation=ablation)
+    each = f", each of the {config.runs} networks on its own" if config.runs > 1 else ""
+    print(f"[demo] 3/3 evaluating closed loop: {config.trials} held-out trials per scene type{each}", flush=True)
+    summary: dict[str, Any] = {
+        "wall_time_s": times,
+        "config": {**asdict(replace(config, model_overrides={})), "model_overrides": config.model_overrides},
+    }
+    if config.runs > 1:
+        across = runs_eval_stage(run_dirs, out, config)
+        where = out / "eval" / "runs_summary.json"
+        summary.update(mean_rate=across["across"]["mean"], runs=across, report=str(where))
+    else:
+        report = eval_stage(run_dirs, out, config, ablation=ablation)
+        where = out / "eval" / "eval_report.html"
+        summary.update(mean_rate=report["mean_rate"], false_trigger_rate=report["false_trigger_rate"]["rate"],
+                       rates={b: v["rate"] for b, v in report["behaviours"].items()}, ablation=report.get("ablation"),
+                       report=str(where))  # fmt: skip
     _stage("eval", times, t0)
     times["total"] = round(time.perf_counter() - t_all, 1)
     from xbg.dataset.atomic import write_json_atomic
 
-    summary = {
-        "wall_time_s": times,
-        "config": {**asdict(replace(config, model_overrides={})), "model_overrides": config.model_overrides},
-        "mean_rate": report["mean_rate"],
-        "false_trigger_rate": report["false_trigger_rate"]["rate"],
-        "rates": {b: v["rate"] for b, v in report["behaviours"].items()},
-        "ablation": report.get("ablation"),
-        "report": str(out / "eval" / "eval_report.html"),
-    }
     write_json_atomic(out / "demo_summary.json", json.loads(json.dumps(summary, default=str)))
-    print(f"[demo] finished in {times['total'] / 60:.1f} min. Open {out / 'eval' / 'eval_report.html'}", flush=True)
+    print(f"[demo] finished in {times['total'] / 60:.1f} min. Open {where}", flush=True)
     return 0

@@ -19,6 +19,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--epochs", type=int, default=None, help=f"training epochs (default {d.epochs})")
     p.add_argument("--ensemble", type=int, default=None,
                    help=f"networks trained with consecutive seeds and evaluated as one policy (default {d.ensemble})")
+    p.add_argument("--runs", type=int, default=None,
+                   help="networks trained with consecutive seeds on the same demonstrations and evaluated one by one, "
+                        "then pooled: mean, SD and 95 %% t-interval across runs (default 1)")
     p.add_argument("--max-steps", type=int, default=None, help="cap on training steps (default: none)")
     p.add_argument("--takeover", type=int, default=None, metavar="EPISODES",
                    help="after training, this many takeover rollouts per behaviour, then retrain on them too (default 0)")
@@ -40,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     config = DemoConfig()
     changes = {"episodes_per_behaviour": args.episodes, "sequence_episodes": args.sequences, "epochs": args.epochs, "trials": args.trials,
-               "ensemble": args.ensemble, "max_steps": args.max_steps, "takeover_episodes": args.takeover,
+               "ensemble": args.ensemble, "runs": args.runs, "max_steps": args.max_steps, "takeover_episodes": args.takeover,
                "ablation": args.ablation or None, "operator": operator_config(args.operator)}
     config = replace(config, **{k: v for k, v in changes.items() if v is not None})
     return run_demo(args.out, config)
