@@ -3,10 +3,9 @@
 A network trained with ``behaviour_weight > 0`` has a linear head that classifies each
 frame's fused image features into ``BEHAVIOURS`` (the scene's behaviour is every frame's
 label, cue or not). The runner evaluates it on every new frame (``latest_belief``); a trial
-keeps the readings at 10 Hz and the behaviour read most after the scene's cue (highest
-mean probability), so a
-failure can be told apart as "saw the wrong behaviour" or "saw the right one and moved
-wrongly", and the report counts, per scene type, which behaviour its trials were read as.
+keeps the readings at 10 Hz and the behaviour read most after the scene's cue (highest mean
+probability), so a failure can be told apart as "saw the wrong behaviour" or "saw the right
+one and moved wrongly", and the report counts, per scene type, what its trials were read as.
 
 The head is an auxiliary: the joint and walking outputs do not pass through it, so its
 reading is evidence of what the shared image features encode, not of what the LSTM decided.
@@ -100,4 +99,3 @@ def read_as_counts(trials: Sequence[Any]) -> dict[str, dict[str, int]] | None:
         return None
     order = sorted(counts, key=lambda b: BEHAVIOURS.index(b) if b in BEHAVIOURS else len(BEHAVIOURS))
     return {b: {r: counts[b][r] for r in BEHAVIOURS if r in counts[b]} for b in order}
-

@@ -182,7 +182,7 @@ def render_html(report: dict[str, Any], trials: Sequence[TrialResult]) -> str:
     if report.get("read_as"):
         sections += [
             "<h2>What the network read</h2><p>Trials per scene type by the behaviour the network's "
-            "behaviour head read most (mean probability over the trial's frames).</p>",
+            "behaviour head read most (mean probability over the frames from the scene's cue on).</p>",
             _read_as_table(report["read_as"]),
         ]
     if report.get("selection"):
