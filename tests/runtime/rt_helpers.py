@@ -15,10 +15,11 @@ SPEC = ICUB_SIM
 TINY_IMAGE = 32
 
 
-def tiny_model(seed: int = 0, variant: str = "rgbd") -> XBGNet:
+def tiny_model(seed: int = 0, variant: str = "rgbd", behaviour_classes: int = 0) -> XBGNet:
     """A real XBGNet at 32 px (1x1 maps), width 16: fast on CPU, every branch exercised."""
     torch.manual_seed(seed)
-    config = model_preset("small", variant=variant, image_size=TINY_IMAGE, hidden=16, depth_channels=(4, 4, 4, 4, 4, 4, 8))
+    config = model_preset("small", variant=variant, image_size=TINY_IMAGE, hidden=16, depth_channels=(4, 4, 4, 4, 4, 4, 8),
+                          behaviour_classes=behaviour_classes)  # fmt: skip
     return XBGNet(config).eval()
 
 

@@ -74,18 +74,10 @@ def test_the_robot_loop_drives_and_records_an_ensemble(tmp_path: Path) -> None:
 
 
 def test_ensemble_belief_is_the_members_mean_and_none_unless_all_have_one() -> None:
-    import torch
-
-    from rt_helpers import TINY_IMAGE
-    from xbg.model.config import model_preset
-    from xbg.model.xbg_net import XBGNet
     from xbg.spec.behaviours import BEHAVIOURS
 
     def reader(seed: int) -> PolicyRunner:
-        torch.manual_seed(seed)
-        config = model_preset("small", image_size=TINY_IMAGE, hidden=16, depth_channels=(4, 4, 4, 4, 4, 4, 8),
-                              behaviour_classes=len(BEHAVIOURS))  # fmt: skip
-        return PolicyRunner(XBGNet(config).eval(), tiny_stats(), SPEC)
+        return PolicyRunner(tiny_model(seed=seed, behaviour_classes=len(BEHAVIOURS)), tiny_stats(), SPEC)
 
     both, alone = EnsembleRunner([reader(0), reader(1)]), [reader(0), reader(1)]
     mixed = EnsembleRunner([reader(0), _members()[0]])

@@ -145,14 +145,9 @@ def test_layout_mismatch_is_refused() -> None:
 
 
 def test_belief_is_the_behaviour_head_on_the_newest_frame_as_in_training() -> None:
-    from xbg.model.config import model_preset
-    from xbg.model.xbg_net import XBGNet
     from xbg.spec.behaviours import BEHAVIOURS
 
-    torch.manual_seed(0)
-    config = model_preset("small", image_size=TINY_IMAGE, hidden=16, depth_channels=(4, 4, 4, 4, 4, 4, 8),
-                          behaviour_classes=len(BEHAVIOURS))  # fmt: skip
-    model = XBGNet(config).eval()
+    model = tiny_model(behaviour_classes=len(BEHAVIOURS))
     runner = PolicyRunner(model, tiny_stats(), SPEC, config=NOW)
     frames = _frames(46)
     assert runner.latest_belief is None
