@@ -100,3 +100,24 @@ def test_policies_without_a_belief_leave_it_out() -> None:
     assert read_as_counts([plain]) is None
     report = build_report([plain], policy="frozen")
     assert report["read_as"] is None and report["trials"][0]["belief"] is None
+
+
+def test_the_page_plots_the_readings_of_the_trials_it_shows_frames_of() -> None:
+    import xml.etree.ElementTree as ET
+
+    from xbg.evaluate.html import belief_plot_svg, render_html
+
+    log = BeliefLog()
+    for step in range(45):
+        log.add(step / 30, _onehot(SHAKE if step < 20 else WAVE))
+    belief = log.summary(read_from_s=0.7)
+    assert belief is not None
+    svg = ET.fromstring(belief_plot_svg(belief))
+    lines = svg.findall("{http://www.w3.org/2000/svg}polyline")
+    assert len(lines) == len(BEHAVIOURS) and all(len(line.get("points", "").split()) == 15 for line in lines)
+    assert [e.get("stroke-dasharray") for e in svg.findall("{http://www.w3.org/2000/svg}line")] == ["3,3"]  # the cue
+    frames = (np.zeros((8, 8, 3), np.uint8),)
+    shown = TrialResult(behaviour="handwave", seed=3, success=False, reason="late", response_time_s=None,
+                        duration_s=1.5, policy="reader", belief=belief, frames=frames)  # fmt: skip
+    page = render_html(build_report([shown], policy="reader"), [shown])
+    assert page.count("<polyline") == len(BEHAVIOURS) and "What the network read (dashed: the cue)" in page

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
+from xbg.evaluate.belief import trace_arrays
 from xbg.evaluate.trial import TrialResult
 from xbg.spec.behaviours import BEHAVIOURS
 
@@ -64,6 +65,42 @@ def rate_plot_svg(behaviours: dict[str, dict[str, Any]], *, width_px: int = 640,
     return "".join(parts)
 
 
+_BELIEF_COLOURS = ("#d62728", "#ff7f0e", "#2ca02c", "#1f77b4", "#9467bd", "#7f7f7f", "#8c564b")
+"""One colour per ``BEHAVIOURS`` entry, in order."""
+
+
+def belief_plot_svg(belief: dict[str, Any], *, width_px: int = 640, height_px: int = 110) -> str:
+    """The behaviour head's probabilities over a trial: one line per behaviour, a dashed line
+    at the cue (``read_from_s``), a legend."""
+    times, p = trace_arrays(belief)
+    left, legend_h, bottom = 30, 16, 14
+    plot_w, plot_h = width_px - left - 5, height_px - legend_h - bottom
+    span = max(float(times[-1] - times[0]), 1e-6)
+
+    def x(t: float) -> float:
+        return left + (t - float(times[0])) / span * plot_w
+
+    def y(v: float) -> float:
+        return legend_h + (1.0 - v) * plot_h
+
+    parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width_px}" height="{height_px}" role="img">',
+             f'<rect x="{left}" y="{legend_h}" width="{plot_w}" height="{plot_h}" fill="none" stroke="#bbb"/>',
+             f'<text x="{left - 4}" y="{legend_h + 9}" font-size="10" text-anchor="end">1</text>',
+             f'<text x="{left - 4}" y="{legend_h + plot_h}" font-size="10" text-anchor="end">0</text>']  # fmt: skip
+    for i, (name, colour) in enumerate(zip(BEHAVIOURS, _BELIEF_COLOURS, strict=True)):
+        points = " ".join(f"{x(t):.1f},{y(v):.1f}" for t, v in zip(times, p[:, i], strict=True))
+        parts.append(f'<polyline points="{points}" fill="none" stroke="{colour}" stroke-width="1.3"/>')
+        parts.append(f'<text x="{left + i * 88}" y="11" font-size="10" fill="{colour}">{_e(name)}</text>')
+    cue = float(belief["read_from_s"])
+    if times[0] <= cue <= times[-1]:
+        parts.append(f'<line x1="{x(cue):.1f}" y1="{legend_h}" x2="{x(cue):.1f}" y2="{legend_h + plot_h}" '
+                     'stroke="#222" stroke-dasharray="3,3"/>')  # fmt: skip
+    parts.append(f'<text x="{left}" y="{height_px - 2}" font-size="10">{times[0]:.1f} s</text>')
+    parts.append(f'<text x="{left + plot_w}" y="{height_px - 2}" font-size="10" text-anchor="end">{times[-1]:.1f} s</text>')
+    parts.append("</svg>")
+    return "".join(parts)
+
+
 def frame_strip_png(frames: Sequence[np.ndarray]) -> str:
     """Frames u8 (h, w, 3) side by side as a ``data:image/png;base64,...`` URI."""
     tiles = [np.asarray(f, np.uint8) for f in frames]
@@ -103,6 +140,8 @@ def _strips(trials: Sequence[TrialResult]) -> str:
             f'<h3>{_e(behaviour)}: <span class="{css}">{_e(t.reason)}</span> (seed {t.seed})</h3>'
             f'<img class="strip" alt="head camera, {_e(behaviour)} seed {t.seed}" src="{frame_strip_png(t.frames)}"/>'
         )
+        if t.belief is not None:
+            out.append(f"<p>What the network read (dashed: the cue):</p>{belief_plot_svg(t.belief)}")
     return "".join(out)
 
 
