@@ -29,6 +29,7 @@ from xbg.runtime.gate import Command, SafetyGate
 from xbg.runtime.recorder import SessionRecorder
 from xbg.runtime.runner import RunnerFrame
 from xbg.runtime.stop import StopFlag
+from xbg.spec.behaviours import BEHAVIOURS
 
 log = logging.getLogger(__name__)
 
@@ -112,7 +113,8 @@ def run_loop(
                 report.modes[gate.mode] = report.modes.get(gate.mode, 0) + 1
                 report.ticks += 1
                 if clock.now_s() >= next_status_s:
-                    status(_status_line(clock.now_s() - start_s, pacer, gate))
+                    belief = getattr(policy, "latest_belief", None)  # runners have it; scripted policies not
+                    status(_status_line(clock.now_s() - start_s, pacer, gate, belief))
                     next_status_s += cfg.status_every_s
                 pacer.end()
         finally:
@@ -235,11 +237,14 @@ def _send(backend: Backend, gate: SafetyGate, cmd: Command, report: LoopReport) 
                 log.warning("HOLD write failed too: %s", again)
 
 
-def _status_line(t_s: float, pacer: Pacer, gate: SafetyGate) -> str:
+def _status_line(t_s: float, pacer: Pacer, gate: SafetyGate, belief: np.ndarray | None = None) -> str:
+    """Rate, latency, mode and interventions; with ``belief`` (the runner's behaviour head on
+    the newest frame) also what the network reads, e.g. ``reads=handshake 0.87``."""
     s = pacer.summary()
     top = ", ".join(f"{k} {v}" for k, v in gate.counters.most_common(4))
+    reads = "" if belief is None else f" reads={BEHAVIOURS[int(np.argmax(belief))]} {float(np.max(belief)):.2f}"
     return (
         f"t={t_s:6.1f}s rate={s.get('rate_hz', 0.0):5.1f}Hz latency p50={s.get('latency_p50_ms', 0.0):5.1f}ms "
         f"p99={s.get('latency_p99_ms', 0.0):5.1f}ms overruns={int(s['overruns'])} mode={gate.mode} "
-        f"interventions={gate.interventions()}" + (f" ({top})" if top else "")
+        f"interventions={gate.interventions()}" + (f" ({top})" if top else "") + reads
     )
