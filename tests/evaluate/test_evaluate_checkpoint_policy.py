@@ -64,9 +64,12 @@ def test_a_checkpoint_with_a_behaviour_head_reports_what_it_read(tmp_path: Path)
     from xbg.spec.behaviours import BEHAVIOURS
 
     ck = tiny_checkpoint(tmp_path / "ck", rest_rad=rest_pose_rad(ICUB_SIM), behaviour_classes=len(BEHAVIOURS))
-    result = run_trial(_rendering_sim(), CheckpointPolicy(ck, ICUB_SIM), behaviour="idle", seed=123,
+    sim = _rendering_sim()
+    result = run_trial(sim, CheckpointPolicy(ck, ICUB_SIM), behaviour="idle", seed=123,
                        config=EvalConfig(trials=1, thumbnails=0))  # fmt: skip
     assert result.belief is not None and result.belief["read_as"] in BEHAVIOURS
+    cue_s = sim.scene("idle", 123, "heldout").segments[0].cue_s
+    assert 0 < cue_s < result.duration_s and result.belief["read_from_s"] == round(cue_s, 3)
     times, p = trace_arrays(result.belief)
     # One reading per 0.1 s from the first frame on (the head needs no warm-up).
     assert times[0] == 0.0 and len(times) == round(result.duration_s * 10)
