@@ -120,6 +120,11 @@ class DemoConfig:
             raise ValueError(f"runs must be >= 1, and several runs are single networks evaluated apart: no ensemble, "
                              f"takeover round or ablation with them (got runs={self.runs})")
 
+    @property
+    def networks(self) -> int:
+        """How many networks the demo trains: the ensemble's members or the runs."""
+        return max(self.ensemble, self.runs)
+
 
 def _stage(name: str, times: dict[str, float], t0: float) -> None:
     times[name] = round(time.perf_counter() - t0, 1)
@@ -192,10 +197,10 @@ def takeover_stage(dataset: Path, run_dirs: list[Path], out: Path, config: DemoC
 
 
 def train_stage(dataset: Path, out: Path, config: DemoConfig) -> list[Path]:
-    """The run directories of the ``config.ensemble`` (or ``config.runs``) networks."""
+    """The run directories of the ``config.networks`` networks."""
     from xbg.train.loop import train
 
-    return [train(train_config(dataset, out, config, member=k)) for k in range(max(config.ensemble, config.runs))]
+    return [train(train_config(dataset, out, config, member=k)) for k in range(config.networks)]
 
 
 ABLATION_VARIANTS = ("rgb", "depth")
@@ -294,7 +299,7 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     dataset = generate_stage(out, config)
     _stage("generate", times, t0)
     t0 = time.perf_counter()
-    networks = f"{max(config.ensemble, config.runs)} networks of " if max(config.ensemble, config.runs) > 1 else ""
+    networks = f"{config.networks} networks of " if config.networks > 1 else ""
     print(f"[demo] 2/3 training {networks}the 'small' preset (not the paper's network)", flush=True)
     if not _has_fast_bf16():
         print("[demo] this CPU has no AMX / AVX512-BF16, so training runs in fp32: the demo trained in 33 min "

@@ -19,6 +19,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from xbg.evaluate.trial import TrialResult
 from xbg.spec.behaviours import BEHAVIOURS
 from xbg.spec.timing import TIMING
 
@@ -87,7 +88,7 @@ def trace_arrays(belief: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     return times, p
 
 
-def read_as_counts(trials: Sequence[Any]) -> dict[str, dict[str, int]] | None:
+def read_as_counts(trials: Sequence[TrialResult]) -> dict[str, dict[str, int]] | None:
     """``{scene behaviour: {behaviour read: trials}}`` over trials with a belief, scene types
     and readings in ``BEHAVIOURS`` order; None when no trial has one."""
     counts: dict[str, dict[str, int]] = {}

@@ -248,9 +248,10 @@ class PolicyRunner:
         head = self.model.behaviour_head
         if head is None:
             return None
-        # The head reads one frame's fused image features (the first ``hidden`` values), as in training.
-        logits = head(feature[: self.model.config.hidden].to(head.weight.dtype))
-        return torch.softmax(logits.float(), dim=-1).cpu().numpy().astype(np.float64)
+        # The head reads one frame's fused image features (the first ``hidden`` values), as in
+        # training; it stays fp32 under ``bf16`` like the rest after the convolutions.
+        logits = head(feature[: self.model.config.hidden])
+        return torch.softmax(logits, dim=-1).cpu().numpy().astype(np.float64)
 
     @property
     def latest_output(self) -> np.ndarray | None:

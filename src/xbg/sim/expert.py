@@ -8,8 +8,8 @@ walking person at 0.9-1.8 m, on their distance and their pace. It commands the r
 through the learned policy's interface: ``act(env) -> (joint_ref_rad (21,), walk_goal (3,))``
 at 30 Hz, within the limits a policy meets there: still through the runtime's warm-up, no
 faster than the safety gate's step cap and walking slew. It glances away (not while it
-follows) and lapses now and then, and in half the walks lets the person get up to 2 m ahead
-before it catches up, so the demonstrations also show the recoveries a policy needs closed
+follows) and lapses now and then, and in half the walks lets the person get 1.5-1.7 m
+ahead before it catches up, so the demonstrations also show the recoveries a policy needs closed
 loop.
 It reads the env's model and data (privileged), never writes them: IK runs on its own MjData.
 """
