@@ -129,6 +129,25 @@ def test_due_schedule_sends_each_output_when_its_lookahead_comes() -> None:
     assert due.latest_output is None and due.push(frames[0]) is None
 
 
+def test_an_early_schedule_sends_each_output_that_much_before_its_time() -> None:
+    """"due-0.5" sends the output meant for 1 s after its window 15 frames (0.5 s) later."""
+    model = tiny_model(variant="depth")
+    frames = _frames(90)
+    now = PolicyRunner(model, tiny_stats(), SPEC, config=NOW)
+    immediate = [now.push(f) for f in frames][45:]
+    early = PolicyRunner(model, tiny_stats(), SPEC, config=RunnerConfig(schedule="due-0.5"))
+    scheduled = [early.push(f) for f in frames][45:]
+    assert early.config.early_s == 0.5 and all(o is None for o in scheduled[:15])
+    for k in range(15, len(scheduled)):
+        np.testing.assert_array_equal(scheduled[k], immediate[k - 15])
+
+
+@pytest.mark.parametrize("schedule", ["soon", "due-", "due-0", "due--1", "due-inf", "now-0.5", "due-x"])
+def test_a_malformed_schedule_is_refused(schedule: str) -> None:
+    with pytest.raises(ValueError, match="schedule must be"):
+        RunnerConfig(schedule=schedule)
+
+
 def test_layout_mismatch_is_refused() -> None:
     stats = tiny_stats()
     from xbg.dataset.stats import NormStats

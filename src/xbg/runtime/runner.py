@@ -19,6 +19,8 @@ state, fed back, looks like training's. The authors' runtime sends each output a
 and its state history is one training never showed (measured in the simulator: the neck
 turned towards where the person would be 1 s later, and the view left the recording's
 from the first second). With "due", the first command is due ``lookahead`` after warm-up.
+``"due-S"`` sends each output S seconds before its time (``"due-0.5"``: half a second early),
+a measured compromise between the two (docs/experiments.md).
 
 The fed-back state is ``[8 low-passed currents, 21 measured joints, 3 walking values]``.
 The walking values are the goal actually *sent* on the previous tick, after the gate's
@@ -41,7 +43,7 @@ from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
 from xbg.dataset.stats import NormStats
 from xbg.spec.errors import CheckpointError
 from xbg.spec.robot import RobotSpec
-from xbg.spec.timing import TIMING
+from xbg.spec.timing import TIMING, schedule_early_s
 
 if TYPE_CHECKING:
     from xbg.model.xbg_net import XBGNet
@@ -67,14 +69,20 @@ class RunnerConfig:
     lookahead_frames: int = TIMING.lookahead_frames
     """How far after its newest frame an output is meant for (30 = 1 s at 30 Hz)."""
     schedule: str = "due"
-    """"due": send each output when its time comes; "now": as soon as it exists (the authors')."""
+    """"due": send each output when its time comes; "now": as soon as it exists (the authors');
+    "due-S": S seconds before its time (``early_s``)."""
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.stride_frames < 1:
             raise ValueError("steps and stride_frames must be >= 1")
-        if self.schedule not in ("due", "now") or self.lookahead_frames < 0:
-            raise ValueError(f"schedule must be 'due' or 'now' and lookahead_frames >= 0, got {self.schedule!r}, "
-                             f"{self.lookahead_frames}")
+        if self.lookahead_frames < 0:
+            raise ValueError(f"lookahead_frames must be >= 0, got {self.lookahead_frames}")
+        schedule_early_s(self.schedule)
+
+    @property
+    def early_s(self) -> float:
+        """How long before its time an output is sent [s]: 0 for "due", S for "due-S", inf for "now"."""
+        return schedule_early_s(self.schedule)
 
     @property
     def frames_needed(self) -> int:
@@ -238,7 +246,7 @@ class PolicyRunner:
         else:
             # An output is meant for its window's newest frame + lookahead; half a frame of
             # slack absorbs stamp jitter.
-            lead_s = (self.config.lookahead_frames - 0.5) / self.config.camera_hz
+            lead_s = (self.config.lookahead_frames - 0.5) / self.config.camera_hz - self.config.early_s
             self._pending.append((now_s + lead_s, out))
             while self._pending and self._pending[0][0] <= now_s:
                 self._due = self._pending.popleft()[1]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -48,3 +49,20 @@ class Timing:
 
 
 TIMING = Timing()
+
+
+def schedule_early_s(schedule: str) -> float:
+    """Seconds before its time a ``RunnerConfig.schedule`` sends an output: 0 for "due", S for
+    "due-S", inf for "now"; ValueError for anything else."""
+    if schedule == "now":
+        return math.inf
+    if schedule == "due":
+        return 0.0
+    head, _, seconds = schedule.partition("-")
+    try:
+        early_s = float(seconds)
+    except ValueError:
+        early_s = math.nan
+    if head != "due" or not 0 < early_s < math.inf:
+        raise ValueError(f"schedule must be 'due', 'now' or 'due-S' (S seconds > 0), got {schedule!r}")
+    return early_s
