@@ -74,6 +74,29 @@ def test_state_dropout_replaces_whole_frames_by_the_mean() -> None:
     assert torch.allclose(dropped, mean_state) and not torch.allclose(kept, mean_state)
 
 
+def test_state_noise_adds_one_gaussian_draw_per_distinct_frame() -> None:
+    """Windows 0 and 1 share frames 1 and 2: the noise is drawn once per distinct frame, so
+    the batch equals the same distinct frames with that draw added to their states."""
+    from xbg.model.config import ModelConfig
+    from xbg.model.xbg_net import XBGNet
+    from xbg.train.batch import predict_batch
+
+    torch.manual_seed(0)
+    model = XBGNet(ModelConfig(preset="custom", variant="depth", image_size=32, hidden=8,
+                               depth_channels=(2, 2, 2, 2, 2, 2, 4), drop_rate=0.0)).eval()  # fmt: skip
+    batch = {**_batch(32), "state": torch.randn(2, 3, 32), "frames": torch.tensor([[0, 1, 2], [1, 2, 3]])}
+    distinct, index = distinct_frames(batch)
+    noise = torch.randn(distinct["state"].shape, generator=torch.Generator().manual_seed(3)) * 0.2
+    args = {"device": torch.device("cpu"), "image_size": 32, "amp_dtype": None, "cache": None, "episode_ids": ["e"]}
+    with torch.no_grad():
+        noisy = predict_batch(model, batch, state_noise=0.2, generator=torch.Generator().manual_seed(3), **args).pred
+        by_hand = predict_batch(model, {**distinct, "state": distinct["state"] + noise, "frame_index": index}, **args).pred
+        clean = predict_batch(model, batch, **args).pred
+    assert distinct["state"].shape[0] == 4
+    torch.testing.assert_close(noisy, by_hand)
+    assert not torch.allclose(noisy, clean, atol=1e-4)
+
+
 def test_behaviour_loss_is_the_cross_entropy_of_the_known_frames() -> None:
     from xbg.model.config import ModelConfig
     from xbg.model.xbg_net import XBGNet

@@ -8,6 +8,7 @@ from pathlib import Path
 from xbg.cli.run import schedule
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.timing import DEFAULT_SCHEDULE
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -44,9 +45,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--seed-base", type=int, default=None, help="first evaluation scene seed (default: far above training seeds)")
     p.add_argument("--robot", default="icub_sim", help="robot spec name")
     p.add_argument("--device", default="cpu", help="torch device for the network")
-    p.add_argument("--schedule", type=schedule, default="due",
-                   help="send each output when the time it predicts comes (due, default), at once (now, the "
-                        "authors'), or S seconds before its time (due-S, e.g. due-0.5)")
+    p.add_argument("--schedule", type=schedule, default=DEFAULT_SCHEDULE,
+                   help="send each output when the time it predicts comes (due), at once (now, the authors'), or S "
+                        "seconds before its time (due-S, e.g. due-0.5); default %(default)s")
     p.add_argument("--walk-start-s", type=float, default=GateConfig().walk_start_s,
                    help="start walking from standing only on a walking value >= 0.3 held this long "
                         "(default %(default)s; 0: off, the dead-band alone as in the paper)")

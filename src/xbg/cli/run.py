@@ -9,7 +9,7 @@ from pathlib import Path
 
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
-from xbg.spec.timing import schedule_early_s
+from xbg.spec.timing import DEFAULT_SCHEDULE, schedule_early_s
 
 
 def schedule(value: str) -> str:
@@ -33,9 +33,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--duration-s", type=float, default=None, help="stop after this many seconds (default: until signalled)")
     p.add_argument("--device", default="cpu", help="torch device for the network")
     p.add_argument("--bf16", action="store_true", help="bf16 convolutions (AMX CPUs, CUDA); LSTM stays fp32")
-    p.add_argument("--schedule", type=schedule, default="due",
-                   help="send each output when the time it predicts comes (due, default), at once (now, the "
-                        "authors'), or S seconds before its time (due-S, e.g. due-0.5)")
+    p.add_argument("--schedule", type=schedule, default=DEFAULT_SCHEDULE,
+                   help="send each output when the time it predicts comes (due), at once (now, the authors'), or S "
+                        "seconds before its time (due-S, e.g. due-0.5); default %(default)s")
     p.add_argument("--walk-start-s", type=float, default=GateConfig().walk_start_s,
                    help="start walking from standing only on a walking value >= 0.3 held this long "
                         "(default %(default)s; 0: off, the dead-band alone as in the paper)")

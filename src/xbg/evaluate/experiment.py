@@ -17,6 +17,7 @@ from xbg.evaluate.trial import TrialResult
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.errors import CheckpointError
 from xbg.spec.robot import RobotSpec, robot_spec
+from xbg.spec.timing import DEFAULT_SCHEDULE, TIMING
 
 PolicyKind = Literal["checkpoint", "oracle", "frozen", "always_wave"]
 SELECTION_SEED_OFFSET = SEEDS_PER_BEHAVIOUR // 2
@@ -47,8 +48,8 @@ class ExperimentConfig:
     out_dir: Path = Path("eval_out")
     robot: str = "icub_sim"
     device: str = "cpu"
-    schedule: str = "due"
-    """When a checkpoint's outputs are sent (``RunnerConfig.schedule``): "due" or "now"."""
+    schedule: str = DEFAULT_SCHEDULE
+    """When a checkpoint's outputs are sent (``RunnerConfig.schedule``): "due", "now" or "due-S"."""
     gate: GateConfig = field(default_factory=GateConfig)
     """The safety gate a checkpoint's outputs pass, as on the robot."""
     image_size: int | None = None
@@ -93,8 +94,6 @@ def render_size(config: ExperimentConfig) -> int:
     """The head-camera size to render: as asked, else what the first checkpoint's model takes."""
     import json
 
-    from xbg.spec.timing import TIMING
-
     if config.image_size is not None:
         return config.image_size
     paths = list(config.checkpoints) + [p for _, p in config.ablation]
@@ -105,7 +104,7 @@ def render_size(config: ExperimentConfig) -> int:
 
 
 def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | Sequence[Path] | None = None,
-                device: str = "cpu", schedule: str = "due", gate: GateConfig | None = None) -> Policy:
+                device: str = "cpu", schedule: str = DEFAULT_SCHEDULE, gate: GateConfig | None = None) -> Policy:
     """A reference policy, or a checkpoint's (several checkpoints: their ensemble)."""
     if kind == "frozen":
         return FrozenPolicy(spec)

@@ -43,7 +43,7 @@ from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
 from xbg.dataset.stats import NormStats
 from xbg.spec.errors import CheckpointError
 from xbg.spec.robot import RobotSpec
-from xbg.spec.timing import TIMING, schedule_early_s
+from xbg.spec.timing import DEFAULT_SCHEDULE, TIMING, schedule_early_s
 
 if TYPE_CHECKING:
     from xbg.model.xbg_net import XBGNet
@@ -68,7 +68,7 @@ class RunnerConfig:
     device: str = "cpu"
     lookahead_frames: int = TIMING.lookahead_frames
     """How far after its newest frame an output is meant for (30 = 1 s at 30 Hz)."""
-    schedule: str = "due"
+    schedule: str = DEFAULT_SCHEDULE
     """"due": send each output when its time comes; "now": as soon as it exists (the authors');
     "due-S": S seconds before its time (``early_s``)."""
 

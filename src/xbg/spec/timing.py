@@ -51,6 +51,10 @@ class Timing:
 TIMING = Timing()
 
 
+DEFAULT_SCHEDULE = "due"
+"""When a policy's outputs are sent by default (``RunnerConfig.schedule``; see ``schedule_early_s``)."""
+
+
 def schedule_early_s(schedule: str) -> float:
     """Seconds before its time a ``RunnerConfig.schedule`` sends an output: 0 for "due", S for
     "due-S", inf for "now"; ValueError for anything else."""

@@ -94,6 +94,7 @@ def predict_batch(
     augment: Callable[..., torch.Tensor] | None = None,
     generator: torch.Generator | None = None,
     state_dropout: float = 0.0,
+    state_noise: float = 0.0,
     behaviour: bool = False,
 ) -> BatchPrediction:
     """One forward pass shared by training and validation.
@@ -106,7 +107,9 @@ def predict_batch(
     each window's frames are augmented and encoded separately. With a ``cache`` the frozen
     backbone's features of each (episode, frame) come from it instead of the images.
     ``state_dropout`` (training only) replaces a frame's whole proprioceptive vector by the
-    training mean (0 after z-scoring) with that probability, drawn from ``generator``.
+    training mean (0 after z-scoring) with that probability, drawn from ``generator``;
+    ``state_noise`` (training only) adds N(0, state_noise^2) to every z-scored state value
+    (one draw per distinct frame, so windows that share a frame see the same noise).
     ``behaviour`` also returns the cross-entropy of the model's per-frame behaviour head
     against the frames' ``behaviour`` ids (unknown ids, -1, are left out).
     """
@@ -126,6 +129,9 @@ def predict_batch(
     if state_dropout > 0:
         keep = torch.rand(state.shape[:-1], generator=generator) >= state_dropout
         state = state * keep.unsqueeze(-1).to(state.device, state.dtype)
+    if state_noise > 0:
+        noise = torch.randn(state.shape, generator=generator) * state_noise
+        state = state + noise.to(state.device, state.dtype)
     labels = inputs["behaviour"].flatten() if behaviour else None
     amp: Any = torch.autocast(device.type, dtype=amp_dtype) if amp_dtype is not None else nullcontext()
     with amp:

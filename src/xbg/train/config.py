@@ -56,6 +56,10 @@ class TrainConfig:
             training mean (0 = the paper). Counters the copycat shortcut: a network that can
             read the robot's own motion from its joints learns to continue it instead of
             starting it from what it sees.
+        state_noise: standard deviation, in z-score units, of Gaussian noise added to every
+            frame's proprioceptive input (0 = the paper): the network meets fed-back states
+            off the demonstrated ones, as it does closed loop, and must answer from what it
+            sees rather than amplify its own motion.
         keyframe_weight: strength of the keyframe weighting (``xbg.train.keyframes``; 0 =
             the paper's plain MSE): windows whose target the state's own extrapolation misses
             weigh more, against the same copycat shortcut.
@@ -96,6 +100,7 @@ class TrainConfig:
     group_windows: int = 1
     in_memory_gb: float = 4.0
     state_dropout: float = 0.0
+    state_noise: float = 0.0
     keyframe_weight: float = 0.0
     behaviour_weight: float = 0.0
     average_last_epochs: int = 0
@@ -108,6 +113,8 @@ class TrainConfig:
             raise ValueError(f"need epochs >= 1, batch_size >= 1, lr > 0; got {self.epochs}, {self.batch_size}, {self.lr}")
         if not 0 <= self.state_dropout < 1:
             raise ValueError(f"state_dropout must be in [0, 1), got {self.state_dropout}")
+        if self.state_noise < 0:
+            raise ValueError(f"state_noise must be >= 0, got {self.state_noise}")
         if self.keyframe_weight < 0:
             raise ValueError(f"keyframe_weight must be >= 0, got {self.keyframe_weight}")
         if self.behaviour_weight < 0 or (self.behaviour_weight > 0 and self.model.behaviour_classes == 0):

@@ -241,7 +241,8 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
             out = predict_batch(model, batch, device=device, image_size=config.model.image_size,
                                 amp_dtype=amp_dtype, cache=cache, episode_ids=train_ids,
                                 call=step_model, augment=augment, generator=aug_generator,
-                                state_dropout=config.state_dropout, behaviour=config.behaviour_weight > 0)
+                                state_dropout=config.state_dropout, state_noise=config.state_noise,
+                                behaviour=config.behaviour_weight > 0)
             pred, target = out.pred, out.target
             weights = None
             if config.keyframe_weight > 0:
