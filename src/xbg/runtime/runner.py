@@ -19,8 +19,8 @@ state, fed back, looks like training's. The authors' runtime sends each output a
 and its state history is one training never showed (measured in the simulator: the neck
 turned towards where the person would be 1 s later, and the view left the recording's
 from the first second). With "due", the first command is due ``lookahead`` after warm-up.
-``"due-S"`` sends each output S seconds before its time (``"due-0.5"``: half a second early),
-a measured compromise between the two (docs/experiments.md).
+``"due-S"`` sends each output S seconds before its time, between the two; measured on two
+networks, 0.5 s early and at once scored below "due" (docs/experiments.md).
 
 The fed-back state is ``[8 low-passed currents, 21 measured joints, 3 walking values]``.
 The walking values are the goal actually *sent* on the previous tick, after the gate's
