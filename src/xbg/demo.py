@@ -72,6 +72,10 @@ class DemoConfig:
     (docs/experiments.md)."""
     keyframe_weight: float = 1.0
     """Windows its own state's extrapolation misses weigh more (``TrainConfig.keyframe_weight``)."""
+    state_noise: float = 0.2
+    """Gaussian noise on the z-scored proprioceptive input (``TrainConfig.state_noise``): in two
+    trainings on data seed 0 it removed the arm raised at idle people and as walks end (false
+    triggers 0 against 8 of 40); measured on that one data seed only (docs/experiments.md)."""
     behaviour_weight: float = 0.1
     """Auxiliary loss naming each frame's behaviour from its image features
     (``TrainConfig.behaviour_weight``; adds ``behaviour_classes`` to the model when > 0)."""
@@ -164,7 +168,7 @@ def train_config(dataset: Path, out: Path, config: DemoConfig, *, member: int = 
     return TrainConfig(
         dataset=str(dataset), out=str(out / ("run" if member == 0 else f"run_{member}")), model=model, epochs=config.epochs,
         batch_size=config.batch_size, group_windows=config.group_windows, lr=config.lr,
-        lr_schedule=config.lr_schedule, keyframe_weight=config.keyframe_weight,
+        lr_schedule=config.lr_schedule, keyframe_weight=config.keyframe_weight, state_noise=config.state_noise,
         behaviour_weight=config.behaviour_weight, average_last_epochs=config.average_last_epochs,
         max_steps=config.max_steps, seed=config.seed + member,
         progress=config.progress, tensorboard=False, num_workers=0,
