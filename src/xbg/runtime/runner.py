@@ -151,6 +151,10 @@ class PolicyRunner:
         self._last_output: np.ndarray | None = None
         self._last_belief: np.ndarray | None = None
         self._pending: deque[tuple[float, np.ndarray]] = deque()
+        # An output is meant for its window's newest frame + lookahead; half a frame of slack
+        # absorbs stamp jitter. ("now" bypasses the queue.)
+        cfg = self.config
+        self._send_after_s = (cfg.lookahead_frames - 0.5) / cfg.camera_hz - cfg.early_s
         self._due: np.ndarray | None = None
 
     @classmethod
@@ -244,10 +248,7 @@ class PolicyRunner:
         if self.config.schedule == "now":
             self._due = out
         else:
-            # An output is meant for its window's newest frame + lookahead; half a frame of
-            # slack absorbs stamp jitter.
-            lead_s = (self.config.lookahead_frames - 0.5) / self.config.camera_hz - self.config.early_s
-            self._pending.append((now_s + lead_s, out))
+            self._pending.append((now_s + self._send_after_s, out))
             while self._pending and self._pending[0][0] <= now_s:
                 self._due = self._pending.popleft()[1]
         return None if self._due is None else self._due.copy()

@@ -113,7 +113,7 @@ class TrainConfig:
             raise ValueError(f"need epochs >= 1, batch_size >= 1, lr > 0; got {self.epochs}, {self.batch_size}, {self.lr}")
         if not 0 <= self.state_dropout < 1:
             raise ValueError(f"state_dropout must be in [0, 1), got {self.state_dropout}")
-        if self.state_noise < 0:
+        if not self.state_noise >= 0:  # refuses NaN too
             raise ValueError(f"state_noise must be >= 0, got {self.state_noise}")
         if self.keyframe_weight < 0:
             raise ValueError(f"keyframe_weight must be >= 0, got {self.keyframe_weight}")
