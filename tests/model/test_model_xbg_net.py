@@ -28,10 +28,10 @@ def test_paper_parameter_counts_and_shapes(variant: str) -> None:
     assert out.shape == (1, 24)
 
 
-@pytest.mark.parametrize("variant", ["rgbd", "rgb", "depth"])
-def test_forward_equals_temporal_of_encode_frames(variant: str) -> None:
+@pytest.mark.parametrize(("variant", "walk_decision"), [("rgbd", False), ("rgb", False), ("depth", False), ("rgbd", True)])
+def test_forward_equals_temporal_of_encode_frames(variant: str, walk_decision: bool) -> None:
     torch.manual_seed(0)
-    model = XBGNet(model_preset("small", variant=variant)).eval()
+    model = XBGNet(model_preset("small", variant=variant, walk_decision=walk_decision)).eval()
     b, t, s = 2, 5, 96
     rgb, depth, state = torch.rand(b, t, 3, s, s), torch.rand(b, t, 1, s, s), torch.randn(b, t, 32)
     with torch.no_grad():
@@ -65,6 +65,22 @@ def test_walk_feedback_decides_whether_the_walking_inputs_matter(walk_feedback: 
         base = model(None, depth, state)
         assert torch.equal(base, model(None, depth, other_walk)) is (not walk_feedback)
         assert not torch.equal(base, model(None, depth, other_joint))
+
+
+def test_walk_decision_keeps_the_walking_values_only_where_the_logit_is_positive() -> None:
+    torch.manual_seed(0)
+    model = XBGNet(model_preset("small", variant="depth", walk_decision=True)).eval()
+    model.walk_rest_z.copy_(torch.tensor([-1.5, 0.25, 0.0]))
+    with torch.no_grad():
+        feats = model.encode_frames(None, torch.rand(6, 1, 96, 96), torch.randn(6, 32)).reshape(3, 2, -1)
+        model.head[-1].bias[-1] -= model.temporal(feats, raw=True)[:, -1].median()  # one logit above 0, one below
+        raw, decided = model.temporal(feats, raw=True), model.temporal(feats)
+    assert raw.shape == (3, 25) and decided.shape == (3, 24)
+    assert torch.equal(decided[:, :21], raw[:, :21])
+    moving = raw[:, 24] > 0
+    assert moving.any() and not moving.all()
+    assert torch.equal(decided[moving, 21:], raw[moving, 21:24])
+    assert torch.equal(decided[~moving, 21:], model.walk_rest_z.expand(int((~moving).sum()), 3))
 
 
 def test_old_configs_without_walk_feedback_load_as_the_paper_fed_it_back() -> None:

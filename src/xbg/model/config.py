@@ -19,6 +19,7 @@ from xbg.spec.errors import CheckpointError
 
 Variant = Literal["rgbd", "rgb", "depth"]
 WALK_INPUTS = 3  # the state vector ends with the 3 walking-goal values (RobotSpec.state_names)
+WALK_OUTPUTS = 3  # and so does the target (RobotSpec.target_names)
 VARIANTS: tuple[str, ...] = ("rgbd", "rgb", "depth")
 
 
@@ -47,6 +48,13 @@ class ModelConfig:
         behaviour_classes: 0 (the paper), or the number of behaviour ids: adds a linear
             head on each frame's fused image features that training can teach to name the
             behaviour (``TrainConfig.behaviour_weight``); never used at run time.
+        walk_decision: False (the paper), or True: the head also outputs a walking logit
+            (whether the operator is moving the robot at the target time) and the walking
+            values count only where it is positive, else they are those of standing still.
+            The operator either stands or walks at 0.5-1.0 of full scale, so a regression of
+            both averages them to values under the runtime's 20 % dead-band whenever the
+            network is unsure when the walk starts; the logit decides, the values say how fast
+            (``xbg.train.walk_decision``).
     """
 
     variant: Variant = "rgbd"
@@ -61,6 +69,7 @@ class ModelConfig:
     backbone: BackboneConfig = BackboneConfig()
     walk_feedback: bool = True
     behaviour_classes: int = 0
+    walk_decision: bool = False
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -81,6 +90,11 @@ class ModelConfig:
     def map_size(self) -> int:
         """Side of the RGB / depth feature maps (7 at 224 px)."""
         return self.image_size // BACKBONE_STRIDE
+
+    @property
+    def head_dim(self) -> int:
+        """Values of the head's last layer: the outputs, plus the walking logit if decided."""
+        return self.target_dim + int(self.walk_decision)
 
     @property
     def feature_dim(self) -> int:

@@ -13,7 +13,7 @@ import torch
 from torch import nn
 
 from xbg.model.backbone import BACKBONE_CHANNELS, YoloBackbone
-from xbg.model.config import WALK_INPUTS, ModelConfig
+from xbg.model.config import WALK_INPUTS, WALK_OUTPUTS, ModelConfig
 from xbg.model.depth_cnn import DepthCNN
 
 
@@ -45,8 +45,10 @@ class XBGNet(nn.Module):
         self.drop_in = nn.Dropout(config.drop_rate)
         self.lstm = nn.LSTM(config.feature_dim, h, num_layers=1, batch_first=True)
         self.head = nn.Sequential(
-            nn.Dropout(config.drop_rate), nn.Linear(h, h), nn.ReLU(), nn.Linear(h, config.target_dim)
+            nn.Dropout(config.drop_rate), nn.Linear(h, h), nn.ReLU(), nn.Linear(h, config.head_dim)
         )
+        if config.walk_decision:  # z-scores of standing still; training sets them from its statistics
+            self.register_buffer("walk_rest_z", torch.zeros(WALK_OUTPUTS))
         self.behaviour_head = nn.Linear(h, config.behaviour_classes) if config.behaviour_classes else None
         self.memory_format = torch.contiguous_format
 
@@ -103,10 +105,23 @@ class XBGNet(nn.Module):
         fused = torch.relu(self.fusion(stacked)).flatten(1)
         return torch.cat([fused, self.proprio(state * self.state_keep)], dim=1)
 
-    def temporal(self, features: torch.Tensor) -> torch.Tensor:
-        """(B, T, 2 * hidden) per-frame features -> (B, Y) from the LSTM's last step."""
+    def temporal(self, features: torch.Tensor, *, raw: bool = False) -> torch.Tensor:
+        """(B, T, 2 * hidden) per-frame features -> (B, Y) from the LSTM's last step.
+
+        ``raw`` returns the head's (B, head_dim) values before the walking decision (training).
+        """
         out, _ = self.lstm(self.drop_in(features))
-        return self.head(out[:, -1])
+        values = self.head(out[:, -1])
+        return values if raw or not self.config.walk_decision else self.decide(values)
+
+    def decide(self, raw: torch.Tensor) -> torch.Tensor:
+        """(B, Y + 1) head values -> (B, Y): where the walking logit (the last value) is not
+        positive, the walking values become those of standing still (``walk_rest_z``)."""
+        y = self.config.target_dim
+        walk = raw[:, y - WALK_OUTPUTS : y]
+        moving = raw[:, y:] > 0
+        rest = self.walk_rest_z.to(walk.dtype).expand_as(walk)
+        return torch.cat([raw[:, : y - WALK_OUTPUTS], torch.where(moving, walk, rest)], dim=1)
 
     def forward(
         self,
@@ -117,6 +132,7 @@ class XBGNet(nn.Module):
         rgb_features: torch.Tensor | None = None,
         frame_index: torch.Tensor | None = None,
         with_behaviour: bool = False,
+        raw: bool = False,
     ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         """(B, T, 3, H, W) rgb, (B, T, 1, H, W) depth, (B, T, S) state -> (B, Y) z-scored.
 
@@ -128,6 +144,7 @@ class XBGNet(nn.Module):
 
         ``with_behaviour`` (training, with a ``behaviour_head``) also returns the behaviour
         logits of every encoded frame: (N, C) with ``frame_index``, else (B * T, C).
+        ``raw`` (training) returns the head's values before the walking decision (``temporal``).
         """
         if frame_index is not None:
             feats = self.encode_frames(
@@ -140,7 +157,7 @@ class XBGNet(nn.Module):
             # scatter-add on CPU whose sums change with thread timing (two trainings of the
             # same data and seed drifted apart); index_select's accumulates in index order.
             windows = feats.index_select(0, frame_index.reshape(-1)).reshape(*frame_index.shape, -1)
-            return self._outputs(feats, windows, with_behaviour)
+            return self._outputs(feats, windows, with_behaviour, raw)
         b, t = state.shape[:2]
 
         def flat(x: torch.Tensor | None) -> torch.Tensor | None:
@@ -152,11 +169,11 @@ class XBGNet(nn.Module):
             state.reshape(b * t, -1),
             rgb_features=flat(rgb_features),
         )
-        return self._outputs(feats, feats.reshape(b, t, -1), with_behaviour)
+        return self._outputs(feats, feats.reshape(b, t, -1), with_behaviour, raw)
 
-    def _outputs(self, frames: torch.Tensor, windows: torch.Tensor,
-                 with_behaviour: bool) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
-        pred = self.temporal(windows)
+    def _outputs(self, frames: torch.Tensor, windows: torch.Tensor, with_behaviour: bool,
+                 raw: bool) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        pred = self.temporal(windows, raw=raw)
         if not with_behaviour:
             return pred
         if self.behaviour_head is None:

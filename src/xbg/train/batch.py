@@ -96,6 +96,7 @@ def predict_batch(
     state_dropout: float = 0.0,
     state_noise: float = 0.0,
     behaviour: bool = False,
+    raw: bool = False,
 ) -> BatchPrediction:
     """One forward pass shared by training and validation.
 
@@ -112,6 +113,8 @@ def predict_batch(
     (one draw per distinct frame, so windows that share a frame see the same noise).
     ``behaviour`` also returns the cross-entropy of the model's per-frame behaviour head
     against the frames' ``behaviour`` ids (unknown ids, -1, are left out).
+    ``raw`` returns the head's values before the walking decision, (B, Y + 1) for a model
+    with ``walk_decision`` (training; ``XBGNet.temporal``).
     """
     frame_index = batch.get("frame_index")
     if frame_index is not None:  # already distinct frames (``WindowDataset.distinct_batch``)
@@ -143,7 +146,7 @@ def predict_batch(
             rgb, depth, state, features = (None if x is None else x[:, 0] for x in (rgb, depth, state, features))
             frame_index = frame_index.to(device)
         out = (call or model)(rgb, depth, state, rgb_features=features, frame_index=frame_index,
-                              with_behaviour=behaviour)
+                              with_behaviour=behaviour, raw=raw)
     if labels is None:
         return BatchPrediction(pred=out.float(), target=inputs["target"])
     pred, logits = out

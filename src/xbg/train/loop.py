@@ -41,6 +41,7 @@ from xbg.train.metrics import MetricsLog
 from xbg.train.schedule import scheduled_lr
 from xbg.train.state import Position, TrainState, load_train_state, restore_rng, save_train_state
 from xbg.train.validate import validate
+from xbg.train.walk_decision import WalkScale, decision_loss
 from xbg.windows.dataset import DistinctBatches, WindowDataset, failed_demonstrations, image_bytes, split_episodes
 from xbg.windows.index import grouped_order
 
@@ -152,6 +153,9 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     np.random.seed(config.seed)
     torch.manual_seed(config.seed)
     model = XBGNet(config.model).to(device)
+    walk = WalkScale.from_stats(stats, spec) if config.model.walk_decision else None
+    if walk is not None:
+        model.walk_rest_z.copy_(walk.rest_z)
     if config.channels_last:
         model.set_channels_last()
     calibrated = 0
@@ -242,14 +246,17 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
                                 amp_dtype=amp_dtype, cache=cache, episode_ids=train_ids,
                                 call=step_model, augment=augment, generator=aug_generator,
                                 state_dropout=config.state_dropout, state_noise=config.state_noise,
-                                behaviour=config.behaviour_weight > 0)
+                                behaviour=config.behaviour_weight > 0, raw=walk is not None)
             pred, target = out.pred, out.target
             weights = None
             if config.keyframe_weight > 0:
                 weights = keyframe_weights(window_states(batch), batch["target"], n_currents=spec.n_currents,
                                            lookahead_steps=config.window.lookahead_steps,
                                            strength=config.keyframe_weight).to(pred.device)
-            loss = weighted_loss(pred, target, weights, loss=config.loss)
+            if walk is None:
+                loss = weighted_loss(pred, target, weights, loss=config.loss)
+            else:
+                loss = decision_loss(pred, target, weights, walk=walk, loss=config.loss)
             if out.behaviour_loss is not None:
                 loss = loss + config.behaviour_weight * out.behaviour_loss
             if not torch.isfinite(loss):
