@@ -23,6 +23,6 @@ val_fraction: 0.2
 precision: auto
 feature_cache: auto
 keyframe_weight: 1.0  # windows the state's own extrapolation misses weigh more (copycat)
-state_noise: 0.2  # Gaussian noise on the z-scored state input: no arm raised without a cue (README)
+state_noise: 0.2  # Gaussian noise on the z-scored state input: fewer false triggers, same mean (README)
 behaviour_weight: 0.1  # auxiliary loss: each frame's image features name the behaviour
 average_last_epochs: 0  # 3 = RUN/average, the mean of epochs 2-4's weights: no better closed loop (README)

@@ -73,9 +73,9 @@ class DemoConfig:
     keyframe_weight: float = 1.0
     """Windows its own state's extrapolation misses weigh more (``TrainConfig.keyframe_weight``)."""
     state_noise: float = 0.2
-    """Gaussian noise on the z-scored proprioceptive input (``TrainConfig.state_noise``): in two
-    trainings on data seed 0 it removed the arm raised at idle people and as walks end (false
-    triggers 0 against 8 of 40); measured on that one data seed only (docs/experiments.md)."""
+    """Gaussian noise on the z-scored proprioceptive input (``TrainConfig.state_noise``): over
+    four trainings on data seeds 0, 0, 1 and 2 the same mean success as without it (60.0
+    against 61.0 %) and fewer false triggers (4 against 12 of 80 scenes; docs/experiments.md)."""
     behaviour_weight: float = 0.1
     """Auxiliary loss naming each frame's behaviour from its image features
     (``TrainConfig.behaviour_weight``; adds ``behaviour_classes`` to the model when > 0)."""
