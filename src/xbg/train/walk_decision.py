@@ -34,8 +34,8 @@ class WalkScale:
 
     @classmethod
     def from_stats(cls, stats: NormStats, spec: RobotSpec) -> WalkScale:
-        walk = slice(stats.target_slice(spec).stop - WALK_OUTPUTS, stats.target_slice(spec).stop)
-        mean, std = stats.mean[walk], stats.std[walk]
+        end = stats.target_slice(spec).stop  # the targets, and so the state, end with the walking values
+        mean, std = stats.mean[end - WALK_OUTPUTS : end], stats.std[end - WALK_OUTPUTS : end]
         return cls(rest_z=torch.tensor(-mean / std, dtype=torch.float32), std=torch.tensor(std, dtype=torch.float32))
 
     def moving(self, target: torch.Tensor) -> torch.Tensor:
