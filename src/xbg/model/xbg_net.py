@@ -120,7 +120,7 @@ class XBGNet(nn.Module):
         y = self.config.target_dim
         walk = raw[:, y - WALK_OUTPUTS : y]
         moving = raw[:, y:] > 0
-        rest = self.walk_rest_z.to(walk.dtype).expand_as(walk)
+        rest = self.walk_rest_z.to(walk.dtype)  # (W,), broadcast over the batch
         return torch.cat([raw[:, : y - WALK_OUTPUTS], torch.where(moving, walk, rest)], dim=1)
 
     def forward(

@@ -41,8 +41,13 @@ def weighted_loss(pred: torch.Tensor, target: torch.Tensor, weights: torch.Tenso
     """Mean squared ("mse", the paper) or absolute ("l1") error over (B, Y), windows weighted
     by ``weights`` (B,) of mean 1. The L1 optimum is the conditional median rather than the
     mean: where the data hold "moved" and "not yet" for the same inputs, it picks one."""
+    per_window = value_errors(pred, target, loss=loss).mean(dim=1)
+    return per_window.mean() if weights is None else (weights * per_window).mean()
+
+
+def value_errors(pred: torch.Tensor, target: torch.Tensor, *, loss: str) -> torch.Tensor:
+    """(B, Y) squared ("mse") or absolute ("l1") error of every output value."""
     if loss not in LOSSES:
         raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
     error = pred - target
-    per_window = (error.pow(2) if loss == "mse" else error.abs()).mean(dim=1)
-    return per_window.mean() if weights is None else (weights * per_window).mean()
+    return error.pow(2) if loss == "mse" else error.abs()

@@ -19,7 +19,7 @@ import torch.nn.functional as F
 from xbg.dataset.stats import NormStats
 from xbg.model.config import WALK_OUTPUTS
 from xbg.spec.robot import RobotSpec
-from xbg.train.config import LOSSES
+from xbg.train.keyframes import value_errors
 
 MOVING = 0.05  # |walking value| (fraction of full scale) that moves the robot: the joypad's dead-zone
 
@@ -55,12 +55,9 @@ def decision_loss(raw: torch.Tensor, target: torch.Tensor, weights: torch.Tensor
         loss: "mse" or "l1" on the outputs; the walking values' errors count on moving
             windows only, and the logit's value is its binary cross-entropy against moving.
     """
-    if loss not in LOSSES:
-        raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
     y = target.shape[1]
     moving = walk.moving(target)
-    error = raw[:, :y] - target
-    per_value = error.pow(2) if loss == "mse" else error.abs()
+    per_value = value_errors(raw[:, :y], target, loss=loss)
     keep = torch.ones_like(per_value)
     keep[:, y - WALK_OUTPUTS :] = moving[:, None].to(keep.dtype)
     bce = F.binary_cross_entropy_with_logits(raw[:, y], moving.to(raw.dtype), reduction="none")
