@@ -83,6 +83,21 @@ def test_walk_decision_keeps_the_walking_values_only_where_the_logit_is_positive
     assert torch.equal(decided[~moving, 21:], model.walk_rest_z.expand(int((~moving).sum()), 3))
 
 
+def test_a_chunk_is_k_outputs_whose_last_is_the_one_output() -> None:
+    torch.manual_seed(0)
+    model = XBGNet(model_preset("small", variant="depth", chunk_steps=10)).eval()
+    depth, state = torch.rand(2, 3, 1, 96, 96), torch.randn(2, 3, 32)
+    with torch.no_grad():
+        chunk, out = model(None, depth, state, raw=True), model(None, depth, state)
+    assert chunk.shape == (2, 10, 24) and out.shape == (2, 24)
+    assert torch.equal(out, chunk[:, -1])
+    assert not torch.equal(chunk[:, 0], chunk[:, -1])  # K separate outputs, not one repeated
+    with pytest.raises(ValueError, match="chunk_steps"):
+        model_preset("small", chunk_steps=0)
+    with pytest.raises(ValueError, match="not combined"):
+        model_preset("small", chunk_steps=2, walk_decision=True)
+
+
 def test_old_configs_without_walk_feedback_load_as_the_paper_fed_it_back() -> None:
     obj = model_preset("small").to_json()
     del obj["walk_feedback"]

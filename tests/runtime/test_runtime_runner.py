@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 import torch
 
+from dataclasses import replace
+
 from rt_helpers import SPEC, TINY_IMAGE, tiny_model, tiny_stats
 from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
+from xbg.model.xbg_net import XBGNet
 from xbg.runtime.runner import PolicyRunner, RunnerConfig, RunnerFrame
 from xbg.spec.errors import CheckpointError
 
@@ -31,8 +34,9 @@ def _frames(n: int, seed: int = 0) -> list[RunnerFrame]:
     ]
 
 
-def _batch_reference(model: torch.nn.Module, frames: list[RunnerFrame], last: int) -> np.ndarray:
-    """Independent batch forward of the window ending at frame ``last`` (training layout)."""
+def _batch_reference(model: torch.nn.Module, frames: list[RunnerFrame], last: int, *, raw: bool = False) -> np.ndarray:
+    """Independent batch forward of the window ending at frame ``last`` (training layout);
+    ``raw``: a chunk network's every step, (K, Y)."""
     stats = tiny_stats()
     idx = [last - 3 * (15 - i) for i in range(16)]
     rgb = np.stack([resize_crop_rgb(frames[i].rgb, TINY_IMAGE) for i in idx]).transpose(0, 3, 1, 2)
@@ -45,6 +49,7 @@ def _batch_reference(model: torch.nn.Module, frames: list[RunnerFrame], last: in
             torch.from_numpy(rgb)[None].float() / 255.0,
             torch.from_numpy(depth)[None],
             torch.from_numpy(stats.state(state))[None],
+            raw=raw,
         )[0].numpy()
     return z.astype(np.float64) * stats.std[8:] + stats.mean[8:]
 
@@ -140,6 +145,25 @@ def test_an_early_schedule_sends_each_output_that_much_before_its_time() -> None
     assert early.config.early_s == 0.5 and all(o is None for o in scheduled[:15])
     for k in range(15, len(scheduled)):
         np.testing.assert_array_equal(scheduled[k], immediate[k - 15])
+
+
+@pytest.mark.parametrize("mix", ["mean", "shortest", "longest"])
+def test_a_chunk_sends_at_each_tick_the_mix_of_the_steps_due_then(mix: str) -> None:
+    """Step k (horizon 3 (k + 1) frames) of the window ending at frame n is due at n + 3 (k + 1):
+    at frame m the due steps come from the windows ending 3, 6, ..., 30 frames before."""
+    torch.manual_seed(0)
+    model = XBGNet(replace(tiny_model(variant="depth").config, chunk_steps=10)).eval()
+    frames = _frames(96)
+    runner = PolicyRunner(model, tiny_stats(), SPEC, config=RunnerConfig(chunk_mix=mix))
+    sent = [runner.push(f) for f in frames]
+    chunks = {n: _batch_reference(model, frames, n, raw=True) for n in range(45, 96)}
+    first = 75 if mix == "longest" else 48  # the 1 s step, or 0.1 s after warm-up
+    assert all(o is None for o in sent[:first])
+    for m in range(first, 96):
+        due = [chunks[m - 3 * (k + 1)][k] for k in range(10) if m - 3 * (k + 1) >= 45]
+        expected = {"mean": np.mean(due, axis=0), "shortest": due[0], "longest": due[-1]}[mix]
+        np.testing.assert_allclose(sent[m], expected, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(runner.latest_output, chunks[95][-1], rtol=0, atol=1e-5)
 
 
 @pytest.mark.parametrize("schedule", ["soon", "due-", "due-0", "due--1", "due-inf", "now-0.5", "due-x"])

@@ -8,7 +8,7 @@ from pathlib import Path
 from xbg.cli.run import schedule
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
-from xbg.spec.timing import DEFAULT_SCHEDULE
+from xbg.spec.timing import CHUNK_MIXES, DEFAULT_SCHEDULE
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -48,6 +48,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--schedule", type=schedule, default=DEFAULT_SCHEDULE,
                    help="send each output when the time it predicts comes (due), at once (now, the authors'), or S "
                         "seconds before its time (due-S, e.g. due-0.5); default %(default)s")
+    p.add_argument("--chunk-mix", choices=CHUNK_MIXES, default="mean",
+                   help="what a chunk network (model.chunk_steps > 1) sends at each tick: the mean of the "
+                        "predictions due then, the shortest horizon's or the longest's (default %(default)s)")
     p.add_argument("--walk-start-s", type=float, default=GateConfig().walk_start_s,
                    help="start walking from standing only on a walking value >= 0.3 held this long "
                         "(default %(default)s; 0: off, the dead-band alone as in the paper)")
@@ -104,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
         robot=args.robot,
         device=args.device,
         schedule=args.schedule,
+        chunk_mix=args.chunk_mix,
         gate=GateConfig(walk_start_s=args.walk_start_s),
         image_size=args.image_size,
     )
@@ -144,7 +148,7 @@ def _trace(args: argparse.Namespace) -> int:
     spec = robot_spec(args.robot)
     dataset = Dataset(args.trace)
     policy = CheckpointPolicy(args.checkpoint[0], spec, device=args.device, schedule=args.schedule,
-                              gate=GateConfig(walk_start_s=args.walk_start_s))
+                              chunk_mix=args.chunk_mix, gate=GateConfig(walk_start_s=args.walk_start_s))
     size = args.image_size or int(dataset.episode(args.episodes[0])["rgb"].shape[1])
     sim = SimAdapter(spec, image_size=size)
     args.out.mkdir(parents=True, exist_ok=True)

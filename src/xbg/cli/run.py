@@ -9,7 +9,7 @@ from pathlib import Path
 
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
-from xbg.spec.timing import DEFAULT_SCHEDULE, schedule_early_s
+from xbg.spec.timing import CHUNK_MIXES, DEFAULT_SCHEDULE, schedule_early_s
 
 
 def schedule(value: str) -> str:
@@ -36,6 +36,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--schedule", type=schedule, default=DEFAULT_SCHEDULE,
                    help="send each output when the time it predicts comes (due), at once (now, the authors'), or S "
                         "seconds before its time (due-S, e.g. due-0.5); default %(default)s")
+    p.add_argument("--chunk-mix", choices=CHUNK_MIXES, default="mean",
+                   help="what a chunk network sends at each tick: the mean of the predictions due then, the "
+                        "shortest horizon's or the longest's (default %(default)s)")
     p.add_argument("--walk-start-s", type=float, default=GateConfig().walk_start_s,
                    help="start walking from standing only on a walking value >= 0.3 held this long "
                         "(default %(default)s; 0: off, the dead-band alone as in the paper)")
@@ -74,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     config = SessionConfig(
         checkpoint=tuple(args.checkpoint), backend=args.backend, robot=args.robot, behaviour=args.behaviour,
         seed=args.seed, appearance=args.appearance, record=args.record, episode_id=args.episode_id,
-        device=args.device, bf16=args.bf16, schedule=args.schedule, torch_threads=args.threads or None,
+        device=args.device, bf16=args.bf16, schedule=args.schedule, chunk_mix=args.chunk_mix, torch_threads=args.threads or None,
         gate=GateConfig(walk_start_s=args.walk_start_s),
         loop=LoopConfig(duration_s=args.duration_s, status_every_s=args.status_every_s),
         yarp=YarpConfig(local_prefix=args.yarp_prefix, rgb_port=args.yarp_rgb_port, depth_port=args.yarp_depth_port,

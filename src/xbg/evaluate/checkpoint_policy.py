@@ -27,7 +27,8 @@ class CheckpointPolicy:
     (``EnsembleRunner``: outputs averaged before the gate); ``name`` is the directory name."""
 
     def __init__(self, checkpoint: Path | Sequence[Path], spec: RobotSpec, *, device: str = "cpu",
-                 name: str | None = None, schedule: str = DEFAULT_SCHEDULE, gate: GateConfig | None = None) -> None:
+                 name: str | None = None, schedule: str = DEFAULT_SCHEDULE, chunk_mix: str = "mean",
+                 gate: GateConfig | None = None) -> None:
         from xbg.runtime.ensemble import load_runner
         from xbg.runtime.runner import RunnerConfig
 
@@ -36,7 +37,8 @@ class CheckpointPolicy:
         self.name = name or (paths[0].name if len(paths) == 1 else ensemble_name(paths))
         self.spec = spec
         self.gate_config = gate or GateConfig()
-        self.runner: Any = load_runner(paths, spec=spec, config=RunnerConfig(device=device, schedule=schedule))
+        self.runner: Any = load_runner(paths, spec=spec, config=RunnerConfig(device=device, schedule=schedule,
+                                                                                    chunk_mix=chunk_mix))
         self.gate: Any = None
         self.interventions: dict[str, int] = {}
         self.proposal: np.ndarray | None = None

@@ -50,6 +50,8 @@ class ExperimentConfig:
     device: str = "cpu"
     schedule: str = DEFAULT_SCHEDULE
     """When a checkpoint's outputs are sent (``RunnerConfig.schedule``): "due", "now" or "due-S"."""
+    chunk_mix: str = "mean"
+    """What a chunk network sends (``RunnerConfig.chunk_mix``): "mean", "shortest" or "longest"."""
     gate: GateConfig = field(default_factory=GateConfig)
     """The safety gate a checkpoint's outputs pass, as on the robot."""
     image_size: int | None = None
@@ -104,7 +106,8 @@ def render_size(config: ExperimentConfig) -> int:
 
 
 def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | Sequence[Path] | None = None,
-                device: str = "cpu", schedule: str = DEFAULT_SCHEDULE, gate: GateConfig | None = None) -> Policy:
+                device: str = "cpu", schedule: str = DEFAULT_SCHEDULE, chunk_mix: str = "mean",
+                gate: GateConfig | None = None) -> Policy:
     """A reference policy, or a checkpoint's (several checkpoints: their ensemble)."""
     if kind == "frozen":
         return FrozenPolicy(spec)
@@ -118,7 +121,7 @@ def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | Sequenc
         raise CheckpointError("policy 'checkpoint' needs --checkpoint DIR")
     from xbg.evaluate.checkpoint_policy import CheckpointPolicy
 
-    return CheckpointPolicy(checkpoint, spec, device=device, schedule=schedule, gate=gate)
+    return CheckpointPolicy(checkpoint, spec, device=device, schedule=schedule, chunk_mix=chunk_mix, gate=gate)
 
 
 def _evaluate_checkpoints(
@@ -133,7 +136,7 @@ def _evaluate_checkpoints(
 
     def run(path: Path | list[Path], evaluation: EvalConfig) -> list[TrialResult]:
         policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device,
-                             schedule=config.schedule, gate=config.gate)
+                             schedule=config.schedule, chunk_mix=config.chunk_mix, gate=config.gate)
         return evaluate_policy(sim, policy, evaluation, progress=config.progress)
 
     if config.ensemble:
@@ -183,7 +186,7 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         variant_trials: dict[str, list[TrialResult]] = {}
         for variant, path in config.ablation:
             policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device,
-                                 schedule=config.schedule, gate=config.gate)
+                                 schedule=config.schedule, chunk_mix=config.chunk_mix, gate=config.gate)
             trials = evaluate_policy(sim, policy, ev, progress=config.progress)
             variant_trials[variant] = trials
             measured[variant] = build_report(trials, policy=variant)["behaviours"]
@@ -210,7 +213,7 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
             path = [Path(m) for m in selection["members"]] if "members" in selection else Path(selection["selected"])
         kind = config.policy if not config.ablation else "checkpoint"
         policy = make_policy(kind, spec, checkpoint=path, device=config.device,
-                             schedule=config.schedule, gate=config.gate)
+                             schedule=config.schedule, chunk_mix=config.chunk_mix, gate=config.gate)
         blending = run_blending(sim, policy, n_interactions=config.blending, seed=ev.seed_base, appearance=ev.appearance)
     report = build_report(trials, policy=label, checkpoints=checkpoints, config=config.to_json(),
                           selection=selection, blending=blending, ablation=ablation)  # fmt: skip

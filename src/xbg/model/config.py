@@ -55,6 +55,12 @@ class ModelConfig:
             both averages them to values under the runtime's 20 % dead-band whenever the
             network is unsure when the walk starts; the logit decides, the values say how fast
             (``xbg.train.walk_decision``).
+        chunk_steps: 1 (the paper): one output, the state ``lookahead`` window steps after the
+            newest frame; K > 1: the K states ``lookahead - K + 1 ... lookahead`` steps after it
+            (0.1 s apart), an action chunk as in ACT, trained on all K. The runner then sends,
+            at each tick, a mix of the predictions meant for that moment made by the last K
+            windows (``RunnerConfig.chunk_mix``): the newest window's nearest horizon answers
+            0.1 s after what it saw, where the 1 s output answers a second after.
     """
 
     variant: Variant = "rgbd"
@@ -70,6 +76,7 @@ class ModelConfig:
     walk_feedback: bool = True
     behaviour_classes: int = 0
     walk_decision: bool = False
+    chunk_steps: int = 1
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -77,6 +84,10 @@ class ModelConfig:
         if self.image_size % BACKBONE_STRIDE or self.image_size < BACKBONE_STRIDE:
             raise ValueError(f"image_size must be a positive multiple of 32, got {self.image_size}")
         pools_after(self.depth_stem)  # raises on an unknown stem
+        if self.chunk_steps < 1:
+            raise ValueError(f"chunk_steps must be >= 1, got {self.chunk_steps}")
+        if self.chunk_steps > 1 and self.walk_decision:
+            raise ValueError("chunk_steps > 1 and walk_decision are not combined (one head layout at a time)")
 
     @property
     def uses_rgb(self) -> bool:
@@ -93,8 +104,9 @@ class ModelConfig:
 
     @property
     def head_dim(self) -> int:
-        """Values of the head's last layer: the outputs, plus the walking logit if decided."""
-        return self.target_dim + int(self.walk_decision)
+        """Values of the head's last layer: the outputs (per chunk step), plus the walking logit
+        if decided."""
+        return self.target_dim * self.chunk_steps + int(self.walk_decision)
 
     @property
     def feature_dim(self) -> int:

@@ -106,12 +106,18 @@ class XBGNet(nn.Module):
         return torch.cat([fused, self.proprio(state * self.state_keep)], dim=1)
 
     def temporal(self, features: torch.Tensor, *, raw: bool = False) -> torch.Tensor:
-        """(B, T, 2 * hidden) per-frame features -> (B, Y) from the LSTM's last step.
+        """(B, T, 2 * hidden) per-frame features -> (B, Y) from the LSTM's last step: the
+        state ``lookahead`` after the newest frame.
 
-        ``raw`` returns the head's (B, head_dim) values before the walking decision (training).
+        ``raw`` returns all the head says (training, and the runner of a chunk): (B, Y + 1)
+        before the walking decision with ``walk_decision``; (B, K, Y), horizons ascending, with
+        ``chunk_steps`` K > 1.
         """
         out, _ = self.lstm(self.drop_in(features))
         values = self.head(out[:, -1])
+        if self.config.chunk_steps > 1:
+            chunk = values.unflatten(1, (self.config.chunk_steps, self.config.target_dim))
+            return chunk if raw else chunk[:, -1]
         return values if raw or not self.config.walk_decision else self.decide(values)
 
     def decide(self, raw: torch.Tensor) -> torch.Tensor:
@@ -144,7 +150,7 @@ class XBGNet(nn.Module):
 
         ``with_behaviour`` (training, with a ``behaviour_head``) also returns the behaviour
         logits of every encoded frame: (N, C) with ``frame_index``, else (B * T, C).
-        ``raw`` (training) returns the head's values before the walking decision (``temporal``).
+        ``raw`` (training) returns all the head's values (``temporal``).
         """
         if frame_index is not None:
             feats = self.encode_frames(

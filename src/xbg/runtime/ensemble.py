@@ -50,10 +50,11 @@ class EnsembleRunner:
         first = members[0]
         for i, member in enumerate(members[1:], start=1):
             # Same window geometry and schedule: the members warm up and emit on the same ticks.
-            same = (member.spec.name, member.config, member.image_size) == (first.spec.name, first.config, first.image_size)
+            same = ((member.spec.name, member.config, member.image_size, member.model.config.chunk_steps)
+                    == (first.spec.name, first.config, first.image_size, first.model.config.chunk_steps))
             if not same:
                 raise CheckpointError(
-                    f"ensemble member {i} differs from member 0 in robot, image size or window/schedule "
+                    f"ensemble member {i} differs from member 0 in robot, image size, chunk or window/schedule "
                     f"({member.spec.name}, {member.image_size} px, {member.config} against "
                     f"{first.spec.name}, {first.image_size} px, {first.config})"
                 )

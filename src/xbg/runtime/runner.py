@@ -22,6 +22,13 @@ from the first second). With "due", the first command is due ``lookahead`` after
 ``"due-S"`` sends each output S seconds before its time, between the two; measured on two
 networks, 0.5 s early and at once scored below "due" (docs/experiments.md).
 
+A chunk network (``ModelConfig.chunk_steps`` K > 1) predicts the states 0.1 s apart up to
+``lookahead``; each is due at its own time, so at every tick K predictions are due, one from
+each of the K windows that ended 0.1, 0.2, ... s before it, each at its own horizon.
+``RunnerConfig.chunk_mix`` sends their mean (as ACT's temporal ensembling, with equal weights),
+the shortest horizon's (the newest window) or the longest's (the 1 s output, as one network
+without a chunk). A one-output network has one prediction due, whatever the mix.
+
 The fed-back state is ``[8 low-passed currents, 21 measured joints, 3 walking values]``.
 The walking values are the goal actually *sent* on the previous tick, after the gate's
 clip / dead-band / slew (0 during HOLD): training sees the operator command that was
@@ -43,7 +50,7 @@ from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
 from xbg.dataset.stats import NormStats
 from xbg.spec.errors import CheckpointError
 from xbg.spec.robot import RobotSpec
-from xbg.spec.timing import DEFAULT_SCHEDULE, TIMING, schedule_early_s
+from xbg.spec.timing import CHUNK_MIXES, DEFAULT_SCHEDULE, TIMING, schedule_early_s
 
 if TYPE_CHECKING:
     from xbg.model.xbg_net import XBGNet
@@ -71,6 +78,9 @@ class RunnerConfig:
     schedule: str = DEFAULT_SCHEDULE
     """"due": send each output when its time comes; "now": as soon as it exists (the authors');
     "due-S": S seconds before its time (``early_s``)."""
+    chunk_mix: str = "mean"
+    """What a chunk network sends (``CHUNK_MIXES``): the "mean" of the predictions due now, the
+    "shortest" horizon's or the "longest"'s (module docstring)."""
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.stride_frames < 1:
@@ -78,6 +88,8 @@ class RunnerConfig:
         if self.lookahead_frames < 0:
             raise ValueError(f"lookahead_frames must be >= 0, got {self.lookahead_frames}")
         schedule_early_s(self.schedule)
+        if self.chunk_mix not in CHUNK_MIXES:
+            raise ValueError(f"chunk_mix must be one of {CHUNK_MIXES}, got {self.chunk_mix!r}")
 
     @property
     def early_s(self) -> float:
@@ -150,11 +162,15 @@ class PolicyRunner:
         self._last_time_s: float | None = None
         self._last_output: np.ndarray | None = None
         self._last_belief: np.ndarray | None = None
-        self._pending: deque[tuple[float, np.ndarray]] = deque()
-        # An output is meant for its window's newest frame + lookahead; half a frame of slack
-        # absorbs stamp jitter. ("now" bypasses the queue.)
+        # (newest frame's stamp, (K, Y) outputs) of the windows whose predictions are not all
+        # past yet.
+        self._history: deque[tuple[float, np.ndarray]] = deque()
+        # Chunk step k is meant for its window's newest frame + its horizon; half a frame of
+        # slack absorbs stamp jitter ("now": -inf, every step of the newest window is due).
         cfg = self.config
-        self._send_after_s = (cfg.lookahead_frames - 0.5) / cfg.camera_hz - cfg.early_s
+        k = mc.chunk_steps
+        horizon_frames = cfg.lookahead_frames - cfg.stride_frames * np.arange(k - 1, -1, -1)
+        self._send_after_s = (horizon_frames - 0.5) / cfg.camera_hz - cfg.early_s
         self._due: np.ndarray | None = None
 
     @classmethod
@@ -185,7 +201,7 @@ class PolicyRunner:
         self._last_time_s = None
         self._last_output = None
         self._last_belief = None
-        self._pending.clear()
+        self._history.clear()
         self._due = None
 
     @property
@@ -236,21 +252,31 @@ class PolicyRunner:
             if len(self._cache) < self.config.frames_needed:
                 return None
             window = torch.stack(list(self._cache)[:: self.config.stride_frames])[None]
-            z = self.model.temporal(window)
+            # (K, Y): a chunk's every step (raw); else the one (decided) output
+            z = self.model.temporal(window, raw=self.model.config.chunk_steps > 1).reshape(len(self._send_after_s), -1)
         except Exception:
             self.reset()  # a half-updated cache would misalign every later window
             raise
-        out = z[0].float().cpu().numpy().astype(np.float64) * self._out_std + self._out_mean
-        self._last_output = out
+        out = z.float().cpu().numpy().astype(np.float64) * self._out_std + self._out_mean  # (K, Y)
+        self._last_output = out[-1]
         return self._scheduled(t, out)
 
     def _scheduled(self, now_s: float, out: np.ndarray) -> np.ndarray | None:
-        if self.config.schedule == "now":
-            self._due = out
-        else:
-            self._pending.append((now_s + self._send_after_s, out))
-            while self._pending and self._pending[0][0] <= now_s:
-                self._due = self._pending.popleft()[1]
+        """Append ``out`` (K, Y); the mix of the chunk steps due at ``now_s`` (None: none yet)."""
+        self._history.append((now_s, out))
+        stamps = np.array([s for s, _ in self._history])
+        due_rows = []
+        for k, after_s in enumerate(self._send_after_s):
+            i = int(np.searchsorted(stamps + after_s, now_s, side="right")) - 1  # newest window due at k
+            due_rows.append(None if i < 0 else self._history[i][1][k])
+            if k == len(self._send_after_s) - 1:
+                for _ in range(max(i, 0)):  # older windows: every step already past
+                    self._history.popleft()
+        mix = self.config.chunk_mix
+        pick = {"shortest": due_rows[:1], "longest": due_rows[-1:], "mean": due_rows}[mix]
+        rows = [r for r in pick if r is not None]
+        if rows:
+            self._due = np.mean(rows, axis=0)
         return None if self._due is None else self._due.copy()
 
     def _belief(self, feature: torch.Tensor) -> np.ndarray | None:

@@ -44,6 +44,7 @@ class SessionConfig:
     device: str = "cpu"
     bf16: bool = False
     schedule: str = DEFAULT_SCHEDULE
+    chunk_mix: str = "mean"
     torch_threads: int | None = 1
     """Intra-op threads for the network. 1 by default: on a shared 2-core CPU, 2 OpenMP
     threads made ticks ~8x slower (benchmarks/tick_latency.py); None keeps torch's choice."""
@@ -87,7 +88,8 @@ def run_session(
         import torch
 
         torch.set_num_threads(config.torch_threads)
-    runner_config = RunnerConfig(device=config.device, bf16=config.bf16, schedule=config.schedule)
+    runner_config = RunnerConfig(device=config.device, bf16=config.bf16, schedule=config.schedule,
+                                 chunk_mix=config.chunk_mix)
     paths = (config.checkpoint,) if isinstance(config.checkpoint, Path) else tuple(config.checkpoint)
     runner = load_runner(paths, spec=spec, config=runner_config)
     gate = SafetyGate(spec, config.gate)

@@ -54,6 +54,9 @@ TIMING = Timing()
 DEFAULT_SCHEDULE = "due"
 """When a policy's outputs are sent by default (``RunnerConfig.schedule``; see ``schedule_early_s``)."""
 
+CHUNK_MIXES = ("mean", "shortest", "longest")
+"""What a chunk network sends at each tick (``RunnerConfig.chunk_mix``)."""
+
 
 def schedule_early_s(schedule: str) -> float:
     """Seconds before its time a ``RunnerConfig.schedule`` sends an output: 0 for "due", S for

@@ -49,7 +49,8 @@ def distinct_frames(batch: dict[str, torch.Tensor]) -> tuple[dict[str, torch.Ten
 
     Returns ``(frames_batch, frame_index)``: ``frames_batch`` has the per-frame keys
     (``rgb``, ``depth``, ``state``, ``frames``) as N one-step windows (N, 1, ...) with their
-    ``episode`` (N,) and the untouched ``target`` (B, Y); ``frame_index`` (B, T) maps each
+    ``episode`` (N,) and the untouched ``target`` (B, Y) (and ``chunk_target`` (B, K, Y) if
+    present); ``frame_index`` (B, T) maps each
     window step to its row in 0..N-1.
     """
     b, t = batch["frames"].shape
@@ -61,7 +62,9 @@ def distinct_frames(batch: dict[str, torch.Tensor]) -> tuple[dict[str, torch.Ten
     fields = [k for k in ("rgb", "depth", "state", "frames", "behaviour") if k in batch]
     out = {k: batch[k].flatten(0, 1)[first][:, None] for k in fields}
     out["episode"] = episode[first]
-    out["target"] = batch["target"]
+    for key in ("target", "chunk_target"):
+        if key in batch:
+            out[key] = batch[key]
     return out, inverse.reshape(b, t)
 
 
@@ -74,7 +77,8 @@ def window_states(batch: dict[str, torch.Tensor]) -> torch.Tensor:
 
 @dataclass(frozen=True)
 class BatchPrediction:
-    """``pred`` and ``target`` (B, Y) float32; ``behaviour_loss`` (scalar) when asked for."""
+    """``pred`` and ``target`` (B, Y) float32, or (B, K, Y) for a chunk's ``raw`` prediction;
+    ``behaviour_loss`` (scalar) when asked for."""
 
     pred: torch.Tensor
     target: torch.Tensor
@@ -113,8 +117,9 @@ def predict_batch(
     (one draw per distinct frame, so windows that share a frame see the same noise).
     ``behaviour`` also returns the cross-entropy of the model's per-frame behaviour head
     against the frames' ``behaviour`` ids (unknown ids, -1, are left out).
-    ``raw`` returns the head's values before the walking decision, (B, Y + 1) for a model
-    with ``walk_decision`` (training; ``XBGNet.temporal``).
+    ``raw`` returns all the head's values (training; ``XBGNet.temporal``): (B, Y + 1) for a
+    model with ``walk_decision``; (B, K, Y) for a chunk, then against the batch's
+    ``chunk_target``.
     """
     frame_index = batch.get("frame_index")
     if frame_index is not None:  # already distinct frames (``WindowDataset.distinct_batch``)
@@ -147,9 +152,10 @@ def predict_batch(
             frame_index = frame_index.to(device)
         out = (call or model)(rgb, depth, state, rgb_features=features, frame_index=frame_index,
                               with_behaviour=behaviour, raw=raw)
+    target = inputs["chunk_target"] if raw and "chunk_target" in inputs else inputs["target"]
     if labels is None:
-        return BatchPrediction(pred=out.float(), target=inputs["target"])
+        return BatchPrediction(pred=out.float(), target=target)
     pred, logits = out
     known = labels >= 0
     loss = F.cross_entropy(logits.float()[known], labels[known]) if bool(known.any()) else logits.sum() * 0.0
-    return BatchPrediction(pred=pred.float(), target=inputs["target"], behaviour_loss=loss)
+    return BatchPrediction(pred=pred.float(), target=target, behaviour_loss=loss)

@@ -11,6 +11,8 @@ Measured on the demo's demonstrations: 10 % of the windows hold 80 % of that err
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 
 from xbg.train.config import LOSSES
@@ -43,6 +45,25 @@ def weighted_loss(pred: torch.Tensor, target: torch.Tensor, weights: torch.Tenso
     mean: where the data hold "moved" and "not yet" for the same inputs, it picks one."""
     per_window = value_errors(pred, target, loss=loss).mean(dim=1)
     return per_window.mean() if weights is None else (weights * per_window).mean()
+
+
+def chunk_loss(pred: torch.Tensor, target: torch.Tensor, state: torch.Tensor, *, lookaheads: Sequence[int],
+               n_currents: int, strength: float, loss: str = "mse") -> torch.Tensor:
+    """``weighted_loss`` of an action chunk, averaged over its K horizons.
+
+    Args:
+        pred, target: (B, K, Y) z-scored, horizon k ``lookaheads[k]`` window steps ahead.
+        state: (B, T, S) z-scored inputs, for each horizon's own keyframe weights
+            (``keyframe_weights`` with that horizon's lookahead; none at ``strength`` 0).
+    """
+    total = pred.new_zeros(())
+    for k, steps in enumerate(lookaheads):
+        weights = None
+        if strength > 0:
+            weights = keyframe_weights(state, target[:, k], n_currents=n_currents, lookahead_steps=int(steps),
+                                       strength=strength)
+        total = total + weighted_loss(pred[:, k], target[:, k], weights, loss=loss)
+    return total / len(lookaheads)
 
 
 def value_errors(pred: torch.Tensor, target: torch.Tensor, *, loss: str) -> torch.Tensor:

@@ -36,7 +36,7 @@ from xbg.train.augment import RgbAugment
 from xbg.train.batch import predict_batch, resize_frames, window_states
 from xbg.train.config import TrainConfig
 from xbg.train.feature_cache import FeatureCache, cache_key
-from xbg.train.keyframes import keyframe_weights, weighted_loss
+from xbg.train.keyframes import chunk_loss, keyframe_weights, weighted_loss
 from xbg.train.metrics import MetricsLog
 from xbg.train.schedule import scheduled_lr
 from xbg.train.state import Position, TrainState, load_train_state, restore_rng, save_train_state
@@ -141,7 +141,8 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     train_ids, val_ids = split_episodes(dataset, val_fraction=config.val_fraction, seed=config.seed, exclude=skipped)
     stats = compute_stats([dataset.episode(e) for e in train_ids], spec)
     in_memory = image_bytes(dataset, train_ids + val_ids) <= config.in_memory_gb * 1e9
-    train_set = WindowDataset(dataset, train_ids, stats, config.window, in_memory=in_memory)
+    train_set = WindowDataset(dataset, train_ids, stats, config.window, in_memory=in_memory,
+                              chunk_steps=config.model.chunk_steps)
     val_set = WindowDataset(dataset, val_ids, stats, config.window, in_memory=in_memory) if val_ids else None
     if len(train_set) == 0:
         raise DataError("no training windows (episodes shorter than one window + lookahead?)", source=str(dataset.root))
@@ -246,17 +247,23 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
                                 amp_dtype=amp_dtype, cache=cache, episode_ids=train_ids,
                                 call=step_model, augment=augment, generator=aug_generator,
                                 state_dropout=config.state_dropout, state_noise=config.state_noise,
-                                behaviour=config.behaviour_weight > 0, raw=walk is not None)
+                                behaviour=config.behaviour_weight > 0,
+                                raw=walk is not None or config.model.chunk_steps > 1)
             pred, target = out.pred, out.target
-            weights = None
-            if config.keyframe_weight > 0:
-                weights = keyframe_weights(window_states(batch), batch["target"], n_currents=spec.n_currents,
-                                           lookahead_steps=config.window.lookahead_steps,
-                                           strength=config.keyframe_weight).to(pred.device)
-            if walk is None:
-                loss = weighted_loss(pred, target, weights, loss=config.loss)
+            if pred.dim() == 3:  # an action chunk: every horizon weighted by its own extrapolation
+                loss = chunk_loss(pred, target, window_states(batch).to(pred.device),
+                                  lookaheads=train_set.chunk_lookaheads, n_currents=spec.n_currents,
+                                  strength=config.keyframe_weight, loss=config.loss)
             else:
-                loss = decision_loss(pred, target, weights, walk=walk, loss=config.loss)
+                weights = None
+                if config.keyframe_weight > 0:
+                    weights = keyframe_weights(window_states(batch), batch["target"], n_currents=spec.n_currents,
+                                               lookahead_steps=config.window.lookahead_steps,
+                                               strength=config.keyframe_weight).to(pred.device)
+                if walk is None:
+                    loss = weighted_loss(pred, target, weights, loss=config.loss)
+                else:
+                    loss = decision_loss(pred, target, weights, walk=walk, loss=config.loss)
             if out.behaviour_loss is not None:
                 loss = loss + config.behaviour_weight * out.behaviour_loss
             if not torch.isfinite(loss):

@@ -8,6 +8,8 @@ Item (T = steps, H = W = dataset image size)::
     state    float32 (T, 32)       [currents, joint positions, walking goal], z-scored
     target   float32 (24,)         [joint positions, walking goal] ``lookahead`` steps after
                                    the newest input, z-scored with the same statistics
+    chunk_target float32 (K, 24)   with ``chunk_steps`` K > 1 only: the same at ``lookahead - K
+                                   + 1 ... lookahead`` steps (``ModelConfig.chunk_steps``)
     frames   int64   (T,)          frame indices of the inputs (for feature caches)
     behaviour int64  (T,)          behaviour id of each input frame (-1 = unknown)
     episode  int64   ()            index into ``episode_ids``
@@ -102,9 +104,14 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
         config: WindowConfig | None = None,
         *,
         in_memory: bool = False,
+        chunk_steps: int = 1,
     ) -> None:
         self.dataset = dataset
         self.config = config or WindowConfig()
+        if not 1 <= chunk_steps <= max(self.config.lookahead_steps, 1):
+            raise ValueError(f"chunk_steps must be 1..lookahead_steps ({self.config.lookahead_steps}), got {chunk_steps}")
+        # Lookahead of each chunk step, ascending; the last is the window's own target.
+        self.chunk_lookaheads = np.arange(self.config.lookahead_steps - chunk_steps + 1, self.config.lookahead_steps + 1)
         self.stats = stats
         stats.check_names(dataset.spec.state_names, source=str(dataset.root))
         self.episodes: list[Episode] = [dataset.episode(e) for e in episode_ids]
@@ -136,7 +143,7 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
             rgb, depth = (a[frames] for a in self._images[e])
         else:
             rgb, depth = read_frames(ep["rgb"], frames), read_frames(ep["depth_mm"], frames)
-        return {
+        item = {
             "rgb": torch.from_numpy(np.ascontiguousarray(rgb.transpose(0, 3, 1, 2))),
             "depth": torch.from_numpy(depth_unit(depth, self.config.depth_clamp_mm)[:, None]),
             "state": torch.from_numpy(self._state[e][frames]),
@@ -145,6 +152,14 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
             "behaviour": torch.from_numpy(self._behaviour[e][frames]),
             "episode": torch.tensor(e, dtype=torch.int64),
         }
+        if len(self.chunk_lookaheads) > 1:
+            item["chunk_target"] = torch.from_numpy(self._chunk_targets(np.array([e]), np.array([last]))[0])
+        return item
+
+    def _chunk_targets(self, episode: np.ndarray, last: np.ndarray) -> np.ndarray:
+        """(B, K, Y) z-scored targets of windows ``(episode, last)`` at ``chunk_lookaheads``."""
+        frames = target_frame(last[:, None], stride=self.config.stride, lookahead=self.chunk_lookaheads)
+        return np.stack([self._state[int(e)][f, self._target] for e, f in zip(episode, frames, strict=True)])
 
     def distinct_batch(self, indices: Sequence[int]) -> dict[str, torch.Tensor]:
         """The windows ``indices`` as their distinct frames, each (episode, frame) read once.
@@ -152,7 +167,8 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
         Returns the per-frame keys of ``__getitem__`` for the N distinct frames, in (episode,
         frame) order, as one-step windows: ``rgb`` (N, 1, 3, H, W), ``depth`` (N, 1, 1, H, W),
         ``state`` (N, 1, S), ``frames`` and ``behaviour`` (N, 1), ``episode`` (N,); the
-        windows' ``target`` (B, Y); and ``frame_index`` (B, T), the row of each window step.
+        windows' ``target`` (B, Y) (and ``chunk_target`` (B, K, Y) for a chunk); and
+        ``frame_index`` (B, T), the row of each window step.
         The same tensors as ``xbg.train.batch.distinct_frames`` of the collated windows
         (tested), without building the B x T frames that overlapping windows repeat.
         """
@@ -175,7 +191,7 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
             behaviour.append(self._behaviour[e][fs])
         tgt = target_frame(last, stride=self.config.stride, lookahead=self.config.lookahead_steps)
         target = np.stack([self._state[int(e)][int(t), self._target] for e, t in zip(episode, tgt, strict=True)])
-        return {
+        out = {
             "rgb": torch.from_numpy(np.ascontiguousarray(np.concatenate(rgb).transpose(0, 3, 1, 2)))[:, None],
             "depth": torch.from_numpy(depth_unit(np.concatenate(depth), self.config.depth_clamp_mm))[:, None, None],
             "state": torch.from_numpy(np.concatenate(state))[:, None],
@@ -185,6 +201,9 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
             "target": torch.from_numpy(target),
             "frame_index": torch.from_numpy(inverse.reshape(frames.shape).astype(np.int64)),
         }
+        if len(self.chunk_lookaheads) > 1:
+            out["chunk_target"] = torch.from_numpy(self._chunk_targets(episode, last))
+        return out
 
 
 class DistinctBatches(TorchDataset[dict[str, torch.Tensor]]):
