@@ -10,6 +10,7 @@ import pytest
 
 from rt_helpers import SPEC, tiny_model, tiny_stats
 from test_runtime_runner import _frames
+from xbg.model.xbg_net import XBGNet
 from xbg.runtime.ensemble import EnsembleRunner
 from xbg.runtime.runner import PolicyRunner, RunnerConfig
 from xbg.spec.errors import CheckpointError
@@ -48,6 +49,9 @@ def test_members_with_another_window_or_schedule_are_refused() -> None:
     b = PolicyRunner(tiny_model(seed=1), tiny_stats(), SPEC, config=RunnerConfig(schedule="now"))
     with pytest.raises(CheckpointError, match="member 1"):
         EnsembleRunner([a, b])
+    chunk = XBGNet(replace(tiny_model(seed=1).config, chunk_steps=2)).eval()  # its outputs come due sooner
+    with pytest.raises(CheckpointError, match="chunk"):
+        EnsembleRunner([a, PolicyRunner(chunk, tiny_stats(), SPEC)])
     with pytest.raises(ValueError):
         EnsembleRunner([])
 

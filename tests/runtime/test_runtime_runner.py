@@ -147,23 +147,32 @@ def test_an_early_schedule_sends_each_output_that_much_before_its_time() -> None
         np.testing.assert_array_equal(scheduled[k], immediate[k - 15])
 
 
-@pytest.mark.parametrize("mix", ["mean", "shortest", "longest"])
+@pytest.mark.parametrize("mix", ["mean", "shortest", "longest", "mean/longest"])
 def test_a_chunk_sends_at_each_tick_the_mix_of_the_steps_due_then(mix: str) -> None:
     """Step k (horizon 3 (k + 1) frames) of the window ending at frame n is due at n + 3 (k + 1):
-    at frame m the due steps come from the windows ending 3, 6, ..., 30 frames before."""
+    at frame m the due steps come from the windows ending 3, 6, ..., 30 frames before.
+    "JOINTS/WALKING" mixes the 21 joint positions and the 3 walking values apart."""
     torch.manual_seed(0)
     model = XBGNet(replace(tiny_model(variant="depth").config, chunk_steps=10)).eval()
     frames = _frames(96)
     runner = PolicyRunner(model, tiny_stats(), SPEC, config=RunnerConfig(chunk_mix=mix))
     sent = [runner.push(f) for f in frames]
     chunks = {n: _batch_reference(model, frames, n, raw=True) for n in range(45, 96)}
-    first = 75 if mix == "longest" else 48  # the 1 s step, or 0.1 s after warm-up
+    joints_mix, _, walk_mix = mix.partition("/")
+    first = 75 if "longest" in mix else 48  # the 1 s step, or 0.1 s after warm-up
     assert all(o is None for o in sent[:first])
     for m in range(first, 96):
         due = [chunks[m - 3 * (k + 1)][k] for k in range(10) if m - 3 * (k + 1) >= 45]
-        expected = {"mean": np.mean(due, axis=0), "shortest": due[0], "longest": due[-1]}[mix]
+        mixed = {"mean": np.mean(due, axis=0), "shortest": due[0], "longest": due[-1]}
+        expected = np.concatenate([mixed[joints_mix][:21], mixed[walk_mix or joints_mix][21:]])
         np.testing.assert_allclose(sent[m], expected, rtol=0, atol=1e-5)
     np.testing.assert_allclose(runner.latest_output, chunks[95][-1], rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("mix", ["median", "mean/", "mean/longest/shortest", ""])
+def test_a_malformed_chunk_mix_is_refused(mix: str) -> None:
+    with pytest.raises(ValueError, match="chunk_mix must be"):
+        RunnerConfig(chunk_mix=mix)
 
 
 @pytest.mark.parametrize("schedule", ["soon", "due-", "due-0", "due--1", "due-inf", "now-0.5", "due-x"])

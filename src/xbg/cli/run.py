@@ -9,7 +9,13 @@ from pathlib import Path
 
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
-from xbg.spec.timing import CHUNK_MIXES, DEFAULT_SCHEDULE, schedule_early_s
+from xbg.spec.timing import DEFAULT_SCHEDULE, chunk_mixes, schedule_early_s
+
+
+def chunk_mix(value: str) -> str:
+    """An argparse type: ``value`` if it is a ``RunnerConfig.chunk_mix`` ("mean", "mean/longest")."""
+    chunk_mixes(value)
+    return value
 
 
 def schedule(value: str) -> str:
@@ -36,9 +42,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--schedule", type=schedule, default=DEFAULT_SCHEDULE,
                    help="send each output when the time it predicts comes (due), at once (now, the authors'), or S "
                         "seconds before its time (due-S, e.g. due-0.5); default %(default)s")
-    p.add_argument("--chunk-mix", choices=CHUNK_MIXES, default="mean",
+    p.add_argument("--chunk-mix", type=chunk_mix, default="mean",
                    help="what a chunk network sends at each tick: the mean of the predictions due then, the "
-                        "shortest horizon's or the longest's (default %(default)s)")
+                        "shortest horizon's or the longest's, or JOINTS/WALKING, e.g. mean/longest "
+                        "(default %(default)s)")
     p.add_argument("--walk-start-s", type=float, default=GateConfig().walk_start_s,
                    help="start walking from standing only on a walking value >= 0.3 held this long "
                         "(default %(default)s; 0: off, the dead-band alone as in the paper)")

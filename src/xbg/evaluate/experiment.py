@@ -51,7 +51,7 @@ class ExperimentConfig:
     schedule: str = DEFAULT_SCHEDULE
     """When a checkpoint's outputs are sent (``RunnerConfig.schedule``): "due", "now" or "due-S"."""
     chunk_mix: str = "mean"
-    """What a chunk network sends (``RunnerConfig.chunk_mix``): "mean", "shortest" or "longest"."""
+    """What a chunk network sends (``RunnerConfig.chunk_mix``): "mean", "shortest", "longest" or JOINTS/WALKING.""""
     gate: GateConfig = field(default_factory=GateConfig)
     """The safety gate a checkpoint's outputs pass, as on the robot."""
     image_size: int | None = None

@@ -50,7 +50,7 @@ from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
 from xbg.dataset.stats import NormStats
 from xbg.spec.errors import CheckpointError
 from xbg.spec.robot import RobotSpec
-from xbg.spec.timing import CHUNK_MIXES, DEFAULT_SCHEDULE, TIMING, schedule_early_s
+from xbg.spec.timing import DEFAULT_SCHEDULE, TIMING, chunk_mixes, schedule_early_s
 
 if TYPE_CHECKING:
     from xbg.model.xbg_net import XBGNet
@@ -79,8 +79,9 @@ class RunnerConfig:
     """"due": send each output when its time comes; "now": as soon as it exists (the authors');
     "due-S": S seconds before its time (``early_s``)."""
     chunk_mix: str = "mean"
-    """What a chunk network sends (``CHUNK_MIXES``): the "mean" of the predictions due now, the
-    "shortest" horizon's or the "longest"'s (module docstring)."""
+    """What a chunk network sends (module docstring): the "mean" of the predictions due now, the
+    "shortest" horizon's or the "longest"'s; "JOINTS/WALKING" mixes the joint positions and
+    the walking values apart (``chunk_mixes``), e.g. "mean/longest"."""
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.stride_frames < 1:
@@ -88,8 +89,7 @@ class RunnerConfig:
         if self.lookahead_frames < 0:
             raise ValueError(f"lookahead_frames must be >= 0, got {self.lookahead_frames}")
         schedule_early_s(self.schedule)
-        if self.chunk_mix not in CHUNK_MIXES:
-            raise ValueError(f"chunk_mix must be one of {CHUNK_MIXES}, got {self.chunk_mix!r}")
+        chunk_mixes(self.chunk_mix)
 
     @property
     def early_s(self) -> float:
@@ -265,18 +265,15 @@ class PolicyRunner:
         """Append ``out`` (K, Y); the mix of the chunk steps due at ``now_s`` (None: none yet)."""
         self._history.append((now_s, out))
         stamps = np.array([s for s, _ in self._history])
-        due_rows = []
-        for k, after_s in enumerate(self._send_after_s):
-            i = int(np.searchsorted(stamps + after_s, now_s, side="right")) - 1  # newest window due at k
-            due_rows.append(None if i < 0 else self._history[i][1][k])
-            if k == len(self._send_after_s) - 1:
-                for _ in range(max(i, 0)):  # older windows: every step already past
-                    self._history.popleft()
-        mix = self.config.chunk_mix
-        pick = {"shortest": due_rows[:1], "longest": due_rows[-1:], "mean": due_rows}[mix]
-        rows = [r for r in pick if r is not None]
-        if rows:
-            self._due = np.mean(rows, axis=0)
+        # Per chunk step k, the newest window whose step k is due (-1: none yet).
+        newest = [int(np.searchsorted(stamps + after_s, now_s, side="right")) - 1 for after_s in self._send_after_s]
+        due_rows = [None if i < 0 else self._history[i][1][k] for k, i in enumerate(newest)]
+        for _ in range(max(newest[-1], 0)):  # older than the longest step's window: every step past
+            self._history.popleft()
+        parts = [_mix(due_rows, m) for m in chunk_mixes(self.config.chunk_mix)]
+        if parts[0] is not None and parts[1] is not None:
+            walk = self.spec.n_walk  # the outputs end with the walking values
+            self._due = np.concatenate([parts[0][:-walk], parts[1][-walk:]])
         return None if self._due is None else self._due.copy()
 
     def _belief(self, feature: torch.Tensor) -> np.ndarray | None:
@@ -303,6 +300,13 @@ class PolicyRunner:
     def push(self, frame: RunnerFrame) -> np.ndarray | None:
         """``infer(preprocess(frame))``: (24,) ``[joint_pos_rad 21, walk 3]`` or None (warm-up)."""
         return self.infer(self.preprocess(frame))
+
+
+def _mix(due_rows: list[np.ndarray | None], mix: str) -> np.ndarray | None:
+    """(Y,) the ``mix`` of the chunk steps due (None where a step has no window yet), or None."""
+    pick = {"shortest": due_rows[:1], "longest": due_rows[-1:], "mean": due_rows}[mix]
+    rows = [r for r in pick if r is not None]
+    return np.mean(rows, axis=0) if rows else None
 
 
 def _prepare_model(model: XBGNet, config: RunnerConfig) -> XBGNet:

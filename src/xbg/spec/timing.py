@@ -58,6 +58,17 @@ CHUNK_MIXES = ("mean", "shortest", "longest")
 """What a chunk network sends at each tick (``RunnerConfig.chunk_mix``)."""
 
 
+def chunk_mixes(chunk_mix: str) -> tuple[str, str]:
+    """``(joints, walking)`` mixes of a ``RunnerConfig.chunk_mix``: "MIX" for both, or
+    "JOINTS/WALKING" (e.g. "mean/longest"), each one of ``CHUNK_MIXES``; ValueError otherwise."""
+    parts = chunk_mix.split("/")
+    if len(parts) == 1:
+        parts *= 2
+    if len(parts) != 2 or any(p not in CHUNK_MIXES for p in parts):
+        raise ValueError(f"chunk_mix must be one of {CHUNK_MIXES} or JOINTS/WALKING of two of them, got {chunk_mix!r}")
+    return parts[0], parts[1]
+
+
 def schedule_early_s(schedule: str) -> float:
     """Seconds before its time a ``RunnerConfig.schedule`` sends an output: 0 for "due", S for
     "due-S", inf for "now"; ValueError for anything else."""
