@@ -8,7 +8,7 @@ from pathlib import Path
 from xbg.cli.run import chunk_mix, schedule
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
-from xbg.spec.timing import DEFAULT_SCHEDULE
+from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -48,7 +48,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--schedule", type=schedule, default=DEFAULT_SCHEDULE,
                    help="send each output when the time it predicts comes (due), at once (now, the authors'), or S "
                         "seconds before its time (due-S, e.g. due-0.5); default %(default)s")
-    p.add_argument("--chunk-mix", type=chunk_mix, default="mean",
+    p.add_argument("--chunk-mix", type=chunk_mix, default=DEFAULT_CHUNK_MIX,
                    help="what a chunk network (model.chunk_steps > 1) sends at each tick: the mean of the "
                         "predictions due then, the shortest horizon's or the longest's, or JOINTS/WALKING, "
                         "e.g. mean/longest (default %(default)s)")

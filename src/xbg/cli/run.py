@@ -9,7 +9,7 @@ from pathlib import Path
 
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
-from xbg.spec.timing import DEFAULT_SCHEDULE, chunk_mixes, schedule_early_s
+from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE, chunk_mixes, schedule_early_s
 
 
 def chunk_mix(value: str) -> str:
@@ -42,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--schedule", type=schedule, default=DEFAULT_SCHEDULE,
                    help="send each output when the time it predicts comes (due), at once (now, the authors'), or S "
                         "seconds before its time (due-S, e.g. due-0.5); default %(default)s")
-    p.add_argument("--chunk-mix", type=chunk_mix, default="mean",
+    p.add_argument("--chunk-mix", type=chunk_mix, default=DEFAULT_CHUNK_MIX,
                    help="what a chunk network sends at each tick: the mean of the predictions due then, the "
                         "shortest horizon's or the longest's, or JOINTS/WALKING, e.g. mean/longest "
                         "(default %(default)s)")

@@ -19,7 +19,7 @@ import numpy as np
 from xbg.evaluate.policy import Command
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.robot import RobotSpec
-from xbg.spec.timing import DEFAULT_SCHEDULE
+from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE
 
 
 class CheckpointPolicy:
@@ -27,7 +27,7 @@ class CheckpointPolicy:
     (``EnsembleRunner``: outputs averaged before the gate); ``name`` is the directory name."""
 
     def __init__(self, checkpoint: Path | Sequence[Path], spec: RobotSpec, *, device: str = "cpu",
-                 name: str | None = None, schedule: str = DEFAULT_SCHEDULE, chunk_mix: str = "mean",
+                 name: str | None = None, schedule: str = DEFAULT_SCHEDULE, chunk_mix: str = DEFAULT_CHUNK_MIX,
                  gate: GateConfig | None = None) -> None:
         from xbg.runtime.ensemble import load_runner
         from xbg.runtime.runner import RunnerConfig

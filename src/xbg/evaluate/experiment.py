@@ -17,7 +17,7 @@ from xbg.evaluate.trial import TrialResult
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.errors import CheckpointError
 from xbg.spec.robot import RobotSpec, robot_spec
-from xbg.spec.timing import DEFAULT_SCHEDULE, TIMING
+from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE, TIMING
 
 PolicyKind = Literal["checkpoint", "oracle", "frozen", "always_wave"]
 SELECTION_SEED_OFFSET = SEEDS_PER_BEHAVIOUR // 2
@@ -50,8 +50,8 @@ class ExperimentConfig:
     device: str = "cpu"
     schedule: str = DEFAULT_SCHEDULE
     """When a checkpoint's outputs are sent (``RunnerConfig.schedule``): "due", "now" or "due-S"."""
-    chunk_mix: str = "mean"
-    """What a chunk network sends (``RunnerConfig.chunk_mix``): "mean", "shortest", "longest" or JOINTS/WALKING.""""
+    chunk_mix: str = DEFAULT_CHUNK_MIX
+    """What a chunk network sends (``RunnerConfig.chunk_mix``): "mean", "shortest", "longest" or JOINTS/WALKING."""
     gate: GateConfig = field(default_factory=GateConfig)
     """The safety gate a checkpoint's outputs pass, as on the robot."""
     image_size: int | None = None
@@ -106,7 +106,7 @@ def render_size(config: ExperimentConfig) -> int:
 
 
 def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | Sequence[Path] | None = None,
-                device: str = "cpu", schedule: str = DEFAULT_SCHEDULE, chunk_mix: str = "mean",
+                device: str = "cpu", schedule: str = DEFAULT_SCHEDULE, chunk_mix: str = DEFAULT_CHUNK_MIX,
                 gate: GateConfig | None = None) -> Policy:
     """A reference policy, or a checkpoint's (several checkpoints: their ensemble)."""
     if kind == "frozen":

@@ -50,7 +50,7 @@ from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
 from xbg.dataset.stats import NormStats
 from xbg.spec.errors import CheckpointError
 from xbg.spec.robot import RobotSpec
-from xbg.spec.timing import DEFAULT_SCHEDULE, TIMING, chunk_mixes, schedule_early_s
+from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE, TIMING, chunk_mixes, schedule_early_s
 
 if TYPE_CHECKING:
     from xbg.model.xbg_net import XBGNet
@@ -78,7 +78,7 @@ class RunnerConfig:
     schedule: str = DEFAULT_SCHEDULE
     """"due": send each output when its time comes; "now": as soon as it exists (the authors');
     "due-S": S seconds before its time (``early_s``)."""
-    chunk_mix: str = "mean"
+    chunk_mix: str = DEFAULT_CHUNK_MIX
     """What a chunk network sends (module docstring): the "mean" of the predictions due now, the
     "shortest" horizon's or the "longest"'s; "JOINTS/WALKING" mixes the joint positions and
     the walking values apart (``chunk_mixes``), e.g. "mean/longest"."""

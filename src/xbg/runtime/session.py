@@ -25,7 +25,7 @@ from xbg.runtime.runner import RunnerConfig
 from xbg.runtime.stop import StopFlag
 from xbg.runtime.yarp_backend import YarpConfig
 from xbg.spec.robot import robot_spec
-from xbg.spec.timing import DEFAULT_SCHEDULE
+from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE
 
 DEFAULT_ROBOT = {"sim": "icub_sim", "yarp": "ergocub"}
 
@@ -44,7 +44,7 @@ class SessionConfig:
     device: str = "cpu"
     bf16: bool = False
     schedule: str = DEFAULT_SCHEDULE
-    chunk_mix: str = "mean"
+    chunk_mix: str = DEFAULT_CHUNK_MIX
     torch_threads: int | None = 1
     """Intra-op threads for the network. 1 by default: on a shared 2-core CPU, 2 OpenMP
     threads made ticks ~8x slower (benchmarks/tick_latency.py); None keeps torch's choice."""

@@ -57,6 +57,9 @@ DEFAULT_SCHEDULE = "due"
 CHUNK_MIXES = ("mean", "shortest", "longest")
 """What a chunk network sends at each tick (``RunnerConfig.chunk_mix``)."""
 
+DEFAULT_CHUNK_MIX = "mean"
+"""A chunk network's mix by default (``chunk_mixes``)."""
+
 
 def chunk_mixes(chunk_mix: str) -> tuple[str, str]:
     """``(joints, walking)`` mixes of a ``RunnerConfig.chunk_mix``: "MIX" for both, or
