@@ -171,6 +171,7 @@ class PolicyRunner:
         k = mc.chunk_steps
         horizon_frames = cfg.lookahead_frames - cfg.stride_frames * np.arange(k - 1, -1, -1)
         self._send_after_s = (horizon_frames - 0.5) / cfg.camera_hz - cfg.early_s
+        self._mixes = chunk_mixes(cfg.chunk_mix)  # (joints, walking), parsed once, not every tick
         self._due: np.ndarray | None = None
 
     @classmethod
@@ -270,7 +271,7 @@ class PolicyRunner:
         due_rows = [None if i < 0 else self._history[i][1][k] for k, i in enumerate(newest)]
         for _ in range(max(newest[-1], 0)):  # older than the longest step's window: every step past
             self._history.popleft()
-        parts = [_mix(due_rows, m) for m in chunk_mixes(self.config.chunk_mix)]
+        parts = [_mix(due_rows, m) for m in self._mixes]
         if parts[0] is not None and parts[1] is not None:
             walk = self.spec.n_walk  # the outputs end with the walking values
             self._due = np.concatenate([parts[0][:-walk], parts[1][-walk:]])
