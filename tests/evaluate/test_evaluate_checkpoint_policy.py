@@ -85,14 +85,19 @@ def test_ensemble_names_tell_members_with_equal_names_apart() -> None:
     assert ensemble_name([Path("/r/run/epoch_3"), Path("/r/run/epoch_4")]) == "ensemble(run/epoch_3+run/epoch_4)"
 
 
-def test_walk_start_s_reaches_the_policy_gate(tmp_path: Path) -> None:
-    """``--walk-start-s`` (eval and run) sets the gate's walk-start rule; 0.4 s by default, 0 turns it off."""
+def test_walk_start_rule_reaches_the_policy_gate(tmp_path: Path) -> None:
+    """``--walk-start-s`` / ``--walk-start-threshold`` (eval and run) set the gate's walk-start
+    rule; 0.4 s and 0.3 by default, 0 s turns it off."""
     from xbg.cli.main import build_parser
-    from xbg.runtime.gate_config import GateConfig
+    from xbg.cli.run import gate_config
 
     ck = tiny_checkpoint(tmp_path / "ck", rest_rad=rest_pose_rad(ICUB_SIM))
-    for argv, cycles in ((["eval"], 12), (["eval", "--walk-start-s", "0"], 0), (["run"], 12), (["run", "--walk-start-s", "0.2"], 6)):
+    cases = ((["eval"], 12, 0.3), (["eval", "--walk-start-s", "0"], 0, 0.3), (["run"], 12, 0.3),
+             (["run", "--walk-start-s", "0.2", "--walk-start-threshold", "0.2"], 6, 0.2),
+             (["eval", "--walk-start-threshold", "0.25"], 12, 0.25))  # fmt: skip
+    for argv, cycles, threshold in cases:
         args = build_parser().parse_args([*argv, "--checkpoint", str(ck)])
-        policy = CheckpointPolicy(ck, ICUB_SIM, gate=GateConfig(walk_start_s=args.walk_start_s))
+        policy = CheckpointPolicy(ck, ICUB_SIM, gate=gate_config(args))
         policy.reset(scene=None, env=None)
         assert policy.gate.config.walk_start_cycles == cycles, argv
+        assert policy.gate.config.walk_start_threshold == threshold, argv

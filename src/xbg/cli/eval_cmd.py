@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from xbg.cli.run import chunk_mix, schedule
-from xbg.runtime.gate_config import GateConfig
+from xbg.cli.run import add_walk_start_args, chunk_mix, gate_config, schedule
 from xbg.spec.behaviours import BEHAVIOURS
 from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE
 
@@ -52,9 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="what a chunk network (model.chunk_steps > 1) sends at each tick: the mean of the "
                         "predictions due then, the shortest horizon's or the longest's, or JOINTS/WALKING, "
                         "e.g. mean/longest (default %(default)s)")
-    p.add_argument("--walk-start-s", type=float, default=GateConfig().walk_start_s,
-                   help="start walking from standing only on a walking value >= 0.3 held this long "
-                        "(default %(default)s; 0: off, the dead-band alone as in the paper)")
+    add_walk_start_args(p)
     p.add_argument("--image-size", type=int, default=None,
                    help="rendered head-camera size in px (default: the checkpoint's input size, else 224)")  # fmt: skip
     p.add_argument("--threads", type=int, default=None,
@@ -109,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
         device=args.device,
         schedule=args.schedule,
         chunk_mix=args.chunk_mix,
-        gate=GateConfig(walk_start_s=args.walk_start_s),
+        gate=gate_config(args),
         image_size=args.image_size,
     )
     run_experiment(config)
@@ -149,7 +146,7 @@ def _trace(args: argparse.Namespace) -> int:
     spec = robot_spec(args.robot)
     dataset = Dataset(args.trace)
     policy = CheckpointPolicy(args.checkpoint[0], spec, device=args.device, schedule=args.schedule,
-                              chunk_mix=args.chunk_mix, gate=GateConfig(walk_start_s=args.walk_start_s))
+                              chunk_mix=args.chunk_mix, gate=gate_config(args))
     size = args.image_size or int(dataset.episode(args.episodes[0])["rgb"].shape[1])
     sim = SimAdapter(spec, image_size=size)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -24,6 +24,21 @@ def schedule(value: str) -> str:
     return value
 
 
+def add_walk_start_args(p: argparse.ArgumentParser) -> None:
+    """The gate's walk-start rule (``GateConfig.walk_start_s`` / ``walk_start_threshold``)."""
+    default = GateConfig()
+    p.add_argument("--walk-start-s", type=float, default=default.walk_start_s,
+                   help="start walking from standing only on a walking value >= --walk-start-threshold held "
+                        "this long (default %(default)s; 0: off, the dead-band alone as in the paper)")  # fmt: skip
+    p.add_argument("--walk-start-threshold", type=float, default=default.walk_start_threshold,
+                   help="the walking value the walk-start rule asks for, full-scale fraction (default %(default)s)")
+
+
+def gate_config(args: argparse.Namespace) -> GateConfig:
+    """The gate's settings the command line chose (the walk-start rule; the rest defaults)."""
+    return GateConfig(walk_start_s=args.walk_start_s, walk_start_threshold=args.walk_start_threshold)
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("run", help="run a checkpoint at 30 Hz on the simulator or on ergoCub (YARP)")
     p.add_argument("--checkpoint", type=Path, action="append", required=True,
@@ -46,9 +61,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="what a chunk network sends at each tick: the mean of the predictions due then, the "
                         "shortest horizon's or the longest's, or JOINTS/WALKING, e.g. mean/longest "
                         "(default %(default)s)")
-    p.add_argument("--walk-start-s", type=float, default=GateConfig().walk_start_s,
-                   help="start walking from standing only on a walking value >= 0.3 held this long "
-                        "(default %(default)s; 0: off, the dead-band alone as in the paper)")
+    add_walk_start_args(p)
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads (0: torch's default)")
     p.add_argument("--status-every-s", type=float, default=1.0, help="console status period")
     p.add_argument("--yarp-prefix", default="/xbg", help="local YARP port prefix")
@@ -85,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
         checkpoint=tuple(args.checkpoint), backend=args.backend, robot=args.robot, behaviour=args.behaviour,
         seed=args.seed, appearance=args.appearance, record=args.record, episode_id=args.episode_id,
         device=args.device, bf16=args.bf16, schedule=args.schedule, chunk_mix=args.chunk_mix, torch_threads=args.threads or None,
-        gate=GateConfig(walk_start_s=args.walk_start_s),
+        gate=gate_config(args),
         loop=LoopConfig(duration_s=args.duration_s, status_every_s=args.status_every_s),
         yarp=YarpConfig(local_prefix=args.yarp_prefix, rgb_port=args.yarp_rgb_port, depth_port=args.yarp_depth_port,
                         joints_port=args.yarp_joints_port, goal_port=args.yarp_goal_port,
