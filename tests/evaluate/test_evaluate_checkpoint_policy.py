@@ -85,19 +85,20 @@ def test_ensemble_names_tell_members_with_equal_names_apart() -> None:
     assert ensemble_name([Path("/r/run/epoch_3"), Path("/r/run/epoch_4")]) == "ensemble(run/epoch_3+run/epoch_4)"
 
 
-def test_walk_start_rule_reaches_the_policy_gate(tmp_path: Path) -> None:
-    """``--walk-start-s`` / ``--walk-start-threshold`` (eval and run) set the gate's walk-start
-    rule; 0.4 s and 0.3 by default, 0 s turns it off."""
+def test_walk_filters_reach_the_policy_gate(tmp_path: Path) -> None:
+    """``--walk-start-s`` / ``--walk-start-threshold`` / ``--walk-deadband-on`` (eval and run)
+    set the gate's walking filters; 0.4 s, 0.3 and "value" by default, 0 s turns the rule off."""
     from xbg.cli.main import build_parser
     from xbg.cli.run import gate_config
 
     ck = tiny_checkpoint(tmp_path / "ck", rest_rad=rest_pose_rad(ICUB_SIM))
-    cases = ((["eval"], 12, 0.3), (["eval", "--walk-start-s", "0"], 0, 0.3), (["run"], 12, 0.3),
-             (["run", "--walk-start-s", "0.2", "--walk-start-threshold", "0.2"], 6, 0.2),
-             (["eval", "--walk-start-threshold", "0.25"], 12, 0.25))  # fmt: skip
-    for argv, cycles, threshold in cases:
+    cases = ((["eval"], 12, 0.3, "value"), (["eval", "--walk-start-s", "0"], 0, 0.3, "value"), (["run"], 12, 0.3, "value"),
+             (["run", "--walk-start-s", "0.2", "--walk-start-threshold", "0.2"], 6, 0.2, "value"),
+             (["eval", "--walk-start-threshold", "0.25", "--walk-deadband-on", "command"], 12, 0.25, "command"),
+             (["run", "--walk-deadband-on", "command"], 12, 0.3, "command"))  # fmt: skip
+    for argv, cycles, threshold, deadband_on in cases:
         args = build_parser().parse_args([*argv, "--checkpoint", str(ck)])
         policy = CheckpointPolicy(ck, ICUB_SIM, gate=gate_config(args))
         policy.reset(scene=None, env=None)
-        assert policy.gate.config.walk_start_cycles == cycles, argv
-        assert policy.gate.config.walk_start_threshold == threshold, argv
+        config = policy.gate.config
+        assert (config.walk_start_cycles, config.walk_start_threshold, config.walk_deadband_on) == (cycles, threshold, deadband_on), argv

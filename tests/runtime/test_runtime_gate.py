@@ -155,6 +155,25 @@ def test_walk_start_off_starts_on_any_value_past_the_deadband_as_in_the_paper() 
     assert send(0.25, 1)[0] > 0, "with the rule off the gate should start on any value past the dead-band"
 
 
+def test_walk_deadband_on_the_command_passes_small_turns_of_a_walking_robot_only() -> None:
+    """``walk_deadband_on="value"`` (the paper) zeroes each small value, so a walking robot
+    never turns by 0.1; "command" passes it while forward is past the dead-band, and still
+    zeroes a command whose every value is small."""
+    q0 = home_rad()
+    sent = {}
+    for mode in ("value", "command"):
+        gate = SafetyGate(SPEC, GateConfig(walk_start_s=0.0, walk_deadband_on=mode))
+        gate.arm(q0)
+        walks = [gate.step(now_s=k * DT, proposal=np.concatenate([q0, w])).walk_goal
+                 for k, w in enumerate([[0.0, 0.0, 0.0]] + [[0.6, 0.1, -0.05]] * 30 + [[0.1, 0.1, 0.0]] * 30)]  # fmt: skip
+        sent[mode] = np.stack(walks)
+    assert np.all(sent["value"][1:31, 1:] == 0) and sent["value"][30, 0] == pytest.approx(0.6)
+    assert sent["command"][30] == pytest.approx([0.6, 0.1, -0.05])
+    assert np.all(sent["command"][-1] == 0) and np.all(sent["value"][-1] == 0), "all-small commands must stop"
+    with pytest.raises(ValueError, match="walk_deadband_on"):
+        GateConfig(walk_deadband_on="norm")
+
+
 def test_walk_start_rule_applies_from_standing_only() -> None:
     """With ``walk_start_s``: weak values and short strong spikes keep a standing robot
     standing, a held strong command starts it, weak values do not stop a walking one, and

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from xbg.cli.run import add_walk_start_args, chunk_mix, gate_config, schedule
+from xbg.cli.run import add_walk_filter_args, chunk_mix, gate_config, schedule
 from xbg.spec.behaviours import BEHAVIOURS
 from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE
 
@@ -51,7 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="what a chunk network (model.chunk_steps > 1) sends at each tick: the mean of the "
                         "predictions due then, the shortest horizon's or the longest's, or JOINTS/WALKING, "
                         "e.g. mean/longest (default %(default)s)")
-    add_walk_start_args(p)
+    add_walk_filter_args(p)
     p.add_argument("--image-size", type=int, default=None,
                    help="rendered head-camera size in px (default: the checkpoint's input size, else 224)")  # fmt: skip
     p.add_argument("--threads", type=int, default=None,

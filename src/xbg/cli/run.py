@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from xbg.runtime.gate_config import GateConfig
+from xbg.runtime.gate_config import WALK_DEADBAND_ON, GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
 from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE, chunk_mixes, schedule_early_s
 
@@ -24,19 +24,24 @@ def schedule(value: str) -> str:
     return value
 
 
-def add_walk_start_args(p: argparse.ArgumentParser) -> None:
-    """The gate's walk-start rule (``GateConfig.walk_start_s`` / ``walk_start_threshold``)."""
+def add_walk_filter_args(p: argparse.ArgumentParser) -> None:
+    """The gate's walking filters: the walk-start rule (``GateConfig.walk_start_s`` /
+    ``walk_start_threshold``) and what the dead-band applies to (``walk_deadband_on``)."""
     default = GateConfig()
     p.add_argument("--walk-start-s", type=float, default=default.walk_start_s,
                    help="start walking from standing only on a walking value >= --walk-start-threshold held "
                         "this long (default %(default)s; 0: off, the dead-band alone as in the paper)")  # fmt: skip
     p.add_argument("--walk-start-threshold", type=float, default=default.walk_start_threshold,
                    help="the walking value the walk-start rule asks for, full-scale fraction (default %(default)s)")
+    p.add_argument("--walk-deadband-on", choices=WALK_DEADBAND_ON, default=default.walk_deadband_on,
+                   help="the walking dead-band zeroes each value under it (value, the paper) or the command "
+                        "only while all three are under it (command); default %(default)s")  # fmt: skip
 
 
 def gate_config(args: argparse.Namespace) -> GateConfig:
-    """The gate's settings the command line chose (the walk-start rule; the rest defaults)."""
-    return GateConfig(walk_start_s=args.walk_start_s, walk_start_threshold=args.walk_start_threshold)
+    """The gate's settings the command line chose (its walking filters; the rest defaults)."""
+    return GateConfig(walk_start_s=args.walk_start_s, walk_start_threshold=args.walk_start_threshold,
+                      walk_deadband_on=args.walk_deadband_on)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -61,7 +66,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="what a chunk network sends at each tick: the mean of the predictions due then, the "
                         "shortest horizon's or the longest's, or JOINTS/WALKING, e.g. mean/longest "
                         "(default %(default)s)")
-    add_walk_start_args(p)
+    add_walk_filter_args(p)
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads (0: torch's default)")
     p.add_argument("--status-every-s", type=float, default=1.0, help="console status period")
     p.add_argument("--yarp-prefix", default="/xbg", help="local YARP port prefix")

@@ -241,8 +241,11 @@ class SafetyGate:
             walk = np.clip(walk, -1.0, 1.0)
             reasons.append("walk_clip")
         if cfg.on("walk_deadband"):
-            small = (np.abs(walk) < cfg.walk_deadband) & (walk != 0)
-            walk = np.where(np.abs(walk) < cfg.walk_deadband, 0.0, walk)
+            under = np.abs(walk) < cfg.walk_deadband
+            if cfg.walk_deadband_on == "command":
+                under = np.full_like(under, under.all())
+            small = under & (walk != 0)
+            walk = np.where(under, 0.0, walk)
             if small.any():
                 reasons.append("walk_deadband")
         if cfg.walk_start_cycles:

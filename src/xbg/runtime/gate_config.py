@@ -30,6 +30,10 @@ PROTECTIONS: tuple[str, ...] = (
 )
 
 
+WALK_DEADBAND_ON: tuple[str, ...] = ("value", "command")
+"""What the walking dead-band applies to (``GateConfig.walk_deadband_on``)."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class GateConfig:
     """Bounds of the gate. Defaults are the figures of reliability.md §6.
@@ -39,6 +43,11 @@ class GateConfig:
         margin_rad: distance kept from each spec position limit (R-02).
         vel_fraction: step cap = ``vel_fraction * spec.vel_max_rad_s * dt_s`` (R-03).
         walk_deadband: walking values with ``|v| <`` this become 0 (paper: 20 % of full scale).
+        walk_deadband_on: "value" (the paper): each walking value under the dead-band becomes
+            0 on its own; "command": the command as a whole, all three 0 while every one is
+            under the dead-band, all passed once one is past it. The operator turns a walking
+            robot by 0.05-0.15 of full scale, which "value" always zeroes, so a network that
+            learned those turns walks straight on while the person it follows turns away.
         walk_slew_per_cycle: largest change of a walking value per cycle (full scale in 0.5 s).
         walk_start_s / walk_start_threshold: with ``walk_start_s > 0``, a standing robot
             starts walking only after some walking value has been at least
@@ -64,6 +73,7 @@ class GateConfig:
     margin_rad: float = 0.05
     vel_fraction: float = 0.5
     walk_deadband: float = 0.2
+    walk_deadband_on: str = "value"
     walk_slew_per_cycle: float = 0.067
     walk_start_s: float = 0.4
     walk_start_threshold: float = 0.3
@@ -86,6 +96,8 @@ class GateConfig:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.margin_rad < 0 or not 0 <= self.walk_deadband < 1:
             raise ValueError("margin_rad must be >= 0 and walk_deadband in [0, 1)")
+        if self.walk_deadband_on not in WALK_DEADBAND_ON:
+            raise ValueError(f"walk_deadband_on must be one of {', '.join(WALK_DEADBAND_ON)}, got {self.walk_deadband_on!r}")
         if not 0 <= self.walk_start_threshold <= 1 or self.walk_start_s < 0:
             raise ValueError("walk_start_threshold must be in [0, 1] and walk_start_s >= 0")
         if self.frozen_cycles < 1 or self.resume_cycles < 1:
