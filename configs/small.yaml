@@ -10,6 +10,7 @@ model:
   preset: small
   variant: rgbd
   behaviour_classes: 7  # for behaviour_weight: a head naming the behaviour (training only)
+  chunk_steps: 10  # action chunk: the states 0.1 ... 1 s ahead; the runner sends the mean of those due
   backbone:
     weights: null
 augment:

@@ -79,6 +79,12 @@ class DemoConfig:
     behaviour_weight: float = 0.1
     """Auxiliary loss naming each frame's behaviour from its image features
     (``TrainConfig.behaviour_weight``; adds ``behaviour_classes`` to the model when > 0)."""
+    chunk_steps: int = 10
+    """``ModelConfig.chunk_steps``: the network predicts the states 0.1, 0.2, ..., 1 s ahead and
+    the runner sends the mean of the predictions due at each tick. Against the one-output
+    network on the same four data/training seeds and two sets of trials (the chunks without
+    the walk-start rule, the one-output networks with it), 7 of 8 pairs better, +9.5 points
+    (docs/experiments.md, "Action chunks")."""
     average_last_epochs: int = 0
     """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
     The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (docs/experiments.md)."""
@@ -164,7 +170,8 @@ def train_config(dataset: Path, out: Path, config: DemoConfig, *, member: int = 
     from xbg.train.config import TrainConfig
 
     classes = {"behaviour_classes": len(BEHAVIOURS)} if config.behaviour_weight > 0 else {}
-    model = model_preset("small", image_size=config.image_size, **{**classes, **config.model_overrides})
+    model = model_preset("small", image_size=config.image_size,
+                         **{"chunk_steps": config.chunk_steps, **classes, **config.model_overrides})
     return TrainConfig(
         dataset=str(dataset), out=str(out / ("run" if member == 0 else f"run_{member}")), model=model, epochs=config.epochs,
         batch_size=config.batch_size, group_windows=config.group_windows, lr=config.lr,

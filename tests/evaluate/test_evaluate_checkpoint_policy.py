@@ -87,15 +87,15 @@ def test_ensemble_names_tell_members_with_equal_names_apart() -> None:
 
 def test_walk_filters_reach_the_policy_gate(tmp_path: Path) -> None:
     """``--walk-start-s`` / ``--walk-start-threshold`` / ``--walk-deadband-on`` (eval and run)
-    set the gate's walking filters; 0.4 s, 0.3 and "value" by default, 0 s turns the rule off."""
+    set the gate's walking filters: by default the rule off (0 s; 0.3 once on) and the dead-band on the command."""
     from xbg.cli.main import build_parser
     from xbg.cli.run import gate_config
 
     ck = tiny_checkpoint(tmp_path / "ck", rest_rad=rest_pose_rad(ICUB_SIM))
-    cases = ((["eval"], 12, 0.3, "value"), (["eval", "--walk-start-s", "0"], 0, 0.3, "value"), (["run"], 12, 0.3, "value"),
-             (["run", "--walk-start-s", "0.2", "--walk-start-threshold", "0.2"], 6, 0.2, "value"),
-             (["eval", "--walk-start-threshold", "0.25", "--walk-deadband-on", "command"], 12, 0.25, "command"),
-             (["run", "--walk-deadband-on", "command"], 12, 0.3, "command"))  # fmt: skip
+    cases = ((["eval"], 0, 0.3, "command"), (["eval", "--walk-start-s", "0.4"], 12, 0.3, "command"), (["run"], 0, 0.3, "command"),
+             (["run", "--walk-start-s", "0.2", "--walk-start-threshold", "0.2"], 6, 0.2, "command"),
+             (["eval", "--walk-start-s", "0.4", "--walk-start-threshold", "0.25", "--walk-deadband-on", "value"], 12, 0.25, "value"),
+             (["run", "--walk-deadband-on", "value"], 0, 0.3, "value"))  # fmt: skip
     for argv, cycles, threshold, deadband_on in cases:
         args = build_parser().parse_args([*argv, "--checkpoint", str(ck)])
         policy = CheckpointPolicy(ck, ICUB_SIM, gate=gate_config(args))

@@ -32,7 +32,7 @@ def test_experiment_writes_report_with_blending(tmp_path: Path, capsys: pytest.C
     assert [s["behaviour"] for s in report["blending"]["sequence"]] == chain
     assert report["blending"]["completed"] == chain.count("handwave")
     assert on_disk["config"]["policy"] == "always_wave"
-    assert on_disk["config"]["gate"]["walk_start_s"] == 0.4 and "walk_deadband" in on_disk["config"]["gate"]["protections"]
+    assert on_disk["config"]["gate"]["walk_start_s"] == 0.0 and on_disk["config"]["gate"]["walk_deadband_on"] == "command" and "walk_deadband" in on_disk["config"]["gate"]["protections"]
     assert "chained interactions" in (tmp_path / "eval_report.html").read_text()
     # The console lists each failed trial with the simulator's account of it.
     seed = report["trials"][-1]["seed"]

@@ -148,10 +148,10 @@ def _walk_sender(config: GateConfig) -> tuple[SafetyGate, Callable[[float, int],
 
 
 def test_walk_start_off_starts_on_any_value_past_the_deadband_as_in_the_paper() -> None:
-    assert CFG.walk_start_cycles == 12, "the default rule holds 0.4 s at 30 Hz"
-    off = GateConfig(walk_start_s=0.0)
+    assert GateConfig(walk_start_s=0.4).walk_start_cycles == 12, "0.4 s is 12 cycles at 30 Hz"
+    off = GateConfig()
     _, send = _walk_sender(off)
-    assert off.walk_start_cycles == 0
+    assert off.walk_start_cycles == 0, "the rule is off by default"
     assert send(0.25, 1)[0] > 0, "with the rule off the gate should start on any value past the dead-band"
 
 
@@ -178,7 +178,7 @@ def test_walk_start_rule_applies_from_standing_only() -> None:
     """With ``walk_start_s``: weak values and short strong spikes keep a standing robot
     standing, a held strong command starts it, weak values do not stop a walking one, and
     after a HOLD it stands again and needs a held strong command to start."""
-    cfg = GateConfig(walk_start_s=0.4)
+    cfg = GateConfig(walk_start_s=0.4, walk_start_threshold=0.3)
     gate, send = _walk_sender(cfg)
     n = cfg.walk_start_cycles
     assert n == 12

@@ -30,12 +30,13 @@ def add_walk_filter_args(p: argparse.ArgumentParser) -> None:
     default = GateConfig()
     p.add_argument("--walk-start-s", type=float, default=default.walk_start_s,
                    help="start walking from standing only on a walking value >= --walk-start-threshold held "
-                        "this long (default %(default)s; 0: off, the dead-band alone as in the paper)")  # fmt: skip
+                        "this long (default %(default)s: off, the dead-band alone as in the paper; 0.4 suits "
+                        "one-output networks)")  # fmt: skip
     p.add_argument("--walk-start-threshold", type=float, default=default.walk_start_threshold,
                    help="the walking value the walk-start rule asks for, full-scale fraction (default %(default)s)")
     p.add_argument("--walk-deadband-on", choices=WALK_DEADBAND_ON, default=default.walk_deadband_on,
-                   help="the walking dead-band zeroes each value under it (value, the paper) or the command "
-                        "only while all three are under it (command); default %(default)s")  # fmt: skip
+                   help="the walking dead-band zeroes the command while all three values are under it "
+                        "(command) or each value under it (value, the paper); default %(default)s")  # fmt: skip
 
 
 def gate_config(args: argparse.Namespace) -> GateConfig:

@@ -8,9 +8,9 @@ keep the last safe joint targets, walking goal 0. Modes:
   the operator re-arms. Re-arming starts again from the measured position (R-05).
 * ``HOLD``: a fault this cycle, warm-up, or waiting for ``resume_cycles`` good cycles.
 * ``ACTIVE``: the proposal, made safe: finite (R-01), inside the limits minus a margin
-  (R-02), step-capped preserving direction (R-03); walking clipped, dead-banded, slew-limited
-  (R-06); started from standing only on a strong command held for ``walk_start_s`` (0
-  turns that rule off).
+  (R-02), step-capped preserving direction (R-03); walking clipped, dead-banded (each value
+  or the command as a whole), slew-limited (R-06); with ``walk_start_s`` > 0, started from
+  standing only on a strong command held that long.
 
 Every intervention increments ``counters[name]`` and is logged with the cycle index.
 """

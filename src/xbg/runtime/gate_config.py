@@ -43,20 +43,22 @@ class GateConfig:
         margin_rad: distance kept from each spec position limit (R-02).
         vel_fraction: step cap = ``vel_fraction * spec.vel_max_rad_s * dt_s`` (R-03).
         walk_deadband: walking values with ``|v| <`` this become 0 (paper: 20 % of full scale).
-        walk_deadband_on: "value" (the paper): each walking value under the dead-band becomes
-            0 on its own; "command": the command as a whole, all three 0 while every one is
-            under the dead-band, all passed once one is past it. The operator turns a walking
-            robot by 0.05-0.15 of full scale, which "value" always zeroes, so a network that
-            learned those turns walks straight on while the person it follows turns away.
+        walk_deadband_on: "command" (default): the command as a whole, all three values 0
+            while every one is under the dead-band, all passed once one is past it; "value"
+            (the paper, the authors' code): each value under the dead-band 0 on its own. The
+            operator turns a walking robot by 0.05-0.15 of full scale, which "value" always
+            zeroes, so a network that learned those turns walked straight on while the person
+            it followed turned away (docs/experiments.md, "The dead-band on the command").
         walk_slew_per_cycle: largest change of a walking value per cycle (full scale in 0.5 s).
         walk_start_s / walk_start_threshold: with ``walk_start_s > 0``, a standing robot
             starts walking only after some walking value has been at least
             ``walk_start_threshold`` for ``walk_start_s`` without a break; once walking, the
-            dead-band alone applies (0: off, the paper's dead-band alone). The network's output
-            is an expectation, so a walk it is unsure of shows as a brief or weak rise; in the
-            simulator such rises started steps during gestures and before the person left.
-            0.4 s / 0.3 were chosen on scenes kept apart from the reported ones; what they
-            gained and cost is in docs/experiments.md.
+            dead-band alone applies (0, the default: off, the dead-band alone as in the paper).
+            A one-output network's expectation shows a walk it is unsure of as a brief or weak
+            rise, which in the simulator started steps during gestures and before the person
+            left: 0.4 s / 0.3 suit those (the default before action chunks). An action chunk's
+            mean of ten predictions is smooth, and the rule held its walks back (walks with
+            payload 6 against 19 of 40; docs/experiments.md, "Action chunks").
         camera_max_age_s / joint_max_age_s: freshness bounds (R-08).
         frozen_cycles: cycles with an unchanged camera timestamp that count as frozen (R-09).
         depth_sync_s: largest RGB-depth stamp difference accepted (one frame + 1 ms).
@@ -73,9 +75,9 @@ class GateConfig:
     margin_rad: float = 0.05
     vel_fraction: float = 0.5
     walk_deadband: float = 0.2
-    walk_deadband_on: str = "value"
+    walk_deadband_on: str = "command"
     walk_slew_per_cycle: float = 0.067
-    walk_start_s: float = 0.4
+    walk_start_s: float = 0.0
     walk_start_threshold: float = 0.3
     camera_max_age_s: float = 0.100
     joint_max_age_s: float = 0.050
