@@ -81,10 +81,11 @@ class DemoConfig:
     (``TrainConfig.behaviour_weight``; adds ``behaviour_classes`` to the model when > 0)."""
     chunk_steps: int = 10
     """``ModelConfig.chunk_steps``: the network predicts the states 0.1, 0.2, ..., 1 s ahead and
-    the runner sends the mean of the predictions due at each tick. Against the one-output
-    network on the same four data/training seeds and two sets of trials (the chunks without
-    the walk-start rule, the one-output networks with it), 7 of 8 pairs better, +9.5 points
-    (docs/experiments.md, "Action chunks")."""
+    the runner sends the mean of the predictions due at each tick. With the gate's defaults
+    (no walk-start rule, the dead-band on the command), against the one-output network with
+    the former gate (the rule, a per-value dead-band) on the same four data/training seeds:
+    73.0 against 60.0 % and, on fresh trials, 67.0 against 51.0 %, all 8 pairs better
+    (docs/experiments.md, "The dead-band on the command")."""
     average_last_epochs: int = 0
     """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
     The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (docs/experiments.md)."""
