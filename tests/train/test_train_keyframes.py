@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from xbg.train.keyframes import keyframe_weights, weighted_loss
+from xbg.train.config import TrainConfig
+from xbg.train.keyframes import chunk_loss, keyframe_weights, value_weights, weighted_loss
 
 
 def _windows() -> tuple[torch.Tensor, torch.Tensor]:
@@ -55,3 +56,26 @@ def test_l1_is_the_weighted_mean_absolute_error_and_picks_the_majority() -> None
     assert best == {"mse": 0.25, "l1": 0.0}
     with pytest.raises(ValueError, match="loss must be one of"):
         weighted_loss(pred, target, None, loss="huber")
+
+
+def test_walk_weight_weighs_the_three_walking_values_against_each_joint() -> None:
+    w = value_weights(24, 4.0)
+    assert torch.allclose(w.mean(), torch.tensor(1.0))  # the loss keeps its scale
+    assert torch.allclose(w[21:] / w[0], torch.full((3,), 4.0)) and torch.equal(w[:21], torch.full((21,), w[0]))
+    assert torch.equal(value_weights(24, 1.0), torch.ones(24))
+    pred, target = torch.randn(5, 24), torch.randn(5, 24)
+    sq = (pred - target).pow(2)
+    expected = (sq[:, :21].sum(dim=1) + 4.0 * sq[:, 21:].sum(dim=1)).mean() / (21 + 3 * 4.0)
+    assert torch.allclose(weighted_loss(pred, target, None, walk_weight=4.0), expected)
+    # A chunk passes it to each horizon: an error on a walking value only counts 4x.
+    chunk_target = torch.zeros(2, 3, 24)
+    walk_err, joint_err = chunk_target.clone(), chunk_target.clone()
+    walk_err[:, :, 22], joint_err[:, :, 5] = 1.0, 1.0
+    state = torch.zeros(2, 16, 30)
+    loss = [chunk_loss(e, chunk_target, state, lookaheads=[1, 2, 3], n_currents=6, strength=0.0, walk_weight=4.0)
+            for e in (walk_err, joint_err)]
+    assert torch.allclose(loss[0] / loss[1], torch.tensor(4.0))
+    with pytest.raises(ValueError, match="walk_weight must be > 0"):
+        value_weights(24, 0.0)
+    with pytest.raises(ValueError, match="walk_weight must be > 0"):
+        TrainConfig(walk_weight=-1.0)

@@ -63,6 +63,10 @@ class TrainConfig:
         keyframe_weight: strength of the keyframe weighting (``xbg.train.keyframes``; 0 =
             the paper's plain MSE): windows whose target the state's own extrapolation misses
             weigh more, against the same copycat shortcut.
+        walk_weight: weight of each walking value in the loss relative to a joint (1 = the
+            paper's plain mean over the 24 outputs; the weights are rescaled to mean 1, so
+            the loss keeps its scale). The three walking values are 1/8 of the loss at 1 and
+            have the largest validation error (z-units) of the output groups.
         behaviour_weight: weight of an auxiliary loss (0 = the paper's MSE alone): the
             cross-entropy of naming each frame's behaviour from its fused image features
             (needs ``model.behaviour_classes``), so the image branch must encode what the
@@ -102,6 +106,7 @@ class TrainConfig:
     state_dropout: float = 0.0
     state_noise: float = 0.0
     keyframe_weight: float = 0.0
+    walk_weight: float = 1.0
     behaviour_weight: float = 0.0
     average_last_epochs: int = 0
     max_steps: int | None = None
@@ -117,6 +122,8 @@ class TrainConfig:
             raise ValueError(f"state_noise must be >= 0, got {self.state_noise}")
         if self.keyframe_weight < 0:
             raise ValueError(f"keyframe_weight must be >= 0, got {self.keyframe_weight}")
+        if self.walk_weight <= 0:
+            raise ValueError(f"walk_weight must be > 0, got {self.walk_weight}")
         if self.behaviour_weight < 0 or (self.behaviour_weight > 0 and self.model.behaviour_classes == 0):
             raise ValueError(f"behaviour_weight must be >= 0 and needs model.behaviour_classes > 0, got "
                              f"{self.behaviour_weight} with {self.model.behaviour_classes} classes")

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import torch
 
+from xbg.model.config import WALK_OUTPUTS
 from xbg.train.config import LOSSES
 
 
@@ -39,16 +40,18 @@ def keyframe_weights(state: torch.Tensor, target: torch.Tensor, *, n_currents: i
 
 
 def weighted_loss(pred: torch.Tensor, target: torch.Tensor, weights: torch.Tensor | None, *,
-                  loss: str = "mse") -> torch.Tensor:
+                  loss: str = "mse", walk_weight: float = 1.0) -> torch.Tensor:
     """Mean squared ("mse", the paper) or absolute ("l1") error over (B, Y), windows weighted
-    by ``weights`` (B,) of mean 1. The L1 optimum is the conditional median rather than the
-    mean: where the data hold "moved" and "not yet" for the same inputs, it picks one."""
-    per_window = value_errors(pred, target, loss=loss).mean(dim=1)
+    by ``weights`` (B,) of mean 1 and values by ``value_weights(Y, walk_weight)``. The L1
+    optimum is the conditional median rather than the mean: where the data hold "moved" and
+    "not yet" for the same inputs, it picks one."""
+    per_value = value_errors(pred, target, loss=loss) * value_weights(target.shape[1], walk_weight).to(pred.device)
+    per_window = per_value.mean(dim=1)
     return per_window.mean() if weights is None else (weights * per_window).mean()
 
 
 def chunk_loss(pred: torch.Tensor, target: torch.Tensor, state: torch.Tensor, *, lookaheads: Sequence[int],
-               n_currents: int, strength: float, loss: str = "mse") -> torch.Tensor:
+               n_currents: int, strength: float, loss: str = "mse", walk_weight: float = 1.0) -> torch.Tensor:
     """``weighted_loss`` of an action chunk, averaged over its K horizons.
 
     Args:
@@ -62,7 +65,7 @@ def chunk_loss(pred: torch.Tensor, target: torch.Tensor, state: torch.Tensor, *,
         if strength > 0:
             weights = keyframe_weights(state, target[:, k], n_currents=n_currents, lookahead_steps=int(steps),
                                        strength=strength)
-        total = total + weighted_loss(pred[:, k], target[:, k], weights, loss=loss)
+        total = total + weighted_loss(pred[:, k], target[:, k], weights, loss=loss, walk_weight=walk_weight)
     return total / len(lookaheads)
 
 
@@ -72,3 +75,16 @@ def value_errors(pred: torch.Tensor, target: torch.Tensor, *, loss: str) -> torc
         raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
     error = pred - target
     return error.pow(2) if loss == "mse" else error.abs()
+
+
+def value_weights(n_values: int, walk_weight: float) -> torch.Tensor:
+    """(Y,) float32 weights of mean 1: ``walk_weight`` times as much on each of the last
+    ``WALK_OUTPUTS`` values (the walking goal) as on each joint (all 1 at ``walk_weight`` 1)."""
+    w = torch.ones(n_values)
+    if walk_weight == 1.0:
+        return w
+    if walk_weight <= 0 or n_values <= WALK_OUTPUTS:
+        raise ValueError(f"walk_weight must be > 0 and the outputs more than the {WALK_OUTPUTS} walking values, "
+                         f"got {walk_weight} for {n_values}")
+    w[n_values - WALK_OUTPUTS :] = walk_weight
+    return w / w.mean()

@@ -253,7 +253,7 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
             if pred.dim() == 3:  # an action chunk: every horizon weighted by its own extrapolation
                 loss = chunk_loss(pred, target, window_states(batch).to(pred.device),
                                   lookaheads=train_set.chunk_lookaheads, n_currents=spec.n_currents,
-                                  strength=config.keyframe_weight, loss=config.loss)
+                                  strength=config.keyframe_weight, loss=config.loss, walk_weight=config.walk_weight)
             else:
                 weights = None
                 if config.keyframe_weight > 0:
@@ -261,9 +261,9 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
                                                lookahead_steps=config.window.lookahead_steps,
                                                strength=config.keyframe_weight).to(pred.device)
                 if walk is None:
-                    loss = weighted_loss(pred, target, weights, loss=config.loss)
+                    loss = weighted_loss(pred, target, weights, loss=config.loss, walk_weight=config.walk_weight)
                 else:
-                    loss = decision_loss(pred, target, weights, walk=walk, loss=config.loss)
+                    loss = decision_loss(pred, target, weights, walk=walk, loss=config.loss, walk_weight=config.walk_weight)
             if out.behaviour_loss is not None:
                 loss = loss + config.behaviour_weight * out.behaviour_loss
             if not torch.isfinite(loss):

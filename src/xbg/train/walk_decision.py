@@ -19,7 +19,7 @@ import torch.nn.functional as F
 from xbg.dataset.stats import NormStats
 from xbg.model.config import WALK_OUTPUTS
 from xbg.spec.robot import RobotSpec
-from xbg.train.keyframes import value_errors
+from xbg.train.keyframes import value_errors, value_weights
 
 MOVING = 0.05  # |walking value| (fraction of full scale) that moves the robot: the joypad's dead-zone
 
@@ -46,7 +46,7 @@ class WalkScale:
 
 
 def decision_loss(raw: torch.Tensor, target: torch.Tensor, weights: torch.Tensor | None, *, walk: WalkScale,
-                  loss: str = "mse") -> torch.Tensor:
+                  loss: str = "mse", walk_weight: float = 1.0) -> torch.Tensor:
     """Mean over windows (weighted by ``weights`` (B,) of mean 1) and over the Y + 1 head values.
 
     Args:
@@ -54,10 +54,11 @@ def decision_loss(raw: torch.Tensor, target: torch.Tensor, weights: torch.Tensor
         target: (B, Y) z-scored.
         loss: "mse" or "l1" on the outputs; the walking values' errors count on moving
             windows only, and the logit's value is its binary cross-entropy against moving.
+        walk_weight: the outputs' errors weighted by ``value_weights(Y, walk_weight)``.
     """
     y = target.shape[1]
     moving = walk.moving(target)
-    per_value = value_errors(raw[:, :y], target, loss=loss)
+    per_value = value_errors(raw[:, :y], target, loss=loss) * value_weights(y, walk_weight).to(raw.device)
     keep = torch.ones_like(per_value)
     keep[:, y - WALK_OUTPUTS :] = moving[:, None].to(keep.dtype)
     bce = F.binary_cross_entropy_with_logits(raw[:, y], moving.to(raw.dtype), reduction="none")
