@@ -165,22 +165,19 @@ def test_glances_are_bounded_spaced_and_then_corrected() -> None:
     assert abs(after) < 0.01
 
 
-@pytest.mark.parametrize("events, setting", [("glances", "glance_while_following"), ("lapses", "lapse_while_following")])
-def test_an_operator_set_not_to_glance_or_lapse_while_following_keeps_its_other_ones(events: str, setting: str) -> None:
+def test_an_operator_set_not_to_glance_while_following_keeps_its_other_glances() -> None:
     scene = Scene.sample("walk", 102)
     seg = scene.segments[0]
-    on = getattr(Expert(scene, config=ExpertConfig(**{setting: True})), events)
-    off = getattr(Expert(scene, config=ExpertConfig(**{setting: False})), events)
+    glancing, steady = Expert(scene, config=ExpertConfig(glance_while_following=True)), Expert(scene)  # the default
 
-    def during_walk(intervals: list) -> list:  # (start_s, end_s, ...) each
-        return [g for g in intervals if g[0] < seg.walk_end_s and g[1] > seg.walk_start_s]
+    def during_walk(glances: list) -> list:
+        return [g for g in glances if g[0] < seg.walk_end_s and g[1] > seg.walk_start_s]
 
-    assert during_walk(on) and not during_walk(off)
-    # The same draws: the ones outside the walk are kept, and a scene without one keeps all.
-    assert off == [g for g in on if g not in during_walk(on)]
+    assert during_walk(glancing.glances) and not during_walk(steady.glances)
+    # The same draws: the glances outside the walk are kept, and a scene without one keeps all.
+    assert steady.glances == [g for g in glancing.glances if g not in during_walk(glancing.glances)]
     still = Scene.sample("handshake", 7)
-    assert getattr(Expert(still, config=ExpertConfig(**{setting: True})), events) == getattr(
-        Expert(still, config=ExpertConfig(**{setting: False})), events)
+    assert Expert(still).glances == Expert(still, config=ExpertConfig(glance_while_following=True)).glances
 
 
 def test_a_lapse_freezes_the_move_which_then_resumes_to_its_goal() -> None:

@@ -83,11 +83,6 @@ class ExpertConfig:
     lapse_rate_hz: float = 0.25
     lapse_s: tuple[float, float] = (0.3, 0.7)
     lapse_gap_s: float = 2.0  # between lapses: three in a row once made a handshake 3.8 s late
-    # Whether it also lapses while it walks after the person (from the walk's start to its
-    # end). There a lapse stops the robot for 1-2 s (0.3-0.7 s, then the walking slew down and
-    # up) at moments no image predicts, once every 6 s on average, so a network learns a
-    # mean speed under the operator's and stops it cannot resume from (docs/experiments.md).
-    lapse_while_following: bool = True
     # A pause in following: in this fraction of walks the operator lets go of the stick once,
     # from 1 s into the person's walk to 3 s before they stop, while the person walks on (arms
     # and gaze carry on), and catches up once they are ``catch_up_from_m`` away (or stop).
@@ -142,12 +137,10 @@ class Expert:
         self.glances = [(a, b, float(rng.choice([-0.5, 0.5]) * rng.uniform(*cfg.glance_rad)),
                          float(rng.choice([-1.0, 1.0]) * rng.uniform(*cfg.glance_rad)))
                         for a, b in _poisson_intervals(rng, rate_hz=cfg.glance_rate_hz, length_s=cfg.glance_s, **span)]  # fmt: skip
-        follows = [(g.walk_start_s, g.walk_end_s) for g in scene.segments if g.walk_s > 0]
         if not cfg.glance_while_following:  # drawn first, so scenes without a walk keep theirs
+            follows = [(g.walk_start_s, g.walk_end_s) for g in scene.segments if g.walk_s > 0]
             self.glances = [gl for gl in self.glances if not any(gl[0] < end and gl[1] > start for start, end in follows)]
         self.lapses = _poisson_intervals(rng, rate_hz=cfg.lapse_rate_hz, length_s=cfg.lapse_s, min_gap_s=cfg.lapse_gap_s, **span)
-        if not cfg.lapse_while_following:  # drawn first, so the other lapses stay as they were
-            self.lapses = [la for la in self.lapses if not any(la[0] < end and la[1] > start for start, end in follows)]
         self._in_lapse = False
         rng = np.random.default_rng([scene.seed, 4])  # its own stream: glances and lapses stay as they were
         # {segment index: (pause start s, resume distance m)} for the walks that pause.
