@@ -52,6 +52,9 @@ def test_on_moving_windows_it_is_the_plain_loss_plus_the_logit() -> None:
     weights = torch.tensor([0.5, 1.0, 1.5])
     expected = weighted_loss(pred, target, weights, loss="l1") * 24 / 25
     assert torch.allclose(decision_loss(raw, target, weights, walk=SCALE, loss="l1"), expected)
+    heavier = weighted_loss(pred, target, weights, loss="l1", walk_weight=4.0) * 24 / 25
+    assert not torch.allclose(heavier, expected)
+    assert torch.allclose(decision_loss(raw, target, weights, walk=SCALE, loss="l1", walk_weight=4.0), heavier)
 
 
 @pytest.fixture(scope="module")
