@@ -45,8 +45,7 @@ def weighted_loss(pred: torch.Tensor, target: torch.Tensor, weights: torch.Tenso
     by ``weights`` (B,) of mean 1 and values by ``value_weights(Y, walk_weight)``. The L1
     optimum is the conditional median rather than the mean: where the data hold "moved" and
     "not yet" for the same inputs, it picks one."""
-    per_value = value_errors(pred, target, loss=loss) * value_weights(target.shape[1], walk_weight).to(pred.device)
-    per_window = per_value.mean(dim=1)
+    per_window = value_errors(pred, target, loss=loss, walk_weight=walk_weight).mean(dim=1)
     return per_window.mean() if weights is None else (weights * per_window).mean()
 
 
@@ -69,12 +68,16 @@ def chunk_loss(pred: torch.Tensor, target: torch.Tensor, state: torch.Tensor, *,
     return total / len(lookaheads)
 
 
-def value_errors(pred: torch.Tensor, target: torch.Tensor, *, loss: str) -> torch.Tensor:
-    """(B, Y) squared ("mse") or absolute ("l1") error of every output value."""
+def value_errors(pred: torch.Tensor, target: torch.Tensor, *, loss: str, walk_weight: float = 1.0) -> torch.Tensor:
+    """(B, Y) squared ("mse") or absolute ("l1") error of every output value, times
+    ``value_weights(Y, walk_weight)`` (left out at 1, where they are all 1)."""
     if loss not in LOSSES:
         raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
     error = pred - target
-    return error.pow(2) if loss == "mse" else error.abs()
+    error = error.pow(2) if loss == "mse" else error.abs()
+    if walk_weight == 1.0:
+        return error
+    return error * value_weights(target.shape[1], walk_weight).to(error.device)
 
 
 def value_weights(n_values: int, walk_weight: float) -> torch.Tensor:

@@ -19,7 +19,7 @@ import torch.nn.functional as F
 from xbg.dataset.stats import NormStats
 from xbg.model.config import WALK_OUTPUTS
 from xbg.spec.robot import RobotSpec
-from xbg.train.keyframes import value_errors, value_weights
+from xbg.train.keyframes import value_errors
 
 MOVING = 0.05  # |walking value| (fraction of full scale) that moves the robot: the joypad's dead-zone
 
@@ -54,11 +54,11 @@ def decision_loss(raw: torch.Tensor, target: torch.Tensor, weights: torch.Tensor
         target: (B, Y) z-scored.
         loss: "mse" or "l1" on the outputs; the walking values' errors count on moving
             windows only, and the logit's value is its binary cross-entropy against moving.
-        walk_weight: the outputs' errors weighted by ``value_weights(Y, walk_weight)``.
+        walk_weight: the outputs' errors weighted as in ``value_errors``.
     """
     y = target.shape[1]
     moving = walk.moving(target)
-    per_value = value_errors(raw[:, :y], target, loss=loss) * value_weights(y, walk_weight).to(raw.device)
+    per_value = value_errors(raw[:, :y], target, loss=loss, walk_weight=walk_weight)
     keep = torch.ones_like(per_value)
     keep[:, y - WALK_OUTPUTS :] = moving[:, None].to(keep.dtype)
     bce = F.binary_cross_entropy_with_logits(raw[:, y], moving.to(raw.dtype), reduction="none")
