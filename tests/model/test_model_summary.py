@@ -6,7 +6,7 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from xbg.model.config import model_preset
-from xbg.model.summary import format_table, layer_table
+from xbg.model.summary import format_table, layer_table, temporal_flops_per_window
 from xbg.model.xbg_net import XBGNet, count_parameters
 
 
@@ -25,3 +25,15 @@ def test_rows_sum_to_model_totals_and_match_torch_flop_counter() -> None:
 
 def test_small_preset_is_labelled_as_not_the_paper() -> None:
     assert "not the paper's network" in format_table(XBGNet(model_preset("small", variant="depth")))
+
+
+def test_a_walk_branch_is_counted_in_the_table_and_the_window_flops() -> None:
+    plain = XBGNet(model_preset("small", variant="depth"))
+    branched = XBGNet(model_preset("small", variant="depth", walk_branch=True))
+    table = layer_table(branched)
+    assert {"walk_lstm", "walk_head"} <= {r.name for r in table}
+    assert sum(r.trainable for r in table) == count_parameters(branched)[0]
+    h, w = branched.config.hidden, 3
+    walk_head_flops = 2 * (h * h + h * w) - 2 * h * w  # its own 128 -> 128 -> 3 head, less 3 fewer joint outputs
+    lstm_flops = 2 * 4 * h * (2 * h + h) * 16
+    assert temporal_flops_per_window(branched) == temporal_flops_per_window(plain) + lstm_flops + walk_head_flops

@@ -165,3 +165,30 @@ def test_frame_index_forward_equals_repeated_frames_with_gradients(variant: str)
     repeated.square().sum().backward()
     assert torch.allclose(shared, repeated, atol=1e-6)
     assert grads and all(torch.allclose(grads[n], p.grad, atol=1e-5, rtol=1e-4) for n, p in model.named_parameters() if n in grads)
+
+
+def test_a_walk_branch_alone_makes_the_walking_values_and_the_head_alone_the_joints() -> None:
+    torch.manual_seed(0)
+    model = XBGNet(model_preset("small", variant="depth", chunk_steps=3, walk_branch=True)).eval()
+    assert model.head[-1].out_features == 3 * 21 and model.walk_head is not None
+    depth, state = torch.rand(2, 4, 1, 96, 96), torch.randn(2, 4, 32)
+    with torch.no_grad():
+        base = model(None, depth, state, raw=True)
+        model.walk_head[-1].bias += 1.0
+        walk_moved = model(None, depth, state, raw=True)
+        model.head[-1].bias += 1.0
+        both_moved = model(None, depth, state, raw=True)
+    assert base.shape == (2, 3, 24)
+    assert torch.equal(walk_moved[..., :21], base[..., :21])
+    assert torch.allclose(walk_moved[..., 21:], base[..., 21:] + 1.0)
+    assert torch.allclose(both_moved[..., :21], base[..., :21] + 1.0)
+    assert torch.equal(both_moved[..., 21:], walk_moved[..., 21:])
+    # A joints-only loss trains nothing of the walking branch.
+    model.train()
+    model(None, depth, state, raw=True)[..., :21].square().mean().backward()
+    assert model.walk_lstm is not None
+    branch = [*model.walk_lstm.parameters(), *model.walk_head.parameters()]
+    assert all(p.grad is None or not p.grad.any() for p in branch)
+    assert model.lstm.weight_hh_l0.grad is not None and model.lstm.weight_hh_l0.grad.any()
+    with pytest.raises(ValueError, match="not combined"):
+        model_preset("small", walk_branch=True, walk_decision=True)

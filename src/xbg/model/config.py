@@ -61,6 +61,11 @@ class ModelConfig:
             at each tick, a mix of the predictions meant for that moment made by the last K
             windows (``RunnerConfig.chunk_mix``): the newest window's nearest horizon answers
             0.1 s after what it saw, where the 1 s output answers a second after.
+        walk_branch: False (the paper: one LSTM and head for all outputs), or True: the
+            walking values come from a second LSTM and head of their own on the same per-frame
+            features, so the joints' LSTM and head are trained by the joints alone; with
+            ``TrainConfig.walk_weight`` the walking values then weigh more only in the shared
+            encoder (Adam's step is scale-free in the branches' own weights).
     """
 
     variant: Variant = "rgbd"
@@ -77,6 +82,7 @@ class ModelConfig:
     behaviour_classes: int = 0
     walk_decision: bool = False
     chunk_steps: int = 1
+    walk_branch: bool = False
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -88,6 +94,8 @@ class ModelConfig:
             raise ValueError(f"chunk_steps must be >= 1, got {self.chunk_steps}")
         if self.chunk_steps > 1 and self.walk_decision:
             raise ValueError("chunk_steps > 1 and walk_decision are not combined (one head layout at a time)")
+        if self.walk_branch and self.walk_decision:
+            raise ValueError("walk_branch and walk_decision are not combined (one head layout at a time)")
 
     @property
     def uses_rgb(self) -> bool:
@@ -104,9 +112,10 @@ class ModelConfig:
 
     @property
     def head_dim(self) -> int:
-        """Values of the head's last layer: the outputs (per chunk step), plus the walking logit
-        if decided."""
-        return self.target_dim * self.chunk_steps + int(self.walk_decision)
+        """Values of the head's last layer: the outputs (per chunk step; without the walking
+        values with ``walk_branch``), plus the walking logit if decided."""
+        outputs = self.target_dim - WALK_OUTPUTS * self.walk_branch
+        return outputs * self.chunk_steps + int(self.walk_decision)
 
     @property
     def feature_dim(self) -> int:

@@ -44,13 +44,20 @@ class XBGNet(nn.Module):
         self.register_buffer("state_keep", keep, persistent=False)
         self.drop_in = nn.Dropout(config.drop_rate)
         self.lstm = nn.LSTM(config.feature_dim, h, num_layers=1, batch_first=True)
-        self.head = nn.Sequential(
-            nn.Dropout(config.drop_rate), nn.Linear(h, h), nn.ReLU(), nn.Linear(h, config.head_dim)
-        )
+        self.head = self._head(config.head_dim)
+        self.walk_lstm: nn.LSTM | None = None
+        self.walk_head: nn.Sequential | None = None
+        if config.walk_branch:
+            self.walk_lstm = nn.LSTM(config.feature_dim, h, num_layers=1, batch_first=True)
+            self.walk_head = self._head(WALK_OUTPUTS * config.chunk_steps)
         if config.walk_decision:  # z-scores of standing still; training sets them from its statistics
             self.register_buffer("walk_rest_z", torch.zeros(WALK_OUTPUTS))
         self.behaviour_head = nn.Linear(h, config.behaviour_classes) if config.behaviour_classes else None
         self.memory_format = torch.contiguous_format
+
+    def _head(self, outputs: int) -> nn.Sequential:
+        h = self.config.hidden
+        return nn.Sequential(nn.Dropout(self.config.drop_rate), nn.Linear(h, h), nn.ReLU(), nn.Linear(h, outputs))
 
     def set_channels_last(self, enabled: bool = True) -> XBGNet:
         """Store conv weights and feed image frames as NHWC (faster convolutions on CPU and GPU).
@@ -109,14 +116,23 @@ class XBGNet(nn.Module):
         """(B, T, 2 * hidden) per-frame features -> (B, Y) from the LSTM's last step: the
         state ``lookahead`` after the newest frame.
 
+        With ``walk_branch`` the walking values come from the second LSTM and head
+        (``walk_lstm``, ``walk_head``), joined to the joints' per horizon.
+
         ``raw`` returns all the head says (training, and the runner of a chunk): (B, Y + 1)
         before the walking decision with ``walk_decision``; (B, K, Y), horizons ascending, with
         ``chunk_steps`` K > 1.
         """
-        out, _ = self.lstm(self.drop_in(features))
+        features = self.drop_in(features)
+        out, _ = self.lstm(features)
         values = self.head(out[:, -1])
-        if self.config.chunk_steps > 1:
-            chunk = values.unflatten(1, (self.config.chunk_steps, self.config.target_dim))
+        k = self.config.chunk_steps
+        if self.walk_lstm is not None and self.walk_head is not None:
+            walk_out, _ = self.walk_lstm(features)
+            walk = self.walk_head(walk_out[:, -1])  # (B, K * W): each horizon's walking values
+            values = torch.cat([values.unflatten(1, (k, -1)), walk.unflatten(1, (k, -1))], dim=2).flatten(1)
+        if k > 1:
+            chunk = values.unflatten(1, (k, self.config.target_dim))
             return chunk if raw else chunk[:, -1]
         return values if raw or not self.config.walk_decision else self.decide(values)
 
