@@ -25,16 +25,17 @@ def _stats() -> NormStats:
                      n_frames=100, episodes=("ep0",))
 
 
-def _save(tmp_path: Path) -> tuple[XBGNet, Path]:
+def _save(tmp_path: Path, *, walk_branch: bool = False) -> tuple[XBGNet, Path]:
     torch.manual_seed(0)
-    model = XBGNet(model_preset("small", variant="depth"))
+    model = XBGNet(model_preset("small", variant="depth", walk_branch=walk_branch))
     path = save_checkpoint(tmp_path / "ckpt", model, stats=_stats(), spec=ERGOCUB, epoch=3,
                            train_episodes=["ep0"], val_episodes=["ep1"], summary={"val_loss": 0.5})
     return model, path
 
 
-def test_save_load_gives_identical_outputs(tmp_path: Path) -> None:
-    model, path = _save(tmp_path)
+@pytest.mark.parametrize("walk_branch", [False, True])
+def test_save_load_gives_identical_outputs(tmp_path: Path, walk_branch: bool) -> None:
+    model, path = _save(tmp_path, walk_branch=walk_branch)
     loaded = load_checkpoint(path, expected_spec=ERGOCUB)
     assert not loaded.model.training
     model.eval()
