@@ -147,13 +147,14 @@ def test_an_early_schedule_sends_each_output_that_much_before_its_time() -> None
         np.testing.assert_array_equal(scheduled[k], immediate[k - 15])
 
 
-@pytest.mark.parametrize("mix", ["mean", "shortest", "longest", "mean/longest"])
-def test_a_chunk_sends_at_each_tick_the_mix_of_the_steps_due_then(mix: str) -> None:
+@pytest.mark.parametrize(("mix", "walk_branch"), [("mean", False), ("shortest", False), ("longest", False),
+                                                ("mean/longest", False), ("mean/longest", True)])
+def test_a_chunk_sends_at_each_tick_the_mix_of_the_steps_due_then(mix: str, walk_branch: bool) -> None:
     """Step k (horizon 3 (k + 1) frames) of the window ending at frame n is due at n + 3 (k + 1):
     at frame m the due steps come from the windows ending 3, 6, ..., 30 frames before.
     "JOINTS/WALKING" mixes the 21 joint positions and the 3 walking values apart."""
     torch.manual_seed(0)
-    model = XBGNet(replace(tiny_model(variant="depth").config, chunk_steps=10)).eval()
+    model = XBGNet(replace(tiny_model(variant="depth").config, chunk_steps=10, walk_branch=walk_branch)).eval()
     frames = _frames(96)
     runner = PolicyRunner(model, tiny_stats(), SPEC, config=RunnerConfig(chunk_mix=mix))
     sent = [runner.push(f) for f in frames]
