@@ -33,7 +33,4 @@ def test_a_walk_branch_is_counted_in_the_table_and_the_window_flops() -> None:
     table = layer_table(branched)
     assert {"walk_lstm", "walk_head"} <= {r.name for r in table}
     assert sum(r.trainable for r in table) == count_parameters(branched)[0]
-    h, w = branched.config.hidden, 3
-    walk_head_flops = 2 * (h * h + h * w) - 2 * h * w  # its own 128 -> 128 -> 3 head, less 3 fewer joint outputs
-    lstm_flops = 2 * 4 * h * (2 * h + h) * 16
-    assert temporal_flops_per_window(branched) == temporal_flops_per_window(plain) + lstm_flops + walk_head_flops
+    assert temporal_flops_per_window(branched) == 2 * temporal_flops_per_window(plain)  # a second LSTM and head

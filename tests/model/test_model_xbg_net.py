@@ -167,28 +167,30 @@ def test_frame_index_forward_equals_repeated_frames_with_gradients(variant: str)
     assert grads and all(torch.allclose(grads[n], p.grad, atol=1e-5, rtol=1e-4) for n, p in model.named_parameters() if n in grads)
 
 
-def test_a_walk_branch_alone_makes_the_walking_values_and_the_head_alone_the_joints() -> None:
+def test_a_walk_branch_sends_its_walking_values_and_the_first_head_its_joints() -> None:
     torch.manual_seed(0)
     model = XBGNet(model_preset("small", variant="depth", chunk_steps=3, walk_branch=True)).eval()
-    assert model.head[-1].out_features == 3 * 21 and model.walk_head is not None
+    torch.manual_seed(0)
+    plain = XBGNet(model_preset("small", variant="depth", chunk_steps=3))
+    assert model.walk_head is not None and model.walk_lstm is not None
+    assert all(torch.equal(a, b) for a, b in zip(plain.state_dict().values(), model.state_dict().values()))
     depth, state = torch.rand(2, 4, 1, 96, 96), torch.randn(2, 4, 32)
     with torch.no_grad():
-        base = model(None, depth, state, raw=True)
-        model.walk_head[-1].bias += 1.0
-        walk_moved = model(None, depth, state, raw=True)
-        model.head[-1].bias += 1.0
-        both_moved = model(None, depth, state, raw=True)
-    assert base.shape == (2, 3, 24)
-    assert torch.equal(walk_moved[..., :21], base[..., :21])
-    assert torch.allclose(walk_moved[..., 21:], base[..., 21:] + 1.0)
-    assert torch.allclose(both_moved[..., :21], base[..., :21] + 1.0)
-    assert torch.equal(both_moved[..., 21:], walk_moved[..., 21:])
-    # A joints-only loss trains nothing of the walking branch.
+        both = model(None, depth, state, raw=True, branches=True)
+        sent = model(None, depth, state, raw=True)
+        plain.eval()
+        assert torch.equal(both[:, 0], plain(None, depth, state, raw=True))  # the first head: the plain network
+    assert both.shape == (2, 2, 3, 24) and sent.shape == (2, 3, 24)
+    assert torch.equal(sent[..., :21], both[:, 0, :, :21]) and torch.equal(sent[..., 21:], both[:, 1, :, 21:])
+    assert not torch.equal(both[:, 0], both[:, 1])
+    # The walking values sent train the branch alone: no gradient reaches the encoder or the first head.
     model.train()
-    model(None, depth, state, raw=True)[..., :21].square().mean().backward()
-    assert model.walk_lstm is not None
-    branch = [*model.walk_lstm.parameters(), *model.walk_head.parameters()]
-    assert all(p.grad is None or not p.grad.any() for p in branch)
-    assert model.lstm.weight_hh_l0.grad is not None and model.lstm.weight_hh_l0.grad.any()
+    model(None, depth, state, raw=True)[..., 21:].square().mean().backward()
+    assert model.walk_lstm.weight_hh_l0.grad is not None and model.walk_lstm.weight_hh_l0.grad.any()
+    first = [*model.depth_cnn.parameters(), *model.fusion.parameters(), *model.proprio.parameters(),
+             *model.lstm.parameters(), *model.head.parameters()]
+    assert all(p.grad is None or not p.grad.any() for p in first)
+    with pytest.raises(ValueError, match="walk_branch"):
+        plain(None, depth, state, branches=True)
     with pytest.raises(ValueError, match="not combined"):
         model_preset("small", walk_branch=True, walk_decision=True)

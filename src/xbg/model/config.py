@@ -61,11 +61,12 @@ class ModelConfig:
             at each tick, a mix of the predictions meant for that moment made by the last K
             windows (``RunnerConfig.chunk_mix``): the newest window's nearest horizon answers
             0.1 s after what it saw, where the 1 s output answers a second after.
-        walk_branch: False (the paper: one LSTM and head for all outputs), or True: the
-            walking values come from a second LSTM and head of their own on the same per-frame
-            features, so the joints' LSTM and head are trained by the joints alone; with
-            ``TrainConfig.walk_weight`` the walking values then weigh more only in the shared
-            encoder (Adam's step is scale-free in the branches' own weights).
+        walk_branch: False (the paper: one LSTM and head for all outputs), or True: a second
+            LSTM and head (``walk_lstm``, ``walk_head``) read the same per-frame features,
+            detached (they never train the encoder), and predict all the outputs under a loss
+            that weighs the walking values more (``TrainConfig.walk_branch_weight``); the
+            network sends the first head's joints and the second's walking values. The encoder
+            and the first head train exactly as without it, with the paper's plain loss.
     """
 
     variant: Variant = "rgbd"
@@ -112,10 +113,9 @@ class ModelConfig:
 
     @property
     def head_dim(self) -> int:
-        """Values of the head's last layer: the outputs (per chunk step; without the walking
-        values with ``walk_branch``), plus the walking logit if decided."""
-        outputs = self.target_dim - WALK_OUTPUTS * self.walk_branch
-        return outputs * self.chunk_steps + int(self.walk_decision)
+        """Values of the head's last layer: the outputs (per chunk step), plus the walking logit
+        if decided."""
+        return self.target_dim * self.chunk_steps + int(self.walk_decision)
 
     @property
     def feature_dim(self) -> int:

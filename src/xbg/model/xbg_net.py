@@ -45,14 +45,15 @@ class XBGNet(nn.Module):
         self.drop_in = nn.Dropout(config.drop_rate)
         self.lstm = nn.LSTM(config.feature_dim, h, num_layers=1, batch_first=True)
         self.head = self._head(config.head_dim)
+        if config.walk_decision:  # z-scores of standing still; training sets them from its statistics
+            self.register_buffer("walk_rest_z", torch.zeros(WALK_OUTPUTS))
+        self.behaviour_head = nn.Linear(h, config.behaviour_classes) if config.behaviour_classes else None
+        # Created last, so the rest starts from the same initial weights as without the branch.
         self.walk_lstm: nn.LSTM | None = None
         self.walk_head: nn.Sequential | None = None
         if config.walk_branch:
             self.walk_lstm = nn.LSTM(config.feature_dim, h, num_layers=1, batch_first=True)
-            self.walk_head = self._head(WALK_OUTPUTS * config.chunk_steps)
-        if config.walk_decision:  # z-scores of standing still; training sets them from its statistics
-            self.register_buffer("walk_rest_z", torch.zeros(WALK_OUTPUTS))
-        self.behaviour_head = nn.Linear(h, config.behaviour_classes) if config.behaviour_classes else None
+            self.walk_head = self._head(config.head_dim)
         self.memory_format = torch.contiguous_format
 
     def _head(self, outputs: int) -> nn.Sequential:
@@ -112,27 +113,35 @@ class XBGNet(nn.Module):
         fused = torch.relu(self.fusion(stacked)).flatten(1)
         return torch.cat([fused, self.proprio(state * self.state_keep)], dim=1)
 
-    def temporal(self, features: torch.Tensor, *, raw: bool = False) -> torch.Tensor:
+    def temporal(self, features: torch.Tensor, *, raw: bool = False, branches: bool = False) -> torch.Tensor:
         """(B, T, 2 * hidden) per-frame features -> (B, Y) from the LSTM's last step: the
         state ``lookahead`` after the newest frame.
-
-        With ``walk_branch`` the walking values come from the second LSTM and head
-        (``walk_lstm``, ``walk_head``), joined to the joints' per horizon.
 
         ``raw`` returns all the head says (training, and the runner of a chunk): (B, Y + 1)
         before the walking decision with ``walk_decision``; (B, K, Y), horizons ascending, with
         ``chunk_steps`` K > 1.
+
+        With ``walk_branch`` the walking values are the second head's (``walk_lstm``,
+        ``walk_head``, on the features detached); ``branches`` (training) instead returns both
+        heads' whole outputs stacked on a new dim 1: (B, 2, Y), or (B, 2, K, Y) raw for a chunk.
         """
         features = self.drop_in(features)
-        out, _ = self.lstm(features)
-        values = self.head(out[:, -1])
-        k = self.config.chunk_steps
-        if self.walk_lstm is not None and self.walk_head is not None:
-            walk_out, _ = self.walk_lstm(features)
-            walk = self.walk_head(walk_out[:, -1])  # (B, K * W): each horizon's walking values
-            values = torch.cat([values.unflatten(1, (k, -1)), walk.unflatten(1, (k, -1))], dim=2).flatten(1)
-        if k > 1:
-            chunk = values.unflatten(1, (k, self.config.target_dim))
+        values = self._branch(self.lstm, self.head, features, raw)
+        if self.walk_lstm is None or self.walk_head is None:
+            if branches:
+                raise ValueError("branches needs a model with walk_branch")
+            return values
+        walk = self._branch(self.walk_lstm, self.walk_head, features.detach(), raw)
+        if branches:
+            return torch.stack([values, walk], dim=1)
+        y = self.config.target_dim
+        return torch.cat([values[..., : y - WALK_OUTPUTS], walk[..., y - WALK_OUTPUTS :]], dim=-1)
+
+    def _branch(self, lstm: nn.LSTM, head: nn.Sequential, features: torch.Tensor, raw: bool) -> torch.Tensor:
+        out, _ = lstm(features)
+        values = head(out[:, -1])
+        if self.config.chunk_steps > 1:
+            chunk = values.unflatten(1, (self.config.chunk_steps, self.config.target_dim))
             return chunk if raw else chunk[:, -1]
         return values if raw or not self.config.walk_decision else self.decide(values)
 
@@ -155,6 +164,7 @@ class XBGNet(nn.Module):
         frame_index: torch.Tensor | None = None,
         with_behaviour: bool = False,
         raw: bool = False,
+        branches: bool = False,
     ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         """(B, T, 3, H, W) rgb, (B, T, 1, H, W) depth, (B, T, S) state -> (B, Y) z-scored.
 
@@ -166,7 +176,7 @@ class XBGNet(nn.Module):
 
         ``with_behaviour`` (training, with a ``behaviour_head``) also returns the behaviour
         logits of every encoded frame: (N, C) with ``frame_index``, else (B * T, C).
-        ``raw`` (training) returns all the head's values (``temporal``).
+        ``raw`` (training) returns all the head's values, ``branches`` both heads' (``temporal``).
         """
         if frame_index is not None:
             feats = self.encode_frames(
@@ -179,7 +189,7 @@ class XBGNet(nn.Module):
             # scatter-add on CPU whose sums change with thread timing (two trainings of the
             # same data and seed drifted apart); index_select's accumulates in index order.
             windows = feats.index_select(0, frame_index.reshape(-1)).reshape(*frame_index.shape, -1)
-            return self._outputs(feats, windows, with_behaviour, raw)
+            return self._outputs(feats, windows, with_behaviour, raw, branches)
         b, t = state.shape[:2]
 
         def flat(x: torch.Tensor | None) -> torch.Tensor | None:
@@ -191,11 +201,11 @@ class XBGNet(nn.Module):
             state.reshape(b * t, -1),
             rgb_features=flat(rgb_features),
         )
-        return self._outputs(feats, feats.reshape(b, t, -1), with_behaviour, raw)
+        return self._outputs(feats, feats.reshape(b, t, -1), with_behaviour, raw, branches)
 
     def _outputs(self, frames: torch.Tensor, windows: torch.Tensor, with_behaviour: bool,
-                 raw: bool) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
-        pred = self.temporal(windows, raw=raw)
+                 raw: bool, branches: bool) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        pred = self.temporal(windows, raw=raw, branches=branches)
         if not with_behaviour:
             return pred
         if self.behaviour_head is None:

@@ -77,8 +77,8 @@ def window_states(batch: dict[str, torch.Tensor]) -> torch.Tensor:
 
 @dataclass(frozen=True)
 class BatchPrediction:
-    """``pred`` and ``target`` (B, Y) float32, or (B, K, Y) for a chunk's ``raw`` prediction;
-    ``behaviour_loss`` (scalar) when asked for."""
+    """``pred`` and ``target`` (B, Y) float32, or (B, K, Y) for a chunk's ``raw`` prediction
+    (``pred`` (B, 2, ...) with ``branches``); ``behaviour_loss`` (scalar) when asked for."""
 
     pred: torch.Tensor
     target: torch.Tensor
@@ -101,6 +101,7 @@ def predict_batch(
     state_noise: float = 0.0,
     behaviour: bool = False,
     raw: bool = False,
+    branches: bool = False,
 ) -> BatchPrediction:
     """One forward pass shared by training and validation.
 
@@ -119,7 +120,8 @@ def predict_batch(
     against the frames' ``behaviour`` ids (unknown ids, -1, are left out).
     ``raw`` returns all the head's values (training; ``XBGNet.temporal``): (B, Y + 1) for a
     model with ``walk_decision``; (B, K, Y) for a chunk, then against the batch's
-    ``chunk_target``.
+    ``chunk_target``. ``branches`` (a model with ``walk_branch``) returns both heads' values
+    stacked on dim 1 (``XBGNet.temporal``), against the same target.
     """
     frame_index = batch.get("frame_index")
     if frame_index is not None:  # already distinct frames (``WindowDataset.distinct_batch``)
@@ -151,7 +153,7 @@ def predict_batch(
             rgb, depth, state, features = (None if x is None else x[:, 0] for x in (rgb, depth, state, features))
             frame_index = frame_index.to(device)
         out = (call or model)(rgb, depth, state, rgb_features=features, frame_index=frame_index,
-                              with_behaviour=behaviour, raw=raw)
+                              with_behaviour=behaviour, raw=raw, branches=branches)
     target = inputs["chunk_target"] if raw and "chunk_target" in inputs else inputs["target"]
     if labels is None:
         return BatchPrediction(pred=out.float(), target=target)

@@ -67,6 +67,8 @@ class TrainConfig:
             paper's plain mean over the 24 outputs; the weights are rescaled to mean 1, so
             the loss keeps its scale). The three walking values are 1/8 of the loss at 1 and
             have the largest validation error (z-units) of the output groups.
+        walk_branch_weight: the same weight in the loss of the second head, whose walking
+            values the network sends (``model.walk_branch``; unused without it).
         behaviour_weight: weight of an auxiliary loss (0 = the paper's MSE alone): the
             cross-entropy of naming each frame's behaviour from its fused image features
             (needs ``model.behaviour_classes``), so the image branch must encode what the
@@ -107,6 +109,7 @@ class TrainConfig:
     state_noise: float = 0.0
     keyframe_weight: float = 0.0
     walk_weight: float = 1.0
+    walk_branch_weight: float = 4.0
     behaviour_weight: float = 0.0
     average_last_epochs: int = 0
     max_steps: int | None = None
@@ -124,6 +127,8 @@ class TrainConfig:
             raise ValueError(f"keyframe_weight must be >= 0, got {self.keyframe_weight}")
         if self.walk_weight <= 0:
             raise ValueError(f"walk_weight must be > 0, got {self.walk_weight}")
+        if not self.walk_branch_weight > 0:  # refuses NaN too
+            raise ValueError(f"walk_branch_weight must be > 0, got {self.walk_branch_weight}")
         if self.behaviour_weight < 0 or (self.behaviour_weight > 0 and self.model.behaviour_classes == 0):
             raise ValueError(f"behaviour_weight must be >= 0 and needs model.behaviour_classes > 0, got "
                              f"{self.behaviour_weight} with {self.model.behaviour_classes} classes")

@@ -248,22 +248,29 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
                                 call=step_model, augment=augment, generator=aug_generator,
                                 state_dropout=config.state_dropout, state_noise=config.state_noise,
                                 behaviour=config.behaviour_weight > 0,
-                                raw=walk is not None or config.model.chunk_steps > 1)
+                                raw=walk is not None or config.model.chunk_steps > 1,
+                                branches=config.model.walk_branch)
             pred, target = out.pred, out.target
-            if pred.dim() == 3:  # an action chunk: every horizon weighted by its own extrapolation
-                loss = chunk_loss(pred, target, window_states(batch).to(pred.device),
-                                  lookaheads=train_set.chunk_lookaheads, n_currents=spec.n_currents,
-                                  strength=config.keyframe_weight, loss=config.loss, walk_weight=config.walk_weight)
-            else:
+
+            def output_loss(pred: torch.Tensor, walk_weight: float) -> torch.Tensor:
+                if pred.dim() == 3:  # an action chunk: every horizon weighted by its own extrapolation
+                    return chunk_loss(pred, target, window_states(batch).to(pred.device),
+                                      lookaheads=train_set.chunk_lookaheads, n_currents=spec.n_currents,
+                                      strength=config.keyframe_weight, loss=config.loss, walk_weight=walk_weight)
                 weights = None
                 if config.keyframe_weight > 0:
                     weights = keyframe_weights(window_states(batch), batch["target"], n_currents=spec.n_currents,
                                                lookahead_steps=config.window.lookahead_steps,
                                                strength=config.keyframe_weight).to(pred.device)
                 if walk is None:
-                    loss = weighted_loss(pred, target, weights, loss=config.loss, walk_weight=config.walk_weight)
-                else:
-                    loss = decision_loss(pred, target, weights, walk=walk, loss=config.loss, walk_weight=config.walk_weight)
+                    return weighted_loss(pred, target, weights, loss=config.loss, walk_weight=walk_weight)
+                return decision_loss(pred, target, weights, walk=walk, loss=config.loss, walk_weight=walk_weight)
+
+            if config.model.walk_branch:  # the branch reads detached features: its loss trains it alone
+                pred, branch = pred.unbind(1)
+                loss = output_loss(pred, config.walk_weight) + output_loss(branch, config.walk_branch_weight)
+            else:
+                loss = output_loss(pred, config.walk_weight)
             if out.behaviour_loss is not None:
                 loss = loss + config.behaviour_weight * out.behaviour_loss
             if not torch.isfinite(loss):
