@@ -156,6 +156,6 @@ def test_the_demo_trains_what_configs_small_yaml_states() -> None:
     demo = train_config(Path("ds"), Path("out"), DemoConfig())
     yaml = load_config(Path(__file__).parents[1] / "configs" / "small.yaml", {"dataset": "ds", "out": "out/run"})
     for key in ("epochs", "batch_size", "group_windows", "lr", "lr_schedule", "keyframe_weight", "state_noise",
-                "behaviour_weight", "average_last_epochs", "augment", "window"):
+                "walk_branch_weight", "behaviour_weight", "average_last_epochs", "augment", "window"):
         assert getattr(demo, key) == getattr(yaml, key), key
     assert demo.model == yaml.model

@@ -86,6 +86,12 @@ class DemoConfig:
     the former gate (the rule, a per-value dead-band) on the same four data/training seeds:
     73.0 against 60.0 % and, on fresh trials, 67.0 against 51.0 %, all 8 pairs better
     (docs/experiments.md, "The dead-band on the command")."""
+    walk_branch: bool = True
+    """``ModelConfig.walk_branch``: a second LSTM and head on the features detached, trained
+    with the walking values weighing 4 joints (``TrainConfig.walk_branch_weight``), send the
+    walking values; the first head, trained as without it, the joints. On four data/training
+    seeds, fresh trials: 74.0 against 67.0 %, every pair better (docs/experiments.md, "A
+    walking branch")."""
     average_last_epochs: int = 0
     """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
     The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (docs/experiments.md)."""
@@ -172,7 +178,8 @@ def train_config(dataset: Path, out: Path, config: DemoConfig, *, member: int = 
 
     classes = {"behaviour_classes": len(BEHAVIOURS)} if config.behaviour_weight > 0 else {}
     model = model_preset("small", image_size=config.image_size,
-                         **{"chunk_steps": config.chunk_steps, **classes, **config.model_overrides})
+                         **{"chunk_steps": config.chunk_steps, "walk_branch": config.walk_branch, **classes,
+                            **config.model_overrides})
     return TrainConfig(
         dataset=str(dataset), out=str(out / ("run" if member == 0 else f"run_{member}")), model=model, epochs=config.epochs,
         batch_size=config.batch_size, group_windows=config.group_windows, lr=config.lr,
