@@ -66,7 +66,8 @@ class ModelConfig:
             detached (they never train the encoder), and predict all the outputs under a loss
             that weighs the walking values more (``TrainConfig.walk_branch_weight``); the
             network sends the first head's joints and the second's walking values. The encoder
-            and the first head train exactly as without it, with the paper's plain loss.
+            and the first head train as without it (bit for bit without dropout; with it the
+            branch's own dropout draws move the first head's masks).
     """
 
     variant: Variant = "rgbd"

@@ -68,7 +68,8 @@ class TrainConfig:
             the loss keeps its scale). The three walking values are 1/8 of the loss at 1 and
             have the largest validation error (z-units) of the output groups.
         walk_branch_weight: the same weight in the loss of the second head, whose walking
-            values the network sends (``model.walk_branch``; unused without it).
+            values the network sends (``model.walk_branch``; unused without it). The training
+            loss reported is then the sum of both heads' losses.
         behaviour_weight: weight of an auxiliary loss (0 = the paper's MSE alone): the
             cross-entropy of naming each frame's behaviour from its fused image features
             (needs ``model.behaviour_classes``), so the image branch must encode what the
