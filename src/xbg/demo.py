@@ -90,8 +90,9 @@ class DemoConfig:
     """``ModelConfig.walk_branch``: a second LSTM and head on the features detached, trained
     with the walking values weighing 4 joints (``TrainConfig.walk_branch_weight``), send the
     walking values; the first head, trained as without it, the joints. On four data/training
-    seeds, fresh trials: 74.0 against 67.0 %, every pair better (docs/experiments.md, "A
-    walking branch")."""
+    seeds, fresh trials: 74.0 against 67.0 %, every pair better, but mostly the first heads'
+    training draw: the branch's walking values alone added +1.0 point on two pairs
+    (docs/experiments.md, "A walking branch")."""
     average_last_epochs: int = 0
     """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
     The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (docs/experiments.md)."""
