@@ -175,7 +175,9 @@ def test_a_walk_branch_sends_its_walking_values_and_the_first_head_its_joints() 
     assert model.walk_head is not None and model.walk_lstm is not None
     assert all(torch.equal(a, b) for a, b in zip(plain.state_dict().values(), model.state_dict().values()))
     depth, state = torch.rand(2, 4, 1, 96, 96), torch.randn(2, 4, 32)
-    with torch.no_grad():
+    with torch.no_grad():  # the branch starts as the first head; moved here, as training would
+        assert torch.equal(*model(None, depth, state, raw=True, branches=True).unbind(1))
+        model.walk_head[-1].bias.add_(1.0)
         both = model(None, depth, state, raw=True, branches=True)
         sent = model(None, depth, state, raw=True)
         plain.eval()

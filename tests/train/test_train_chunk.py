@@ -13,7 +13,7 @@ from tests.train.train_tiny_data import make_dataset, tiny_config
 from xbg.dataset import Dataset, compute_stats
 from xbg.model.checkpoint import load_checkpoint
 from xbg.train.batch import distinct_frames
-from xbg.train.keyframes import chunk_loss, keyframe_weights, weighted_loss
+from xbg.train.keyframes import chunk_loss, horizon_weights, keyframe_weights, weighted_loss
 from xbg.train.loop import train
 from xbg.windows.dataset import WindowConfig, WindowDataset
 
@@ -55,9 +55,11 @@ def test_chunk_loss_is_the_mean_of_each_horizons_weighted_loss() -> None:
                       keyframe_weights(state, target[:, k], n_currents=8, lookahead_steps=s, strength=1.0))
         for k, s in enumerate(lookaheads)
     ) / 2  # fmt: skip
-    got = chunk_loss(pred, target, state, lookaheads=lookaheads, n_currents=8, strength=1.0)
-    assert torch.allclose(got, expected)
-    one = chunk_loss(pred[:, 1:], target[:, 1:], state, lookaheads=[4], n_currents=8, strength=0.0, loss="l1")
+    weights = horizon_weights(state, target, lookaheads=lookaheads, n_currents=8, strength=1.0)
+    assert weights is not None and weights.shape == (5, 2)
+    assert torch.allclose(chunk_loss(pred, target, weights), expected)
+    assert horizon_weights(state, target, lookaheads=lookaheads, n_currents=8, strength=0.0) is None
+    one = chunk_loss(pred[:, 1:], target[:, 1:], None, loss="l1")
     assert torch.allclose(one, weighted_loss(pred[:, 1], target[:, 1], None, loss="l1"))
 
 

@@ -71,8 +71,7 @@ def test_walk_weight_weighs_the_three_walking_values_against_each_joint() -> Non
     chunk_target = torch.zeros(2, 3, 24)
     walk_err, joint_err = chunk_target.clone(), chunk_target.clone()
     walk_err[:, :, 22], joint_err[:, :, 5] = 1.0, 1.0
-    state = torch.zeros(2, 16, 30)
-    loss = [chunk_loss(e, chunk_target, state, lookaheads=[1, 2, 3], n_currents=6, strength=0.0, walk_weight=4.0)
+    loss = [chunk_loss(e, chunk_target, None, walk_weight=4.0)
             for e in (walk_err, joint_err)]
     assert torch.allclose(loss[0] / loss[1], torch.tensor(4.0))
     with pytest.raises(ValueError, match="walk_weight must be > 0"):

@@ -65,9 +65,9 @@ class ModelConfig:
             LSTM and head (``walk_lstm``, ``walk_head``) read the same per-frame features,
             detached (they never train the encoder), and predict all the outputs under a loss
             that weighs the walking values more (``TrainConfig.walk_branch_weight``); the
-            network sends the first head's joints and the second's walking values. The encoder
-            and the first head train as without it (bit for bit without dropout; with it the
-            branch's own dropout draws move the first head's masks).
+            network sends the first head's joints and the second's walking values. The branch
+            starts as a copy of the first head and draws its dropout from its own generator,
+            so the encoder and the first head train bit for bit as without it.
     """
 
     variant: Variant = "rgbd"

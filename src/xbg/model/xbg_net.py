@@ -9,6 +9,8 @@ Over the window: Dropout(0.15) -> LSTM(1024 -> 512) -> last step -> Dropout -> 5
 
 from __future__ import annotations
 
+import copy
+
 import torch
 from torch import nn
 
@@ -44,21 +46,25 @@ class XBGNet(nn.Module):
         self.register_buffer("state_keep", keep, persistent=False)
         self.drop_in = nn.Dropout(config.drop_rate)
         self.lstm = nn.LSTM(config.feature_dim, h, num_layers=1, batch_first=True)
-        self.head = self._head(config.head_dim)
+        self.head = nn.Sequential(nn.Dropout(config.drop_rate), nn.Linear(h, h), nn.ReLU(), nn.Linear(h, config.head_dim))
         if config.walk_decision:  # z-scores of standing still; training sets them from its statistics
             self.register_buffer("walk_rest_z", torch.zeros(WALK_OUTPUTS))
         self.behaviour_head = nn.Linear(h, config.behaviour_classes) if config.behaviour_classes else None
-        # Created last, so the rest starts from the same initial weights as without the branch.
+        # The branch starts as a copy of the first head and its dropout has its own generator:
+        # it draws nothing from the global RNG, so the rest of the network initialises and
+        # trains bit for bit as without it.
         self.walk_lstm: nn.LSTM | None = None
         self.walk_head: nn.Sequential | None = None
         if config.walk_branch:
-            self.walk_lstm = nn.LSTM(config.feature_dim, h, num_layers=1, batch_first=True)
-            self.walk_head = self._head(config.head_dim)
+            self.walk_lstm = copy.deepcopy(self.lstm)
+            self.walk_head = nn.Sequential(OwnDropout(config.drop_rate), *copy.deepcopy(self.head[1:]))
         self.memory_format = torch.contiguous_format
 
-    def _head(self, outputs: int) -> nn.Sequential:
-        h = self.config.hidden
-        return nn.Sequential(nn.Dropout(self.config.drop_rate), nn.Linear(h, h), nn.ReLU(), nn.Linear(h, outputs))
+    @property
+    def branch_generator(self) -> torch.Generator | None:
+        """The generator of the walking branch's dropout (training seeds it; a resume restores
+        its state); None without ``walk_branch``."""
+        return self.walk_head[0].generator if self.walk_head is not None else None
 
     def set_channels_last(self, enabled: bool = True) -> XBGNet:
         """Store conv weights and feed image frames as NHWC (faster convolutions on CPU and GPU).
@@ -215,6 +221,23 @@ class XBGNet(nn.Module):
     def _frames(self, x: torch.Tensor | None) -> torch.Tensor | None:
         """Image frames (N, C, H, W) in the model's memory format."""
         return None if x is None else x.contiguous(memory_format=self.memory_format)
+
+
+class OwnDropout(nn.Module):
+    """Dropout with masks from its own CPU generator, so its draws leave the global RNG (and
+    every other layer's masks) as they would be without it. The masks are drawn on the CPU and
+    moved: meant for small inputs, such as a head's (B, hidden) values."""
+
+    def __init__(self, p: float) -> None:
+        super().__init__()
+        self.p = p
+        self.generator = torch.Generator().manual_seed(0)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.training or self.p == 0:
+            return x
+        keep = torch.rand(x.shape, generator=self.generator) >= self.p
+        return x * keep.to(x.device, x.dtype) / (1.0 - self.p)
 
 
 def count_parameters(model: nn.Module) -> tuple[int, int]:

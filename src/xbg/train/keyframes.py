@@ -49,23 +49,29 @@ def weighted_loss(pred: torch.Tensor, target: torch.Tensor, weights: torch.Tenso
     return per_window.mean() if weights is None else (weights * per_window).mean()
 
 
-def chunk_loss(pred: torch.Tensor, target: torch.Tensor, state: torch.Tensor, *, lookaheads: Sequence[int],
-               n_currents: int, strength: float, loss: str = "mse", walk_weight: float = 1.0) -> torch.Tensor:
+def horizon_weights(state: torch.Tensor, target: torch.Tensor, *, lookaheads: Sequence[int], n_currents: int,
+                    strength: float) -> torch.Tensor | None:
+    """(B, K) keyframe weights of a (B, K, Y) chunk target, horizon k ``lookaheads[k]`` window
+    steps ahead, each from its own extrapolation (``keyframe_weights``); None at ``strength`` 0."""
+    if strength <= 0:
+        return None
+    return torch.stack([keyframe_weights(state, target[:, k], n_currents=n_currents, lookahead_steps=int(steps),
+                                         strength=strength) for k, steps in enumerate(lookaheads)], dim=1)
+
+
+def chunk_loss(pred: torch.Tensor, target: torch.Tensor, weights: torch.Tensor | None, *, loss: str = "mse",
+               walk_weight: float = 1.0) -> torch.Tensor:
     """``weighted_loss`` of an action chunk, averaged over its K horizons.
 
     Args:
-        pred, target: (B, K, Y) z-scored, horizon k ``lookaheads[k]`` window steps ahead.
-        state: (B, T, S) z-scored inputs, for each horizon's own keyframe weights
-            (``keyframe_weights`` with that horizon's lookahead; none at ``strength`` 0).
+        pred, target: (B, K, Y) z-scored.
+        weights: (B, K) per-horizon window weights (``horizon_weights``), or None.
     """
     total = pred.new_zeros(())
-    for k, steps in enumerate(lookaheads):
-        weights = None
-        if strength > 0:
-            weights = keyframe_weights(state, target[:, k], n_currents=n_currents, lookahead_steps=int(steps),
-                                       strength=strength)
-        total = total + weighted_loss(pred[:, k], target[:, k], weights, loss=loss, walk_weight=walk_weight)
-    return total / len(lookaheads)
+    for k in range(pred.shape[1]):
+        w = None if weights is None else weights[:, k]
+        total = total + weighted_loss(pred[:, k], target[:, k], w, loss=loss, walk_weight=walk_weight)
+    return total / pred.shape[1]
 
 
 def value_errors(pred: torch.Tensor, target: torch.Tensor, *, loss: str, walk_weight: float = 1.0) -> torch.Tensor:

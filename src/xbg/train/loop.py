@@ -36,7 +36,7 @@ from xbg.train.augment import RgbAugment
 from xbg.train.batch import predict_batch, resize_frames, window_states
 from xbg.train.config import TrainConfig
 from xbg.train.feature_cache import FeatureCache, cache_key
-from xbg.train.keyframes import chunk_loss, keyframe_weights, weighted_loss
+from xbg.train.keyframes import chunk_loss, horizon_weights, keyframe_weights, weighted_loss
 from xbg.train.metrics import MetricsLog
 from xbg.train.schedule import scheduled_lr
 from xbg.train.state import Position, TrainState, load_train_state, restore_rng, save_train_state
@@ -166,13 +166,15 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     optimizer = torch.optim.Adam(params, lr=config.lr)
     augment = RgbAugment(config.augment, image_size=config.model.image_size) if config.augment.enabled else None
     aug_generator = torch.Generator().manual_seed(config.seed + 1)
+    if model.branch_generator is not None:  # apart from the loaders' seed + epoch
+        model.branch_generator.manual_seed(config.seed + 100_003)
     position, history = Position(epoch=0, step_in_epoch=0, global_step=0), []
 
     # --- resume: model, optimiser, every RNG, sampler position ------------------------------
     if state is not None:
         model.load_state_dict(state.model_state)
         optimizer.load_state_dict(state.optimizer_state)
-        restore_rng(state.rng, aug_generator)
+        restore_rng(state.rng, aug_generator, branch_generator=model.branch_generator)
         position, history = state.position, state.history
 
     step_model: torch.nn.Module = model
@@ -210,8 +212,8 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     def save_last(pos: Position, summary: dict[str, Any]) -> None:
         if rank == 0:
             save_train_state(run_dir / "last", model=model, optimizer=optimizer, aug_generator=aug_generator,
-                             position=pos, history=metrics.history, config=config.to_json(),
-                             checkpoint={**ckpt_args, "epoch": pos.epoch, "summary": summary})
+                             branch_generator=model.branch_generator, position=pos, history=metrics.history,
+                             config=config.to_json(), checkpoint={**ckpt_args, "epoch": pos.epoch, "summary": summary})
 
     # --- epochs ---------------------------------------------------------------------------
     from tqdm import tqdm
@@ -252,16 +254,19 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
                                 branches=config.model.walk_branch)
             pred, target = out.pred, out.target
 
+            # The keyframe weights depend on the batch only: computed once, shared by both heads.
+            states, weights = window_states(batch).to(target.device), None
+            if target.dim() == 3:  # an action chunk: every horizon weighted by its own extrapolation
+                weights = horizon_weights(states, target, lookaheads=train_set.chunk_lookaheads,
+                                          n_currents=spec.n_currents, strength=config.keyframe_weight)
+            elif config.keyframe_weight > 0:
+                weights = keyframe_weights(states, target, n_currents=spec.n_currents,
+                                           lookahead_steps=config.window.lookahead_steps,
+                                           strength=config.keyframe_weight)
+
             def output_loss(pred: torch.Tensor, walk_weight: float) -> torch.Tensor:
-                if pred.dim() == 3:  # an action chunk: every horizon weighted by its own extrapolation
-                    return chunk_loss(pred, target, window_states(batch).to(pred.device),
-                                      lookaheads=train_set.chunk_lookaheads, n_currents=spec.n_currents,
-                                      strength=config.keyframe_weight, loss=config.loss, walk_weight=walk_weight)
-                weights = None
-                if config.keyframe_weight > 0:
-                    weights = keyframe_weights(window_states(batch), batch["target"], n_currents=spec.n_currents,
-                                               lookahead_steps=config.window.lookahead_steps,
-                                               strength=config.keyframe_weight).to(pred.device)
+                if target.dim() == 3:
+                    return chunk_loss(pred, target, weights, loss=config.loss, walk_weight=walk_weight)
                 if walk is None:
                     return weighted_loss(pred, target, weights, loss=config.loss, walk_weight=walk_weight)
                 return decision_loss(pred, target, weights, walk=walk, loss=config.loss, walk_weight=walk_weight)
