@@ -11,7 +11,6 @@ model:
   variant: rgbd
   behaviour_classes: 7  # for behaviour_weight: a head naming the behaviour (training only)
   chunk_steps: 10  # action chunk: the states 0.1 ... 1 s ahead; the runner sends the mean of those due
-  walk_branch: true  # walking values from a second LSTM + head on detached features (walk_branch_weight)
   backbone:
     weights: null
 augment:
@@ -26,6 +25,5 @@ precision: auto
 feature_cache: auto
 keyframe_weight: 1.0  # windows the state's own extrapolation misses weigh more (copycat)
 state_noise: 0.2  # Gaussian noise on the z-scored state input: fewer false triggers, same mean (README)
-walk_branch_weight: 4.0  # the walking branch's loss: each walking value weighs 4 joints
 behaviour_weight: 0.1  # auxiliary loss: each frame's image features name the behaviour
 average_last_epochs: 0  # 3 = RUN/average, the mean of epochs 2-4's weights: no better closed loop (README)

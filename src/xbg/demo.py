@@ -86,13 +86,13 @@ class DemoConfig:
     the former gate (the rule, a per-value dead-band) on the same four data/training seeds:
     73.0 against 60.0 % and, on fresh trials, 67.0 against 51.0 %, all 8 pairs better
     (docs/experiments.md, "The dead-band on the command")."""
-    walk_branch: bool = True
+    walk_branch: bool = False
     """``ModelConfig.walk_branch``: a second LSTM and head on the features detached, trained
     with the walking values weighing 4 joints (``TrainConfig.walk_branch_weight``), send the
-    walking values; the first head, trained as without it, the joints. On four data/training
-    seeds, fresh trials: 74.0 against 67.0 %, every pair better, but mostly the first heads'
-    training draw: the branch's walking values alone added +1.0 point on two pairs
-    (docs/experiments.md, "A walking branch")."""
+    walking values; the first head, bit-identical to the network without it, the joints.
+    Measured alone on four data/training seeds and two trial sets: 71.0 against 70.0 % (16
+    trials decided differently, 10 for the branch; sign test p = 0.45), at 25 % more
+    training time, so not the default (docs/experiments.md, "The walking branch alone")."""
     average_last_epochs: int = 0
     """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
     The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (docs/experiments.md)."""
