@@ -255,14 +255,16 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
             pred, target = out.pred, out.target
 
             # The keyframe weights depend on the batch only: computed once, shared by both heads.
-            states, weights = window_states(batch).to(target.device), None
-            if target.dim() == 3:  # an action chunk: every horizon weighted by its own extrapolation
-                weights = horizon_weights(states, target, lookaheads=train_set.chunk_lookaheads,
-                                          n_currents=spec.n_currents, strength=config.keyframe_weight)
-            elif config.keyframe_weight > 0:
-                weights = keyframe_weights(states, target, n_currents=spec.n_currents,
-                                           lookahead_steps=config.window.lookahead_steps,
-                                           strength=config.keyframe_weight)
+            weights = None
+            if config.keyframe_weight > 0:
+                states = window_states(batch).to(target.device)
+                if target.dim() == 3:  # an action chunk: every horizon weighted by its own extrapolation
+                    weights = horizon_weights(states, target, lookaheads=train_set.chunk_lookaheads,
+                                              n_currents=spec.n_currents, strength=config.keyframe_weight)
+                else:
+                    weights = keyframe_weights(states, target, n_currents=spec.n_currents,
+                                               lookahead_steps=config.window.lookahead_steps,
+                                               strength=config.keyframe_weight)
 
             def output_loss(pred: torch.Tensor, walk_weight: float) -> torch.Tensor:
                 if target.dim() == 3:
