@@ -83,3 +83,16 @@ def test_ensemble_runs_the_checkpoints_as_one_policy(tmp_path: Path) -> None:
     assert report["behaviours"]["handwave"]["trials"] == 1  # one policy: one set of trials, not one per member
     with pytest.raises(CheckpointError, match="two or more"):
         run_experiment(replace(config, checkpoints=members[:1]), sim=ToySim())
+
+
+@pytest.mark.usefixtures("one_torch_thread")
+def test_a_walking_checkpoint_joins_the_selected_checkpoint(tmp_path: Path) -> None:
+    ck, walking = tiny_checkpoint(tmp_path / "a" / "epoch_0"), tiny_checkpoint(tmp_path / "w" / "epoch_0")
+    config = ExperimentConfig(checkpoints=(ck,), walking_checkpoint=walking, out_dir=tmp_path / "out", progress=False,
+                              evaluation=EvalConfig(behaviours=("handwave",), trials=1, thumbnails=0))  # fmt: skip
+    report = run_experiment(config, sim=ToySim())
+    assert report["policy"] == "a/epoch_0 + walking w/epoch_0"
+    assert report["trials"][0]["policy"] == "epoch_0+walking(w/epoch_0)"
+    assert report["config"]["walking_checkpoint"] == str(walking)
+    with pytest.raises(ValueError, match="walking checkpoint"):
+        replace(config, policy="oracle")

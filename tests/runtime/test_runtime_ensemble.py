@@ -91,3 +91,28 @@ def test_ensemble_belief_is_the_members_mean_and_none_unless_all_have_one() -> N
     assert each[0] is not None and each[1] is not None and not np.allclose(each[0], each[1])
     np.testing.assert_allclose(both.latest_belief, (each[0] + each[1]) / 2, atol=1e-12)
     assert mixed.latest_belief is None
+
+
+def test_a_walking_member_sends_the_walking_values_and_the_members_the_joints() -> None:
+    joints, walking = _members()
+    split, alone = EnsembleRunner([joints], walking_members=[walking]), _members()
+    n_walk = SPEC.n_walk
+    outputs = 0
+    for frame in _frames(90):
+        got = split.push(frame)
+        each = [m.push(frame) for m in alone]
+        if each[0] is None:
+            assert got is None
+            continue
+        outputs += 1
+        assert not np.allclose(each[0][-n_walk:], each[1][-n_walk:])  # the two networks walk differently
+        np.testing.assert_array_equal(got[:-n_walk], each[0][:-n_walk])
+        np.testing.assert_array_equal(got[-n_walk:], each[1][-n_walk:])
+    assert outputs > 0
+    latest, want = split.latest_output, alone[1].latest_output
+    assert latest is not None and want is not None
+    np.testing.assert_array_equal(latest[-n_walk:], want[-n_walk:])
+    # A walking member with another schedule would emit on other ticks: refused like a member.
+    other = PolicyRunner(tiny_model(seed=1), tiny_stats(), SPEC, config=RunnerConfig(schedule="now"))
+    with pytest.raises(CheckpointError, match="member 1"):
+        EnsembleRunner([joints], walking_members=[other])

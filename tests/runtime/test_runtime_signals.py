@@ -112,11 +112,12 @@ def test_signal_stops_loop_with_zero_walk_and_finalised_recording(sig: signal.Si
 @pytest.mark.gl
 @pytest.mark.slow
 def test_xbg_run_sim_stops_on_sigterm(checkpoint: Path, tmp_path: Path) -> None:
-    """The real command line on the simulator: runs past warm-up, then SIGTERM -> exit 0."""
+    """The real command line on the simulator (the walking values from a walking network):
+    runs past warm-up, then SIGTERM -> exit 0."""
     pytest.importorskip("mujoco")
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     cmd = [sys.executable, "-m", "xbg.cli.main", "run", "--checkpoint", str(checkpoint), "--backend", "sim",
-           "--record", str(tmp_path / "ds"), "--episode-id", "cli", "--status-every-s", "0.25"]
+           "--walking-checkpoint", str(checkpoint), "--record", str(tmp_path / "ds"), "--episode-id", "cli", "--status-every-s", "0.25"]
     child, err_path, watchdog = _start(cmd, tmp_path, env)
     try:
         assert child.stdout is not None
@@ -143,3 +144,4 @@ def test_xbg_run_sim_stops_on_sigterm(checkpoint: Path, tmp_path: Path) -> None:
     assert summary["stop_reason"] == "SIGTERM" and summary["modes"].get("ACTIVE", 0) >= 1
     ep = Dataset(tmp_path / "ds").episode("cli")
     assert ep.n_frames >= 46 and ep.meta["stop_reason"] == "SIGTERM"
+    assert ep.meta["walking_checkpoint"] == str(checkpoint)

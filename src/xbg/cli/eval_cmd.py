@@ -28,6 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--ensemble", action="store_true",
                    help="run every --checkpoint given (run directories: every epoch) as one policy, their "
                         "outputs averaged before the safety gate, instead of selecting one")  # fmt: skip
+    p.add_argument("--walking-checkpoint", type=Path, default=None, metavar="DIR",
+                   help="send this network's walking values instead of the --checkpoint's, whose joints are sent "
+                        "(e.g. a network trained with walk_weight: 4; README, the walking network)")  # fmt: skip
     p.add_argument("--blending", type=int, default=0, metavar="N",
                    help="also chain N random behaviours in one scene without resets (paper: 30)")  # fmt: skip
     p.add_argument("--ablation", action="store_true",
@@ -72,6 +75,11 @@ def run(args: argparse.Namespace) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
+    if args.walking_checkpoint is not None and (args.ablation or args.policy != "checkpoint"
+                                                or args.offline is not None or args.trace is not None):
+        print("xbg eval --walking-checkpoint joins a trained --checkpoint closed loop: no --ablation, reference "
+              "policy, --offline or --trace")
+        return 2
     if args.offline is not None:
         return _offline(args)
     if args.trace is not None:
@@ -99,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
         evaluation=evaluation,
         select_trials=args.select_trials,
         ensemble=args.ensemble,
+        walking_checkpoint=args.walking_checkpoint,
         ablation=ablation if args.ablation else (),
         blending=args.blending,
         out_dir=args.out,

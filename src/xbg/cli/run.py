@@ -50,6 +50,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--checkpoint", type=Path, action="append", required=True,
                    help="checkpoint directory (manifest-verified); repeat to run several as one ensemble, "
                         "their outputs averaged before the gate")  # fmt: skip
+    p.add_argument("--walking-checkpoint", type=Path, default=None,
+                   help="send this network's walking values instead (the joints stay --checkpoint's)")
     p.add_argument("--backend", choices=("sim", "yarp"), default="sim")
     p.add_argument("--robot", default=None, help="robot spec (default: icub_sim for sim, ergocub for yarp)")
     p.add_argument("--behaviour", choices=BEHAVIOURS + ("sequence",), default="handwave", help="sim scene")
@@ -101,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     config = SessionConfig(
-        checkpoint=tuple(args.checkpoint), backend=args.backend, robot=args.robot, behaviour=args.behaviour,
+        checkpoint=tuple(args.checkpoint), walking_checkpoint=args.walking_checkpoint, backend=args.backend, robot=args.robot, behaviour=args.behaviour,
         seed=args.seed, appearance=args.appearance, record=args.record, episode_id=args.episode_id,
         device=args.device, bf16=args.bf16, schedule=args.schedule, chunk_mix=args.chunk_mix, torch_threads=args.threads or None,
         gate=gate_config(args),
@@ -113,7 +115,9 @@ def run(args: argparse.Namespace) -> int:
     flag = StopFlag()
     with stop_on_signals(flag):
         try:
-            print(f"xbg run: {args.backend} backend, checkpoint {' + '.join(map(str, args.checkpoint))}; Ctrl-C stops (zero walk + hold)", flush=True)
+            walking = f", walking from {args.walking_checkpoint}" if args.walking_checkpoint else ""
+            print(f"xbg run: {args.backend} backend, checkpoint {' + '.join(map(str, args.checkpoint))}{walking}; "
+                  "Ctrl-C stops (zero walk + hold)", flush=True)
             report = run_session(config, stop=flag, status=lambda line: print(line, flush=True), arm_request=_stdin_arm_request)
         except XbgError as exc:
             print(f"xbg run: refusing to start: {exc}", file=sys.stderr)

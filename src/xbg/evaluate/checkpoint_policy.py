@@ -24,21 +24,26 @@ from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE
 
 class CheckpointPolicy:
     """Closed-loop policy from a checkpoint directory, or from several as one ensemble
-    (``EnsembleRunner``: outputs averaged before the gate); ``name`` is the directory name."""
+    (``EnsembleRunner``: outputs averaged before the gate); ``name`` is the directory name.
+    With ``walking_checkpoint`` that network's walking values are sent, the joints are the
+    checkpoint's."""
 
     def __init__(self, checkpoint: Path | Sequence[Path], spec: RobotSpec, *, device: str = "cpu",
                  name: str | None = None, schedule: str = DEFAULT_SCHEDULE, chunk_mix: str = DEFAULT_CHUNK_MIX,
-                 gate: GateConfig | None = None) -> None:
+                 gate: GateConfig | None = None, walking_checkpoint: Path | None = None) -> None:
         from xbg.runtime.ensemble import load_runner
         from xbg.runtime.runner import RunnerConfig
 
         paths = [Path(checkpoint)] if isinstance(checkpoint, (str, Path)) else [Path(p) for p in checkpoint]
         self.checkpoint = paths[0]
+        walking = () if walking_checkpoint is None else (Path(walking_checkpoint),)
         self.name = name or (paths[0].name if len(paths) == 1 else ensemble_name(paths))
+        if walking and name is None:
+            self.name += f"+walking({walking[0].parent.name}/{walking[0].name})"
         self.spec = spec
         self.gate_config = gate or GateConfig()
-        self.runner: Any = load_runner(paths, spec=spec, config=RunnerConfig(device=device, schedule=schedule,
-                                                                                    chunk_mix=chunk_mix))
+        self.runner: Any = load_runner(paths, walking_paths=walking, spec=spec,
+                                       config=RunnerConfig(device=device, schedule=schedule, chunk_mix=chunk_mix))
         self.gate: Any = None
         self.interventions: dict[str, int] = {}
         self.proposal: np.ndarray | None = None

@@ -43,6 +43,9 @@ class ExperimentConfig:
     evaluation: EvalConfig = field(default_factory=EvalConfig)
     select_trials: int = 0
     ensemble: bool = False
+    walking_checkpoint: Path | None = None
+    """A network whose walking values the policy sends instead of the checkpoints' (their
+    joints are kept): the same network beside every candidate."""
     ablation: tuple[tuple[str, Path], ...] = ()
     blending: int = 0
     out_dir: Path = Path("eval_out")
@@ -58,10 +61,15 @@ class ExperimentConfig:
     """Rendered head-camera size; None = the first checkpoint's model input size (else 224)."""
     progress: bool = True
 
+    def __post_init__(self) -> None:
+        if self.walking_checkpoint is not None and (self.policy != "checkpoint" or self.ablation):
+            raise ValueError("a walking checkpoint joins trained checkpoints: not with a reference policy or the ablation")
+
     def to_json(self) -> dict[str, Any]:
         out = asdict(self)
         out["checkpoints"] = [str(p) for p in self.checkpoints]
         out["ablation"] = {k: str(v) for k, v in self.ablation}
+        out["walking_checkpoint"] = None if self.walking_checkpoint is None else str(self.walking_checkpoint)
         out["out_dir"] = str(self.out_dir)
         out["gate"]["protections"] = sorted(self.gate.protections)
         return out
@@ -107,8 +115,9 @@ def render_size(config: ExperimentConfig) -> int:
 
 def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | Sequence[Path] | None = None,
                 device: str = "cpu", schedule: str = DEFAULT_SCHEDULE, chunk_mix: str = DEFAULT_CHUNK_MIX,
-                gate: GateConfig | None = None) -> Policy:
-    """A reference policy, or a checkpoint's (several checkpoints: their ensemble)."""
+                gate: GateConfig | None = None, walking_checkpoint: Path | None = None) -> Policy:
+    """A reference policy, or a checkpoint's (several checkpoints: their ensemble; a walking
+    checkpoint: its walking values sent)."""
     if kind == "frozen":
         return FrozenPolicy(spec)
     if kind == "always_wave":
@@ -121,7 +130,8 @@ def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | Sequenc
         raise CheckpointError("policy 'checkpoint' needs --checkpoint DIR")
     from xbg.evaluate.checkpoint_policy import CheckpointPolicy
 
-    return CheckpointPolicy(checkpoint, spec, device=device, schedule=schedule, chunk_mix=chunk_mix, gate=gate)
+    return CheckpointPolicy(checkpoint, spec, device=device, schedule=schedule, chunk_mix=chunk_mix, gate=gate,
+                            walking_checkpoint=walking_checkpoint)
 
 
 def _evaluate_checkpoints(
@@ -135,8 +145,8 @@ def _evaluate_checkpoints(
     ev = config.evaluation
 
     def run(path: Path | list[Path], evaluation: EvalConfig) -> list[TrialResult]:
-        policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device,
-                             schedule=config.schedule, chunk_mix=config.chunk_mix, gate=config.gate)
+        policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device, schedule=config.schedule,
+                             chunk_mix=config.chunk_mix, gate=config.gate, walking_checkpoint=config.walking_checkpoint)
         return evaluate_policy(sim, policy, evaluation, progress=config.progress)
 
     if config.ensemble:
@@ -201,6 +211,9 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         label = selected if selection and "members" in selection else Path(selected).name
         if label == "last" or label.startswith("epoch_"):
             label = f"{Path(selected).parent.name}/{label}"
+        if config.walking_checkpoint is not None:
+            walking = Path(config.walking_checkpoint)
+            label += f" + walking {walking.parent.name}/{walking.name}"
     else:
         policy = make_policy(config.policy, spec)
         trials, checkpoints, label = evaluate_policy(sim, policy, ev, progress=config.progress), [], policy.name
@@ -212,8 +225,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         if selection:
             path = [Path(m) for m in selection["members"]] if "members" in selection else Path(selection["selected"])
         kind = config.policy if not config.ablation else "checkpoint"
-        policy = make_policy(kind, spec, checkpoint=path, device=config.device,
-                             schedule=config.schedule, chunk_mix=config.chunk_mix, gate=config.gate)
+        policy = make_policy(kind, spec, checkpoint=path, device=config.device, schedule=config.schedule,
+                             chunk_mix=config.chunk_mix, gate=config.gate, walking_checkpoint=config.walking_checkpoint)
         blending = run_blending(sim, policy, n_interactions=config.blending, seed=ev.seed_base, appearance=ev.appearance)
     report = build_report(trials, policy=label, checkpoints=checkpoints, config=config.to_json(),
                           selection=selection, blending=blending, ablation=ablation)  # fmt: skip

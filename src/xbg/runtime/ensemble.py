@@ -6,6 +6,11 @@ outputs is steadier than any one of them. Each member is a full ``PolicyRunner``
 the same frames; the mean is taken in physical units (joint radians, walking values in
 [-1, 1]) because each member z-scores with the statistics of its own training split. The
 gate then applies its limits, step caps and walking dead-band to the mean, as to one network.
+
+A walking network splits the outputs instead: the joints come from the members, the three
+walking values from networks of their own (``walking_members``; e.g. one trained with the
+walking values weighing more in its loss, whose encoder then serves walking better and
+gestures worse, measured in docs/experiments.md).
 """
 
 from __future__ import annotations
@@ -42,13 +47,16 @@ class EnsembleFrame:
 
 
 class EnsembleRunner:
-    """``PolicyRunner``'s interface over ``members``; ``push`` returns their mean output."""
+    """``PolicyRunner``'s interface over ``members``: ``push`` returns their mean output, or with
+    ``walking_members`` the members' mean joints and the walking members' mean walking values.
+    Every runner sees every frame; ``members`` lists them all, the walking members last."""
 
-    def __init__(self, members: Sequence[PolicyRunner]) -> None:
+    def __init__(self, members: Sequence[PolicyRunner], *, walking_members: Sequence[PolicyRunner] = ()) -> None:
         if not members:
             raise ValueError("an ensemble needs at least one runner")
-        first = members[0]
-        for i, member in enumerate(members[1:], start=1):
+        runners = [*members, *walking_members]
+        first = runners[0]
+        for i, member in enumerate(runners[1:], start=1):
             # Same window geometry and schedule: the members warm up and emit on the same ticks.
             same = ((member.spec.name, member.config, member.image_size, member.model.config.chunk_steps)
                     == (first.spec.name, first.config, first.image_size, first.model.config.chunk_steps))
@@ -58,16 +66,30 @@ class EnsembleRunner:
                     f"({member.spec.name}, {member.image_size} px, {member.config} against "
                     f"{first.spec.name}, {first.image_size} px, {first.config})"
                 )
-        self.members = list(members)
+        self.members = runners
         self.spec = first.spec
         self.config = first.config
         self.image_size = first.image_size
+        n = len(members)
+        self._joint_rows = slice(0, n)
+        self._walk_rows = slice(n, len(runners)) if walking_members else slice(0, n)
 
     @classmethod
     def from_checkpoints(
-        cls, paths: Sequence[Path], *, spec: RobotSpec | None = None, config: RunnerConfig | None = None
+        cls, paths: Sequence[Path], *, walking_paths: Sequence[Path] = (), spec: RobotSpec | None = None,
+        config: RunnerConfig | None = None,
     ) -> EnsembleRunner:
-        return cls([PolicyRunner.from_checkpoint(Path(p), spec=spec, config=config) for p in paths])
+        def load(p: Path) -> PolicyRunner:
+            return PolicyRunner.from_checkpoint(Path(p), spec=spec, config=config)
+
+        return cls([load(p) for p in paths], walking_members=[load(p) for p in walking_paths])
+
+    def _combine(self, outs: Sequence[np.ndarray]) -> np.ndarray:
+        """(24,): the joints' rows averaged over the members, the walking values over theirs."""
+        stacked = np.stack(outs)
+        n_walk = self.spec.n_walk
+        return np.concatenate([stacked[self._joint_rows, :-n_walk].mean(axis=0),
+                               stacked[self._walk_rows, -n_walk:].mean(axis=0)])  # fmt: skip
 
     def reset(self) -> None:
         for member in self.members:
@@ -78,13 +100,13 @@ class EnsembleRunner:
         return EnsembleFrame(members=tuple(member.preprocess(frame) for member in self.members))
 
     def infer(self, prepared: EnsembleFrame) -> np.ndarray | None:
-        """(24,) mean of the members' due outputs, or None while they warm up."""
+        """(24,) the members' due outputs combined (``_combine``), or None while they warm up."""
         outs = [member.infer(p) for member, p in zip(self.members, prepared.members, strict=True)]
         if all(o is None for o in outs):
             return None
         if any(o is None for o in outs):  # cannot happen with equal configs; never average a subset
             raise RuntimeError("ensemble members disagree on whether an output is due")
-        return np.mean(np.stack(outs), axis=0)  # type: ignore[arg-type]
+        return self._combine(outs)  # type: ignore[arg-type]
 
     def push(self, frame: RunnerFrame) -> np.ndarray | None:
         """``infer(preprocess(frame))``."""
@@ -93,19 +115,21 @@ class EnsembleRunner:
     @property
     def latest_output(self) -> np.ndarray | None:
         outs = [member.latest_output for member in self.members]
-        return None if any(o is None for o in outs) else np.mean(np.stack(outs), axis=0)  # type: ignore[arg-type]
+        return None if any(o is None for o in outs) else self._combine(outs)  # type: ignore[arg-type]
 
     @property
     def latest_belief(self) -> np.ndarray | None:
-        """The members' mean behaviour belief; None unless every member has one."""
+        """Every runner's mean behaviour belief (walking members too); None unless each has one."""
         beliefs = [member.latest_belief for member in self.members]
         return None if any(b is None for b in beliefs) else np.mean(np.stack(beliefs), axis=0)  # type: ignore[arg-type]
 
 
 def load_runner(
-    paths: Sequence[Path], *, spec: RobotSpec | None = None, config: RunnerConfig | None = None
+    paths: Sequence[Path], *, walking_paths: Sequence[Path] = (), spec: RobotSpec | None = None,
+    config: RunnerConfig | None = None,
 ) -> PolicyRunner | EnsembleRunner:
-    """The runner of one checkpoint, or the ensemble of several."""
-    if len(paths) == 1:
+    """The runner of one checkpoint, or the ensemble of several; with ``walking_paths``, the
+    walking values come from those checkpoints (``EnsembleRunner``'s walking members)."""
+    if len(paths) == 1 and not walking_paths:
         return PolicyRunner.from_checkpoint(Path(paths[0]), spec=spec, config=config)
-    return EnsembleRunner.from_checkpoints(paths, spec=spec, config=config)
+    return EnsembleRunner.from_checkpoints(paths, walking_paths=walking_paths, spec=spec, config=config)

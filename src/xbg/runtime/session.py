@@ -34,6 +34,8 @@ DEFAULT_ROBOT = {"sim": "icub_sim", "yarp": "ergocub"}
 class SessionConfig:
     checkpoint: Path | tuple[Path, ...]
     """One checkpoint directory, or several run as one ensemble (``EnsembleRunner``)."""
+    walking_checkpoint: Path | None = None
+    """A network whose walking values are sent instead of the checkpoint's (its joints are)."""
     backend: Literal["sim", "yarp"] = "sim"
     robot: str | None = None
     behaviour: str = "handwave"
@@ -91,7 +93,8 @@ def run_session(
     runner_config = RunnerConfig(device=config.device, bf16=config.bf16, schedule=config.schedule,
                                  chunk_mix=config.chunk_mix)
     paths = (config.checkpoint,) if isinstance(config.checkpoint, Path) else tuple(config.checkpoint)
-    runner = load_runner(paths, spec=spec, config=runner_config)
+    walking = () if config.walking_checkpoint is None else (config.walking_checkpoint,)
+    runner = load_runner(paths, walking_paths=walking, spec=spec, config=runner_config)
     gate = SafetyGate(spec, config.gate)
     backend = make_backend(config, clock=clock, image_size=runner.image_size)
     recorder = None
@@ -101,6 +104,7 @@ def run_session(
             recorder = SessionRecorder(config.record, episode, spec=spec, image_size=runner.image_size,
                                        behaviour=config.behaviour if config.backend == "sim" else None,
                                        meta={"checkpoint": "+".join(map(str, paths)), "backend": config.backend,
+                                             **({"walking_checkpoint": str(walking[0])} if walking else {}),
                                              "seed": config.seed})  # fmt: skip
         return run_loop(backend, runner, gate, clock=clock, config=config.loop, stop=stop,
                         recorder=recorder, arm_request=arm_request, status=status)  # fmt: skip
