@@ -74,6 +74,21 @@ def test_a_demo_of_several_runs_evaluates_each_network_apart_and_pools_them(tmp_
     assert summary["runs"] == across and summary["report"] == str(tmp_path / "eval" / "runs_summary.json")
 
 
+@pytest.mark.gl
+@pytest.mark.slow
+def test_a_demo_with_a_walking_network_sends_its_walking_values(tmp_path: Path, tiny_dataset: Path) -> None:
+    config = replace(TINY, ensemble=1, average_last_epochs=0, walking_network=True)
+    assert run_demo(demo_dir(tmp_path, tiny_dataset), config) == 0
+    trained = {run: json.loads((tmp_path / run / "config.json").read_text()) for run in ("run", "run_walking")}
+    assert [trained[r]["seed"] for r in trained] == [TINY.seed, TINY.seed]  # the same data, split and seed
+    assert trained["run"]["walk_weight"] == 1.0 and trained["run_walking"]["walk_weight"] == 4.0
+    report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
+    assert report["config"]["checkpoints"] == [str(tmp_path / "run" / "epoch_1")]
+    assert report["config"]["walking_checkpoint"] == str(tmp_path / "run_walking" / "epoch_1")
+    assert report["policy"] == "run/epoch_1 + walking run_walking/epoch_1"
+    assert "walking" in json.loads((tmp_path / "demo_summary.json").read_text())["wall_time_s"]
+
+
 def test_several_runs_are_single_networks() -> None:
     with pytest.raises(ValueError, match="runs"):
         DemoConfig(runs=2, ensemble=2)
@@ -128,6 +143,11 @@ def test_a_demo_with_the_ablation_trains_each_variant_on_the_same_data_and_evalu
     assert report["behaviours"]["handwave"]["trials"] == 1  # the RGB-D network's own trials
     summary = json.loads((tmp_path / "demo_summary.json").read_text())
     assert "ablation" in summary["wall_time_s"] and summary["ablation"] == report["ablation"]
+
+
+def test_a_walking_network_pairs_with_single_networks() -> None:
+    with pytest.raises(ValueError, match="walking network"):
+        DemoConfig(walking_network=True, ensemble=2)
 
 
 def test_the_ablation_takes_single_networks() -> None:

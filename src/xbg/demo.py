@@ -93,6 +93,12 @@ class DemoConfig:
     Measured alone on four data/training seeds and two trial sets: 71.0 against 70.0 % (16
     trials decided differently, 10 for the branch; sign test p = 0.45), at 25 % more
     training time, so not the default (docs/experiments.md, "The walking branch alone")."""
+    walking_network: bool = False
+    """Also train, per network, a walking network on the same data and seed with the walking
+    values weighing ``WALKING_NETWORK_WEIGHT`` joints in the loss (``run_walking``, ...), and
+    evaluate each network's joints with its walking network's walking values
+    (``xbg eval --walking-checkpoint``). Doubles the training time, past the 30-minute budget
+    on 2 cores; measured in docs/experiments.md ("A walking network of its own")."""
     average_last_epochs: int = 0
     """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
     The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (docs/experiments.md)."""
@@ -134,6 +140,8 @@ class DemoConfig:
                              f"{self.ensemble}, {self.takeover_episodes}, {self.sequence_episodes}")
         if self.ablation and (self.ensemble > 1 or self.takeover_episodes):
             raise ValueError("the ablation compares single networks: no ensemble or takeover round with it")
+        if self.walking_network and (self.ensemble > 1 or self.takeover_episodes or self.ablation):
+            raise ValueError("a walking network pairs with single networks: no ensemble, takeover round or ablation with it")
         if self.runs < 1 or (self.runs > 1 and (self.ensemble > 1 or self.takeover_episodes or self.ablation)):
             raise ValueError(f"runs must be >= 1, and several runs are single networks evaluated apart: no ensemble, "
                              f"takeover round or ablation with them (got runs={self.runs})")
@@ -171,9 +179,14 @@ def generate_stage(out: Path, config: DemoConfig) -> Path:
     return out / "dataset"
 
 
-def train_config(dataset: Path, out: Path, config: DemoConfig, *, member: int = 0) -> TrainConfig:
+WALKING_NETWORK_WEIGHT = 4.0
+"""``TrainConfig.walk_weight`` of a walking network (``DemoConfig.walking_network``)."""
+
+
+def train_config(dataset: Path, out: Path, config: DemoConfig, *, member: int = 0, walking: bool = False) -> TrainConfig:
     """The demo's training run: ``configs/small.yaml`` with the demo's sizes (tested to agree).
-    Ensemble ``member`` k > 0 trains with seed ``config.seed + k`` into ``out/run_k``."""
+    Ensemble ``member`` k > 0 trains with seed ``config.seed + k`` into ``out/run_k``; its
+    ``walking`` network with the same seed into ``out/run_k_walking``."""
     from xbg.model.config import model_preset
     from xbg.train.config import TrainConfig
 
@@ -181,12 +194,13 @@ def train_config(dataset: Path, out: Path, config: DemoConfig, *, member: int = 
     model = model_preset("small", image_size=config.image_size,
                          **{"chunk_steps": config.chunk_steps, "walk_branch": config.walk_branch, **classes,
                             **config.model_overrides})
+    name = ("run" if member == 0 else f"run_{member}") + ("_walking" if walking else "")
     return TrainConfig(
-        dataset=str(dataset), out=str(out / ("run" if member == 0 else f"run_{member}")), model=model, epochs=config.epochs,
+        dataset=str(dataset), out=str(out / name), model=model, epochs=config.epochs,
         batch_size=config.batch_size, group_windows=config.group_windows, lr=config.lr,
         lr_schedule=config.lr_schedule, keyframe_weight=config.keyframe_weight, state_noise=config.state_noise,
         behaviour_weight=config.behaviour_weight, average_last_epochs=config.average_last_epochs,
-        max_steps=config.max_steps, seed=config.seed + member,
+        max_steps=config.max_steps, seed=config.seed + member, walk_weight=WALKING_NETWORK_WEIGHT if walking else 1.0,
         progress=config.progress, tensorboard=False, num_workers=0,
     )  # fmt: skip
 
@@ -216,11 +230,11 @@ def takeover_stage(dataset: Path, run_dirs: list[Path], out: Path, config: DemoC
     return train_stage(dataset, out / "takeover", config)
 
 
-def train_stage(dataset: Path, out: Path, config: DemoConfig) -> list[Path]:
-    """The run directories of the ``config.networks`` networks."""
+def train_stage(dataset: Path, out: Path, config: DemoConfig, *, walking: bool = False) -> list[Path]:
+    """The run directories of the ``config.networks`` networks (or of their walking networks)."""
     from xbg.train.loop import train
 
-    return [train(train_config(dataset, out, config, member=k)) for k in range(config.networks)]
+    return [train(train_config(dataset, out, config, member=k, walking=walking)) for k in range(config.networks)]
 
 
 ABLATION_VARIANTS = ("rgb", "depth")
@@ -246,9 +260,11 @@ def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
     check_disjoint(evaluation, training)
 
 
-def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig, *, ablation: dict[str, Path] | None = None) -> dict[str, Any]:
-    """Closed-loop evaluation of the networks (one ensemble policy when several) or, given the
-    ``ablation`` variants' run directories, of each variant and the RGB-D network on the same trials."""
+def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig, *, ablation: dict[str, Path] | None = None,
+               walking_dirs: list[Path] | None = None) -> dict[str, Any]:
+    """Closed-loop evaluation of the networks (one ensemble policy when several; with
+    ``walking_dirs``, the walking values of its walking network) or, given the ``ablation``
+    variants' run directories, of each variant and the RGB-D network on the same trials."""
     # No selection: evaluating every epoch (the paper's selection) does not fit the demo's
     # budget. Several runs are one ensemble policy. The report states what was evaluated.
     checkpoints = evaluated_checkpoints(run_dirs)
@@ -256,18 +272,22 @@ def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig, *, ablation:
     variants: tuple[tuple[str, Path], ...] = ()
     if ablation:
         variants = (*zip(ablation, evaluated_checkpoints(list(ablation.values())), strict=True), ("rgbd", checkpoints[0]))
-    return _evaluate(checkpoints, out / "eval", config, variants=variants)
+    walking = evaluated_checkpoints(walking_dirs)[0] if walking_dirs else None
+    return _evaluate(checkpoints, out / "eval", config, variants=variants, walking=walking)
 
 
-def runs_eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig) -> dict[str, Any]:
-    """Each network evaluated on its own on the same trials (``out/eval/<run>``), then the
-    across-run summary (``xbg.evaluate.runs.summarise_runs``), written to ``out/eval/runs_summary.json``."""
+def runs_eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig, *,
+                    walking_dirs: list[Path] | None = None) -> dict[str, Any]:
+    """Each network evaluated on its own (with its walking network, if any) on the same trials
+    (``out/eval/<run>``), then the across-run summary (``xbg.evaluate.runs.summarise_runs``),
+    written to ``out/eval/runs_summary.json``."""
     from xbg.dataset.atomic import write_json_atomic
     from xbg.evaluate.runs import format_runs, load_runs, summarise_runs
 
     check_eval_seeds_unseen(out / "dataset", config)
-    for run_dir, checkpoint in zip(run_dirs, evaluated_checkpoints(run_dirs), strict=True):
-        _evaluate((checkpoint,), out / "eval" / run_dir.name, config)
+    walking: list[Path | None] = list(evaluated_checkpoints(walking_dirs)) if walking_dirs else [None] * len(run_dirs)
+    for run_dir, checkpoint, walk in zip(run_dirs, evaluated_checkpoints(run_dirs), walking, strict=True):
+        _evaluate((checkpoint,), out / "eval" / run_dir.name, config, walking=walk)
     summary = summarise_runs(load_runs([out / "eval" / run_dir.name for run_dir in run_dirs]))
     write_json_atomic(out / "eval" / "runs_summary.json", summary)
     print(format_runs(summary), flush=True)
@@ -275,12 +295,13 @@ def runs_eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig) -> dict
 
 
 def _evaluate(checkpoints: tuple[Path, ...], out_dir: Path, config: DemoConfig, *,
-              variants: tuple[tuple[str, Path], ...] = ()) -> dict[str, Any]:
+              variants: tuple[tuple[str, Path], ...] = (), walking: Path | None = None) -> dict[str, Any]:
     from xbg.evaluate.experiment import ExperimentConfig, run_experiment
     from xbg.evaluate.rollout import EvalConfig
 
     experiment = ExperimentConfig(
         policy="checkpoint", checkpoints=checkpoints, ensemble=len(checkpoints) > 1, ablation=variants,
+        walking_checkpoint=walking,
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
         out_dir=out_dir, image_size=config.image_size, progress=config.progress,
     )  # fmt: skip
@@ -326,6 +347,13 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
               "on such a 2-core Xeon, in 7 min on one with AMX", flush=True)  # fmt: skip
     run_dirs = train_stage(dataset, out, config)
     _stage("train", times, t0)
+    walking_dirs = None
+    if config.walking_network:
+        t0 = time.perf_counter()
+        print(f"[demo] 2b/3 training the walking network{'s' if config.networks > 1 else ''} "
+              f"(walking values weighing {WALKING_NETWORK_WEIGHT:g} joints)", flush=True)
+        walking_dirs = train_stage(dataset, out, config, walking=True)
+        _stage("walking", times, t0)
     ablation = None
     if config.ablation:
         t0 = time.perf_counter()
@@ -345,11 +373,11 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         "config": {**asdict(replace(config, model_overrides={})), "model_overrides": config.model_overrides},
     }
     if config.runs > 1:
-        across = runs_eval_stage(run_dirs, out, config)
+        across = runs_eval_stage(run_dirs, out, config, walking_dirs=walking_dirs)
         where = out / "eval" / "runs_summary.json"
         summary.update(mean_rate=across["across"]["mean"], runs=across, report=str(where))
     else:
-        report = eval_stage(run_dirs, out, config, ablation=ablation)
+        report = eval_stage(run_dirs, out, config, ablation=ablation, walking_dirs=walking_dirs)
         where = out / "eval" / "eval_report.html"
         summary.update(mean_rate=report["mean_rate"], false_trigger_rate=report["false_trigger_rate"]["rate"],
                        rates={b: v["rate"] for b, v in report["behaviours"].items()}, ablation=report.get("ablation"),

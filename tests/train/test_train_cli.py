@@ -65,3 +65,14 @@ def test_keep_failed_demos_flag_reaches_the_config() -> None:
     assert load_config(None, overrides_from_args(parser.parse_args(["train"]))).skip_failed_demos is True
     kept = load_config(None, overrides_from_args(parser.parse_args(["train", "--keep-failed-demos"])))
     assert kept.skip_failed_demos is False
+
+
+def test_walk_weight_flag_reaches_the_config() -> None:
+    from xbg.cli.main import build_parser
+    from xbg.cli.train import overrides_from_args
+    from xbg.train.config import load_config
+
+    parser = build_parser()
+    assert load_config(None, overrides_from_args(parser.parse_args(["train"]))).walk_weight == 1.0
+    walking = load_config(None, overrides_from_args(parser.parse_args(["train", "--walk-weight", "4"])))
+    assert walking.walk_weight == 4.0

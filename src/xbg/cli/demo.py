@@ -27,6 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="after training, this many takeover rollouts per behaviour, then retrain on them too (default 0)")
     p.add_argument("--ablation", action="store_true",
                    help="also train the RGB-only and depth-only variants and evaluate all three (the paper's Table I)")
+    p.add_argument("--walking-network", action="store_true",
+                   help="also train a walking network per network (walking values weighing 4 joints) and send its "
+                        "walking values; doubles the training time")  # fmt: skip
     p.add_argument("--trials", type=int, default=None, help=f"evaluation trials per scene type (default {d.trials})")
     add_operator_argument(p)
     p.add_argument("--paper", action="store_true", help="print the paper-scale command sequence (GPU) and exit")
@@ -44,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
     config = DemoConfig()
     changes = {"episodes_per_behaviour": args.episodes, "sequence_episodes": args.sequences, "epochs": args.epochs, "trials": args.trials,
                "ensemble": args.ensemble, "runs": args.runs, "max_steps": args.max_steps, "takeover_episodes": args.takeover,
-               "ablation": args.ablation or None, "operator": operator_config(args.operator)}
+               "ablation": args.ablation or None,
+               "walking_network": args.walking_network or None, "operator": operator_config(args.operator)}
     config = replace(config, **{k: v for k, v in changes.items() if v is not None})
     return run_demo(args.out, config)

@@ -24,6 +24,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--lr", type=float)
     p.add_argument("--lr-schedule", choices=SCHEDULES, help="constant (the paper) or cosine to 0")
     p.add_argument("--loss", help="mse (the paper) or l1 per output value")
+    p.add_argument("--walk-weight", type=float,
+                   help="loss weight of each walking value relative to a joint (4: a walking network, README)")
     p.add_argument("--seed", type=int)
     p.add_argument("--val-fraction", type=float)
     p.add_argument("--keep-failed-demos", action="store_true",
@@ -49,7 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Nested config overrides from the flags that were given."""
     out: dict[str, Any] = {}
-    for key in ("dataset", "out", "epochs", "batch_size", "lr", "lr_schedule", "loss", "seed", "val_fraction",
+    for key in ("dataset", "out", "epochs", "batch_size", "lr", "lr_schedule", "loss", "walk_weight", "seed", "val_fraction",
                 "average_last_epochs", "max_steps", "precision", "device", "compile", "num_workers",
                 "feature_cache_dir"):
         if getattr(args, key) is not None:
