@@ -68,6 +68,14 @@ def test_a_trial_counted_twice_is_refused(tmp_path: Path) -> None:
     assert "x/eval_report.json" in str(info.value) and "y" in str(info.value)
 
 
+def test_a_walking_network_makes_another_run_of_the_same_checkpoint(tmp_path: Path) -> None:
+    trials = _trials({"handwave": 2})
+    _write(tmp_path / "alone", trials, "run/epoch_4")
+    split = json.loads(_write(tmp_path / "split", trials, "run/epoch_4").read_text())
+    write_json_atomic(tmp_path / "split" / "eval_report.json", {**split, "config": {"walking_checkpoint": "w/epoch_4"}})
+    assert sorted(load_runs([tmp_path])) == ["run/epoch_4", "run/epoch_4 + walking w/epoch_4"]
+
+
 def test_runs_of_different_behaviours_are_not_compared(tmp_path: Path) -> None:
     _write(tmp_path / "a", _trials({"handwave": 2, "walk": 1}), "a")
     _write(tmp_path / "b", _trials({"handwave": 2}), "b")

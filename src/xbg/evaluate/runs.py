@@ -47,9 +47,12 @@ def report_files(paths: Sequence[Path]) -> list[Path]:
 
 
 def run_of(report: Mapping[str, Any]) -> str:
-    """The network a report evaluated: the selected checkpoint, else the policy's name."""
+    """The network a report evaluated: the selected checkpoint, else the policy's name; with
+    the walking network that sent its walking values, if any."""
     selection = report.get("selection") or {}
-    return str(selection.get("selected") or (report.get("checkpoints") or [None])[0] or report["policy"])
+    run = str(selection.get("selected") or (report.get("checkpoints") or [None])[0] or report["policy"])
+    walking = (report.get("config") or {}).get("walking_checkpoint")
+    return f"{run} + walking {walking}" if walking else run
 
 
 def load_runs(paths: Sequence[Path]) -> dict[str, list[TrialResult]]:
