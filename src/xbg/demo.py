@@ -97,8 +97,10 @@ class DemoConfig:
     """Also train, per network, a walking network on the same data and seed with the walking
     values weighing ``WALKING_NETWORK_WEIGHT`` joints in the loss (``run_walking``, ...), and
     evaluate each network's joints with its walking network's walking values
-    (``xbg eval --walking-checkpoint``). Doubles the training time, past the 30-minute budget
-    on 2 cores; measured in docs/experiments.md ("A walking network of its own")."""
+    (``xbg eval --walking-checkpoint``). On four data/training seeds and three trial sets,
+    76.2 against 71.0 % (docs/experiments.md, "A walking network of its own"); not the
+    default because it doubles the training time: 27.1 min for the whole demo on a 2-core
+    AMD EPYC in a fast hour, about 33 min at the speed of the 18.4-min default demo."""
     average_last_epochs: int = 0
     """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
     The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (docs/experiments.md)."""
