@@ -21,7 +21,7 @@ from xbg.demo import PAPER_COMMANDS, DemoConfig, generate_configs, generate_stag
 TINY = DemoConfig(
     train_behaviours=("idle",), episodes_per_behaviour=2, image_size=32, epochs=2, batch_size=64, average_last_epochs=2, ensemble=2,
     model_overrides={"hidden": 16, "depth_channels": (4, 4, 4, 4, 4, 4, 8)},
-    eval_behaviours=("idle",), trials=1, workers=1, progress=False,
+    eval_behaviours=("idle",), trials=1, workers=1, walking_network=False, progress=False,
 )  # fmt: skip
 
 
@@ -77,7 +77,9 @@ def test_a_demo_of_several_runs_evaluates_each_network_apart_and_pools_them(tmp_
 @pytest.mark.gl
 @pytest.mark.slow
 def test_a_demo_with_a_walking_network_sends_its_walking_values(tmp_path: Path, tiny_dataset: Path) -> None:
-    config = replace(TINY, ensemble=1, average_last_epochs=0, walking_network=True)
+    # Two workers, as the default: both networks trained side by side, the trials in two processes.
+    config = replace(TINY, ensemble=1, average_last_epochs=0, walking_network=True, workers=2,
+                     eval_behaviours=("idle", "walk"))  # fmt: skip
     assert run_demo(demo_dir(tmp_path, tiny_dataset), config) == 0
     trained = {run: json.loads((tmp_path / run / "config.json").read_text()) for run in ("run", "run_walking")}
     assert [trained[r]["seed"] for r in trained] == [TINY.seed, TINY.seed]  # the same data, split and seed
@@ -85,13 +87,14 @@ def test_a_demo_with_a_walking_network_sends_its_walking_values(tmp_path: Path, 
     report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
     assert report["config"]["checkpoints"] == [str(tmp_path / "run" / "epoch_1")]
     assert report["config"]["walking_checkpoint"] == str(tmp_path / "run_walking" / "epoch_1")
+    assert report["config"]["workers"] == 2 and [t["behaviour"] for t in report["trials"]] == ["idle", "walk"]
     assert report["policy"] == "run/epoch_1 + walking run_walking/epoch_1"
-    assert "walking" in json.loads((tmp_path / "demo_summary.json").read_text())["wall_time_s"]
+    assert set(json.loads((tmp_path / "demo_summary.json").read_text())["wall_time_s"]) == {"generate", "train", "eval", "total"}
 
 
 def test_several_runs_are_single_networks() -> None:
     with pytest.raises(ValueError, match="runs"):
-        DemoConfig(runs=2, ensemble=2)
+        DemoConfig(runs=2, ensemble=2, walking_network=False)
     with pytest.raises(ValueError, match="runs"):
         DemoConfig(runs=0)
 
@@ -146,13 +149,26 @@ def test_a_demo_with_the_ablation_trains_each_variant_on_the_same_data_and_evalu
 
 
 def test_a_walking_network_pairs_with_single_networks() -> None:
+    assert DemoConfig().walking_network  # the default
+    with pytest.raises(ValueError, match="walking_network=False"):
+        DemoConfig(ensemble=2)
+    from xbg.cli.demo import demo_config
+    from xbg.cli.main import build_parser
+
+    def parsed(*argv: str) -> DemoConfig:
+        return demo_config(build_parser().parse_args(["demo", *argv]))
+
+    assert parsed().walking_network and not parsed("--no-walking-network").walking_network
+    # Single-network options turn the default off; asked for explicitly, it is refused.
+    assert not parsed("--ensemble", "2").walking_network and not parsed("--ablation").walking_network
+    assert parsed("--runs", "2").walking_network
     with pytest.raises(ValueError, match="walking network"):
-        DemoConfig(walking_network=True, ensemble=2)
+        parsed("--takeover", "1", "--walking-network")
 
 
 def test_the_ablation_takes_single_networks() -> None:
     with pytest.raises(ValueError, match="single networks"):
-        DemoConfig(ablation=True, ensemble=2)
+        DemoConfig(ablation=True, ensemble=2, walking_network=False)
 
 
 def test_paper_commands_name_registered_subcommands() -> None:

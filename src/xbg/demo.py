@@ -3,10 +3,12 @@
 Stages (each a library call, each with a progress bar):
 1. generate a small demonstration set in the simulator (the scripted teleoperator, humans
    from the ``train`` appearance pool, small images);
-2. train the ``small`` preset (NOT the paper's network: 96 px images, narrower layers),
-   ``ensemble`` times with consecutive seeds (with ``ablation``: once per input variant);
+2. train the ``small`` preset (NOT the paper's network: 96 px images, narrower layers) and,
+   beside it, its walking network (``walking_network``), ``workers`` trainings at a time
+   (with ``ensemble``/``runs``: consecutive seeds; with ``ablation``: once per input variant);
 3. evaluate the final checkpoints (one policy when there are several) closed loop on fresh
-   seeded scenes with humans from the ``heldout`` pool, idle/passer-by scenes included, and write the report.
+   seeded scenes with humans from the ``heldout`` pool, idle/passer-by scenes included, in
+   ``workers`` processes, and write the report.
 
 The paper-scale experiment needs a GPU; its command sequence is ``PAPER_COMMANDS`` below
 (``xbg demo --paper`` prints it).
@@ -93,14 +95,14 @@ class DemoConfig:
     Measured alone on four data/training seeds and two trial sets: 71.0 against 70.0 % (16
     trials decided differently, 10 for the branch; sign test p = 0.45), at 25 % more
     training time, so not the default (docs/experiments.md, "The walking branch alone")."""
-    walking_network: bool = False
+    walking_network: bool = True
     """Also train, per network, a walking network on the same data and seed with the walking
     values weighing ``WALKING_NETWORK_WEIGHT`` joints in the loss (``run_walking``, ...), and
     evaluate each network's joints with its walking network's walking values
     (``xbg eval --walking-checkpoint``). On four data/training seeds and three trial sets,
-    76.2 against 71.0 % (docs/experiments.md, "A walking network of its own"); not the
-    default because it doubles the training time: 27.1 min for the whole demo on a 2-core
-    AMD EPYC in a fast hour, about 33 min at the speed of the 18.4-min default demo."""
+    76.2 against 71.0 % (docs/experiments.md, "A walking network of its own"). Trained beside
+    the network (``workers``), it adds about a third to the training time. Single networks
+    only: set it False with ``ensemble``, ``takeover_episodes`` or ``ablation``."""
     average_last_epochs: int = 0
     """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
     The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (docs/experiments.md)."""
@@ -132,8 +134,11 @@ class DemoConfig:
     trials: int = 3
     seed: int = 0
     workers: int = 2
+    """Processes at once: generating episodes, training networks (each on the torch threads
+    divided among them, ``xbg.train.concurrent``) and running evaluation trials
+    (``xbg.evaluate.workers``)."""
     eval_threads: int = 1
-    """torch threads while evaluating: batch-1 ticks of the small net are fastest on one."""
+    """torch threads per evaluating process: batch-1 ticks of the small net are fastest on one."""
     progress: bool = True
 
     def __post_init__(self) -> None:
@@ -143,7 +148,8 @@ class DemoConfig:
         if self.ablation and (self.ensemble > 1 or self.takeover_episodes):
             raise ValueError("the ablation compares single networks: no ensemble or takeover round with it")
         if self.walking_network and (self.ensemble > 1 or self.takeover_episodes or self.ablation):
-            raise ValueError("a walking network pairs with single networks: no ensemble, takeover round or ablation with it")
+            raise ValueError("a walking network pairs with single networks: set walking_network=False "
+                             "(--no-walking-network) for an ensemble, a takeover round or the ablation")
         if self.runs < 1 or (self.runs > 1 and (self.ensemble > 1 or self.takeover_episodes or self.ablation)):
             raise ValueError(f"runs must be >= 1, and several runs are single networks evaluated apart: no ensemble, "
                              f"takeover round or ablation with them (got runs={self.runs})")
@@ -229,14 +235,19 @@ def takeover_stage(dataset: Path, run_dirs: list[Path], out: Path, config: DemoC
         workers=config.workers, image_size=config.image_size, appearance="train", progress=config.progress,
         takeover_policy=partial(load_checkpoint_policy, checkpoints, ICUB_SIM), operator=config.operator,
     ))  # fmt: skip
-    return train_stage(dataset, out / "takeover", config)
+    return train_stage(dataset, out / "takeover", config)[0]
 
 
-def train_stage(dataset: Path, out: Path, config: DemoConfig, *, walking: bool = False) -> list[Path]:
-    """The run directories of the ``config.networks`` networks (or of their walking networks)."""
-    from xbg.train.loop import train
+def train_stage(dataset: Path, out: Path, config: DemoConfig) -> tuple[list[Path], list[Path]]:
+    """The run directories of the ``config.networks`` networks and of their walking networks
+    (none without ``walking_network``), trained ``config.workers`` at a time."""
+    from xbg.train.concurrent import train_concurrently
 
-    return [train(train_config(dataset, out, config, member=k, walking=walking)) for k in range(config.networks)]
+    configs = [train_config(dataset, out, config, member=k) for k in range(config.networks)]
+    if config.walking_network:
+        configs += [train_config(dataset, out, config, member=k, walking=True) for k in range(config.networks)]
+    runs = train_concurrently(configs, workers=config.workers, progress=config.progress)
+    return runs[: config.networks], runs[config.networks :]
 
 
 ABLATION_VARIANTS = ("rgb", "depth")
@@ -244,12 +255,15 @@ ABLATION_VARIANTS = ("rgb", "depth")
 
 
 def ablation_stage(dataset: Path, out: Path, config: DemoConfig) -> dict[str, Path]:
-    """The RGB-only and depth-only networks, same data, seed and settings: variant -> run dir."""
-    runs: dict[str, Path] = {}
-    for variant in ABLATION_VARIANTS:
-        variant_config = replace(config, model_overrides={**config.model_overrides, "variant": variant})
-        runs[variant] = train_stage(dataset, out / variant, variant_config)[0]
-    return runs
+    """The RGB-only and depth-only networks, same data, seed and settings, trained
+    ``config.workers`` at a time: variant -> run dir."""
+    from xbg.train.concurrent import train_concurrently
+
+    configs = [train_config(dataset, out / variant, replace(config, model_overrides={**config.model_overrides,
+                                                                                      "variant": variant}))
+               for variant in ABLATION_VARIANTS]  # fmt: skip
+    return dict(zip(ABLATION_VARIANTS, train_concurrently(configs, workers=config.workers, progress=config.progress),
+                    strict=True))  # fmt: skip
 
 
 def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
@@ -305,7 +319,8 @@ def _evaluate(checkpoints: tuple[Path, ...], out_dir: Path, config: DemoConfig, 
         policy="checkpoint", checkpoints=checkpoints, ensemble=len(checkpoints) > 1, ablation=variants,
         walking_checkpoint=walking,
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
-        out_dir=out_dir, image_size=config.image_size, progress=config.progress,
+        out_dir=out_dir, image_size=config.image_size, workers=config.workers, worker_threads=config.eval_threads,
+        progress=config.progress,
     )  # fmt: skip
     import torch
 
@@ -343,19 +358,14 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     _stage("generate", times, t0)
     t0 = time.perf_counter()
     networks = f"{config.networks} networks of " if config.networks > 1 else ""
-    print(f"[demo] 2/3 training {networks}the 'small' preset (not the paper's network)", flush=True)
+    walking = (f" and {'their' if config.networks > 1 else 'its'} walking network{'s' * (config.networks > 1)} "
+               f"(walking values weighing {WALKING_NETWORK_WEIGHT:g} joints)") if config.walking_network else ""
+    print(f"[demo] 2/3 training {networks}the 'small' preset (not the paper's network){walking}", flush=True)
     if not _has_fast_bf16():
         print("[demo] this CPU has no AMX / AVX512-BF16, so training runs in fp32: the demo trained in 33 min "
               "on such a 2-core Xeon, in 7 min on one with AMX", flush=True)  # fmt: skip
-    run_dirs = train_stage(dataset, out, config)
+    run_dirs, walking_dirs = train_stage(dataset, out, config)
     _stage("train", times, t0)
-    walking_dirs = None
-    if config.walking_network:
-        t0 = time.perf_counter()
-        print(f"[demo] 2b/3 training the walking network{'s' if config.networks > 1 else ''} "
-              f"(walking values weighing {WALKING_NETWORK_WEIGHT:g} joints)", flush=True)
-        walking_dirs = train_stage(dataset, out, config, walking=True)
-        _stage("walking", times, t0)
     ablation = None
     if config.ablation:
         t0 = time.perf_counter()

@@ -97,3 +97,29 @@ class ToySim:
         return [ToySegmentOutcome(ok, "success" if ok else "wrong_behaviour", None, start_s=i, cue_s=i + 0.5,
                                   arms_from_rest_rad=offset)
                 for i, ok in enumerate((b == "handwave") == raised for b in self._chain)]  # fmt: skip
+
+
+# -- factories for worker processes (module level, so "spawn" children can unpickle them) --
+def broken_sim() -> ToySim:
+    raise RuntimeError("no simulator here: the scene file is missing")
+
+
+class SelfKillingPolicy:
+    """Holds still, and SIGKILLs its own process at its ``kill_at``-th tick (a worker killed mid-trial)."""
+
+    name = "self_killing"
+
+    def __init__(self, kill_at: int = 5) -> None:
+        self.kill_at, self.ticks = kill_at, 0
+
+    def reset(self, *, scene: Any = None, env: Any = None) -> None:
+        self.ticks = 0
+
+    def act(self, obs: Any) -> tuple[np.ndarray, np.ndarray]:
+        import os
+        import signal
+
+        self.ticks += 1
+        if self.ticks >= self.kill_at:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return np.asarray(obs.joint_pos_rad), np.zeros(3)

@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from xbg.cli.sim import add_operator_argument, operator_config
+
+if TYPE_CHECKING:
+    from xbg.demo import DemoConfig
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -27,27 +31,38 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="after training, this many takeover rollouts per behaviour, then retrain on them too (default 0)")
     p.add_argument("--ablation", action="store_true",
                    help="also train the RGB-only and depth-only variants and evaluate all three (the paper's Table I)")
-    p.add_argument("--walking-network", action="store_true",
-                   help="also train a walking network per network (walking values weighing 4 joints) and send its "
-                        "walking values; doubles the training time")  # fmt: skip
+    p.add_argument("--walking-network", action=argparse.BooleanOptionalAction, default=None,
+                   help="train a walking network beside each network (walking values weighing 4 joints) and send "
+                        "its walking values (default: on, except with --ensemble, --takeover or --ablation, which "
+                        "take single networks)")  # fmt: skip
     p.add_argument("--trials", type=int, default=None, help=f"evaluation trials per scene type (default {d.trials})")
     add_operator_argument(p)
     p.add_argument("--paper", action="store_true", help="print the paper-scale command sequence (GPU) and exit")
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
+def demo_config(args: argparse.Namespace) -> DemoConfig:
+    """The demo's config from its flags: a walking network unless asked for none, or for an
+    ensemble, a takeover round or the ablation, which take single networks."""
     from dataclasses import replace
 
-    from xbg.demo import PAPER_COMMANDS, DemoConfig, run_demo
+    from xbg.demo import DemoConfig
+
+    walking = args.walking_network
+    if walking is None:
+        walking = not ((args.ensemble or 1) > 1 or args.takeover or args.ablation)
+        if not walking:
+            print("[demo] no walking network: --ensemble, --takeover and --ablation take single networks")
+    changes = {"episodes_per_behaviour": args.episodes, "sequence_episodes": args.sequences, "epochs": args.epochs, "trials": args.trials,
+               "ensemble": args.ensemble, "runs": args.runs, "max_steps": args.max_steps, "takeover_episodes": args.takeover,
+               "ablation": args.ablation or None, "walking_network": walking, "operator": operator_config(args.operator)}
+    return replace(DemoConfig(), **{k: v for k, v in changes.items() if v is not None})
+
+
+def run(args: argparse.Namespace) -> int:
+    from xbg.demo import PAPER_COMMANDS, run_demo
 
     if args.paper:
         print(PAPER_COMMANDS, end="")
         return 0
-    config = DemoConfig()
-    changes = {"episodes_per_behaviour": args.episodes, "sequence_episodes": args.sequences, "epochs": args.epochs, "trials": args.trials,
-               "ensemble": args.ensemble, "runs": args.runs, "max_steps": args.max_steps, "takeover_episodes": args.takeover,
-               "ablation": args.ablation or None,
-               "walking_network": args.walking_network or None, "operator": operator_config(args.operator)}
-    config = replace(config, **{k: v for k, v in changes.items() if v is not None})
-    return run_demo(args.out, config)
+    return run_demo(args.out, demo_config(args))

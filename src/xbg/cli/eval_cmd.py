@@ -58,7 +58,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--image-size", type=int, default=None,
                    help="rendered head-camera size in px (default: the checkpoint's input size, else 224)")  # fmt: skip
     p.add_argument("--threads", type=int, default=None,
-                   help="torch CPU threads (batch-1 ticks of a small net run best on 1 on a busy CPU)")  # fmt: skip
+                   help="torch CPU threads, per worker with --workers (batch-1 ticks of a small net run best on 1 "
+                        "on a busy CPU; default: torch's own, 1 per worker)")  # fmt: skip
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes running trials at once, each with its own simulator and network; the results "
+                        "are one process's (e.g. 2 on a 2-core CPU with --threads 1)")  # fmt: skip
     p.add_argument("--no-frames", action="store_true", help="do not keep head-camera thumbnails for the report")
     p.add_argument("--out", type=Path, default=Path("eval_out"), help="report directory")
     p.set_defaults(func=run)
@@ -117,6 +121,8 @@ def run(args: argparse.Namespace) -> int:
         chunk_mix=args.chunk_mix,
         gate=gate_config(args),
         image_size=args.image_size,
+        workers=args.workers,
+        worker_threads=args.threads or 1,
     )
     run_experiment(config)
     return 0

@@ -6,8 +6,9 @@ the simulator and writes ``eval_report.json`` + ``eval_report.html`` into ``out_
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any, Literal
 
@@ -59,11 +60,18 @@ class ExperimentConfig:
     """The safety gate a checkpoint's outputs pass, as on the robot."""
     image_size: int | None = None
     """Rendered head-camera size; None = the first checkpoint's model input size (else 224)."""
+    workers: int = 1
+    """Processes running trials at once, each with its own simulator and policy
+    (``xbg.evaluate.workers``); the results are those of one process."""
+    worker_threads: int = 1
+    """torch threads in each worker (when ``workers`` > 1)."""
     progress: bool = True
 
     def __post_init__(self) -> None:
         if self.walking_checkpoint is not None and (self.policy != "checkpoint" or self.ablation):
             raise ValueError("a walking checkpoint joins trained checkpoints: not with a reference policy or the ablation")
+        if self.workers < 1 or self.worker_threads < 1:
+            raise ValueError(f"workers and worker_threads must be >= 1, got {self.workers}, {self.worker_threads}")
 
     def to_json(self) -> dict[str, Any]:
         out = asdict(self)
@@ -134,8 +142,12 @@ def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | Sequenc
                             walking_checkpoint=walking_checkpoint)
 
 
+TrialsOf = Callable[[Callable[[], Policy], EvalConfig], list[TrialResult]]
+"""Runs an evaluation's trials with the policy a factory makes (in-process or in workers)."""
+
+
 def _evaluate_checkpoints(
-    sim: Simulation, config: ExperimentConfig, spec: RobotSpec
+    trials: TrialsOf, config: ExperimentConfig, spec: RobotSpec
 ) -> tuple[list[TrialResult], list[str], dict[str, Any] | None]:
     """Trials of the selected checkpoint, the candidates' names, the selection record."""
     from xbg.evaluate.checkpoint_policy import ensemble_name
@@ -145,9 +157,9 @@ def _evaluate_checkpoints(
     ev = config.evaluation
 
     def run(path: Path | list[Path], evaluation: EvalConfig) -> list[TrialResult]:
-        policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device, schedule=config.schedule,
-                             chunk_mix=config.chunk_mix, gate=config.gate, walking_checkpoint=config.walking_checkpoint)
-        return evaluate_policy(sim, policy, evaluation, progress=config.progress)
+        return trials(partial(make_policy, "checkpoint", spec, checkpoint=path, device=config.device,
+                              schedule=config.schedule, chunk_mix=config.chunk_mix, gate=config.gate,
+                              walking_checkpoint=config.walking_checkpoint), evaluation)
 
     if config.ensemble:
         if len(candidates) < 2:
@@ -184,10 +196,25 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
     from xbg.evaluate.report import build_report, write_report
 
     spec = robot_spec(config.robot)
+    if sim is not None and config.workers > 1:
+        raise ValueError("workers > 1 build a simulator each: run_experiment takes no sim with them")
+    make_sim: Callable[[], Simulation] | None = None
     if sim is None:
         from xbg.evaluate.sim_adapter import SimAdapter
 
-        sim = SimAdapter(spec, image_size=render_size(config))
+        make_sim = partial(SimAdapter, spec, image_size=render_size(config))
+        if config.workers == 1 or config.blending > 0:
+            sim = make_sim()
+
+    def trials_of(make: Callable[[], Policy], evaluation: EvalConfig) -> list[TrialResult]:
+        if make_sim is not None and config.workers > 1:
+            from xbg.evaluate.workers import evaluate_in_workers
+
+            return evaluate_in_workers(make_sim, make, evaluation, workers=config.workers,
+                                       threads=config.worker_threads, progress=config.progress)
+        assert sim is not None
+        return evaluate_policy(sim, make(), evaluation, progress=config.progress)
+
     ev = config.evaluation
     ablation = None
     selection = None
@@ -195,9 +222,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         measured: dict[str, dict[str, Any]] = {}
         variant_trials: dict[str, list[TrialResult]] = {}
         for variant, path in config.ablation:
-            policy = make_policy("checkpoint", spec, checkpoint=path, device=config.device,
-                                 schedule=config.schedule, chunk_mix=config.chunk_mix, gate=config.gate)
-            trials = evaluate_policy(sim, policy, ev, progress=config.progress)
+            trials = trials_of(partial(make_policy, "checkpoint", spec, checkpoint=path, device=config.device,
+                                       schedule=config.schedule, chunk_mix=config.chunk_mix, gate=config.gate), ev)
             variant_trials[variant] = trials
             measured[variant] = build_report(trials, policy=variant)["behaviours"]
         ablation = ablation_table(measured, trials=ev.trials)
@@ -206,7 +232,7 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         trials, checkpoints = variant_trials[main_variant], [str(p) for _, p in config.ablation]
         label = f"ablation ({main_variant} shown)"
     elif config.policy == "checkpoint":
-        trials, checkpoints, selection = _evaluate_checkpoints(sim, config, spec)
+        trials, checkpoints, selection = _evaluate_checkpoints(trials_of, config, spec)
         selected = str(selection["selected"]) if selection else checkpoints[0]
         label = selected if selection and "members" in selection else Path(selected).name
         if label == "last" or label.startswith("epoch_"):
@@ -215,8 +241,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
             walking = Path(config.walking_checkpoint)
             label += f" + walking {walking.parent.name}/{walking.name}"
     else:
-        policy = make_policy(config.policy, spec)
-        trials, checkpoints, label = evaluate_policy(sim, policy, ev, progress=config.progress), [], policy.name
+        trials, checkpoints = trials_of(partial(make_policy, config.policy, spec), ev), []
+        label = trials[0].policy if trials else config.policy
     blending = None
     if config.blending > 0:
         from xbg.evaluate.blending import run_blending
@@ -227,6 +253,7 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         kind = config.policy if not config.ablation else "checkpoint"
         policy = make_policy(kind, spec, checkpoint=path, device=config.device, schedule=config.schedule,
                              chunk_mix=config.chunk_mix, gate=config.gate, walking_checkpoint=config.walking_checkpoint)
+        assert sim is not None
         blending = run_blending(sim, policy, n_interactions=config.blending, seed=ev.seed_base, appearance=ev.appearance)
     report = build_report(trials, policy=label, checkpoints=checkpoints, config=config.to_json(),
                           selection=selection, blending=blending, ablation=ablation)  # fmt: skip

@@ -155,15 +155,21 @@ def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, con
     )
 
 
+def trial_seeds(config: EvalConfig) -> list[tuple[str, int]]:
+    """(behaviour, scene seed) of every trial of ``config``, in the order they are run."""
+    return [(b, eval_seed(b, i, base=config.seed_base)) for b in config.behaviours for i in range(config.trials)]
+
+
 def evaluate_policy(sim: Simulation, policy: Policy, config: EvalConfig, *, progress: bool = True) -> list[TrialResult]:
-    """``config.trials`` trials of every behaviour in ``config.behaviours``, in that order."""
+    """``config.trials`` trials of every behaviour in ``config.behaviours``, in that order
+    (``xbg.evaluate.workers`` runs the same trials in several processes)."""
     from tqdm import tqdm
 
-    jobs = [(b, i) for b in config.behaviours for i in range(config.trials)]
+    jobs = trial_seeds(config)
     results = []
     with tqdm(total=len(jobs), desc=f"eval {policy.name}", unit="trial", disable=not progress) as bar:
-        for behaviour, i in jobs:
-            result = run_trial(sim, policy, behaviour=behaviour, seed=eval_seed(behaviour, i, base=config.seed_base), config=config)
+        for behaviour, seed in jobs:
+            result = run_trial(sim, policy, behaviour=behaviour, seed=seed, config=config)
             results.append(result)
             bar.set_postfix_str(f"{behaviour} {result.reason}")
             bar.update()
