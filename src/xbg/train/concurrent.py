@@ -1,10 +1,9 @@
 """Several trainings at once, each in its own process with a share of the CPU threads.
 
-Small networks use two cores badly: on this project's 2-core CPU one demo training took
-46 s per 200 steps on two threads and 61 s on one, while two one-thread trainings side by
-side took no longer than one alone (benchmarks/bench_train_concurrent.py). So N trainings
-run N at a time finish ~1.5x sooner than one after another. A training's result depends on
-its thread count (float rounding), not on what runs beside it: each equals the same config
+Small networks use two cores badly: on the demo's data, its network and its walking network
+(2 epochs each) took 499 s one after the other on two threads and 335 s side by side on one
+thread each (1.49x; ``benchmarks/train_concurrent.py``). A training's result depends on its
+thread count (float rounding), not on what runs beside it: each equals the same config
 trained alone on that many threads (tested).
 """
 
