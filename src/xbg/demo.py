@@ -362,8 +362,9 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
                f"(walking values weighing {WALKING_NETWORK_WEIGHT:g} joints)") if config.walking_network else ""
     print(f"[demo] 2/3 training {networks}the 'small' preset (not the paper's network){walking}", flush=True)
     if not _has_fast_bf16():
-        print("[demo] this CPU has no AMX / AVX512-BF16, so training runs in fp32: the demo trained in 33 min "
-              "on such a 2-core Xeon, in 7 min on one with AMX", flush=True)  # fmt: skip
+        print("[demo] this CPU has no AMX / AVX512-BF16, so training runs in fp32: the network and its walking "
+              "network trained in 15.5 min on a 2-core AMD EPYC, one network alone in 33 min on a 2-core Xeon "
+              "(7 min with AMX)", flush=True)  # fmt: skip
     run_dirs, walking_dirs = train_stage(dataset, out, config)
     _stage("train", times, t0)
     ablation = None

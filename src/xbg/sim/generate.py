@@ -272,5 +272,9 @@ def generate(config: GenerateConfig) -> list[dict[str, Any]]:
             for r in pool.imap_unordered(_worker, args):
                 results.append(r)
                 bar.update(1)
+            # Let the workers exit on their own: the pool's exit alone terminates them, and a
+            # "leaked semaphore" warning was seen at the end of some demos (not reproduced at will).
+            pool.close()
+            pool.join()
     bar.close()
     return sorted(results, key=lambda r: r["episode_id"])
