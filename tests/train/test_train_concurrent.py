@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+import signal
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -42,3 +47,28 @@ def test_a_failed_training_is_named_and_the_others_keep_their_epochs(dataset: Pa
     assert (tmp_path / "good" / "epoch_0" / "model.safetensors").is_file()
     with pytest.raises(ValueError, match="workers"):
         train_concurrently([good], workers=0)
+
+
+@pytest.mark.slow
+def test_a_killed_training_process_stops_the_run_with_an_error(dataset: Path, tmp_path: Path) -> None:
+    configs = [tiny_config(dataset, tmp_path / name, epochs=200) for name in ("a", "b")]  # far longer than the test
+    errors: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            train_concurrently(configs, workers=2, progress=False)
+        except BaseException as e:  # noqa: BLE001 - handed to the test thread
+            errors.append(e)
+
+    thread = threading.Thread(target=run)
+    thread.start()
+    deadline = time.monotonic() + 60
+    while epochs_done(configs) < 2 and time.monotonic() < deadline:  # both processes are training
+        time.sleep(0.2)
+    assert epochs_done(configs) >= 2
+    os.kill(multiprocessing.active_children()[0].pid, signal.SIGKILL)  # as the kernel's OOM killer would
+    thread.join(timeout=60)
+    assert not thread.is_alive()
+    assert len(errors) == 1 and isinstance(errors[0], TrainingError)
+    assert "killed, or ran out of memory" in str(errors[0])
+    assert epochs_done(configs) >= 2  # the epochs written are kept

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import multiprocessing
 from concurrent.futures import FIRST_EXCEPTION, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import replace
 from pathlib import Path
 
@@ -66,5 +67,6 @@ def train_concurrently(configs: list[TrainConfig], *, workers: int, progress: bo
             for future in futures:
                 future.cancel()  # those not started; the running ones finish and keep their epochs
             config, error = failed[0]
-            raise TrainingError(f"training into {config.out} failed: {error!r}") from error
+            why = " (a training process was killed, or ran out of memory?)" if isinstance(error, BrokenProcessPool) else ""
+            raise TrainingError(f"training into {config.out} failed{why}: {error!r}; the epochs written are kept") from error
         return [f.result() for f in futures]
