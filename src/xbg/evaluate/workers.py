@@ -47,8 +47,7 @@ def _work(worker: int, make_sim: Callable[[], Simulation], make_policy: Callable
 
 
 def evaluate_in_workers(make_sim: Callable[[], Simulation], make_policy: Callable[[], Policy], config: EvalConfig, *,
-                        workers: int, threads: int | None = 1, progress: bool = True,
-                        desc: str = "eval") -> list[TrialResult]:
+                        workers: int, threads: int | None = 1, progress: bool = True) -> list[TrialResult]:
     """The trials of ``evaluate_policy(make_sim(), make_policy(), config)`` run by ``workers``
     processes, each with ``threads`` torch threads (None: torch's default), in the same order."""
     from tqdm import tqdm
@@ -68,7 +67,7 @@ def evaluate_in_workers(make_sim: Callable[[], Simulation], make_policy: Callabl
     done: dict[int, TrialResult] = {}
     # A thread lock: tqdm's default multiprocessing lock leaks a semaphore with "spawn" processes.
     tqdm.set_lock(threading.RLock())
-    bar = tqdm(total=len(jobs), desc=f"{desc} ({n} workers)", unit="trial", disable=not progress)
+    bar = tqdm(total=len(jobs), desc=f"eval ({n} workers)", unit="trial", disable=not progress)
     try:
         for p in procs:
             p.start()

@@ -10,6 +10,7 @@ trained alone on that many threads (tested).
 from __future__ import annotations
 
 import multiprocessing
+import threading
 from concurrent.futures import FIRST_EXCEPTION, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import replace
@@ -50,7 +51,9 @@ def train_concurrently(configs: list[TrainConfig], *, workers: int, progress: bo
         return [train(c) for c in configs]
     n = min(workers, len(configs))
     threads = max(1, torch.get_num_threads() // n)
-    # Each process's own bar would overwrite the others' line: one bar here counts epochs.
+    # Each process's own bar would overwrite the others' line: one bar here counts epochs. A
+    # thread lock: tqdm's default multiprocessing lock leaks a semaphore with "spawn" processes.
+    tqdm.set_lock(threading.RLock())
     bar = tqdm(total=sum(c.epochs for c in configs), initial=epochs_done(configs), unit="epoch",
                desc=f"training {len(configs)} networks, {n} at a time on {threads} thread{'s' * (threads > 1)} each",
                disable=not progress)  # fmt: skip
