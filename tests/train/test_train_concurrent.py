@@ -60,13 +60,16 @@ def test_a_killed_training_process_stops_the_run_with_an_error(dataset: Path, tm
         except BaseException as e:  # noqa: BLE001 - handed to the test thread
             errors.append(e)
 
+    before = {c.pid for c in multiprocessing.active_children()}  # other tests' processes may still be alive
     thread = threading.Thread(target=run)
     thread.start()
     deadline = time.monotonic() + 60
     while epochs_done(configs) < 2 and time.monotonic() < deadline:  # both processes are training
         time.sleep(0.2)
     assert epochs_done(configs) >= 2
-    os.kill(multiprocessing.active_children()[0].pid, signal.SIGKILL)  # as the kernel's OOM killer would
+    ours = [c.pid for c in multiprocessing.active_children() if c.pid not in before]
+    assert len(ours) == 2
+    os.kill(ours[0], signal.SIGKILL)  # as the kernel's OOM killer would
     thread.join(timeout=60)
     assert not thread.is_alive()
     assert len(errors) == 1 and isinstance(errors[0], TrainingError)
