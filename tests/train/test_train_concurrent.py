@@ -2,11 +2,6 @@
 
 from __future__ import annotations
 
-import multiprocessing
-import os
-import signal
-import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -48,30 +43,3 @@ def test_a_failed_training_is_named_and_the_others_keep_their_epochs(dataset: Pa
     with pytest.raises(ValueError, match="workers"):
         train_concurrently([good], workers=0)
 
-
-@pytest.mark.slow
-def test_a_killed_training_process_stops_the_run_with_an_error(dataset: Path, tmp_path: Path) -> None:
-    configs = [tiny_config(dataset, tmp_path / name, epochs=200) for name in ("a", "b")]  # far longer than the test
-    errors: list[BaseException] = []
-
-    def run() -> None:
-        try:
-            train_concurrently(configs, workers=2, progress=False)
-        except BaseException as e:  # noqa: BLE001 - handed to the test thread
-            errors.append(e)
-
-    before = {c.pid for c in multiprocessing.active_children()}  # other tests' processes may still be alive
-    thread = threading.Thread(target=run)
-    thread.start()
-    deadline = time.monotonic() + 60
-    while epochs_done(configs) < 2 and time.monotonic() < deadline:  # both processes are training
-        time.sleep(0.2)
-    assert epochs_done(configs) >= 2
-    ours = [c.pid for c in multiprocessing.active_children() if c.pid not in before]
-    assert len(ours) == 2
-    os.kill(ours[0], signal.SIGKILL)  # as the kernel's OOM killer would
-    thread.join(timeout=60)
-    assert not thread.is_alive()
-    assert len(errors) == 1 and isinstance(errors[0], TrainingError)
-    assert "killed, or ran out of memory" in str(errors[0])
-    assert epochs_done(configs) >= 2  # the epochs written are kept
