@@ -96,3 +96,9 @@ def test_a_walking_checkpoint_joins_the_selected_checkpoint(tmp_path: Path) -> N
     assert report["config"]["walking_checkpoint"] == str(walking)
     with pytest.raises(ValueError, match="walking checkpoint"):
         replace(config, policy="oracle")
+    agreed = run_experiment(replace(config, walk_start_agree=0.2, out_dir=tmp_path / "agreed"), sim=ToySim())
+    assert agreed["policy"] == "a/epoch_0 + walking w/epoch_0 (starts agreed at 0.2)"
+    assert agreed["trials"][0]["policy"] == "epoch_0+walking(w/epoch_0)@agree0.2"
+    assert agreed["config"]["walk_start_agree"] == 0.2
+    with pytest.raises(ValueError, match="walk_start_agree needs a walking checkpoint"):
+        replace(config, walking_checkpoint=None, walk_start_agree=0.2)

@@ -116,3 +116,32 @@ def test_a_walking_member_sends_the_walking_values_and_the_members_the_joints() 
     other = PolicyRunner(tiny_model(seed=1), tiny_stats(), SPEC, config=RunnerConfig(schedule="now"))
     with pytest.raises(CheckpointError, match="member 1"):
         EnsembleRunner([joints], walking_members=[other])
+
+
+def test_walk_start_agree_starts_a_walk_only_when_the_joint_members_ask_for_one() -> None:
+    # Every other frame stands (no walking goal sent): there the joint member must ask too.
+    frames = [f if i % 2 else replace(f, walk_goal=np.zeros(SPEC.n_walk)) for i, f in enumerate(_frames(120))]
+    alone = _members()
+    each = [(f, [m.push(f) for m in alone]) for f in frames]
+    each = [(f, outs) for f, outs in each if outs[0] is not None]
+    n_walk = SPEC.n_walk
+    asked = [float(np.max(np.abs(outs[0][-n_walk:]))) for _, outs in each]
+    threshold = float(np.median(asked))  # both cases occur, standing and walking alike
+    joints, walking = _members()
+    split = EnsembleRunner([joints], walking_members=[walking], walk_start_agree=threshold)
+    cases = set()
+    for frame in frames:
+        got = split.push(frame)
+        if got is None:
+            continue
+        own, theirs = next(outs for f, outs in each if f is frame)
+        standing, agreed = not np.any(frame.walk_goal), np.max(np.abs(own[-n_walk:])) >= threshold
+        cases.add((standing, bool(agreed)))
+        np.testing.assert_array_equal(got[:-n_walk], own[:-n_walk])
+        want = own if standing and not agreed else theirs
+        np.testing.assert_array_equal(got[-n_walk:], want[-n_walk:])
+    assert cases == {(True, True), (True, False), (False, True), (False, False)}
+    with pytest.raises(ValueError, match="walking members"):
+        EnsembleRunner([joints], walk_start_agree=0.2)
+    with pytest.raises(ValueError, match=r"\(0, 1\]"):
+        EnsembleRunner([joints], walking_members=[walking], walk_start_agree=0.0)

@@ -117,7 +117,7 @@ def test_xbg_run_sim_stops_on_sigterm(checkpoint: Path, tmp_path: Path) -> None:
     pytest.importorskip("mujoco")
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     cmd = [sys.executable, "-m", "xbg.cli.main", "run", "--checkpoint", str(checkpoint), "--backend", "sim",
-           "--walking-checkpoint", str(checkpoint), "--record", str(tmp_path / "ds"), "--episode-id", "cli", "--status-every-s", "0.25"]
+           "--walking-checkpoint", str(checkpoint), "--walk-start-agree", "0.2", "--record", str(tmp_path / "ds"), "--episode-id", "cli", "--status-every-s", "0.25"]
     child, err_path, watchdog = _start(cmd, tmp_path, env)
     try:
         assert child.stdout is not None
@@ -144,4 +144,4 @@ def test_xbg_run_sim_stops_on_sigterm(checkpoint: Path, tmp_path: Path) -> None:
     assert summary["stop_reason"] == "SIGTERM" and summary["modes"].get("ACTIVE", 0) >= 1
     ep = Dataset(tmp_path / "ds").episode("cli")
     assert ep.n_frames >= 46 and ep.meta["stop_reason"] == "SIGTERM"
-    assert ep.meta["walking_checkpoint"] == str(checkpoint)
+    assert ep.meta["walking_checkpoint"] == str(checkpoint) and ep.meta["walk_start_agree"] == 0.2

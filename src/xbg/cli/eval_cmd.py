@@ -31,6 +31,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--walking-checkpoint", type=Path, default=None, metavar="DIR",
                    help="send this network's walking values instead of the --checkpoint's, whose joints are sent "
                         "(e.g. a network trained with walk_weight: 4; README, the walking network)")  # fmt: skip
+    p.add_argument("--walk-start-agree", type=float, default=None, metavar="F",
+                   help="with --walking-checkpoint: a standing robot starts a walk only when the --checkpoint's own "
+                        "walking values ask for one too (some value >= F, full-scale fraction); default: whenever "
+                        "the walking network asks")  # fmt: skip
     p.add_argument("--blending", type=int, default=0, metavar="N",
                    help="also chain N random behaviours in one scene without resets (paper: 30)")  # fmt: skip
     p.add_argument("--ablation", action="store_true",
@@ -84,6 +88,9 @@ def run(args: argparse.Namespace) -> int:
         print("xbg eval --walking-checkpoint joins a trained --checkpoint closed loop: no --ablation, reference "
               "policy, --offline or --trace")
         return 2
+    if args.walk_start_agree is not None and args.walking_checkpoint is None:
+        print("xbg eval --walk-start-agree needs --walking-checkpoint")
+        return 2
     if args.offline is not None:
         return _offline(args)
     if args.trace is not None:
@@ -112,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
         select_trials=args.select_trials,
         ensemble=args.ensemble,
         walking_checkpoint=args.walking_checkpoint,
+        walk_start_agree=args.walk_start_agree,
         ablation=ablation if args.ablation else (),
         blending=args.blending,
         out_dir=args.out,

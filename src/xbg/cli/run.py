@@ -52,6 +52,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "their outputs averaged before the gate")  # fmt: skip
     p.add_argument("--walking-checkpoint", type=Path, default=None,
                    help="send this network's walking values instead (the joints stay --checkpoint's)")
+    p.add_argument("--walk-start-agree", type=float, default=None, metavar="F",
+                   help="with --walking-checkpoint: start a walk from standing only when the --checkpoint's own "
+                        "walking values ask for one too (some value >= F, full-scale fraction)")  # fmt: skip
     p.add_argument("--backend", choices=("sim", "yarp"), default="sim")
     p.add_argument("--robot", default=None, help="robot spec (default: icub_sim for sim, ergocub for yarp)")
     p.add_argument("--behaviour", choices=BEHAVIOURS + ("sequence",), default="handwave", help="sim scene")
@@ -103,7 +106,8 @@ def run(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     config = SessionConfig(
-        checkpoint=tuple(args.checkpoint), walking_checkpoint=args.walking_checkpoint, backend=args.backend, robot=args.robot, behaviour=args.behaviour,
+        checkpoint=tuple(args.checkpoint), walking_checkpoint=args.walking_checkpoint,
+        walk_start_agree=args.walk_start_agree, backend=args.backend, robot=args.robot, behaviour=args.behaviour,
         seed=args.seed, appearance=args.appearance, record=args.record, episode_id=args.episode_id,
         device=args.device, bf16=args.bf16, schedule=args.schedule, chunk_mix=args.chunk_mix, torch_threads=args.threads or None,
         gate=gate_config(args),

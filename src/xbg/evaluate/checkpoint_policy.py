@@ -26,11 +26,13 @@ class CheckpointPolicy:
     """Closed-loop policy from a checkpoint directory, or from several as one ensemble
     (``EnsembleRunner``: outputs averaged before the gate); ``name`` is the directory name.
     With ``walking_checkpoint`` that network's walking values are sent, the joints are the
-    checkpoint's."""
+    checkpoint's (from standing, with ``walk_start_agree``, only once the checkpoint's own ask
+    for a walk: ``xbg.runtime.ensemble``)."""
 
     def __init__(self, checkpoint: Path | Sequence[Path], spec: RobotSpec, *, device: str = "cpu",
                  name: str | None = None, schedule: str = DEFAULT_SCHEDULE, chunk_mix: str = DEFAULT_CHUNK_MIX,
-                 gate: GateConfig | None = None, walking_checkpoint: Path | None = None) -> None:
+                 gate: GateConfig | None = None, walking_checkpoint: Path | None = None,
+                 walk_start_agree: float | None = None) -> None:
         from xbg.runtime.ensemble import load_runner
         from xbg.runtime.runner import RunnerConfig
 
@@ -40,10 +42,13 @@ class CheckpointPolicy:
         self.name = name or (paths[0].name if len(paths) == 1 else ensemble_name(paths))
         if walking and name is None:
             self.name += f"+walking({walking[0].parent.name}/{walking[0].name})"
+            if walk_start_agree is not None:
+                self.name += f"@agree{walk_start_agree:g}"
         self.spec = spec
         self.gate_config = gate or GateConfig()
         self.runner: Any = load_runner(paths, walking_paths=walking, spec=spec,
-                                       config=RunnerConfig(device=device, schedule=schedule, chunk_mix=chunk_mix))
+                                       config=RunnerConfig(device=device, schedule=schedule, chunk_mix=chunk_mix),
+                                       walk_start_agree=walk_start_agree)
         self.gate: Any = None
         self.interventions: dict[str, int] = {}
         self.proposal: np.ndarray | None = None

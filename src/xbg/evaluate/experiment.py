@@ -47,6 +47,10 @@ class ExperimentConfig:
     walking_checkpoint: Path | None = None
     """A network whose walking values the policy sends instead of the checkpoints' (their
     joints are kept): the same network beside every candidate."""
+    walk_start_agree: float | None = None
+    """With a walking checkpoint: a standing robot starts a walk only when the checkpoint's own
+    walking values ask for one too, some value at least this far from zero
+    (``xbg.runtime.ensemble``); None: whenever the walking network asks."""
     ablation: tuple[tuple[str, Path], ...] = ()
     blending: int = 0
     out_dir: Path = Path("eval_out")
@@ -70,6 +74,8 @@ class ExperimentConfig:
     def __post_init__(self) -> None:
         if self.walking_checkpoint is not None and (self.policy != "checkpoint" or self.ablation):
             raise ValueError("a walking checkpoint joins trained checkpoints: not with a reference policy or the ablation")
+        if self.walk_start_agree is not None and self.walking_checkpoint is None:
+            raise ValueError("walk_start_agree needs a walking checkpoint")
         if self.workers < 1 or self.worker_threads < 1:
             raise ValueError(f"workers and worker_threads must be >= 1, got {self.workers}, {self.worker_threads}")
 
@@ -123,9 +129,10 @@ def render_size(config: ExperimentConfig) -> int:
 
 def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | Sequence[Path] | None = None,
                 device: str = "cpu", schedule: str = DEFAULT_SCHEDULE, chunk_mix: str = DEFAULT_CHUNK_MIX,
-                gate: GateConfig | None = None, walking_checkpoint: Path | None = None) -> Policy:
+                gate: GateConfig | None = None, walking_checkpoint: Path | None = None,
+                walk_start_agree: float | None = None) -> Policy:
     """A reference policy, or a checkpoint's (several checkpoints: their ensemble; a walking
-    checkpoint: its walking values sent)."""
+    checkpoint: its walking values sent, ``walk_start_agree`` as in ``ExperimentConfig``)."""
     if kind == "frozen":
         return FrozenPolicy(spec)
     if kind == "always_wave":
@@ -139,7 +146,7 @@ def make_policy(kind: PolicyKind, spec: RobotSpec, *, checkpoint: Path | Sequenc
     from xbg.evaluate.checkpoint_policy import CheckpointPolicy
 
     return CheckpointPolicy(checkpoint, spec, device=device, schedule=schedule, chunk_mix=chunk_mix, gate=gate,
-                            walking_checkpoint=walking_checkpoint)
+                            walking_checkpoint=walking_checkpoint, walk_start_agree=walk_start_agree)
 
 
 TrialsOf = Callable[[Callable[[], Policy], EvalConfig], list[TrialResult]]
@@ -159,7 +166,8 @@ def _evaluate_checkpoints(
     def run(path: Path | list[Path], evaluation: EvalConfig) -> list[TrialResult]:
         return trials(partial(make_policy, "checkpoint", spec, checkpoint=path, device=config.device,
                               schedule=config.schedule, chunk_mix=config.chunk_mix, gate=config.gate,
-                              walking_checkpoint=config.walking_checkpoint), evaluation)
+                              walking_checkpoint=config.walking_checkpoint, walk_start_agree=config.walk_start_agree),
+                      evaluation)
 
     if config.ensemble:
         if len(candidates) < 2:
@@ -240,6 +248,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         if config.walking_checkpoint is not None:
             walking = Path(config.walking_checkpoint)
             label += f" + walking {walking.parent.name}/{walking.name}"
+            if config.walk_start_agree is not None:
+                label += f" (starts agreed at {config.walk_start_agree:g})"
     else:
         trials, checkpoints = trials_of(partial(make_policy, config.policy, spec), ev), []
         label = trials[0].policy if trials else config.policy
@@ -252,7 +262,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
             path = [Path(m) for m in selection["members"]] if "members" in selection else Path(selection["selected"])
         kind = config.policy if not config.ablation else "checkpoint"
         policy = make_policy(kind, spec, checkpoint=path, device=config.device, schedule=config.schedule,
-                             chunk_mix=config.chunk_mix, gate=config.gate, walking_checkpoint=config.walking_checkpoint)
+                             chunk_mix=config.chunk_mix, gate=config.gate, walking_checkpoint=config.walking_checkpoint,
+                             walk_start_agree=config.walk_start_agree)
         assert sim is not None
         blending = run_blending(sim, policy, n_interactions=config.blending, seed=ev.seed_base, appearance=ev.appearance)
     report = build_report(trials, policy=label, checkpoints=checkpoints, config=config.to_json(),

@@ -10,7 +10,10 @@ gate then applies its limits, step caps and walking dead-band to the mean, as to
 A walking network splits the outputs instead: the joints come from the members, the three
 walking values from networks of their own (``walking_members``; e.g. one trained with the
 walking values weighing more in its loss, whose encoder then serves walking better and
-gestures worse, measured in docs/experiments.md).
+gestures worse, measured in docs/experiments.md). Such a network also walks more readily,
+where no walk was asked too; with ``walk_start_agree`` a standing robot starts a walk only
+when the joint members' own walking values ask for one as well (any of them at least that
+far from zero); until then their values are sent, and once walking, the walking members'.
 """
 
 from __future__ import annotations
@@ -29,9 +32,10 @@ from xbg.spec.robot import RobotSpec
 @dataclass(frozen=True)
 class EnsembleFrame:
     """One frame prepared by every member; the crops are the same (equal image sizes), so
-    the recorder reads member 0's."""
+    the recorder reads member 0's. ``walking``: a walking goal was sent on the previous tick."""
 
     members: tuple[PreparedFrame, ...]
+    walking: bool = False
 
     @property
     def time_s(self) -> float:
@@ -48,12 +52,18 @@ class EnsembleFrame:
 
 class EnsembleRunner:
     """``PolicyRunner``'s interface over ``members``: ``push`` returns their mean output, or with
-    ``walking_members`` the members' mean joints and the walking members' mean walking values.
-    Every runner sees every frame; ``members`` lists them all, the walking members last."""
+    ``walking_members`` the members' mean joints and the walking members' mean walking values
+    (from standing, with ``walk_start_agree``, only once the members' own ask for a walk; see
+    the module docstring). Every runner sees every frame; ``members`` lists them all, the
+    walking members last."""
 
-    def __init__(self, members: Sequence[PolicyRunner], *, walking_members: Sequence[PolicyRunner] = ()) -> None:
+    def __init__(self, members: Sequence[PolicyRunner], *, walking_members: Sequence[PolicyRunner] = (),
+                 walk_start_agree: float | None = None) -> None:
         if not members:
             raise ValueError("an ensemble needs at least one runner")
+        if walk_start_agree is not None and (not walking_members or not 0.0 < walk_start_agree <= 1.0):
+            raise ValueError(f"walk_start_agree needs walking members and a value in (0, 1], got {walk_start_agree} "
+                             f"with {len(walking_members)} walking members")  # fmt: skip
         runners = [*members, *walking_members]
         first = runners[0]
         for i, member in enumerate(runners[1:], start=1):
@@ -73,31 +83,41 @@ class EnsembleRunner:
         n = len(members)
         self._joint_rows = slice(0, n)
         self._walk_rows = slice(n, len(runners)) if walking_members else slice(0, n)
+        self.walk_start_agree = walk_start_agree
+        self._walking = False  # the newest inferred frame's ``EnsembleFrame.walking``, for latest_output
 
     @classmethod
     def from_checkpoints(
         cls, paths: Sequence[Path], *, walking_paths: Sequence[Path] = (), spec: RobotSpec | None = None,
-        config: RunnerConfig | None = None,
+        config: RunnerConfig | None = None, walk_start_agree: float | None = None,
     ) -> EnsembleRunner:
         def load(p: Path) -> PolicyRunner:
             return PolicyRunner.from_checkpoint(Path(p), spec=spec, config=config)
 
-        return cls([load(p) for p in paths], walking_members=[load(p) for p in walking_paths])
+        return cls([load(p) for p in paths], walking_members=[load(p) for p in walking_paths],
+                   walk_start_agree=walk_start_agree)  # fmt: skip
 
-    def _combine(self, outs: Sequence[np.ndarray]) -> np.ndarray:
-        """(24,): the joints' rows averaged over the members, the walking values over theirs."""
+    def _combine(self, outs: Sequence[np.ndarray], *, walking: bool) -> np.ndarray:
+        """(24,): the joints' rows averaged over the members, the walking values over theirs
+        (or, standing under ``walk_start_agree`` with no walk asked by the members, theirs)."""
         stacked = np.stack(outs)
         n_walk = self.spec.n_walk
-        return np.concatenate([stacked[self._joint_rows, :-n_walk].mean(axis=0),
-                               stacked[self._walk_rows, -n_walk:].mean(axis=0)])  # fmt: skip
+        walk = stacked[self._walk_rows, -n_walk:].mean(axis=0)
+        if self.walk_start_agree is not None and not walking:
+            own = stacked[self._joint_rows, -n_walk:].mean(axis=0)
+            if np.max(np.abs(own)) < self.walk_start_agree:
+                walk = own
+        return np.concatenate([stacked[self._joint_rows, :-n_walk].mean(axis=0), walk])
 
     def reset(self) -> None:
         for member in self.members:
             member.reset()
+        self._walking = False
 
     def preprocess(self, frame: RunnerFrame) -> EnsembleFrame:
         """Each member's preprocessing (they z-score the state with their own statistics)."""
-        return EnsembleFrame(members=tuple(member.preprocess(frame) for member in self.members))
+        return EnsembleFrame(members=tuple(member.preprocess(frame) for member in self.members),
+                             walking=bool(np.any(frame.walk_goal != 0.0)))  # fmt: skip
 
     def infer(self, prepared: EnsembleFrame) -> np.ndarray | None:
         """(24,) the members' due outputs combined (``_combine``), or None while they warm up."""
@@ -106,7 +126,8 @@ class EnsembleRunner:
             return None
         if any(o is None for o in outs):  # cannot happen with equal configs; never average a subset
             raise RuntimeError("ensemble members disagree on whether an output is due")
-        return self._combine(outs)  # type: ignore[arg-type]
+        self._walking = prepared.walking
+        return self._combine(outs, walking=prepared.walking)  # type: ignore[arg-type]
 
     def push(self, frame: RunnerFrame) -> np.ndarray | None:
         """``infer(preprocess(frame))``."""
@@ -115,7 +136,7 @@ class EnsembleRunner:
     @property
     def latest_output(self) -> np.ndarray | None:
         outs = [member.latest_output for member in self.members]
-        return None if any(o is None for o in outs) else self._combine(outs)  # type: ignore[arg-type]
+        return None if any(o is None for o in outs) else self._combine(outs, walking=self._walking)  # type: ignore[arg-type]
 
     @property
     def latest_belief(self) -> np.ndarray | None:
@@ -126,10 +147,12 @@ class EnsembleRunner:
 
 def load_runner(
     paths: Sequence[Path], *, walking_paths: Sequence[Path] = (), spec: RobotSpec | None = None,
-    config: RunnerConfig | None = None,
+    config: RunnerConfig | None = None, walk_start_agree: float | None = None,
 ) -> PolicyRunner | EnsembleRunner:
     """The runner of one checkpoint, or the ensemble of several; with ``walking_paths``, the
-    walking values come from those checkpoints (``EnsembleRunner``'s walking members)."""
-    if len(paths) == 1 and not walking_paths:
+    walking values come from those checkpoints (``EnsembleRunner``'s walking members,
+    ``walk_start_agree`` as there)."""
+    if len(paths) == 1 and not walking_paths and walk_start_agree is None:  # else EnsembleRunner checks them
         return PolicyRunner.from_checkpoint(Path(paths[0]), spec=spec, config=config)
-    return EnsembleRunner.from_checkpoints(paths, walking_paths=walking_paths, spec=spec, config=config)
+    return EnsembleRunner.from_checkpoints(paths, walking_paths=walking_paths, spec=spec, config=config,
+                                           walk_start_agree=walk_start_agree)  # fmt: skip

@@ -36,6 +36,9 @@ class SessionConfig:
     """One checkpoint directory, or several run as one ensemble (``EnsembleRunner``)."""
     walking_checkpoint: Path | None = None
     """A network whose walking values are sent instead of the checkpoint's (its joints are)."""
+    walk_start_agree: float | None = None
+    """With a walking checkpoint: from standing, a walk starts only when the checkpoint's own
+    walking values ask for one too (``EnsembleRunner``)."""
     backend: Literal["sim", "yarp"] = "sim"
     robot: str | None = None
     behaviour: str = "handwave"
@@ -94,7 +97,8 @@ def run_session(
                                  chunk_mix=config.chunk_mix)
     paths = (config.checkpoint,) if isinstance(config.checkpoint, Path) else tuple(config.checkpoint)
     walking = () if config.walking_checkpoint is None else (config.walking_checkpoint,)
-    runner = load_runner(paths, walking_paths=walking, spec=spec, config=runner_config)
+    runner = load_runner(paths, walking_paths=walking, spec=spec, config=runner_config,
+                         walk_start_agree=config.walk_start_agree)
     gate = SafetyGate(spec, config.gate)
     backend = make_backend(config, clock=clock, image_size=runner.image_size)
     recorder = None
@@ -104,7 +108,8 @@ def run_session(
             recorder = SessionRecorder(config.record, episode, spec=spec, image_size=runner.image_size,
                                        behaviour=config.behaviour if config.backend == "sim" else None,
                                        meta={"checkpoint": "+".join(map(str, paths)), "backend": config.backend,
-                                             **({"walking_checkpoint": str(walking[0])} if walking else {}),
+                                             **({"walking_checkpoint": str(walking[0]),
+                                                "walk_start_agree": config.walk_start_agree} if walking else {}),
                                              "seed": config.seed})  # fmt: skip
         return run_loop(backend, runner, gate, clock=clock, config=config.loop, stop=stop,
                         recorder=recorder, arm_request=arm_request, status=status)  # fmt: skip
