@@ -104,6 +104,9 @@ def run(args: argparse.Namespace) -> int:
     from xbg.runtime.yarp_backend import YarpConfig
     from xbg.spec.errors import XbgError
 
+    if args.walk_start_agree is not None and args.walking_checkpoint is None:
+        print("xbg run --walk-start-agree needs --walking-checkpoint")
+        return 2
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     config = SessionConfig(
         checkpoint=tuple(args.checkpoint), walking_checkpoint=args.walking_checkpoint,
