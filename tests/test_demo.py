@@ -88,7 +88,8 @@ def test_a_demo_with_a_walking_network_sends_its_walking_values(tmp_path: Path, 
     assert report["config"]["checkpoints"] == [str(tmp_path / "run" / "epoch_1")]
     assert report["config"]["walking_checkpoint"] == str(tmp_path / "run_walking" / "epoch_1")
     assert report["config"]["workers"] == 2 and [t["behaviour"] for t in report["trials"]] == ["idle", "walk"]
-    assert report["policy"] == "run/epoch_1 + walking run_walking/epoch_1"
+    assert report["config"]["walk_start_agree"] == DemoConfig().walk_start_agree == 0.2
+    assert report["policy"] == "run/epoch_1 + walking run_walking/epoch_1 (starts agreed at 0.2)"
     assert set(json.loads((tmp_path / "demo_summary.json").read_text())["wall_time_s"]) == {"generate", "train", "eval", "total"}
 
 
@@ -164,6 +165,8 @@ def test_a_walking_network_pairs_with_single_networks() -> None:
     assert parsed("--runs", "2").walking_network
     with pytest.raises(ValueError, match="walking network"):
         parsed("--takeover", "1", "--walking-network")
+    assert parsed().walk_start_agree == 0.2 and parsed("--walk-start-agree", "0.1").walk_start_agree == 0.1
+    assert parsed("--walk-start-agree", "0").walk_start_agree is None  # off: whenever the walking network asks
 
 
 def test_the_ablation_takes_single_networks() -> None:

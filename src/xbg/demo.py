@@ -103,6 +103,12 @@ class DemoConfig:
     76.2 against 71.0 % (docs/experiments.md, "A walking network of its own"). Trained beside
     the network (``workers``), it adds about a third to the training time. Single networks
     only: set it False with ``ensemble``, ``takeover_episodes`` or ``ablation``."""
+    walk_start_agree: float | None = 0.2
+    """With the walking network: a standing robot starts a walk only when the network's own
+    walking values ask for one too, some value at least this far from zero
+    (``ExperimentConfig.walk_start_agree``; None: whenever the walking network asks). The
+    walking network alone walked in idle scenes where the network did not (docs/experiments.md,
+    "Walks that both networks ask for")."""
     average_last_epochs: int = 0
     """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
     The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (docs/experiments.md)."""
@@ -317,7 +323,7 @@ def _evaluate(checkpoints: tuple[Path, ...], out_dir: Path, config: DemoConfig, 
 
     experiment = ExperimentConfig(
         policy="checkpoint", checkpoints=checkpoints, ensemble=len(checkpoints) > 1, ablation=variants,
-        walking_checkpoint=walking,
+        walking_checkpoint=walking, walk_start_agree=config.walk_start_agree if walking is not None else None,
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
         out_dir=out_dir, image_size=config.image_size, workers=config.workers, worker_threads=config.eval_threads,
         progress=config.progress,

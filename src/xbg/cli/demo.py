@@ -37,6 +37,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "take single networks)")  # fmt: skip
     p.add_argument("--trials", type=int, default=None, help=f"evaluation trials per scene type (default {d.trials})")
     add_operator_argument(p)
+    p.add_argument("--walk-start-agree", type=float, default=None, metavar="F",
+                   help="with the walking network: start a walk from standing only when the network's own walking "
+                        f"values ask for one too (some value >= F; default {d.walk_start_agree}, 0: whenever the walking "
+                        "network asks)")  # fmt: skip
     p.add_argument("--paper", action="store_true", help="print the paper-scale command sequence (GPU) and exit")
     p.set_defaults(func=run)
 
@@ -56,7 +60,10 @@ def demo_config(args: argparse.Namespace) -> DemoConfig:
     changes = {"episodes_per_behaviour": args.episodes, "sequence_episodes": args.sequences, "epochs": args.epochs, "trials": args.trials,
                "ensemble": args.ensemble, "runs": args.runs, "max_steps": args.max_steps, "takeover_episodes": args.takeover,
                "ablation": args.ablation or None, "walking_network": walking, "operator": operator_config(args.operator)}
-    return replace(DemoConfig(), **{k: v for k, v in changes.items() if v is not None})
+    config = replace(DemoConfig(), **{k: v for k, v in changes.items() if v is not None})
+    if args.walk_start_agree is not None:
+        config = replace(config, walk_start_agree=args.walk_start_agree or None)  # 0: off
+    return config
 
 
 def run(args: argparse.Namespace) -> int:
