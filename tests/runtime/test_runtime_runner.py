@@ -148,7 +148,8 @@ def test_an_early_schedule_sends_each_output_that_much_before_its_time() -> None
 
 
 @pytest.mark.parametrize(("mix", "walk_branch"), [("mean", False), ("shortest", False), ("longest", False),
-                                                ("mean/longest", False), ("mean/longest", True)])
+                                                ("recent-0.2", False), ("mean/longest", False),
+                                                ("mean/longest", True)])
 def test_a_chunk_sends_at_each_tick_the_mix_of_the_steps_due_then(mix: str, walk_branch: bool) -> None:
     """Step k (horizon 3 (k + 1) frames) of the window ending at frame n is due at n + 3 (k + 1):
     at frame m the due steps come from the windows ending 3, 6, ..., 30 frames before.
@@ -164,13 +165,16 @@ def test_a_chunk_sends_at_each_tick_the_mix_of_the_steps_due_then(mix: str, walk
     assert all(o is None for o in sent[:first])
     for m in range(first, 96):
         due = [chunks[m - 3 * (k + 1)][k] for k in range(10) if m - 3 * (k + 1) >= 45]
-        mixed = {"mean": np.mean(due, axis=0), "shortest": due[0], "longest": due[-1]}
+        halving = 0.5 ** (np.arange(len(due)) / 2)  # recent-0.2: steps 0.1 s apart, halving every 2
+        mixed = {"mean": np.mean(due, axis=0), "shortest": due[0], "longest": due[-1],
+                 "recent-0.2": np.sum(np.array(due) * halving[:, None], axis=0) / halving.sum()}
         expected = np.concatenate([mixed[joints_mix][:21], mixed[walk_mix or joints_mix][21:]])
         np.testing.assert_allclose(sent[m], expected, rtol=0, atol=1e-5)
     np.testing.assert_allclose(runner.latest_output, chunks[95][-1], rtol=0, atol=1e-5)
 
 
-@pytest.mark.parametrize("mix", ["median", "mean/", "mean/longest/shortest", ""])
+@pytest.mark.parametrize("mix", ["median", "mean/", "mean/longest/shortest", "", "recent", "recent-",
+                                 "recent-0", "recent--1", "recent-inf", "recent-x", "mean-0.2"])
 def test_a_malformed_chunk_mix_is_refused(mix: str) -> None:
     with pytest.raises(ValueError, match="chunk_mix must be"):
         RunnerConfig(chunk_mix=mix)

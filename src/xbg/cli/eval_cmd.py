@@ -56,7 +56,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "seconds before its time (due-S, e.g. due-0.5); default %(default)s")
     p.add_argument("--chunk-mix", type=chunk_mix, default=DEFAULT_CHUNK_MIX,
                    help="what a chunk network (model.chunk_steps > 1) sends at each tick: the mean of the "
-                        "predictions due then, the shortest horizon's or the longest's, or JOINTS/WALKING, "
+                        "predictions due then, the shortest horizon's, the longest's, recent-S (their mean, weights "
+                        "halving every S s of horizon), or JOINTS/WALKING, "
                         "e.g. mean/longest (default %(default)s)")
     add_walk_filter_args(p)
     p.add_argument("--image-size", type=int, default=None,

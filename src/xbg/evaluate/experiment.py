@@ -59,7 +59,8 @@ class ExperimentConfig:
     schedule: str = DEFAULT_SCHEDULE
     """When a checkpoint's outputs are sent (``RunnerConfig.schedule``): "due", "now" or "due-S"."""
     chunk_mix: str = DEFAULT_CHUNK_MIX
-    """What a chunk network sends (``RunnerConfig.chunk_mix``): "mean", "shortest", "longest" or JOINTS/WALKING."""
+    """What a chunk network sends (``RunnerConfig.chunk_mix``): "mean", "shortest", "longest", "recent-S"
+    or JOINTS/WALKING."""
     gate: GateConfig = field(default_factory=GateConfig)
     """The safety gate a checkpoint's outputs pass, as on the robot."""
     image_size: int | None = None

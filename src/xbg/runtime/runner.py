@@ -27,7 +27,9 @@ A chunk network (``ModelConfig.chunk_steps`` K > 1) predicts the states 0.1 s ap
 each of the K windows that ended 0.1, 0.2, ... s before it, each at its own horizon.
 ``RunnerConfig.chunk_mix`` sends their mean (as ACT's temporal ensembling, with equal weights),
 the shortest horizon's (the newest window) or the longest's (the 1 s output, as one network
-without a chunk). A one-output network has one prediction due, whatever the mix.
+without a chunk), or "recent-S", a mean whose weights halve every S seconds of horizon, so that
+newer windows count more (ACT weighs the older ones more). A one-output network has one
+prediction due, whatever the mix.
 
 The fed-back state is ``[8 low-passed currents, 21 measured joints, 3 walking values]``.
 The walking values are the goal actually *sent* on the previous tick, after the gate's
@@ -50,7 +52,14 @@ from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
 from xbg.dataset.stats import NormStats
 from xbg.spec.errors import CheckpointError
 from xbg.spec.robot import RobotSpec
-from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE, TIMING, chunk_mixes, schedule_early_s
+from xbg.spec.timing import (
+    DEFAULT_CHUNK_MIX,
+    DEFAULT_SCHEDULE,
+    TIMING,
+    chunk_mix_weights,
+    chunk_mixes,
+    schedule_early_s,
+)
 
 if TYPE_CHECKING:
     from xbg.model.xbg_net import XBGNet
@@ -80,8 +89,9 @@ class RunnerConfig:
     "due-S": S seconds before its time (``early_s``)."""
     chunk_mix: str = DEFAULT_CHUNK_MIX
     """What a chunk network sends (module docstring): the "mean" of the predictions due now, the
-    "shortest" horizon's or the "longest"'s; "JOINTS/WALKING" mixes the joint positions and
-    the walking values apart (``chunk_mixes``), e.g. "mean/longest"."""
+    "shortest" horizon's, the "longest"'s, or "recent-S", their mean weighted towards the newer
+    windows (``chunk_mix_weights``); "JOINTS/WALKING" mixes the joint positions and the walking
+    values apart (``chunk_mixes``), e.g. "mean/longest"."""
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.stride_frames < 1:
@@ -171,7 +181,9 @@ class PolicyRunner:
         k = mc.chunk_steps
         horizon_frames = cfg.lookahead_frames - cfg.stride_frames * np.arange(k - 1, -1, -1)
         self._send_after_s = (horizon_frames - 0.5) / cfg.camera_hz - cfg.early_s
-        self._mixes = chunk_mixes(cfg.chunk_mix)  # (joints, walking), parsed once, not every tick
+        horizons_s = list(horizon_frames / cfg.camera_hz)
+        # (joints, walking) weights per chunk step, parsed once, not every tick
+        self._mix_weights = [chunk_mix_weights(m, horizons_s) for m in chunk_mixes(cfg.chunk_mix)]
         self._due: np.ndarray | None = None
 
     @classmethod
@@ -271,7 +283,7 @@ class PolicyRunner:
         due_rows = [None if i < 0 else self._history[i][1][k] for k, i in enumerate(newest)]
         for _ in range(max(newest[-1], 0)):  # older than the longest step's window: every step past
             self._history.popleft()
-        parts = [_mix(due_rows, m) for m in self._mixes]
+        parts = [_mix(due_rows, w) for w in self._mix_weights]
         if parts[0] is not None and parts[1] is not None:
             walk = self.spec.n_walk  # the outputs end with the walking values
             self._due = np.concatenate([parts[0][:-walk], parts[1][-walk:]])
@@ -303,11 +315,14 @@ class PolicyRunner:
         return self.infer(self.preprocess(frame))
 
 
-def _mix(due_rows: list[np.ndarray | None], mix: str) -> np.ndarray | None:
-    """(Y,) the ``mix`` of the chunk steps due (None where a step has no window yet), or None."""
-    pick = {"shortest": due_rows[:1], "longest": due_rows[-1:], "mean": due_rows}[mix]
-    rows = [r for r in pick if r is not None]
-    return np.mean(rows, axis=0) if rows else None
+def _mix(due_rows: list[np.ndarray | None], weights: list[float]) -> np.ndarray | None:
+    """(Y,) the weighted mean of the chunk steps due (None where a step has no window yet, and
+    steps of weight 0 left out), or None when none is."""
+    pairs = [(r, w) for r, w in zip(due_rows, weights, strict=True) if r is not None and w > 0]
+    if not pairs:
+        return None
+    rows, w = zip(*pairs, strict=True)
+    return np.average(rows, axis=0, weights=w)
 
 
 def _prepare_model(model: XBGNet, config: RunnerConfig) -> XBGNet:

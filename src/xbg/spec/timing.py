@@ -54,8 +54,8 @@ TIMING = Timing()
 DEFAULT_SCHEDULE = "due"
 """When a policy's outputs are sent by default (``RunnerConfig.schedule``; see ``schedule_early_s``)."""
 
-CHUNK_MIXES = ("mean", "shortest", "longest")
-"""What a chunk network sends at each tick (``RunnerConfig.chunk_mix``)."""
+CHUNK_MIXES = ("mean", "shortest", "longest", "recent-S")
+"""What a chunk network sends at each tick (``RunnerConfig.chunk_mix``; ``chunk_mix_weights``)."""
 
 DEFAULT_CHUNK_MIX = "mean"
 """A chunk network's mix by default (``chunk_mixes``)."""
@@ -67,9 +67,36 @@ def chunk_mixes(chunk_mix: str) -> tuple[str, str]:
     parts = chunk_mix.split("/")
     if len(parts) == 1:
         parts *= 2
-    if len(parts) != 2 or any(p not in CHUNK_MIXES for p in parts):
-        raise ValueError(f"chunk_mix must be one of {CHUNK_MIXES} or JOINTS/WALKING of two of them, got {chunk_mix!r}")
+    if len(parts) != 2 or any(_recent_halflife_s(p) is None and p not in CHUNK_MIXES for p in parts):
+        raise ValueError(f"chunk_mix must be one of {CHUNK_MIXES} (S seconds > 0) or JOINTS/WALKING of two of them, "
+                         f"got {chunk_mix!r}")
     return parts[0], parts[1]
+
+
+def chunk_mix_weights(mix: str, horizons_s: list[float]) -> list[float]:
+    """The weights a mix gives the predictions due at one tick, one per chunk step, the
+    shortest horizon (the newest window's) first: "mean" all 1, "shortest" and "longest" 1 for
+    their step and 0 elsewhere, "recent-S" halving every S seconds of horizon past the
+    shortest (between "shortest", S -> 0, and "mean", S -> inf)."""
+    halflife_s = _recent_halflife_s(mix)
+    if halflife_s is not None:
+        return [0.5 ** ((h - horizons_s[0]) / halflife_s) for h in horizons_s]
+    one_hot = {"shortest": 0, "longest": len(horizons_s) - 1}
+    if mix == "mean":
+        return [1.0] * len(horizons_s)
+    if mix not in one_hot:
+        raise ValueError(f"chunk mix must be one of {CHUNK_MIXES}, got {mix!r}")
+    return [float(k == one_hot[mix]) for k in range(len(horizons_s))]
+
+
+def _recent_halflife_s(mix: str) -> float | None:
+    """S of a "recent-S" mix (S seconds > 0, finite); None for anything else."""
+    head, _, seconds = mix.partition("-")
+    try:
+        halflife_s = float(seconds)
+    except ValueError:
+        return None
+    return halflife_s if head == "recent" and 0 < halflife_s < math.inf else None
 
 
 def schedule_early_s(schedule: str) -> float:
