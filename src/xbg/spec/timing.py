@@ -81,12 +81,13 @@ def chunk_mix_weights(mix: str, horizons_s: list[float]) -> list[float]:
     halflife_s = _recent_halflife_s(mix)
     if halflife_s is not None:
         return [0.5 ** ((h - horizons_s[0]) / halflife_s) for h in horizons_s]
-    one_hot = {"shortest": 0, "longest": len(horizons_s) - 1}
+    n = len(horizons_s)
     if mix == "mean":
-        return [1.0] * len(horizons_s)
-    if mix not in one_hot:
-        raise ValueError(f"chunk mix must be one of {CHUNK_MIXES}, got {mix!r}")
-    return [float(k == one_hot[mix]) for k in range(len(horizons_s))]
+        return [1.0] * n
+    if mix in ("shortest", "longest"):
+        one = 0 if mix == "shortest" else n - 1
+        return [float(k == one) for k in range(n)]
+    raise ValueError(f"chunk mix must be one of {CHUNK_MIXES}, got {mix!r}")
 
 
 def _recent_halflife_s(mix: str) -> float | None:
