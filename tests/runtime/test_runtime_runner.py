@@ -174,7 +174,7 @@ def test_a_chunk_sends_at_each_tick_the_mix_of_the_steps_due_then(mix: str, walk
 
 
 @pytest.mark.parametrize("mix", ["median", "mean/", "mean/longest/shortest", "", "recent", "recent-",
-                                 "recent-0", "recent--1", "recent-inf", "recent-x", "mean-0.2"])
+                                 "recent-0", "recent--1", "recent-inf", "recent-x", "recent-S", "mean-0.2"])
 def test_a_malformed_chunk_mix_is_refused(mix: str) -> None:
     with pytest.raises(ValueError, match="chunk_mix must be"):
         RunnerConfig(chunk_mix=mix)

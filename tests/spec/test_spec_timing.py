@@ -27,7 +27,7 @@ def test_recent_mixes_parse_alone_or_in_pairs(mix: str, parts: tuple[str, str]) 
     assert chunk_mixes(mix) == parts
 
 
-@pytest.mark.parametrize("mix", ["recent-0", "recent--0.1", "recent-nan", "median"])
+@pytest.mark.parametrize("mix", ["recent-0", "recent--0.1", "recent-nan", "recent-S", "median"])
 def test_a_malformed_mix_has_no_weights(mix: str) -> None:
     with pytest.raises(ValueError, match="chunk mix must be"):
         chunk_mix_weights(mix, HORIZONS_S)

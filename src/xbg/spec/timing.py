@@ -54,8 +54,10 @@ TIMING = Timing()
 DEFAULT_SCHEDULE = "due"
 """When a policy's outputs are sent by default (``RunnerConfig.schedule``; see ``schedule_early_s``)."""
 
-CHUNK_MIXES = ("mean", "shortest", "longest", "recent-S")
-"""What a chunk network sends at each tick (``RunnerConfig.chunk_mix``; ``chunk_mix_weights``)."""
+NAMED_CHUNK_MIXES = ("mean", "shortest", "longest")
+CHUNK_MIXES = (*NAMED_CHUNK_MIXES, "recent-S")
+"""What a chunk network sends at each tick (``RunnerConfig.chunk_mix``; ``chunk_mix_weights``);
+"recent-S" stands for a number S of seconds, e.g. "recent-0.3"."""
 
 DEFAULT_CHUNK_MIX = "mean"
 """A chunk network's mix by default (``chunk_mixes``)."""
@@ -67,7 +69,7 @@ def chunk_mixes(chunk_mix: str) -> tuple[str, str]:
     parts = chunk_mix.split("/")
     if len(parts) == 1:
         parts *= 2
-    if len(parts) != 2 or any(_recent_halflife_s(p) is None and p not in CHUNK_MIXES for p in parts):
+    if len(parts) != 2 or any(p not in NAMED_CHUNK_MIXES and _recent_halflife_s(p) is None for p in parts):
         raise ValueError(f"chunk_mix must be one of {CHUNK_MIXES} (S seconds > 0) or JOINTS/WALKING of two of them, "
                          f"got {chunk_mix!r}")
     return parts[0], parts[1]
