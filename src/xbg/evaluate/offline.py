@@ -13,10 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from xbg.spec.limits import WALK_DEADBAND
 from xbg.spec.robot import RobotSpec
-
-WALK_DEADBAND = 0.2
-"""|v| below this fraction of full scale is "stand still" (the walking coordinator's dead-band)."""
 
 
 @dataclass(frozen=True, kw_only=True)
