@@ -10,6 +10,7 @@ from xbg.sim.expert import Expert, ExpertConfig
 from xbg.sim.predicates import Outcome, score
 from xbg.sim.scene import Scene
 from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.limits import WALK_DEADBAND
 
 
 def _run(env: SimEnv, scene: Scene) -> Outcome:
@@ -70,18 +71,18 @@ def test_gaze_depends_on_where_the_person_is_not_on_what_the_arms_do() -> None:
     assert np.allclose(gaze["rest"], gaze["receive"]) and np.allclose(gaze["rest"], gaze["shake"])
 
 
-def _neck_pitch_and_shoulder(env: SimEnv, scene: Scene, height: float, ends: str = "arms_lower") -> tuple[np.ndarray, np.ndarray, Expert]:
+def _neck_pitch_and_shoulder(env: SimEnv, scene: Scene, height: float) -> tuple[np.ndarray, np.ndarray, Expert]:
     """The operator's neck pitch and left shoulder pitch commands (T-1,) rad over ``scene``
-    with ``carry_gaze_height=height``, ``carry_gaze_ends=ends``; the operator must succeed."""
+    with ``carry_gaze_height=height``; the operator must succeed."""
     env.reset(scene)
-    expert = Expert(scene, config=ExpertConfig(carry_gaze_height=height, carry_gaze_ends=ends))
+    expert = Expert(scene, config=ExpertConfig(carry_gaze_height=height))
     pitch, shoulder = [], []
     for _ in range(scene.n_frames - 1):
         q, walk = expert.act(env)
         pitch.append(q[0])
         shoulder.append(q[expert.j["l_shoulder_pitch"]])
         env.step(q, walk)
-    assert score(scene, env.trial_log()).success, (scene.segments[0].behaviour, height, ends)
+    assert score(scene, env.trial_log()).success, (scene.segments[0].behaviour, height)
     return np.array(pitch), np.array(shoulder), expert
 
 
@@ -113,11 +114,6 @@ def test_after_a_take_back_the_gaze_rises_with_the_arms_not_at_the_grasp() -> No
     assert np.all(low[grasped] < high[grasped] - 0.05), (high - low)[grasped].min()
     rested = t > t[lowering] + 2.0  # arms down for a while: the same gaze again
     assert rested.any() and np.allclose(low[rested], high[rested], atol=0.01), np.abs(low - high)[rested].max()
-    # The previous operator ("grasp") looked up at the grasp, well before the arms lowered.
-    early, _, _ = _neck_pitch_and_shoulder(env, scene, 0.7, "grasp")
-    assert np.all(early[grasped] > low[grasped] + 0.05), (early - low)[grasped].min()
-    with pytest.raises(ValueError, match="carry_gaze_ends"):
-        ExpertConfig(carry_gaze_ends="later")
 
 
 def test_expert_holds_still_until_a_policy_first_commands() -> None:
@@ -165,19 +161,17 @@ def test_glances_are_bounded_spaced_and_then_corrected() -> None:
     assert abs(after) < 0.01
 
 
-def test_an_operator_set_not_to_glance_while_following_keeps_its_other_glances() -> None:
-    scene = Scene.sample("walk", 102)
-    seg = scene.segments[0]
-    glancing, steady = Expert(scene, config=ExpertConfig(glance_while_following=True)), Expert(scene)  # the default
-
-    def during_walk(glances: list) -> list:
-        return [g for g in glances if g[0] < seg.walk_end_s and g[1] > seg.walk_start_s]
-
-    assert during_walk(glancing.glances) and not during_walk(steady.glances)
-    # The same draws: the glances outside the walk are kept, and a scene without one keeps all.
-    assert steady.glances == [g for g in glancing.glances if g not in during_walk(glancing.glances)]
-    still = Scene.sample("handshake", 7)
-    assert Expert(still).glances == Expert(still, config=ExpertConfig(glance_while_following=True)).glances
+def test_the_operator_does_not_glance_while_it_follows_but_keeps_its_other_glances() -> None:
+    # A glance while following outweighs the bearing the neck follows, and networks under-turned.
+    before, after = 0, 0
+    for seed in range(100, 106):
+        scene = Scene.sample("walk", seed)
+        seg = scene.segments[0]
+        glances = Expert(scene).glances
+        assert not [g for g in glances if g[0] < seg.walk_end_s and g[1] > seg.walk_start_s], seed
+        before += sum(g[1] <= seg.walk_start_s for g in glances)
+        after += sum(g[0] >= seg.walk_end_s for g in glances)
+    assert before >= 2 and after >= 2, (before, after)
 
 
 def test_a_lapse_freezes_the_move_which_then_resumes_to_its_goal() -> None:
@@ -205,8 +199,7 @@ def test_expert_moves_no_faster_than_the_gate_lets_a_policy(behaviour: str) -> N
     from xbg.runtime.gate import GateConfig
     from xbg.spec.robot import ICUB_SIM
 
-    gate, cfg = GateConfig(), ExpertConfig()
-    assert cfg.vel_fraction <= gate.vel_fraction and cfg.walk_slew_per_cycle <= gate.walk_slew_per_cycle
+    gate = GateConfig()
     env = SimEnv(render=False)
     scene = Scene.sample(behaviour, 100)
     env.reset(scene)
@@ -267,7 +260,7 @@ def test_an_expert_taking_over_steps_from_the_robot_and_still_answers_in_time() 
 
 
 def test_the_operator_turns_smoothly_through_small_bearings_and_keeps_the_person_ahead() -> None:
-    # Behind the runtime's 0.2 dead-band, the operator turned only in pulses once the bearing
+    # Behind the runtime's dead-band (0.2), the operator turned only in pulses once the bearing
     # passed 7.6 deg: most walking frames recorded no turn, and policies learned a turn rate
     # under the dead-band for any bearing. With a joypad its small turns reach the robot.
     env = SimEnv(render=False)
@@ -281,7 +274,7 @@ def test_the_operator_turns_smoothly_through_small_bearings_and_keeps_the_person
     assert score(scene, log).success
     walking = log.window(seg.walk_start_s + 3.0, seg.walk_end_s) & (log.walk_goal[:, 0] > 0)
     yaw = np.abs(log.walk_goal[walking, 1])
-    assert np.mean((yaw > 0.0) & (yaw < 0.2)) > 0.5, np.percentile(yaw, [10, 50, 90])
+    assert np.mean((yaw > 0.0) & (yaw < WALK_DEADBAND)) > 0.5, np.percentile(yaw, [10, 50, 90])
     rel = log.human_xy - log.base_pose[:, :2]
     bearing = (np.arctan2(rel[:, 1], rel[:, 0]) - log.base_pose[:, 2] + np.pi) % (2 * np.pi) - np.pi
     assert np.abs(bearing[walking]).max() < np.deg2rad(6.0), np.rad2deg(np.abs(bearing[walking]).max())

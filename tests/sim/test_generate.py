@@ -9,6 +9,7 @@ import pytest
 
 from xbg.sim.expert import ExpertConfig
 from xbg.sim.generate import (
+    RETIRED_OPERATOR_SETTINGS,
     EpisodeJob,
     GenerateConfig,
     check_kept_episode,
@@ -142,6 +143,18 @@ def test_a_kept_episode_must_record_the_settings_it_would_be_generated_with() ->
         check_kept_episode(Path("ep"), same, paused_job, appearance="train")
     check_kept_episode(Path("ep"), {**same, "operator": operator_settings(pausing), "seed": paused_job.scene_seed},
                        paused_job, appearance="train")  # fmt: skip
+
+
+def test_an_episode_that_recorded_a_retired_operator_setting_is_kept_only_at_the_value_now_fixed() -> None:
+    # The operator that had these settings at these values is today's operator: its episodes
+    # are kept. One recorded with another value came from an operator that no longer exists.
+    job = EpisodeJob(episode_id="sim-walk-00003", behaviour="walk", scene_seed=episode_seed(0, "walk", 3))
+    older = {"seed": job.scene_seed, "appearance": "train", "operator": {**operator_settings(), **RETIRED_OPERATOR_SETTINGS}}
+    check_kept_episode(Path("ep"), older, job, appearance="train")
+    glancing = {**older, "operator": {**older["operator"], "glance_while_following": True}}
+    with pytest.raises(DataError, match="operator glance_while_following=True, now None"):
+        check_kept_episode(Path("ep"), glancing, job, appearance="train")
+    assert not set(RETIRED_OPERATOR_SETTINGS) & set(operator_settings())
 
 
 def test_a_rollout_runs_the_operator_its_job_names() -> None:

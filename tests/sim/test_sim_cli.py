@@ -11,19 +11,18 @@ from xbg.sim.expert import ExpertConfig
 
 
 def test_operator_settings_take_the_type_of_the_field_they_set() -> None:
-    settings = [operator_setting(s) for s in ("catch_up_fraction=1", "glance_while_following=false",
-                                               "catch_up_from_m=[2, 2.5]", "carry_gaze_ends=grasp")]  # fmt: skip
-    assert settings == [("catch_up_fraction", 1.0), ("glance_while_following", False),
-                        ("catch_up_from_m", (2.0, 2.5)), ("carry_gaze_ends", "grasp")]  # fmt: skip
-    assert operator_config(settings) == ExpertConfig(catch_up_fraction=1.0, glance_while_following=False,
-                                                     catch_up_from_m=(2.0, 2.5), carry_gaze_ends="grasp")  # fmt: skip
+    settings = [operator_setting(s) for s in ("catch_up_fraction=1", "catch_up_from_m=[2, 2.5]", "follow_m=0.9")]
+    assert settings == [("catch_up_fraction", 1.0), ("catch_up_from_m", (2.0, 2.5)), ("follow_m", 0.9)]
+    assert operator_config(settings) == ExpertConfig(catch_up_fraction=1.0, catch_up_from_m=(2.0, 2.5), follow_m=0.9)
     assert operator_config([]) is None  # the defaults, recorded as ExpertConfig()
 
 
 @pytest.mark.parametrize(("text", "message"), [
     ("catch_up=0.5", "KEY one of .*catch_up_fraction"),
     ("catch_up_fraction", "expected KEY=VALUE"),
-    ("glance_while_following=1", "glance_while_following takes a value like false"),
+    ("follow_m=true", "follow_m takes a value like 1.1"),
+    ("follow_m=near", "follow_m takes a value like 1.1, got 'near'"),
+    ("glance_while_following=true", "KEY one of"),  # a setting no longer: the operator never glances while following
     ("catch_up_from_m=[2]", r"catch_up_from_m takes a value like \[1.5, 1.7\]"),
     ("catch_up_fraction=1.5", r"catch_up_fraction must be in \[0, 1\]"),
 ])  # fmt: skip

@@ -13,7 +13,7 @@ def add_operator_argument(p: argparse.ArgumentParser) -> None:
     """``--operator KEY=VALUE`` (repeatable): the scripted operator's settings."""
     p.add_argument("--operator", action="append", type=operator_setting, default=[], metavar="KEY=VALUE",
                    help="a scripted-operator setting (an ExpertConfig field, VALUE as JSON), e.g. "
-                        "catch_up_fraction=0 or glance_while_following=true (the previous operator); repeatable")  # fmt: skip
+                        "catch_up_fraction=0 (no pauses in following) or 'catch_up_from_m=[1.7,2.0]'; repeatable")  # fmt: skip
 
 
 def operator_setting(text: str) -> tuple[str, Any]:
@@ -29,10 +29,9 @@ def operator_setting(text: str) -> tuple[str, Any]:
     if not sep or key not in defaults:
         raise argparse.ArgumentTypeError(f"{text!r}: expected KEY=VALUE with KEY one of {', '.join(defaults)}")
     try:
-        value = json.loads(raw)
+        value = _like(defaults[key], json.loads(raw))
     except json.JSONDecodeError:
-        value = raw  # a bare string such as arms_lower
-    value = _like(defaults[key], value)
+        value = None  # not JSON: refused below, naming the type the field takes
     if type(value) is not type(defaults[key]):
         raise argparse.ArgumentTypeError(f"{key} takes a value like {json.dumps(defaults[key])}, got {raw!r}")
     try:

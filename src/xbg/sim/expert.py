@@ -7,10 +7,10 @@ with the neck (lower while it carries the box, which keeps the box in view) and 
 walking person at 0.9-1.8 m, on their distance and their pace. It commands the robot only
 through the learned policy's interface: ``act(env) -> (joint_ref_rad (21,), walk_goal (3,))``
 at 30 Hz, within the limits a policy meets there: still through the runtime's warm-up, no
-faster than the safety gate's step cap and walking slew. It glances away (not while it
-follows) and lapses now and then, and in half the walks lets the person get 1.5-1.7 m
-ahead before it catches up, so the demonstrations also show the recoveries a policy needs closed
-loop.
+faster than the safety gate's step cap and walking slew (``xbg.spec.limits``). It glances
+away (not while it follows) and lapses now and then, and in half the walks lets the person
+get 1.5-1.7 m ahead before it catches up, so the demonstrations also show the recoveries a
+policy needs closed loop.
 It reads the env's model and data (privileged), never writes them: IK runs on its own MjData.
 """
 
@@ -27,6 +27,7 @@ from xbg.sim.min_jerk import min_jerk
 from xbg.sim.scene import TURN_AWAY_S, Scene, Segment
 from xbg.sim.walking import JOYPAD_DEADZONE, joypad_goal
 from xbg.spec.behaviours import WAVE
+from xbg.spec.limits import WALK_SLEW_PER_CYCLE, step_cap_rad
 from xbg.spec.robot import ICUB_SIM, RobotSpec
 from xbg.spec.timing import TIMING
 
@@ -54,13 +55,10 @@ class ExpertConfig:
     # operator's lost it from view and lowered its arms once walking (9 of 10 walks with
     # payload dropped the box; with the operator's gaze swapped in, 2 of 6). At 0.7 the box
     # fills the bottom third of the image while carried: 0 such drops on the same data seed
-    # (docs/experiments.md).
+    # (docs/experiments.md). The gaze rises again only as the arms lower after a take-back, not
+    # when the person grasps the box: a policy that missed that earlier rise kept looking low
+    # with its arms up, as when carrying, and walked (7 of 10 payload receptions on one seed).
     carry_gaze_height: float = 0.7
-    # When that gaze ends after a take-back: "arms_lower" (the arms leave the reception pose)
-    # or "grasp" (the person takes hold of the box; the default until a policy that missed
-    # the early rise kept looking low with its arms up, as when carrying, and walked: 7 of 10
-    # payload receptions on one data seed, none with "arms_lower"; docs/experiments.md).
-    carry_gaze_ends: str = "arms_lower"
     gaze_tau_s: float = 0.3
     # The learned policy holds still until its first output is due (warm-up, then the 1 s
     # lookahead); an operator who moved then would record openings the policy is never in.
@@ -68,14 +66,13 @@ class ExpertConfig:
     # Glances away from the person, which the operator then corrects: without them the data
     # never shows an off-centre person followed by a re-centring gaze, and a policy whose gaze
     # drifted a few degrees in closed loop (observed: 7 deg) stayed there and missed the cue.
+    # None while it walks after the person (from the walk's start to its end): there a glance
+    # (0.1-0.3 rad) outweighs the bearing the neck follows (std 0.07 rad), and networks
+    # predicted 5 % of the neck's variation in walks and under-turned: walks that under-turned
+    # 9 of 60 with glances, 1 without (three data seeds; docs/experiments.md).
     glance_rate_hz: float = 0.3
     glance_rad: tuple[float, float] = (0.1, 0.3)  # yaw offset; pitch gets half, either sign
     glance_s: tuple[float, float] = (0.4, 0.9)
-    # Whether it also glances while it walks after the person (from the walk's start to its
-    # end). There a glance (0.1-0.3 rad) outweighs the bearing the neck follows (std 0.07 rad),
-    # and networks predicted 5 % of the neck's variation in walks and under-turned: walks that
-    # under-turned 9 of 60 with glances, 1 without (three data seeds; docs/experiments.md).
-    glance_while_following: bool = False
     # Pauses: the arms freeze and walking stops, then the move resumes from where it stopped.
     # The data then shows a half-done or not-yet-begun move being carried on, the state a
     # policy that reads its own motion gets stuck in (observed: a wave stalled half-raised,
@@ -93,11 +90,6 @@ class ExpertConfig:
     # seed 9); at 1.5-1.7 m it passes every chained scene checked (docs/experiments.md).
     catch_up_fraction: float = 0.5
     catch_up_from_m: tuple[float, float] = (1.5, 1.7)
-    # No faster than the runtime's safety gate lets a policy move (GateConfig.vel_fraction and
-    # walk_slew_per_cycle): a demonstration the gated policy cannot reproduce sends it off the
-    # data (observed: the neck lagged the operator's gaze, then settled off the person).
-    vel_fraction: float = 0.5
-    walk_slew_per_cycle: float = 0.067
     # The operator walks the robot with a joypad (dead-zone, then rescaled; walking.joypad_goal),
     # as on ergoCub. Until it had one, the simulator applied the runtime's 0.2 dead-band to the
     # operator too: it turned in pulses whenever the bearing passed 7.6 deg, 83 % of its
@@ -110,8 +102,6 @@ class ExpertConfig:
             raise ValueError(f"catch_up_fraction must be in [0, 1], got {self.catch_up_fraction}")
         if not 0 <= self.joypad_deadzone < 1:
             raise ValueError(f"joypad_deadzone must be in [0, 1), got {self.joypad_deadzone}")
-        if self.carry_gaze_ends not in ("arms_lower", "grasp"):
-            raise ValueError(f"carry_gaze_ends must be 'arms_lower' or 'grasp', got {self.carry_gaze_ends!r}")
 
 
 class Expert:
@@ -137,9 +127,9 @@ class Expert:
         self.glances = [(a, b, float(rng.choice([-0.5, 0.5]) * rng.uniform(*cfg.glance_rad)),
                          float(rng.choice([-1.0, 1.0]) * rng.uniform(*cfg.glance_rad)))
                         for a, b in _poisson_intervals(rng, rate_hz=cfg.glance_rate_hz, length_s=cfg.glance_s, **span)]  # fmt: skip
-        if not cfg.glance_while_following:  # drawn first, so scenes without a walk keep theirs
-            follows = [(g.walk_start_s, g.walk_end_s) for g in scene.segments if g.walk_s > 0]
-            self.glances = [gl for gl in self.glances if not any(gl[0] < end and gl[1] > start for start, end in follows)]
+        # Drawn first and then dropped where they overlap a walk, so scenes without one keep all theirs.
+        follows = [(g.walk_start_s, g.walk_end_s) for g in scene.segments if g.walk_s > 0]
+        self.glances = [gl for gl in self.glances if not any(gl[0] < end and gl[1] > start for start, end in follows)]
         self.lapses = _poisson_intervals(rng, rate_hz=cfg.lapse_rate_hz, length_s=cfg.lapse_s, min_gap_s=cfg.lapse_gap_s, **span)
         self._in_lapse = False
         rng = np.random.default_rng([scene.seed, 4])  # its own stream: glances and lapses stay as they were
@@ -244,12 +234,16 @@ class Expert:
             w = min_jerk((t - self._arm_since) / self.config.move_s)
             ref = self._arm_from + w * (goal_q - self._arm_from)
         ref[:4] = self._gaze_ref(env, carrying=self._carrying(seg, t, mode))  # neck_pitch, neck_roll, neck_yaw, camera_tilt
-        cap = self.config.vel_fraction * np.asarray(self.spec.vel_max_rad_s) * dt_s
+        # No faster than the safety gate lets a policy move: a demonstration the gated policy
+        # cannot reproduce sends it off the data (observed: the neck lagged the operator's
+        # gaze, then settled off the person). Slower did not help either: at 0.4 of the top
+        # speed against the gate's 0.5, 44 against 76 and 44 against 60 % on two data seeds.
+        cap = step_cap_rad(self.spec.vel_max_rad_s, dt_s=dt_s)
         ref = self._last_ref + np.clip(ref - self._last_ref, -cap, cap)
         self._last_ref = ref.copy()
         paused = lapse or self._paused(env, seg, t)
         walk = np.zeros(3) if paused else joypad_goal(self._walk_goal(env, seg, t), self.config.joypad_deadzone)
-        slew = self.config.walk_slew_per_cycle
+        slew = WALK_SLEW_PER_CYCLE
         self._last_walk = self._last_walk + np.clip(walk - self._last_walk, -slew, slew)
         return ref, self._last_walk.copy()
 
@@ -272,16 +266,9 @@ class Expert:
         self._person_seen = (now, xy)
 
     def _carrying(self, seg: Segment, t: float, mode: str) -> bool:
-        """The box has been released onto the arms (seen ``delay_s`` late) and, after a
-        take-back, the arms (in ``mode``, ``_mode(seg, t)``) have not yet lowered
-        (``carry_gaze_ends`` "arms_lower") or the person has not yet grasped it ("grasp",
-        also seen late)."""
-        d = self.delay_s
-        if not (seg.uses_payload and 0 < seg.release_s <= t - d):
-            return False
-        if self.config.carry_gaze_ends == "grasp":
-            return not 0 < seg.takeback_s <= t - d
-        return mode == "receive"
+        """The box has been released onto the arms (seen ``delay_s`` late) and the arms (in
+        ``mode``, ``_mode(seg, t)``) have not yet left the reception pose after a take-back."""
+        return seg.uses_payload and 0 < seg.release_s <= t - self.delay_s and mode == "receive"
 
     def _gaze_ref(self, env: SimEnv, *, carrying: bool) -> np.ndarray:
         """[neck_pitch, neck_roll, neck_yaw, camera_tilt]: look at the person, smoothed.
@@ -308,7 +295,7 @@ class Expert:
         tilt = float(np.clip(elevation - pitch, np.deg2rad(-25), np.deg2rad(25)))  # the eyes do the rest
         target = np.array([pitch, np.clip(yaw, np.deg2rad(-40), np.deg2rad(40)), tilt])
         target[:2] += self._glance_offset(env.time_s)
-        self._gaze += (1.0 - np.exp(-1.0 / 30.0 / self.config.gaze_tau_s)) * (target - self._gaze)
+        self._gaze += (1.0 - np.exp(-TIMING.frame_dt_s / self.config.gaze_tau_s)) * (target - self._gaze)
         return np.array([self._gaze[0], 0.0, self._gaze[1], self._gaze[2]])
 
     def _glance_offset(self, t: float) -> np.ndarray:

@@ -3,9 +3,9 @@
 As on ergoCub (xbg-reference.md §9.4): the walking controller multiplies each of the 3 goal
 values ``[forward, yaw_rate, lateral]`` in [-1, 1] by the spec's ``walk_goal_scaling`` (0.5 m/s,
 1.0 rad/s, 0.5 m/s) and gives them to a unicycle: forward along the robot's heading, lateral to
-its left, yaw rate about the vertical. It has no dead-band of its own: the 0.2 one is XBG's, on
-the network's outputs (``runtime.gate``), and a teleoperator's joypad has its own 0.05
-dead-zone (``joypad_goal``). The real planner smooths velocity changes; here a first-order lag
+its left, yaw rate about the vertical. It has no dead-band of its own: XBG's
+(``xbg.spec.limits.WALK_DEADBAND``) is on the network's outputs (``runtime.gate``), and a
+teleoperator's joypad has its own 0.05 dead-zone (``joypad_goal``). The real planner smooths velocity changes; here a first-order lag
 with ``smoothing_s`` does that, so a carried box feels accelerations a walking robot would produce.
 """
 
