@@ -15,7 +15,7 @@ import numpy as np
 
 from rt_fakes import restamp, run, target
 from rt_helpers import SPEC, home_rad
-from xbg.runtime.backend import Observation
+from xbg.spec.control import Observation
 from xbg.runtime.gate_config import GateConfig
 
 DT = 1.0 / 30.0

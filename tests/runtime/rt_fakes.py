@@ -12,7 +12,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from rt_helpers import SPEC, home_rad, observation
-from xbg.runtime.backend import BackendWriteError, Observation
+from xbg.runtime.backend import BackendWriteError
+from xbg.spec.control import Observation
 from xbg.runtime.clock import FakeClock
 from xbg.runtime.gate import Command, SafetyGate
 from xbg.runtime.gate_config import GateConfig
@@ -131,7 +132,7 @@ def run(
     gate = SafetyGate(SPEC, config)
     trace = Trace(report=LoopReport(), robot=robot, gate=gate)
     trace.report = run_loop(robot, policy, gate, clock=clock, config=LoopConfig(max_ticks=ticks, guard_deadline_s=None),
-                            arm_request=arm_request, status=lambda s: None, on_command=trace.commands.append)
+                            arm_request=arm_request, status=lambda s: None, on_tick=lambda t: t.command is None or trace.commands.append(t.command))
     return trace
 
 

@@ -8,7 +8,7 @@ import torch
 from xbg.dataset.stats import NormStats
 from xbg.model.config import model_preset
 from xbg.model.xbg_net import XBGNet
-from xbg.runtime.backend import Observation
+from xbg.spec.control import Observation
 from xbg.spec.robot import ICUB_SIM, RobotSpec
 
 SPEC = ICUB_SIM

@@ -42,7 +42,7 @@ def test_hung_inference_gets_a_hold_from_the_guard_thread() -> None:
     policy.robot = robot
     modes: list[str] = []
     report = run_loop(robot, policy, SafetyGate(SPEC), clock=clock, config=LoopConfig(max_ticks=20),
-                      status=lambda s: None, on_command=lambda c: modes.append(c.mode))
+                      status=lambda s: None, on_tick=lambda t: t.command is None or modes.append(t.command.mode))
     guard_writes = [(k, q, w) for k, q, w in robot.sent if k == 10]
     assert len(guard_writes) == 2, "expected the guard's HOLD then the loop's own HOLD on tick 10"
     _, q_guard, w_guard = guard_writes[0]

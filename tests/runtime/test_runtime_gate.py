@@ -147,12 +147,10 @@ def _walk_sender(config: GateConfig) -> tuple[SafetyGate, Callable[[float, int],
     return gate, send
 
 
-def test_walk_start_off_starts_on_any_value_past_the_deadband_as_in_the_paper() -> None:
-    assert GateConfig(walk_start_s=0.4).walk_start_cycles == 12, "0.4 s is 12 cycles at 30 Hz"
-    off = GateConfig()
-    _, send = _walk_sender(off)
-    assert off.walk_start_cycles == 0, "the rule is off by default"
-    assert send(0.25, 1)[0] > 0, "with the rule off the gate should start on any value past the dead-band"
+def test_walk_starts_on_any_value_past_the_deadband_as_in_the_paper() -> None:
+    _, send = _walk_sender(GateConfig())
+    assert np.all(send(0.15, 1) == 0), "a value under the dead-band started the walk"
+    assert send(0.25, 2)[0] > 0, "the gate should start on any value past the dead-band"
 
 
 def test_walk_deadband_on_the_command_passes_small_turns_of_a_walking_robot_only() -> None:
@@ -162,7 +160,7 @@ def test_walk_deadband_on_the_command_passes_small_turns_of_a_walking_robot_only
     q0 = home_rad()
     sent = {}
     for mode in ("value", "command"):
-        gate = SafetyGate(SPEC, GateConfig(walk_start_s=0.0, walk_deadband_on=mode))
+        gate = SafetyGate(SPEC, GateConfig(walk_deadband_on=mode))
         gate.arm(q0)
         walks = [gate.step(now_s=k * DT, proposal=np.concatenate([q0, w])).walk_goal
                  for k, w in enumerate([[0.0, 0.0, 0.0]] + [[0.6, 0.1, -0.05]] * 30 + [[0.1, 0.1, 0.0]] * 30)]  # fmt: skip
@@ -172,23 +170,3 @@ def test_walk_deadband_on_the_command_passes_small_turns_of_a_walking_robot_only
     assert np.all(sent["command"][-1] == 0) and np.all(sent["value"][-1] == 0), "all-small commands must stop"
     with pytest.raises(ValueError, match="walk_deadband_on"):
         GateConfig(walk_deadband_on="norm")
-
-
-def test_walk_start_rule_applies_from_standing_only() -> None:
-    """With ``walk_start_s``: weak values and short strong spikes keep a standing robot
-    standing, a held strong command starts it, weak values do not stop a walking one, and
-    after a HOLD it stands again and needs a held strong command to start."""
-    cfg = GateConfig(walk_start_s=0.4, walk_start_threshold=0.3)
-    gate, send = _walk_sender(cfg)
-    n = cfg.walk_start_cycles
-    assert n == 12
-    weak = 0.5 * (cfg.walk_deadband + cfg.walk_start_threshold)
-    assert all(np.all(send(weak, 1 + k) == 0) for k in range(3 * n)), "a weak command started the walk"
-    spikes = [send(0.6 if k % n < n - 1 else 0.0, 50 + k) for k in range(3 * n)]
-    assert np.all(np.stack(spikes) == 0), "strong spikes shorter than walk_start_s started the walk"
-    sent = [send(0.5, 100 + k) for k in range(n)]
-    assert np.all(np.stack(sent[:-1]) == 0) and sent[-1][0] > 0, "walk did not start after walk_start_s"
-    moving = [send(weak, 200 + k) for k in range(3 * n)]
-    assert all(w[0] > 0 for w in moving), "a weak command stopped a walk already under way"
-    gate.step(now_s=300 * DT, proposal=None)  # HOLD: walking goal 0
-    assert np.all(send(0.5, 301) == 0), "after a HOLD the walk restarted without a held command"

@@ -11,7 +11,8 @@ from dataclasses import replace
 from rt_helpers import SPEC, TINY_IMAGE, tiny_model, tiny_stats
 from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
 from xbg.model.xbg_net import XBGNet
-from xbg.runtime.runner import PolicyRunner, RunnerConfig, RunnerFrame
+from xbg.runtime.runner import PolicyRunner, RunnerConfig
+from xbg.spec.control import RunnerFrame
 from xbg.spec.errors import CheckpointError
 
 NOW = RunnerConfig(schedule="now")  # outputs as computed: the network's own streaming properties
@@ -34,9 +35,9 @@ def _frames(n: int, seed: int = 0) -> list[RunnerFrame]:
     ]
 
 
-def _batch_reference(model: torch.nn.Module, frames: list[RunnerFrame], last: int, *, raw: bool = False) -> np.ndarray:
-    """Independent batch forward of the window ending at frame ``last`` (training layout);
-    ``raw``: a chunk network's every step, (K, Y)."""
+def _batch_reference(model: torch.nn.Module, frames: list[RunnerFrame], last: int) -> np.ndarray:
+    """Independent batch forward of the window ending at frame ``last`` (training layout):
+    (K, Y), every chunk step, horizons ascending."""
     stats = tiny_stats()
     idx = [last - 3 * (15 - i) for i in range(16)]
     rgb = np.stack([resize_crop_rgb(frames[i].rgb, TINY_IMAGE) for i in idx]).transpose(0, 3, 1, 2)
@@ -49,8 +50,7 @@ def _batch_reference(model: torch.nn.Module, frames: list[RunnerFrame], last: in
             torch.from_numpy(rgb)[None].float() / 255.0,
             torch.from_numpy(depth)[None],
             torch.from_numpy(stats.state(state))[None],
-            raw=raw,
-        )[0].numpy()
+        ).chunk[0].numpy()
     return z.astype(np.float64) * stats.std[8:] + stats.mean[8:]
 
 
@@ -64,7 +64,7 @@ def test_streaming_equals_batch_forward(variant: str) -> None:
     for last in range(45, 52):
         got = outputs[last]
         assert got is not None and got.shape == (24,)
-        np.testing.assert_allclose(got, _batch_reference(model, frames, last), rtol=0, atol=1e-5)
+        np.testing.assert_allclose(got, _batch_reference(model, frames, last)[-1], rtol=0, atol=1e-5)
 
 
 def test_repeated_stamp_is_not_cached_twice_and_gap_restarts_warmup() -> None:
@@ -125,7 +125,7 @@ def test_due_schedule_sends_each_output_when_its_lookahead_comes() -> None:
     due = PolicyRunner(model, tiny_stats(), SPEC)
     immediate = [now.push(f) for f in frames]
     scheduled = [due.push(f) for f in frames]
-    lead = due.config.lookahead_frames
+    lead = due.window.stride * due.window.lookahead_steps
     assert lead == 30 and all(o is None for o in scheduled[: 45 + lead])
     for k in range(45 + lead, 90):
         np.testing.assert_array_equal(scheduled[k], immediate[k - lead])
@@ -134,53 +134,24 @@ def test_due_schedule_sends_each_output_when_its_lookahead_comes() -> None:
     assert due.latest_output is None and due.push(frames[0]) is None
 
 
-def test_an_early_schedule_sends_each_output_that_much_before_its_time() -> None:
-    """"due-0.5" sends the output meant for 1 s after its window 15 frames (0.5 s) later."""
-    model = tiny_model(variant="depth")
-    frames = _frames(90)
-    now = PolicyRunner(model, tiny_stats(), SPEC, config=NOW)
-    immediate = [now.push(f) for f in frames][45:]
-    early = PolicyRunner(model, tiny_stats(), SPEC, config=RunnerConfig(schedule="due-0.5"))
-    scheduled = [early.push(f) for f in frames][45:]
-    assert early.config.early_s == 0.5 and all(o is None for o in scheduled[:15])
-    for k in range(15, len(scheduled)):
-        np.testing.assert_array_equal(scheduled[k], immediate[k - 15])
-
-
-@pytest.mark.parametrize(("mix", "walk_branch"), [("mean", False), ("shortest", False), ("longest", False),
-                                                ("recent-0.2", False), ("mean/longest", False),
-                                                ("mean/longest", True)])
-def test_a_chunk_sends_at_each_tick_the_mix_of_the_steps_due_then(mix: str, walk_branch: bool) -> None:
+def test_a_chunk_sends_at_each_tick_the_mean_of_the_steps_due_then() -> None:
     """Step k (horizon 3 (k + 1) frames) of the window ending at frame n is due at n + 3 (k + 1):
-    at frame m the due steps come from the windows ending 3, 6, ..., 30 frames before.
-    "JOINTS/WALKING" mixes the 21 joint positions and the 3 walking values apart."""
+    at frame m the due steps come from the windows ending 3, 6, ..., 30 frames before."""
     torch.manual_seed(0)
-    model = XBGNet(replace(tiny_model(variant="depth").config, chunk_steps=10, walk_branch=walk_branch)).eval()
+    model = XBGNet(replace(tiny_model(variant="depth").config, chunk_steps=10)).eval()
     frames = _frames(96)
-    runner = PolicyRunner(model, tiny_stats(), SPEC, config=RunnerConfig(chunk_mix=mix))
+    runner = PolicyRunner(model, tiny_stats(), SPEC)
     sent = [runner.push(f) for f in frames]
-    chunks = {n: _batch_reference(model, frames, n, raw=True) for n in range(45, 96)}
-    joints_mix, _, walk_mix = mix.partition("/")
-    first = 75 if "longest" in mix else 48  # the 1 s step, or 0.1 s after warm-up
+    chunks = {n: _batch_reference(model, frames, n) for n in range(45, 96)}
+    first = 48  # 0.1 s after warm-up
     assert all(o is None for o in sent[:first])
     for m in range(first, 96):
         due = [chunks[m - 3 * (k + 1)][k] for k in range(10) if m - 3 * (k + 1) >= 45]
-        halving = 0.5 ** (np.arange(len(due)) / 2)  # recent-0.2: steps 0.1 s apart, halving every 2
-        mixed = {"mean": np.mean(due, axis=0), "shortest": due[0], "longest": due[-1],
-                 "recent-0.2": np.sum(np.array(due) * halving[:, None], axis=0) / halving.sum()}
-        expected = np.concatenate([mixed[joints_mix][:21], mixed[walk_mix or joints_mix][21:]])
-        np.testing.assert_allclose(sent[m], expected, rtol=0, atol=1e-5)
+        np.testing.assert_allclose(sent[m], np.mean(due, axis=0), rtol=0, atol=1e-5)
     np.testing.assert_allclose(runner.latest_output, chunks[95][-1], rtol=0, atol=1e-5)
 
 
-@pytest.mark.parametrize("mix", ["median", "mean/", "mean/longest/shortest", "", "recent", "recent-",
-                                 "recent-0", "recent--1", "recent-inf", "recent-x", "recent-S", "mean-0.2"])
-def test_a_malformed_chunk_mix_is_refused(mix: str) -> None:
-    with pytest.raises(ValueError, match="chunk_mix must be"):
-        RunnerConfig(chunk_mix=mix)
-
-
-@pytest.mark.parametrize("schedule", ["soon", "due-", "due-0", "due--1", "due-inf", "now-0.5", "due-x"])
+@pytest.mark.parametrize("schedule", ["soon", "due-0.5", "now-0.5", ""])
 def test_a_malformed_schedule_is_refused(schedule: str) -> None:
     with pytest.raises(ValueError, match="schedule must be"):
         RunnerConfig(schedule=schedule)
@@ -219,8 +190,8 @@ def test_belief_is_the_behaviour_head_on_the_newest_frame_as_in_training() -> No
     depth = np.stack([depth_unit(resize_crop_depth(frames[i].depth_mm, TINY_IMAGE)) for i in idx])[:, None]
     state = np.stack([np.concatenate([frames[i].motor_current, frames[i].joint_pos_rad, frames[i].walk_goal]) for i in idx])
     with torch.no_grad():
-        _, logits = model(torch.from_numpy(rgb)[None].float() / 255.0, torch.from_numpy(depth)[None],
-                          torch.from_numpy(stats.state(state))[None], with_behaviour=True)  # fmt: skip
+        logits = model(torch.from_numpy(rgb)[None].float() / 255.0, torch.from_numpy(depth)[None],
+                       torch.from_numpy(stats.state(state))[None]).behaviour  # fmt: skip
     expected = torch.softmax(logits, dim=-1).numpy()
     for k, i in enumerate(idx):  # belief exists from the first frame, before the window is full
         assert beliefs[i] is not None and beliefs[i].shape == (len(BEHAVIOURS),)

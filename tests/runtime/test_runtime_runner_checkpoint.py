@@ -39,10 +39,10 @@ def test_runner_streams_with_the_window_geometry_recorded_at_training(tmp_path: 
     path = save_checkpoint(tmp_path / "ckpt", tiny_model(variant="depth"), stats=tiny_stats(), spec=SPEC, epoch=1,
                            train_episodes=["a"], val_episodes=["b"], summary={}, window=window)  # fmt: skip
     runner = PolicyRunner.from_checkpoint(path, spec=SPEC)
-    assert (runner.config.steps, runner.config.stride_frames, runner.config.depth_clamp_mm) == (4, 2, 3000.0)
-    assert runner.config.frames_needed == 7
+    assert (runner.window.steps, runner.window.stride, runner.window.depth_clamp_mm) == (4, 2, 3000.0)
+    assert runner.frames_needed == 7
     legacy = PolicyRunner.from_checkpoint(_save(tmp_path / "old"), spec=SPEC)  # written without a window
-    assert legacy.config.steps == 16 and legacy.config.stride_frames == 3
+    assert legacy.window.steps == 16 and legacy.window.stride == 3
 
 
 def test_pickle_payload_with_a_valid_manifest_is_refused_and_never_runs(tmp_path: Path) -> None:

@@ -47,15 +47,15 @@ CHILD = textwrap.dedent(
     recorder = SessionRecorder({ds!r}, "session", spec=ICUB_SIM, image_size=runner.image_size)
     ticks = []
 
-    def on_command(cmd):
-        ticks.append(cmd.mode)
+    def on_tick(tick):
+        ticks.append(None if tick.command is None else tick.command.mode)
         if len(ticks) == 50:
             print("READY", flush=True)
 
     flag = StopFlag()
     with stop_on_signals(flag):
         report = run_loop(robot, runner, SafetyGate(ICUB_SIM), clock=clock, stop=flag, recorder=recorder,
-                          config=LoopConfig(max_ticks=100000), status=lambda s: None, on_command=on_command)
+                          config=LoopConfig(max_ticks=100000), status=lambda s: None, on_tick=on_tick)
     last_tick, last_q, last_walk = robot.sent[-1]
     print(json.dumps({{"stop": report.stop_reason, "episode": report.episode, "last_walk": last_walk.tolist(),
                       "last_q_matches": bool(np.allclose(last_q, robot.sent[-2][1])), "ticks": report.ticks}}))
@@ -112,12 +112,20 @@ def test_signal_stops_loop_with_zero_walk_and_finalised_recording(sig: signal.Si
 @pytest.mark.gl
 @pytest.mark.slow
 def test_xbg_run_sim_stops_on_sigterm(checkpoint: Path, tmp_path: Path) -> None:
-    """The real command line on the simulator (the walking values from a walking network):
-    runs past warm-up, then SIGTERM -> exit 0."""
+    """The real command line on the simulator with a policy file written by ``xbg policy`` (the
+    walking values from a walking network): runs past warm-up, then SIGTERM -> exit 0, and the
+    recording names the policy by its sha256."""
     pytest.importorskip("mujoco")
+    from xbg.runtime.policy_spec import load_policy
+
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    cmd = [sys.executable, "-m", "xbg.cli.main", "run", "--checkpoint", str(checkpoint), "--backend", "sim",
-           "--walking-checkpoint", str(checkpoint), "--walk-start-agree", "0.2", "--record", str(tmp_path / "ds"), "--episode-id", "cli", "--status-every-s", "0.25"]
+    policy = tmp_path / "policy.json"
+    made = subprocess.run([sys.executable, "-m", "xbg.cli.main", "policy", "--checkpoint", str(checkpoint),
+                           "--walking-checkpoint", str(checkpoint), "--walk-start-agree", "0.2", "--out", str(policy)],
+                          capture_output=True, text=True, env=env, timeout=120)  # fmt: skip
+    assert made.returncode == 0, made.stdout + made.stderr
+    cmd = [sys.executable, "-m", "xbg.cli.main", "run", "--policy", str(policy), "--backend", "sim",
+           "--record", str(tmp_path / "ds"), "--episode-id", "cli", "--status-every-s", "0.25"]
     child, err_path, watchdog = _start(cmd, tmp_path, env)
     try:
         assert child.stdout is not None
@@ -144,4 +152,5 @@ def test_xbg_run_sim_stops_on_sigterm(checkpoint: Path, tmp_path: Path) -> None:
     assert summary["stop_reason"] == "SIGTERM" and summary["modes"].get("ACTIVE", 0) >= 1
     ep = Dataset(tmp_path / "ds").episode("cli")
     assert ep.n_frames >= 46 and ep.meta["stop_reason"] == "SIGTERM"
-    assert ep.meta["walking_checkpoint"] == str(checkpoint) and ep.meta["walk_start_agree"] == 0.2
+    assert ep.meta["policy"] == str(policy) and ep.meta["policy_sha256"] == load_policy(policy).sha256
+    assert load_policy(policy).spec.walk_start_agree == 0.2

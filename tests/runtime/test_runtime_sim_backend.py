@@ -57,7 +57,7 @@ def test_adversarial_policy_on_the_sim_stays_in_envelope(backend_factory) -> Non
     policy = ScriptedPolicy(clock, lambda k: target(HI + 0.5, (np.nan, 5.0, -5.0)) if k % 2 else np.full(24, -1e30))
     sent: list[np.ndarray] = []
     report = run_loop(b, policy, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=40),
-                      status=lambda s: None, on_command=lambda c: sent.append(np.concatenate([c.joint_ref_rad, c.walk_goal])))
+                      status=lambda s: None, on_tick=lambda t: t.command is None or sent.append(np.concatenate([t.command.joint_ref_rad, t.command.walk_goal])))
     cmds = np.stack(sent)
     assert report.ticks == 40 and np.isfinite(cmds).all()
     assert (cmds[:, :21] >= LO + 0.05 - 1e-9).all() and (cmds[:, :21] <= HI - 0.05 + 1e-9).all()
@@ -70,7 +70,7 @@ def test_runner_drives_the_sim_after_warmup(backend_factory) -> None:  # type: i
     runner = PolicyRunner(tiny_model(), tiny_stats(), ICUB_SIM)
     modes: list[str] = []
     report = run_loop(b, runner, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=90),
-                      status=lambda s: None, on_command=lambda c: modes.append(c.mode))
+                      status=lambda s: None, on_tick=lambda t: t.command is None or modes.append(t.command.mode))
     # frames 0..45 (46 frames = 16 steps 3 apart) exist first at tick 45; that output is for
     # 30 frames later, and is sent then
     assert all(m != "ACTIVE" for m in modes[:75]), "commands before the first output was due"
@@ -106,7 +106,7 @@ def test_frozen_sim_camera_holds_within_one_cycle(backend_factory) -> None:  # t
     policy = ScriptedPolicy(clock, lambda k: target((LO + HI) / 2, (0.9, 0.0, 0.0)))
     cmds: list[tuple[str, np.ndarray]] = []
     run_loop(Frozen(), policy, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=30),
-             status=lambda s: None, on_command=lambda c: cmds.append((c.mode, c.walk_goal)))
+             status=lambda s: None, on_tick=lambda t: t.command is None or cmds.append((t.command.mode, t.command.walk_goal)))
     assert all(cmds[k][0] != "ACTIVE" and np.all(cmds[k][1] == 0) for k in range(12, 21)), [m for m, _ in cmds]
     assert cmds[25][0] == "ACTIVE", "did not resume after the camera recovered"
 
@@ -135,5 +135,5 @@ def test_slow_tick_on_the_sim_is_not_a_dropped_frame(backend_factory) -> None:  
 
     modes: list[str] = []
     run_loop(Stall(), runner, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=60, guard_deadline_s=None),
-             status=lambda s: None, on_command=lambda c: modes.append(c.mode))
+             status=lambda s: None, on_tick=lambda t: t.command is None or modes.append(t.command.mode))
     assert modes[49] == "ACTIVE" and "ACTIVE" in modes[50:55] and runner.cached_frames == 46

@@ -162,7 +162,7 @@ def test_loop_over_fake_yarp_holds_on_stale_encoders_and_partial_writes(world: F
     gate = SafetyGate(ERGOCUB)
     modes: list[str] = []
     report = run_loop(Driven(), policy, gate, clock=clock, config=LoopConfig(max_ticks=30), status=lambda s: None,
-                      on_command=lambda c: modes.append(c.mode))
+                      on_tick=lambda t: t.command is None or modes.append(t.command.mode))
     assert report.ticks == 30
     assert modes[10] == "ACTIVE" and modes[12] != "ACTIVE", f"stale encoders: modes {modes[8:16]}"
     goals = world.received["/walking-coordinator/goal:i"]

@@ -1,4 +1,4 @@
-"""The small interface every robot backend offers the loop, and the observation it returns.
+"""The small interface every robot backend offers the loop (its ``Observation``: ``xbg.spec.control``).
 
 Every timestamp is on the loop's clock (``Clock.now_s``); a backend whose middleware has its
 own clock converts at the boundary, keeping each sample's age. Images are converted to the
@@ -7,45 +7,12 @@ training conventions at the boundary too: RGB channel order, depth in uint16 mil
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
+from xbg.spec.control import Observation
 from xbg.spec.errors import XbgError
-
-
-@dataclass(frozen=True, kw_only=True)
-class Observation:
-    """One read of the robot.
-
-    Attributes:
-        rgb: uint8 (H, W, 3), R, G, B order, any camera size.
-        depth_mm: uint16 (H, W) millimetres aligned to ``rgb``, 0 = no data.
-        camera_stamp_s: capture time of ``rgb`` on the loop clock [s].
-        depth_stamp_s: capture time of ``depth_mm`` on the loop clock [s].
-        joint_pos_rad: (n_joints,) measured positions in ``spec.joint_names`` order [rad].
-        motor_current: (n_currents,) arm currents, already low-passed like training.
-        joint_stamp_s: time of the joint-state sample on the loop clock [s].
-        camera_ok / joint_ok: the middleware's own return code for the last read; a False
-            read may still carry old data (YARP fills buffers with the previous sample).
-    """
-
-    rgb: np.ndarray
-    depth_mm: np.ndarray
-    camera_stamp_s: float
-    depth_stamp_s: float
-    joint_pos_rad: np.ndarray
-    motor_current: np.ndarray
-    joint_stamp_s: float
-    camera_ok: bool = True
-    joint_ok: bool = True
-    frame_time_s: float | None = None
-    """The camera's own frame time, used for the window geometry (``None``: ``camera_stamp_s``).
-    The simulator sets its world time: the world pauses while the loop is late, so a slow
-    tick is not a dropped frame there, while on the robot it is."""
-    extra: dict[str, np.ndarray] = field(default_factory=dict)
-    """Backend-specific arrays to record (e.g. simulator state)."""
 
 
 class Backend(Protocol):

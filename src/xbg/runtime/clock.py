@@ -40,7 +40,11 @@ class MonotonicClock:
 
 
 class FakeClock:
-    """A clock that only moves when told: ``advance(dt_s)`` or ``sleep_until``."""
+    """A clock that only moves when told: ``advance(dt_s)`` or ``sleep_until``.
+
+    The simulator's clock too: under ``Pacer`` it advances exactly one period per tick (the
+    pacer sleeps until the next slot and nothing else moves it), so a simulated trial's
+    outcome does not depend on how fast the computer runs it."""
 
     def __init__(self, start_s: float = 0.0) -> None:
         self.t_s = float(start_s)

@@ -16,7 +16,7 @@ from types import TracebackType
 
 from xbg.runtime.backend import Backend
 from xbg.runtime.clock import Clock
-from xbg.runtime.gate import Command
+from xbg.spec.control import Command
 
 log = logging.getLogger(__name__)
 

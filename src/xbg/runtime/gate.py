@@ -9,8 +9,7 @@ keep the last safe joint targets, walking goal 0. Modes:
 * ``HOLD``: a fault this cycle, warm-up, or waiting for ``resume_cycles`` good cycles.
 * ``ACTIVE``: the proposal, made safe: finite (R-01), inside the limits minus a margin
   (R-02), step-capped preserving direction (R-03); walking clipped, dead-banded (each value
-  or the command as a whole), slew-limited (R-06); with ``walk_start_s`` > 0, started from
-  standing only on a strong command held that long.
+  or the command as a whole), slew-limited (R-06).
 
 Every intervention increments ``counters[name]`` and is logged with the cycle index.
 """
@@ -20,29 +19,18 @@ from __future__ import annotations
 import logging
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
-from xbg.runtime.backend import Observation
 from xbg.runtime.gate_config import GateConfig
 from xbg.runtime.watchdog import InputWatchdog
+from xbg.spec.control import Command, Observation
 from xbg.spec.errors import DataError
 from xbg.spec.robot import RobotSpec
 
 log = logging.getLogger(__name__)
 
 DISARMED, HOLD, ACTIVE = "DISARMED", "HOLD", "ACTIVE"
-
-
-@dataclass(frozen=True, kw_only=True)
-class Command:
-    """What the gate lets out: (n_joints,) references [rad], (3,) walking goal, and why."""
-
-    joint_ref_rad: np.ndarray
-    walk_goal: np.ndarray
-    mode: str
-    reasons: tuple[str, ...] = ()
 
 
 class SafetyGate:
@@ -61,7 +49,6 @@ class SafetyGate:
         self.mode = DISARMED
         self._last_q: np.ndarray | None = None
         self._last_walk = np.zeros(spec.n_walk)
-        self._strong_cycles = 0  # consecutive cycles of a walk-start-strength proposal
         self._fault_since_s: float | None = None
         self._good_cycles = 0
         self._write_failed = False
@@ -194,7 +181,6 @@ class SafetyGate:
 
     def _hold(self, reasons: tuple[str, ...]) -> Command | None:
         self._last_walk = np.zeros(self.spec.n_walk)
-        self._strong_cycles = 0
         if self._last_q is None:
             return None
         q, walk = self._last_q.copy(), self._last_walk.copy()
@@ -248,13 +234,6 @@ class SafetyGate:
             walk = np.where(under, 0.0, walk)
             if small.any():
                 reasons.append("walk_deadband")
-        if cfg.walk_start_cycles:
-            strong = bool(np.abs(walk).max(initial=0.0) >= cfg.walk_start_threshold)
-            self._strong_cycles = self._strong_cycles + 1 if strong else 0
-            standing = not np.any(self._last_walk)
-            if standing and np.any(walk) and self._strong_cycles < cfg.walk_start_cycles:
-                walk = np.zeros_like(walk)
-                reasons.append("walk_start")
         if cfg.on("walk_slew"):
             step = np.clip(walk - self._last_walk, -cfg.walk_slew_per_cycle, cfg.walk_slew_per_cycle)
             slewed = self._last_walk + step
@@ -268,6 +247,6 @@ class SafetyGate:
         log.debug("gate cycle %d: %s", self.cycle, name)
 
     def interventions(self) -> int:
-        """Total interventions so far (everything counted except the dead-band and the walk
-        start, which are normal operation)."""
-        return sum(v for k, v in self.counters.items() if k not in ("walk_deadband", "walk_start"))
+        """Total interventions so far (everything counted except the dead-band, which is normal
+        operation)."""
+        return sum(v for k, v in self.counters.items() if k != "walk_deadband")

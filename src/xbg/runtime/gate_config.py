@@ -50,15 +50,6 @@ class GateConfig:
             zeroes, so a network that learned those turns walked straight on while the person
             it followed turned away (docs/experiments.md, "The dead-band on the command").
         walk_slew_per_cycle: largest change of a walking value per cycle (full scale in 0.5 s).
-        walk_start_s / walk_start_threshold: with ``walk_start_s > 0``, a standing robot
-            starts walking only after some walking value has been at least
-            ``walk_start_threshold`` for ``walk_start_s`` without a break; once walking, the
-            dead-band alone applies (0, the default: off, the dead-band alone as in the paper).
-            A one-output network's expectation shows a walk it is unsure of as a brief or weak
-            rise, which in the simulator started steps during gestures and before the person
-            left: 0.4 s / 0.3 suit those (the default before action chunks). An action chunk's
-            mean of ten predictions is smooth, and the rule held its walks back (walks with
-            payload 6 against 19 of 40; docs/experiments.md, "Action chunks").
         camera_max_age_s / joint_max_age_s: freshness bounds (R-08).
         frozen_cycles: cycles with an unchanged camera timestamp that count as frozen (R-09).
         depth_sync_s: largest RGB-depth stamp difference accepted (one frame + 1 ms).
@@ -77,8 +68,6 @@ class GateConfig:
     walk_deadband: float = 0.2
     walk_deadband_on: str = "command"
     walk_slew_per_cycle: float = 0.067
-    walk_start_s: float = 0.0
-    walk_start_threshold: float = 0.3
     camera_max_age_s: float = 0.100
     joint_max_age_s: float = 0.050
     frozen_cycles: int = 3
@@ -100,16 +89,8 @@ class GateConfig:
             raise ValueError("margin_rad must be >= 0 and walk_deadband in [0, 1)")
         if self.walk_deadband_on not in WALK_DEADBAND_ON:
             raise ValueError(f"walk_deadband_on must be one of {', '.join(WALK_DEADBAND_ON)}, got {self.walk_deadband_on!r}")
-        if not 0 <= self.walk_start_threshold <= 1 or self.walk_start_s < 0:
-            raise ValueError("walk_start_threshold must be in [0, 1] and walk_start_s >= 0")
         if self.frozen_cycles < 1 or self.resume_cycles < 1:
             raise ValueError("frozen_cycles and resume_cycles must be >= 1")
-
-    @property
-    def walk_start_cycles(self) -> int:
-        """Consecutive strong cycles before a standing robot takes its first step (0: off)."""
-        # Any positive time holds at least one cycle: a setting shorter than a tick is not "off".
-        return max(1, int(round(self.walk_start_s / self.dt_s))) if self.walk_start_s > 0 else 0
 
     def on(self, protection: str) -> bool:
         return protection in self.protections

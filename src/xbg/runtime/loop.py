@@ -1,5 +1,11 @@
 """The control loop: read -> watchdog -> preprocess -> inference -> gate -> write, at 30 Hz.
 
+This is the one closed loop of the project: ``xbg run`` on the robot (``YarpBackend``, wall
+clock), ``xbg run --backend sim`` and every evaluation trial, trace and blending run in the
+simulator (``SimBackend``, a ``FakeClock`` that advances exactly one period per tick) all
+run ``run_loop``. Trial scoring, traces, thumbnails and behaviour readings are observers of
+the loop (``on_tick``), never a second copy of the tick.
+
 One owner of time (``Pacer``), one gate, one policy, one backend. Nothing raised by the
 backend or the policy escapes a tick (R-13): a failed read HOLDs, a failed inference HOLDs
 the same cycle, a failed write HOLDs every part. The loop ends on the stop flag (signals),
@@ -18,28 +24,35 @@ import logging
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any, Protocol
 
 import numpy as np
 
-from xbg.runtime.backend import Backend, Observation
+from xbg.runtime.backend import Backend
 from xbg.runtime.clock import Clock, Pacer, PacerConfig
 from xbg.runtime.deadline_guard import DeadlineGuard
-from xbg.runtime.gate import Command, SafetyGate
+from xbg.runtime.gate import SafetyGate
 from xbg.runtime.recorder import SessionRecorder
-from xbg.runtime.runner import RunnerFrame
 from xbg.runtime.stop import StopFlag
 from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.control import Command, Observation, Policy, RunnerFrame
 
 log = logging.getLogger(__name__)
 
 
-class Policy(Protocol):
-    """What the loop needs from ``PolicyRunner`` (fakes in tests implement the same)."""
+@dataclass(frozen=True, kw_only=True)
+class Tick:
+    """What one tick saw and did, for observers (``run_loop(on_tick=...)``).
 
-    def preprocess(self, frame: RunnerFrame) -> Any: ...
+    ``obs`` is None when the read failed; ``proposal`` the policy's (24,) output before the
+    gate (None: not run, warm-up, or failed); ``command`` what was sent (None: nothing armed
+    yet); ``belief`` the policy's ``latest_belief`` after this tick (None: it has none).
+    """
 
-    def infer(self, prepared: Any) -> np.ndarray | None: ...
+    index: int
+    obs: Observation | None
+    proposal: np.ndarray | None
+    command: Command | None
+    belief: np.ndarray | None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -79,9 +92,10 @@ def run_loop(
     recorder: SessionRecorder | None = None,
     arm_request: Callable[[], bool] = lambda: False,
     status: Callable[[str], None] = log.info,
-    on_command: Callable[[Command], None] | None = None,
+    on_tick: Callable[[Tick], None] | None = None,
 ) -> LoopReport:
-    """Drive ``backend`` with ``policy`` through ``gate`` until stopped; see module docstring."""
+    """Drive ``backend`` with ``policy`` through ``gate`` until stopped; see module docstring.
+    ``on_tick`` is called after every tick with what it saw and sent."""
     cfg = config or LoopConfig()
     stop = stop or StopFlag()
     pacer = Pacer(clock, PacerConfig(rate_hz=cfg.rate_hz))
@@ -104,17 +118,17 @@ def run_loop(
                     report.stop_reason = "duration"
                     break
                 guard.begin(pacer.begin(), gate.hold_command())
-                cmd, walk_sent, ever_armed = _tick(
+                tick, ever_armed = _tick(
                     backend, policy, gate, pacer, guard, recorder, report, walk_sent, ever_armed, arm_request, cfg
                 )
                 guard.end()
-                if cmd is not None and on_command is not None:
-                    on_command(cmd)
+                walk_sent = np.zeros(gate.spec.n_walk) if tick.command is None else tick.command.walk_goal
+                if on_tick is not None:
+                    on_tick(tick)
                 report.modes[gate.mode] = report.modes.get(gate.mode, 0) + 1
                 report.ticks += 1
                 if clock.now_s() >= next_status_s:
-                    belief = getattr(policy, "latest_belief", None)  # runners have it; scripted policies not
-                    status(_status_line(clock.now_s() - start_s, pacer, gate, belief))
+                    status(_status_line(clock.now_s() - start_s, pacer, gate, tick.belief))
                     next_status_s += cfg.status_every_s
                 pacer.end()
         finally:
@@ -150,8 +164,8 @@ def _tick(
     ever_armed: bool,
     arm_request: Callable[[], bool],
     cfg: LoopConfig,
-) -> tuple[Command | None, np.ndarray, bool]:
-    """One tick: read, watchdog, (arm), policy, gate, write. Returns (command, walk sent, armed)."""
+) -> tuple[Tick, bool]:
+    """One tick: read, watchdog, (arm), policy, gate, write. Returns (what it did, armed)."""
     clock = pacer.clock
     obs, faults = _read(backend, pacer)
     # Ages are judged when the data is in hand, after the read itself took its time.
@@ -173,7 +187,8 @@ def _tick(
         cmd = gate.step(now_s=clock.now_s(), proposal=proposal, faults=faults, inference_s=pacer.elapsed_s())
     with pacer.stage("write"):
         _write(backend, gate, cmd, report, guard)
-    return cmd, (np.zeros(gate.spec.n_walk) if cmd is None else cmd.walk_goal), ever_armed
+    belief = getattr(policy, "latest_belief", None)  # runners have it; scripted policies not
+    return Tick(index=report.ticks, obs=obs, proposal=proposal, command=cmd, belief=belief), ever_armed
 
 
 @contextmanager

@@ -19,17 +19,16 @@ state, fed back, looks like training's. The authors' runtime sends each output a
 and its state history is one training never showed (measured in the simulator: the neck
 turned towards where the person would be 1 s later, and the view left the recording's
 from the first second). With "due", the first command is due ``lookahead`` after warm-up.
-``"due-S"`` sends each output S seconds before its time, between the two; measured on two
-networks, 0.5 s early and at once scored below "due" (docs/experiments.md).
 
 A chunk network (``ModelConfig.chunk_steps`` K > 1) predicts the states 0.1 s apart up to
 ``lookahead``; each is due at its own time, so at every tick K predictions are due, one from
-each of the K windows that ended 0.1, 0.2, ... s before it, each at its own horizon.
-``RunnerConfig.chunk_mix`` sends their mean (as ACT's temporal ensembling, with equal weights),
-the shortest horizon's (the newest window) or the longest's (the 1 s output, as one network
-without a chunk), or "recent-S", a mean whose weights halve every S seconds of horizon, so that
-newer windows count more (ACT weighs the older ones more). A one-output network has one
-prediction due, whatever the mix.
+each of the K windows that ended 0.1, 0.2, ... s before it, each at its own horizon. The
+runner sends their mean (as ACT's temporal ensembling, with equal weights). A one-output
+network has one prediction due.
+
+The window geometry (steps, stride, lookahead, depth clamp) is the checkpoint's own
+(``WindowConfig``, recorded at training time); ``RunnerConfig`` holds only what the runtime
+chooses (device, precision, layout, schedule).
 
 The fed-back state is ``[8 low-passed currents, 21 measured joints, 3 walking values]``.
 The walking values are the goal actually *sent* on the previous tick, after the gate's
@@ -50,16 +49,11 @@ import torch
 
 from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
 from xbg.dataset.stats import NormStats
+from xbg.spec.control import RunnerFrame
 from xbg.spec.errors import CheckpointError
 from xbg.spec.robot import RobotSpec
-from xbg.spec.timing import (
-    DEFAULT_CHUNK_MIX,
-    DEFAULT_SCHEDULE,
-    TIMING,
-    chunk_mix_weights,
-    chunk_mixes,
-    schedule_early_s,
-)
+from xbg.spec.timing import SCHEDULES, TIMING
+from xbg.windows.dataset import WindowConfig
 
 if TYPE_CHECKING:
     from xbg.model.xbg_net import XBGNet
@@ -67,12 +61,8 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True, kw_only=True)
 class RunnerConfig:
-    """Window geometry and numerics of the runner (defaults = training)."""
+    """What the runtime chooses for a network (the window geometry is the checkpoint's)."""
 
-    steps: int = TIMING.window_steps
-    stride_frames: int = TIMING.stride_frames
-    camera_hz: float = TIMING.camera_hz
-    depth_clamp_mm: float = TIMING.depth_clamp_mm
     max_gap_frames: float = 2.5
     """A camera stamp more than this many periods after the previous one restarts warm-up."""
     bf16: bool = False
@@ -80,55 +70,14 @@ class RunnerConfig:
     activations; the proprio MLP, LSTM and head stay fp32 (AMX CPUs, CUDA). bf16 weights
     rather than autocast: autocast would re-cast the 12.8 M-weight fusion conv every tick."""
     channels_last: bool = True
-    """NHWC memory layout for the convolutions (oneDNN's fast path; ~1.3x on this CPU in fp32)."""
+    """NHWC memory layout for the convolutions (oneDNN's fast path; ~1.3x in fp32 on a Xeon)."""
     device: str = "cpu"
-    lookahead_frames: int = TIMING.lookahead_frames
-    """How far after its newest frame an output is meant for (30 = 1 s at 30 Hz)."""
-    schedule: str = DEFAULT_SCHEDULE
-    """"due": send each output when its time comes; "now": as soon as it exists (the authors');
-    "due-S": S seconds before its time (``early_s``)."""
-    chunk_mix: str = DEFAULT_CHUNK_MIX
-    """What a chunk network sends (module docstring): the "mean" of the predictions due now, the
-    "shortest" horizon's, the "longest"'s, or "recent-S", their mean weighted towards the newer
-    windows (``chunk_mix_weights``); "JOINTS/WALKING" mixes the joint positions and the walking
-    values apart (``chunk_mixes``), e.g. "mean/longest"."""
+    schedule: str = "due"
+    """"due": send each output when its time comes; "now": as soon as it exists (the authors')."""
 
     def __post_init__(self) -> None:
-        if self.steps < 1 or self.stride_frames < 1:
-            raise ValueError("steps and stride_frames must be >= 1")
-        if self.lookahead_frames < 0:
-            raise ValueError(f"lookahead_frames must be >= 0, got {self.lookahead_frames}")
-        schedule_early_s(self.schedule)
-        chunk_mixes(self.chunk_mix)
-
-    @property
-    def early_s(self) -> float:
-        """How long before its time an output is sent [s]: 0 for "due", S for "due-S", inf for "now"."""
-        return schedule_early_s(self.schedule)
-
-    @property
-    def frames_needed(self) -> int:
-        """Cached frames a full window spans (46 by default)."""
-        return self.stride_frames * (self.steps - 1) + 1
-
-
-@dataclass(frozen=True, kw_only=True)
-class RunnerFrame:
-    """The inputs of one tick, in the backend's native image size.
-
-    Attributes:
-        time_s: camera capture stamp [s].
-        rgb: uint8 (H, W, 3) RGB. depth_mm: uint16 (H, W) millimetres.
-        motor_current: (8,) low-passed currents. joint_pos_rad: (21,) measured [rad].
-        walk_goal: (3,) walking goal sent on the previous tick, in [-1, 1].
-    """
-
-    time_s: float
-    rgb: np.ndarray
-    depth_mm: np.ndarray
-    motor_current: np.ndarray
-    joint_pos_rad: np.ndarray
-    walk_goal: np.ndarray
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"schedule must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -148,10 +97,14 @@ class PreparedFrame:
 class PolicyRunner:
     """Streams frames through a cached-feature XBGNet; see the module docstring."""
 
+    name = "network"
+
     def __init__(
-        self, model: XBGNet, stats: NormStats, spec: RobotSpec, *, config: RunnerConfig | None = None
+        self, model: XBGNet, stats: NormStats, spec: RobotSpec, *, window: WindowConfig | None = None,
+        config: RunnerConfig | None = None,
     ) -> None:
         self.config = config or RunnerConfig()
+        self.window = window or WindowConfig()
         self.spec = spec
         mc = model.config
         if mc.state_dim != spec.state_dim or mc.target_dim != spec.target_dim:
@@ -168,7 +121,7 @@ class PolicyRunner:
         tgt = stats.target_slice(spec)
         self._out_mean = stats.mean[tgt].astype(np.float64)
         self._out_std = stats.std[tgt].astype(np.float64)
-        self._cache: deque[torch.Tensor] = deque(maxlen=self.config.frames_needed)
+        self._cache: deque[torch.Tensor] = deque(maxlen=self.frames_needed)
         self._last_time_s: float | None = None
         self._last_output: np.ndarray | None = None
         self._last_belief: np.ndarray | None = None
@@ -177,35 +130,31 @@ class PolicyRunner:
         self._history: deque[tuple[float, np.ndarray]] = deque()
         # Chunk step k is meant for its window's newest frame + its horizon; half a frame of
         # slack absorbs stamp jitter ("now": -inf, every step of the newest window is due).
-        cfg = self.config
-        k = mc.chunk_steps
-        horizon_frames = cfg.lookahead_frames - cfg.stride_frames * np.arange(k - 1, -1, -1)
-        self._send_after_s = (horizon_frames - 0.5) / cfg.camera_hz - cfg.early_s
-        horizons_s = list(horizon_frames / cfg.camera_hz)
-        # (joints, walking) weights per chunk step, parsed once, not every tick
-        self._mix_weights = [chunk_mix_weights(m, horizons_s) for m in chunk_mixes(cfg.chunk_mix)]
+        w = self.window
+        horizon_frames = w.stride * (w.lookahead_steps - np.arange(mc.chunk_steps - 1, -1, -1))
+        early_s = np.inf if self.config.schedule == "now" else 0.0
+        self._send_after_s = (horizon_frames - 0.5) / TIMING.camera_hz - early_s
         self._due: np.ndarray | None = None
+
+    @property
+    def frames_needed(self) -> int:
+        """Cached frames a full window spans (46 by default)."""
+        return self.window.stride * (self.window.steps - 1) + 1
 
     @classmethod
     def from_checkpoint(
         cls, path: Path, *, spec: RobotSpec | None = None, config: RunnerConfig | None = None
     ) -> PolicyRunner:
-        """Load a manifest-verified checkpoint (pickles and corrupted files are refused).
-
-        The window geometry (steps, stride, lookahead, depth clamp) is the one recorded at
-        training time; ``config`` supplies the rest (device, precision, layout, schedule).
-        """
+        """Load a manifest-verified checkpoint (pickles and corrupted files are refused), with
+        the window geometry it was trained on; ``config`` is the runtime's choice."""
         from xbg.model.checkpoint import load_checkpoint
         from xbg.spec.robot import robot_spec
 
         cfg = config or RunnerConfig()
         ckpt = load_checkpoint(Path(path), expected_spec=spec, device=cfg.device)
-        window = ckpt.info.get("window")
-        if window is not None:
-            cfg = replace(cfg, steps=int(window["steps"]), stride_frames=int(window["stride"]),
-                          lookahead_frames=int(window["lookahead_steps"]) * int(window["stride"]),
-                          depth_clamp_mm=float(window["depth_clamp_mm"]))  # fmt: skip
-        return cls(ckpt.model, ckpt.stats, spec or robot_spec(ckpt.info["robot"]), config=cfg)
+        window = ckpt.info.get("window")  # absent only in checkpoints saved without a window: the default
+        return cls(ckpt.model, ckpt.stats, spec or robot_spec(ckpt.info["robot"]),
+                   window=None if window is None else WindowConfig(**window), config=cfg)
 
     # -- per tick ----------------------------------------------------------------------------
     def reset(self) -> None:
@@ -235,7 +184,7 @@ class PolicyRunner:
             raise ValueError(f"state has {state.shape[0]} features, expected {self.spec.state_dim}")
         dev = self.config.device
         rgb = torch.from_numpy(rgb_u8).permute(2, 0, 1)[None].to(dev, torch.float32) / 255.0
-        depth = torch.from_numpy(depth_unit(depth_mm, self.config.depth_clamp_mm))[None, None].to(dev)
+        depth = torch.from_numpy(depth_unit(depth_mm, self.window.depth_clamp_mm))[None, None].to(dev)
         rgb = rgb.to(self._image_dtype).contiguous(memory_format=self._layout)
         depth = depth.to(self._image_dtype).contiguous(memory_format=self._layout)
         z = torch.from_numpy(self.stats.state(state))[None].to(dev)
@@ -255,18 +204,17 @@ class PolicyRunner:
         last = self._last_time_s
         if last is not None and t == last:
             return None if self._due is None else self._due.copy()
-        if last is not None and (t < last or t - last > self.config.max_gap_frames / self.config.camera_hz):
+        if last is not None and (t < last or t - last > self.config.max_gap_frames / TIMING.camera_hz):
             self.reset()
         try:
             feature = self.model.encode_frames(prepared.rgb, prepared.depth, prepared.state)[0].float()
             self._cache.append(feature)
             self._last_time_s = t
             self._last_belief = self._belief(feature)
-            if len(self._cache) < self.config.frames_needed:
+            if len(self._cache) < self.frames_needed:
                 return None
-            window = torch.stack(list(self._cache)[:: self.config.stride_frames])[None]
-            # (K, Y): a chunk's every step (raw); else the one (decided) output
-            z = self.model.temporal(window, raw=self.model.config.chunk_steps > 1).reshape(len(self._send_after_s), -1)
+            window = torch.stack(list(self._cache)[:: self.window.stride])[None]
+            z = self.model.temporal(window)[0]  # (K, Y): every chunk step, horizons ascending
         except Exception:
             self.reset()  # a half-updated cache would misalign every later window
             raise
@@ -275,18 +223,16 @@ class PolicyRunner:
         return self._scheduled(t, out)
 
     def _scheduled(self, now_s: float, out: np.ndarray) -> np.ndarray | None:
-        """Append ``out`` (K, Y); the mix of the chunk steps due at ``now_s`` (None: none yet)."""
+        """Append ``out`` (K, Y); the mean of the chunk steps due at ``now_s`` (None: none yet)."""
         self._history.append((now_s, out))
         stamps = np.array([s for s, _ in self._history])
         # Per chunk step k, the newest window whose step k is due (-1: none yet).
         newest = [int(np.searchsorted(stamps + after_s, now_s, side="right")) - 1 for after_s in self._send_after_s]
-        due_rows = [None if i < 0 else self._history[i][1][k] for k, i in enumerate(newest)]
+        due_rows = [self._history[i][1][k] for k, i in enumerate(newest) if i >= 0]
         for _ in range(max(newest[-1], 0)):  # older than the longest step's window: every step past
             self._history.popleft()
-        parts = [_mix(due_rows, w) for w in self._mix_weights]
-        if parts[0] is not None and parts[1] is not None:
-            walk = self.spec.n_walk  # the outputs end with the walking values
-            self._due = np.concatenate([parts[0][:-walk], parts[1][-walk:]])
+        if due_rows:
+            self._due = np.mean(due_rows, axis=0)
         return None if self._due is None else self._due.copy()
 
     def _belief(self, feature: torch.Tensor) -> np.ndarray | None:
@@ -313,16 +259,6 @@ class PolicyRunner:
     def push(self, frame: RunnerFrame) -> np.ndarray | None:
         """``infer(preprocess(frame))``: (24,) ``[joint_pos_rad 21, walk 3]`` or None (warm-up)."""
         return self.infer(self.preprocess(frame))
-
-
-def _mix(due_rows: list[np.ndarray | None], weights: list[float]) -> np.ndarray | None:
-    """(Y,) the weighted mean of the chunk steps due (None where a step has no window yet, and
-    steps of weight 0 left out), or None when none is."""
-    pairs = [(r, w) for r, w in zip(due_rows, weights, strict=True) if r is not None and w > 0]
-    if not pairs:
-        return None
-    rows, w = zip(*pairs, strict=True)
-    return np.average(rows, axis=0, weights=w)
 
 
 def _prepare_model(model: XBGNet, config: RunnerConfig) -> XBGNet:

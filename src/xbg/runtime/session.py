@@ -1,44 +1,39 @@
-"""One ``xbg run`` session: checkpoint -> runner, backend, gate, optional recorder -> the loop.
+"""One ``xbg run`` session: policy file -> runner, backend, gate, optional recorder -> the loop.
 
-The CLI only parses arguments into ``SessionConfig`` and calls ``run_session``. The robot
-spec follows the backend (``sim``: ``icub_sim``, ``yarp``: ``ergocub``) unless given, and the
-checkpoint must have been trained for it (``load_checkpoint`` refuses otherwise, as it
-refuses pickles and corrupted files).
+The CLI only parses arguments into ``SessionConfig`` and calls ``run_session``. The policy
+file (``xbg.runtime.policy_spec``) decides the networks, the runner's schedule and the gate,
+so the robot runs exactly what ``xbg eval --policy`` measured. The robot spec follows the
+backend (``sim``: ``icub_sim``, ``yarp``: ``ergocub``) unless given, and the checkpoints must
+have been trained for it (``load_checkpoint`` refuses otherwise, as it refuses pickles and
+corrupted files). The simulator runs on a clock that advances exactly one period per tick,
+as in evaluation (``FakeClock``); the robot on the wall clock.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
 from xbg.runtime.backend import Backend
-from xbg.runtime.clock import Clock, MonotonicClock
+from xbg.runtime.clock import Clock, FakeClock, MonotonicClock
 from xbg.runtime.gate import SafetyGate
-from xbg.runtime.gate_config import GateConfig
-from xbg.runtime.loop import LoopConfig, LoopReport, run_loop
+from xbg.runtime.loop import LoopConfig, LoopReport, Tick, run_loop
+from xbg.runtime.policy_spec import build_runner, load_policy
 from xbg.runtime.recorder import SessionRecorder
-from xbg.runtime.ensemble import load_runner
-from xbg.runtime.runner import RunnerConfig
 from xbg.runtime.stop import StopFlag
 from xbg.runtime.yarp_backend import YarpConfig
 from xbg.spec.robot import robot_spec
-from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE
 
 DEFAULT_ROBOT = {"sim": "icub_sim", "yarp": "ergocub"}
 
 
 @dataclass(frozen=True, kw_only=True)
 class SessionConfig:
-    checkpoint: Path | tuple[Path, ...]
-    """One checkpoint directory, or several run as one ensemble (``EnsembleRunner``)."""
-    walking_checkpoint: Path | None = None
-    """A network whose walking values are sent instead of the checkpoint's (its joints are)."""
-    walk_start_agree: float | None = None
-    """With a walking checkpoint: from standing, a walk starts only when the checkpoint's own
-    walking values ask for one too (``EnsembleRunner``)."""
+    policy: Path
+    """The policy file (or a directory holding ``policy.json``)."""
     backend: Literal["sim", "yarp"] = "sim"
     robot: str | None = None
     behaviour: str = "handwave"
@@ -47,14 +42,10 @@ class SessionConfig:
     record: Path | None = None
     episode_id: str | None = None
     device: str = "cpu"
-    bf16: bool = False
-    schedule: str = DEFAULT_SCHEDULE
-    chunk_mix: str = DEFAULT_CHUNK_MIX
     torch_threads: int | None = 1
     """Intra-op threads for the network. 1 by default: on a shared 2-core CPU, 2 OpenMP
     threads made ticks ~8x slower (benchmarks/tick_latency.py); None keeps torch's choice."""
     loop: LoopConfig = field(default_factory=LoopConfig)
-    gate: GateConfig = field(default_factory=GateConfig)
     yarp: YarpConfig = field(default_factory=YarpConfig)
 
     def __post_init__(self) -> None:
@@ -85,21 +76,23 @@ def run_session(
     stop: StopFlag | None = None,
     status: Callable[[str], None] = print,
     arm_request: Callable[[], bool] = lambda: False,
+    on_tick: Callable[[Tick], None] | None = None,
 ) -> LoopReport:
     """Load, connect, run until stopped; the recorder (if any) is finalised on every exit."""
-    clock = clock or MonotonicClock()
+    loop = config.loop
+    if clock is None:
+        clock = FakeClock() if config.backend == "sim" else MonotonicClock()
+    if isinstance(clock, FakeClock):
+        loop = replace(loop, guard_deadline_s=None)  # a simulated clock never runs late
     spec = robot_spec(config.robot_name)
     if config.torch_threads is not None:
         import torch
 
         torch.set_num_threads(config.torch_threads)
-    runner_config = RunnerConfig(device=config.device, bf16=config.bf16, schedule=config.schedule,
-                                 chunk_mix=config.chunk_mix)
-    paths = (config.checkpoint,) if isinstance(config.checkpoint, Path) else tuple(config.checkpoint)
-    walking = () if config.walking_checkpoint is None else (config.walking_checkpoint,)
-    runner = load_runner(paths, walking_paths=walking, spec=spec, config=runner_config,
-                         walk_start_agree=config.walk_start_agree)
-    gate = SafetyGate(spec, config.gate)
+    policy = load_policy(config.policy)
+    status(f"policy {policy.label}: {policy.spec.label}, schedule {policy.spec.schedule}")
+    runner = build_runner(policy.spec, device=config.device, robot=spec)
+    gate = SafetyGate(spec, policy.spec.gate)
     backend = make_backend(config, clock=clock, image_size=runner.image_size)
     recorder = None
     try:
@@ -107,11 +100,9 @@ def run_session(
             episode = config.episode_id or f"run-{config.backend}-{config.behaviour}-s{config.seed}-{time.strftime('%Y%m%dT%H%M%S')}"
             recorder = SessionRecorder(config.record, episode, spec=spec, image_size=runner.image_size,
                                        behaviour=config.behaviour if config.backend == "sim" else None,
-                                       meta={"checkpoint": "+".join(map(str, paths)), "backend": config.backend,
-                                             **({"walking_checkpoint": str(walking[0]),
-                                                "walk_start_agree": config.walk_start_agree} if walking else {}),
-                                             "seed": config.seed})  # fmt: skip
-        return run_loop(backend, runner, gate, clock=clock, config=config.loop, stop=stop,
-                        recorder=recorder, arm_request=arm_request, status=status)  # fmt: skip
+                                       meta={"policy": str(policy.path), "policy_sha256": policy.sha256,
+                                             "backend": config.backend, "seed": config.seed})  # fmt: skip
+        return run_loop(backend, runner, gate, clock=clock, config=loop, stop=stop, recorder=recorder,
+                        arm_request=arm_request, status=status, on_tick=on_tick)  # fmt: skip
     finally:
         backend.close()

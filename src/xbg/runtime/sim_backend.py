@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from xbg.runtime.backend import BackendWriteError, Observation
+from xbg.runtime.backend import BackendWriteError
+from xbg.spec.control import Observation
 from xbg.runtime.clock import Clock
 from xbg.sim.env import SimEnv, SimObservation
 from xbg.sim.scene import Scene

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from xbg.runtime.backend import Observation
+from xbg.spec.control import Observation
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.robot import RobotSpec
 

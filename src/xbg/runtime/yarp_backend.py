@@ -36,7 +36,8 @@ from typing import Any, Literal
 import numpy as np
 
 from xbg.dataset.image import depth_m_to_mm
-from xbg.runtime.backend import BackendUnavailableError, BackendWriteError, Observation
+from xbg.runtime.backend import BackendUnavailableError, BackendWriteError
+from xbg.spec.control import Observation
 from xbg.runtime.clock import Clock
 from xbg.spec.current_filter import CausalLowpass
 from xbg.spec.errors import DataError

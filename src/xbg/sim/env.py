@@ -5,7 +5,8 @@ and returns the first ``SimObservation``; ``step(joint_ref_rad, walk_goal)`` hol
 references and the walking goal for 1/30 s (10 physics steps of 1/300 s; motor currents are
 sampled every 3 physics steps = 100 Hz and low-passed) and returns the next observation.
 References are clamped to the joint limits of both ``ICUB_SIM`` and the loaded URDF.
-With ``render=False`` the images are zero arrays (scoring-only runs are ~10x faster).
+With ``render=False`` the images are a flat grey frame at a constant 2 m (scoring-only runs are
+~10x faster); not all-zero, which the runtime's watchdog rightly takes for a dead camera.
 """
 
 from __future__ import annotations
@@ -238,8 +239,8 @@ class SimEnv:
         if self.render_enabled:
             rgb, depth = self._cameras[sc.appearance.human_scale].render(d)
         else:
-            rgb = np.zeros((self.image_size, self.image_size, 3), np.uint8)
-            depth = np.zeros((self.image_size, self.image_size), np.uint16)
+            rgb = np.full((self.image_size, self.image_size, 3), 128, np.uint8)
+            depth = np.full((self.image_size, self.image_size), 2000, np.uint16)
         on_robot, on_floor = self._contacts()
         joint_pos = d.qpos[self.q_adr].copy()
         self.recorder.add(

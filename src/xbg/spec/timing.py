@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 
@@ -51,69 +50,6 @@ class Timing:
 TIMING = Timing()
 
 
-DEFAULT_SCHEDULE = "due"
-"""When a policy's outputs are sent by default (``RunnerConfig.schedule``; see ``schedule_early_s``)."""
-
-NAMED_CHUNK_MIXES = ("mean", "shortest", "longest")
-CHUNK_MIXES = (*NAMED_CHUNK_MIXES, "recent-S")
-"""What a chunk network sends at each tick (``RunnerConfig.chunk_mix``; ``chunk_mix_weights``);
-"recent-S" stands for a number S of seconds, e.g. "recent-0.3"."""
-
-DEFAULT_CHUNK_MIX = "mean"
-"""A chunk network's mix by default (``chunk_mixes``)."""
-
-
-def chunk_mixes(chunk_mix: str) -> tuple[str, str]:
-    """``(joints, walking)`` mixes of a ``RunnerConfig.chunk_mix``: "MIX" for both, or
-    "JOINTS/WALKING" (e.g. "mean/longest"), each one of ``CHUNK_MIXES``; ValueError otherwise."""
-    parts = chunk_mix.split("/")
-    if len(parts) == 1:
-        parts *= 2
-    if len(parts) != 2 or any(p not in NAMED_CHUNK_MIXES and _recent_halflife_s(p) is None for p in parts):
-        raise ValueError(f"chunk_mix must be one of {CHUNK_MIXES} (S seconds > 0) or JOINTS/WALKING of two of them, "
-                         f"got {chunk_mix!r}")
-    return parts[0], parts[1]
-
-
-def chunk_mix_weights(mix: str, horizons_s: list[float]) -> list[float]:
-    """The weights a mix gives the predictions due at one tick, one per chunk step, the
-    shortest horizon (the newest window's) first: "mean" all 1, "shortest" and "longest" 1 for
-    their step and 0 elsewhere, "recent-S" halving every S seconds of horizon past the
-    shortest (between "shortest", S -> 0, and "mean", S -> inf)."""
-    halflife_s = _recent_halflife_s(mix)
-    if halflife_s is not None:
-        return [0.5 ** ((h - horizons_s[0]) / halflife_s) for h in horizons_s]
-    n = len(horizons_s)
-    if mix == "mean":
-        return [1.0] * n
-    if mix in ("shortest", "longest"):
-        one = 0 if mix == "shortest" else n - 1
-        return [float(k == one) for k in range(n)]
-    raise ValueError(f"chunk mix must be one of {CHUNK_MIXES}, got {mix!r}")
-
-
-def _recent_halflife_s(mix: str) -> float | None:
-    """S of a "recent-S" mix (S seconds > 0, finite); None for anything else."""
-    head, _, seconds = mix.partition("-")
-    try:
-        halflife_s = float(seconds)
-    except ValueError:
-        return None
-    return halflife_s if head == "recent" and 0 < halflife_s < math.inf else None
-
-
-def schedule_early_s(schedule: str) -> float:
-    """Seconds before its time a ``RunnerConfig.schedule`` sends an output: 0 for "due", S for
-    "due-S", inf for "now"; ValueError for anything else."""
-    if schedule == "now":
-        return math.inf
-    if schedule == "due":
-        return 0.0
-    head, _, seconds = schedule.partition("-")
-    try:
-        early_s = float(seconds)
-    except ValueError:
-        early_s = math.nan
-    if head != "due" or not 0 < early_s < math.inf:
-        raise ValueError(f"schedule must be 'due', 'now' or 'due-S' (S seconds > 0), got {schedule!r}")
-    return early_s
+SCHEDULES = ("due", "now")
+"""When a network's outputs are sent (``RunnerConfig.schedule``): each when the time it predicts
+comes ("due", the default), or as soon as it exists ("now", the authors' runtime)."""
