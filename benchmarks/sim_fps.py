@@ -1,4 +1,4 @@
-"""Rendered RGB-D simulator steps per second at 224x224 on one core.
+"""Rendered RGB-D simulator steps per second at the network's image size (224x224) on one core.
 
 Measures, in the same run and on the same scene driven by the expert:
   * ``hidden``: the simulator as shipped (robot meshes other than forearms/hands hidden from
@@ -42,9 +42,11 @@ def _rate(*, behaviour: str, seed: int, size: int, steps: int, render: bool, sho
 
 
 def main() -> None:
+    from xbg.spec.timing import TIMING
+
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--size", type=int, default=224)
+    parser.add_argument("--size", type=int, default=TIMING.image_size)
     parser.add_argument("--behaviour", default="handshake")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()

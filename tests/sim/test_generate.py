@@ -18,7 +18,6 @@ from xbg.sim.generate import (
     jobs,
     operator_settings,
     rollout,
-    takeover_frame,
 )
 from xbg.spec.errors import DataError
 
@@ -63,40 +62,6 @@ def test_sequence_jobs_are_chained_scenes_of_their_own() -> None:
     assert [(j.episode_id, j.behaviour) for j in chained] == [("sim-sequence-00000", "sequence"), ("sim-sequence-00001", "sequence")]
     single = jobs(GenerateConfig(out="x", episodes=2, seed=7))
     assert len({j.scene_seed for j in chained + single}) == len(chained + single)
-
-
-def test_takeover_jobs_are_scenes_of_their_own() -> None:
-    demos = jobs(GenerateConfig(out="x", behaviours=("handwave",), episodes=3, seed=7))
-    takeovers = jobs(GenerateConfig(out="x", behaviours=("handwave",), episodes=3, seed=7, takeover_policy=object))
-    assert [j.episode_id for j in takeovers] == [f"sim-takeover-handwave-0000{i}" for i in range(3)]
-    assert all(j.takeover for j in takeovers) and not any(j.takeover for j in demos)
-    assert not {j.scene_seed for j in demos} & {j.scene_seed for j in takeovers}
-    with pytest.raises(ValueError, match="needs a policy"):
-        next(rollout(takeovers[0], image_size=24, appearance="train", render=False))
-
-
-def test_a_takeover_rollout_hands_over_once_and_the_operator_finishes_the_behaviour() -> None:
-    from xbg.evaluate.policy import FrozenPolicy
-    from xbg.sim.predicates import score
-    from xbg.sim.scene import Scene
-    from xbg.spec.robot import ICUB_SIM
-
-    # A scene whose handover comes before the cue, so the operator has time to answer it.
-    for i in range(100):
-        job = EpisodeJob(episode_id="t", behaviour="handwave", scene_seed=episode_seed(0, "handwave", i, takeover=True), takeover=True)
-        scene = Scene.sample("handwave", job.scene_seed, appearance="train")
-        handover = takeover_frame(job.scene_seed, scene.n_frames)
-        if handover / 30 < scene.segments[0].cue_s:
-            break
-    frames, env = [], None
-    for frame, env in rollout(job, image_size=24, appearance="train", render=False, policy=FrozenPolicy(ICUB_SIM)):
-        frames.append(frame)
-    assert env is not None and len(frames) == scene.n_frames
-    flags = np.array([f["operator"] for f in frames])
-    assert flags.dtype == bool and flags.tolist() == [k >= handover for k in range(len(frames))]
-    q = np.stack([f["joint_pos_rad"] for f in frames])
-    assert np.abs(q[handover - 1] - q[1]).max() < 0.05  # the frozen policy held its first pose
-    assert score(env.scene, env.trial_log()).success  # and the operator took over and waved
 
 
 @pytest.mark.gl
@@ -185,22 +150,3 @@ def test_a_resumed_blf_generation_refuses_a_recording_of_another_seed(tmp_path: 
         generate_blf(tmp_path, config)
     (tmp_path / job.episode_id / "scene.json").write_text(json.dumps({**scene, "seed": job.scene_seed}))
     assert generate_blf(tmp_path, config) == []  # the same settings: kept, nothing to write
-
-
-@pytest.mark.gl
-def test_generate_writes_takeover_episodes_with_their_operator_flags(tmp_path: Path, gl_context: None) -> None:
-    from functools import partial
-
-    from xbg.dataset import Dataset
-    from xbg.evaluate.policy import FrozenPolicy
-    from xbg.spec.robot import ICUB_SIM
-
-    config = GenerateConfig(out=tmp_path / "ds", behaviours=("idle",), episodes=1, seed=0, image_size=24, progress=False,
-                            takeover_policy=partial(FrozenPolicy, ICUB_SIM))  # fmt: skip
-    (result,) = generate(config)
-    (ep,) = Dataset(tmp_path / "ds").episodes
-    assert ep.episode_id == result["episode_id"] == "sim-takeover-idle-00000"
-    flags = ep.load("operator")
-    handover = ep.meta["takeover"]["frame"]
-    assert flags.tolist() == [k >= handover for k in range(ep.n_frames)] and ep.meta["takeover"]["policy"] == "frozen"
-    assert handover == takeover_frame(ep.meta["seed"], ep.n_frames) and 0 < handover < ep.n_frames

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING, Any
 
+from xbg.spec.timing import TIMING
+
 if TYPE_CHECKING:
     from xbg.sim.expert import ExpertConfig
 
@@ -66,12 +68,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     g.add_argument("--episodes", type=int, default=1, help="episodes per behaviour (sequence scenes with --scene sequence)")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--workers", type=int, default=1, help="worker processes")
-    g.add_argument("--image-size", type=int, default=224, help="head-camera image size in px (224; 96 for the small demo)")
+    g.add_argument("--image-size", type=int, default=TIMING.image_size,
+                   help=f"head-camera image size in px ({TIMING.image_size}; 96 for the small demo)")
     g.add_argument("--appearance", choices=("train", "heldout"), default="train", help="pool of humans and rooms")
     g.add_argument("--scene", choices=("single", "sequence"), default="single", help="one behaviour per episode, or a chain")
     g.add_argument("--format", choices=("zarr", "blf"), default="zarr", help="episode dataset, or robot-logger .mat + PNG")
-    g.add_argument("--takeover", metavar="CHECKPOINT", default=None,
-                   help="takeover rollouts: this trained policy drives until the operator takes over (sim-takeover-* episodes)")
     add_operator_argument(g)
     g.set_defaults(func=run_generate)
     v = cmds.add_parser("view", help="render head camera + third-person view of the expert in one scene")
@@ -79,7 +80,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     v.add_argument("--behaviour", default="handwave", help="a behaviour name or 'sequence'")
     v.add_argument("--seed", type=int, default=0)
     v.add_argument("--appearance", choices=("train", "heldout"), default="train")
-    v.add_argument("--image-size", type=int, default=224)
+    v.add_argument("--image-size", type=int, default=TIMING.image_size, help="head-camera image size in px")
     v.add_argument("--every", type=int, default=2, help="keep every n-th 30 Hz frame")
     v.set_defaults(func=run_view)
     c = cmds.add_parser("check-expert", help="success rate of the scripted teleoperator per behaviour (no rendering)")
@@ -98,30 +99,20 @@ def run_generate(args: argparse.Namespace) -> int:
     from xbg.spec.behaviours import BEHAVIOURS
 
     names = BEHAVIOURS if args.behaviours == "all" else tuple(b.strip() for b in args.behaviours.split(",") if b.strip())
-    takeover_policy = None
-    if args.takeover is not None:
-        from functools import partial
-
-        from xbg.evaluate.checkpoint_policy import load_checkpoint_policy
-        from xbg.spec.robot import ICUB_SIM
-
-        takeover_policy = partial(load_checkpoint_policy, args.takeover, ICUB_SIM)
     config = GenerateConfig(
         out=args.out, behaviours=names, episodes=args.episodes, seed=args.seed, workers=args.workers, image_size=args.image_size,
-        appearance=args.appearance, scene=args.scene, format=args.format, takeover_policy=takeover_policy,
-        operator=operator_config(args.operator),
+        appearance=args.appearance, scene=args.scene, format=args.format, operator=operator_config(args.operator),
     )  # fmt: skip
     start = time.perf_counter()
     results = generate(config)
     elapsed = time.perf_counter() - start
     frames = sum(r["frames"] for r in results)
     ok = sum(bool(r["success"]) for r in results)
-    who = "the policy, then the operator," if args.takeover else "expert"
     print(f"wrote {len(results)} episodes, {frames} frames in {elapsed:.1f} s ({frames / max(elapsed, 1e-9):.1f} frames/s); "
-          f"{who} succeeded in {ok}/{len(results)}")  # fmt: skip
+          f"expert succeeded in {ok}/{len(results)}")  # fmt: skip
     for r in results:
         if not r["success"]:
-            print(f"  {who} failed: {r['episode_id']} ({r['reason']})")
+            print(f"  expert failed: {r['episode_id']} ({r['reason']})")
     return 0
 
 

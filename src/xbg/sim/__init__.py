@@ -8,7 +8,7 @@ dm_control's CMU humanoid. This package is the simulator's stable API, used by
   behaviour of ``xbg.spec.behaviours.BEHAVIOURS``, or ``"sequence"``: 4 distinct behaviours chained
   in one episode for behaviour blending). ``EPISODE_S[behaviour]`` is the nominal episode
   length; ``scene.duration_s`` / ``scene.n_frames`` the actual one.
-* ``SimEnv(scene=None, *, image_size=224, render=True)``: ``reset(scene) -> SimObservation``,
+* ``SimEnv(scene=None, *, image_size=TIMING.image_size, render=True)``: ``reset(scene) -> SimObservation``,
   ``step(joint_ref_rad (21,), walk_goal (3,)) -> SimObservation`` advancing 1/30 s,
   ``trial_log() -> TrialLog``, ``sim_state() -> (qpos, qvel)``, ``robot_pose``, ``close()``.
 * ``SimObservation``: ``time_s``, ``rgb`` uint8 (S, S, 3) RGB, ``depth_mm`` uint16 (S, S),

@@ -12,6 +12,7 @@ from xbg.sim.env import SimEnv
 from xbg.sim.expert import Expert
 from xbg.sim.render import SideCamera
 from xbg.sim.scene import Scene
+from xbg.spec.timing import TIMING
 
 
 def side_by_side(head_rgb: np.ndarray, third_rgb: np.ndarray) -> np.ndarray:
@@ -21,7 +22,8 @@ def side_by_side(head_rgb: np.ndarray, third_rgb: np.ndarray) -> np.ndarray:
     return np.concatenate([head, third_rgb], axis=1)
 
 
-def render_episode(scene: Scene, *, image_size: int = 224, every: int = 2, max_frames: int | None = None) -> list[np.ndarray]:
+def render_episode(scene: Scene, *, image_size: int = TIMING.image_size, every: int = 2,
+                   max_frames: int | None = None) -> list[np.ndarray]:  # fmt: skip
     """Run the expert on ``scene``; side-by-side frames (every ``every``-th 30 Hz frame)."""
     env = SimEnv(image_size=image_size)
     obs = env.reset(scene)
@@ -91,7 +93,7 @@ def contact_sheet(rows: list[tuple[str, list[np.ndarray]]], path: Path) -> Path:
     return Path(path)
 
 
-def behaviour_sheet(path: Path, *, seed: int = 0, image_size: int = 224, appearance: str = "train") -> Path:
+def behaviour_sheet(path: Path, *, seed: int = 0, image_size: int = TIMING.image_size, appearance: str = "train") -> Path:
     """A PNG with one row per behaviour (scene seed ``seed + row``): head-camera frames before,
     at and after the cue."""
     from xbg.spec.behaviours import BEHAVIOURS
