@@ -6,7 +6,7 @@ Measured in one run on the same machine:
   224, depth units, z-score), encode that one frame (YOLOv8n + depth CNN + fusion + proprio
   MLP) and run the 16-step LSTM over the cached window; fp32, and bf16 (convolutions in
   bf16 weights, LSTM fp32), both channels-last.
-* ``recompute``: the reference's loop (xbg-reference.md §6.2) with the same numerics: every
+* ``recompute``: the reference's loop (the authors' deployment) with the same numerics: every
   tick a full forward over all 16 frames of the window (features recomputed for 15 frames
   it already saw); plus the reference exactly (fp32, NCHW, recompute) once.
 

@@ -1,5 +1,5 @@
 """An in-process stand-in for YARP's Python bindings, reproducing the documented behaviour
-the backend must cope with (reliability.md §8):
+the backend must cope with (docs/safety.md, R-08 and R-07):
 
 * ``BufferedPort.read(False)`` returns None when nothing new arrived; the backend keeps the
   old image, and only the envelope stamp says how old it is.

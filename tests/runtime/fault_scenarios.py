@@ -1,4 +1,4 @@
-"""The fault catalogue of reliability.md §7 as scenarios: ``scenario(config)`` raises
+"""The fault catalogue of docs/safety.md as scenarios: ``scenario(config)`` raises
 AssertionError when its pass criterion fails.
 
 Each runs the real loop + gate against ``rt_fakes`` on a fake clock. ``test_fault_catalogue``

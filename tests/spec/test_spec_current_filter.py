@@ -5,7 +5,7 @@ from xbg.spec.current_filter import CausalLowpass, CurrentFilterConfig
 
 
 def test_design_matches_reference_sos() -> None:
-    # iirfilter(2, Wn=3, fs=100, btype='low', ftype='butter', output='sos'), xbg-reference.md §2.2
+    # iirfilter(2, Wn=3, fs=100, btype='low', ftype='butter', output='sos'), the authors' filter
     expected = [0.00782021, 0.01564042, 0.00782021, 1.0, -1.73472577, 0.7660066]
     np.testing.assert_allclose(CurrentFilterConfig().sos()[0], expected, atol=1e-8)
 

@@ -12,7 +12,7 @@ def test_layout_matches_reference_order() -> None:
     assert ERGOCUB.state_dim == 32 and ERGOCUB.target_dim == 24
     assert ERGOCUB.joint_names[:4] == ("neck_pitch", "neck_roll", "neck_yaw", "camera_tilt")
     assert ERGOCUB.joint_names[-1] == "r_wrist_yaw"
-    # State order: currents 0-7, positions 8-28, walking 29-31 (xbg-reference.md §2.3).
+    # State order: currents 0-7, positions 8-28, walking 29-31 (the authors' order).
     assert ERGOCUB.state_names[0] == "current/l_shoulder_pitch"
     assert ERGOCUB.state_names[8] == "joint_pos/neck_pitch"
     assert ERGOCUB.state_names[29:] == ("walk/forward", "walk/yaw_rate", "walk/lateral")

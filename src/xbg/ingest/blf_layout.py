@@ -1,4 +1,4 @@
-"""Names of the robot-logger layout (xbg-reference.md §1.1-§1.2, §9.3)."""
+"""Names of the robot-logger layout (``YarpRobotLoggerDevice``; docs/data.md)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Read robot-logger recordings (MATLAB v7.3 = HDF5) without trusting their structure.
 
-Fixes the reference parser's silent failure modes (xbg-reference.md §8.6): no bare
+Fixes the reference parser's silent failure modes (docs/reference-code.md): no bare
 ``except`` (a broken channel is an error naming it), channels are selected by their exact
 path, not by a substring of their first column, a leaf without ``elements_names`` gets
 default names instead of the previous leaf's, and images are indexed from 0 as written.

@@ -2,7 +2,7 @@
 
 Attribute names (``conv``, ``bn``, ``cv1``, ``cv2``, ``m``) are those of ultralytics'
 ``ultralytics.nn.modules``, so the released COCO weights of layers 0-9 of
-``DetectionModel('yolov8n.yaml')`` load with ``strict=True`` (feasibility.md appendix A).
+``DetectionModel('yolov8n.yaml')`` load with ``strict=True``.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ class SPPF(nn.Module):
     """Spatial pyramid pooling (fast): 1x1 conv, three chained 5x5 max-pools, concat, 1x1 conv.
 
     ``cv1_act=True`` matches the released ``yolov8n.pt`` (ultralytics <= 8.3); ultralytics
-    >= 8.4 builds it with ``act=False`` (feasibility.md §1.2).
+    >= 8.4 builds it with ``act=False``.
     """
 
     def __init__(self, c_in: int, c_out: int, k: int = 5, *, cv1_act: bool = True) -> None:

@@ -2,7 +2,7 @@
 
 The loop, the watchdogs and the recorder all read ``Clock.now_s()``; tests pass a
 ``FakeClock`` and advance it explicitly, so no wall-clock sleep ever decides a test
-(reliability.md R-27).
+(docs/safety.md R-27).
 """
 
 from __future__ import annotations

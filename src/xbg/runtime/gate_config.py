@@ -1,7 +1,7 @@
 """Configuration of the safety gate: every bound in one frozen dataclass.
 
 ``protections`` lists what is switched on. Tests switch each one off in turn and check that
-at least one fault scenario then fails (reliability.md R-28), so every entry here is backed
+at least one fault scenario then fails (docs/safety.md R-28), so every entry here is backed
 by a test that would notice its absence.
 """
 
@@ -36,7 +36,7 @@ WALK_DEADBAND_ON: tuple[str, ...] = ("value", "command")
 
 @dataclass(frozen=True, kw_only=True)
 class GateConfig:
-    """Bounds of the gate. Defaults are the figures of reliability.md §6.
+    """Bounds of the gate. Defaults are the bounds of docs/safety.md.
 
     Attributes:
         dt_s: control period (30 Hz).
@@ -48,7 +48,7 @@ class GateConfig:
             (the paper, the authors' code): each value under the dead-band 0 on its own. The
             operator turns a walking robot by 0.05-0.15 of full scale, which "value" always
             zeroes, so a network that learned those turns walked straight on while the person
-            it followed turned away (docs/experiments.md, "The dead-band on the command").
+            it followed turned away (docs/journal.md, 2026-12-21, "the dead-band on the command").
         walk_slew_per_cycle: largest change of a walking value per cycle (full scale in 0.5 s).
         camera_max_age_s / joint_max_age_s: freshness bounds (R-08).
         frozen_cycles: cycles with an unchanged camera timestamp that count as frozen (R-09).

@@ -45,7 +45,7 @@ class ExpertConfig:
     # distance alone (gain 0.9, 0.9 m), an operator who handed over a box at 0.6 m set off
     # 2.1-2.5 s after the person turned away (of the predicate's 3 s), and a policy behind the
     # gate's walk-start rule answered late. With the full pace it sets off 1.4-1.8 s after;
-    # the lower gain keeps it from then following nearer (docs/experiments.md).
+    # the lower gain keeps it from then following nearer (docs/journal.md, 2026-12-17/18).
     follow_feedforward: float = 1.0
     person_speed_tau_s: float = 0.2  # low-pass of the person's speed as the operator perceives it
     gaze_gain: float = 0.85  # fraction of the bearing the neck turns
@@ -55,7 +55,7 @@ class ExpertConfig:
     # operator's lost it from view and lowered its arms once walking (9 of 10 walks with
     # payload dropped the box; with the operator's gaze swapped in, 2 of 6). At 0.7 the box
     # fills the bottom third of the image while carried: 0 such drops on the same data seed
-    # (docs/experiments.md). The gaze rises again only as the arms lower after a take-back, not
+    # (docs/journal.md). The gaze rises again only as the arms lower after a take-back, not
     # when the person grasps the box: a policy that missed that earlier rise kept looking low
     # with its arms up, as when carrying, and walked (7 of 10 payload receptions on one seed).
     carry_gaze_height: float = 0.7
@@ -69,7 +69,7 @@ class ExpertConfig:
     # None while it walks after the person (from the walk's start to its end): there a glance
     # (0.1-0.3 rad) outweighs the bearing the neck follows (std 0.07 rad), and networks
     # predicted 5 % of the neck's variation in walks and under-turned: walks that under-turned
-    # 9 of 60 with glances, 1 without (three data seeds; docs/experiments.md).
+    # 9 of 60 with glances, 1 without (three data seeds; docs/journal.md, 2026-12-18).
     glance_rate_hz: float = 0.3
     glance_rad: tuple[float, float] = (0.1, 0.3)  # yaw offset; pitch gets half, either sign
     glance_s: tuple[float, float] = (0.4, 0.9)
@@ -87,14 +87,14 @@ class ExpertConfig:
     # off late met that state and stopped (without glances while following, walks that fell
     # behind past 2.5 m: 14 of 60 without pauses, 4 with). Resuming at 1.7-2.0 m left the
     # operator still catching up as the next interaction of a chained scene began (sequence
-    # seed 9); at 1.5-1.7 m it passes every chained scene checked (docs/experiments.md).
+    # seed 9); at 1.5-1.7 m it passes every chained scene checked (docs/journal.md, 2026-12-18).
     catch_up_fraction: float = 0.5
     catch_up_from_m: tuple[float, float] = (1.5, 1.7)
     # The operator walks the robot with a joypad (dead-zone, then rescaled; walking.joypad_goal),
     # as on ergoCub. Until it had one, the simulator applied the runtime's 0.2 dead-band to the
     # operator too: it turned in pulses whenever the bearing passed 7.6 deg, 83 % of its
     # walking frames recorded no turn at all, and policies learned a turn rate of 0.01-0.06
-    # for bearings of 10-40 deg, under the dead-band (docs/experiments.md).
+    # for bearings of 10-40 deg, under the dead-band (docs/journal.md, 2026-12-18).
     joypad_deadzone: float = JOYPAD_DEADZONE
 
     def __post_init__(self) -> None:

@@ -6,7 +6,7 @@ centre crop" in ingestion, which keeps the full vertical field and a 58 deg wide
 exactly what a square 58 deg camera sees, so simulated and real frames match in geometry.
 Shadows, reflections and multisampling are off, and robot meshes in geom group 3 are not
 drawn by the head camera (forearms and hands are), which is what makes >= 60 fps possible
-on llvmpipe (feasibility.md §4).
+on llvmpipe (Mesa's software renderer).
 """
 
 from __future__ import annotations

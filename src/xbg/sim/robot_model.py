@@ -14,7 +14,7 @@ resolve-robotics-uri-py) into an ``MjSpec``:
   (group 4, never drawn) so a payload can rest on them; robot geoms never collide with each
   other or with the floor;
 * visual meshes of every link except forearm, wrist and hand move to geom group 3, which the
-  head camera does not draw (measured 20 -> 90 fps, feasibility.md §4.2).
+  head camera does not draw (measured 20 -> 90 fps).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The walking coordinator as the simulator applies it: goal -> base velocity, head sway.
 
-As on ergoCub (xbg-reference.md §9.4): the walking controller multiplies each of the 3 goal
+As on ergoCub: the walking controller multiplies each of the 3 goal
 values ``[forward, yaw_rate, lateral]`` in [-1, 1] by the spec's ``walk_goal_scaling`` (0.5 m/s,
 1.0 rad/s, 0.5 m/s) and gives them to a unicycle: forward along the robot's heading, lateral to
 its left, yaw rate about the vertical. It has no dead-band of its own: XBG's

@@ -1,4 +1,4 @@
-"""The causal low-pass applied to arm motor currents (xbg-reference.md §2.2).
+"""The causal low-pass applied to arm motor currents, as in the authors' pipeline.
 
 A 2nd-order Butterworth, 3 Hz cut-off at the 100 Hz state rate, run causally with the
 filter state carried across the whole recording. Ingestion, the simulator and the runtime

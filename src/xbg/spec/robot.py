@@ -1,7 +1,7 @@
 """Upper-body layouts of the robots XBG drives.
 
 XBG controls 21 upper-body joints, reads 8 arm motor currents and emits a 3-value walking
-goal ``[forward, yaw_rate, lateral]`` in [-1, 1] (xbg-reference.md §1, §2.3). Every stage
+goal ``[forward, yaw_rate, lateral]`` in [-1, 1], in the authors' order. Every stage
 (ingest, dataset, model, simulator, safety gate) reads these tuples; nothing else lists
 joint names. A second robot is another ``RobotSpec`` with the same XBG names and a mapping
 to its own model's joint names (``model_joint_names``).
@@ -131,7 +131,7 @@ def _deg(*values: float) -> tuple[float, ...]:
 
 
 # ergoCub position limits, degrees. Neck, torso, shoulder pitch/roll and wrist come from the
-# ergoCubSN001 motor-control user limits (reliability.md §2.B); shoulder yaw, elbow and
+# ergoCubSN001 motor-control user limits (robotology/robots-configuration); shoulder yaw, elbow and
 # camera tilt are not in that table and are conservative assumptions (marked *).
 _ERGOCUB_LIMITS_DEG = {
     "neck_pitch": (-42, 20), "neck_roll": (-25, 25), "neck_yaw": (-43, 43),

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True, kw_only=True)
 class Timing:
-    """Rates and window geometry (see the README timing diagram).
+    """Rates and window geometry (see the README's timing diagram).
 
     The camera is the master clock: an episode is a sequence of camera frames at
     ``camera_hz``. The network sees ``window_steps`` frames ``stride_frames`` apart
