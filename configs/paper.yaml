@@ -1,4 +1,4 @@
-# The paper's training setup (xbg-reference.md §4.3, §5): XBGdv2_2 RGB-D network, 224 px,
+# The paper's training setup: XBGdv2_2 RGB-D network, 224 px,
 # frozen COCO YOLOv8n backbone, Adam lr 3e-4, batch 64, 20 epochs, MSE on z-scored targets.
 # Weights: convert once with `xbg weights import yolov8n.pt weights/yolov8n_backbone.safetensors`.
 # Difference from the reference, on purpose: backbone BatchNorm stays in eval mode (bn: train

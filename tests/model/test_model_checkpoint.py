@@ -25,23 +25,27 @@ def _stats() -> NormStats:
                      n_frames=100, episodes=("ep0",))
 
 
-def _save(tmp_path: Path, *, walk_branch: bool = False) -> tuple[XBGNet, Path]:
+def _save(tmp_path: Path, *, chunk_steps: int = 1, behaviour_classes: int = 0) -> tuple[XBGNet, Path]:
     torch.manual_seed(0)
-    model = XBGNet(model_preset("small", variant="depth", walk_branch=walk_branch))
+    model = XBGNet(model_preset("small", variant="depth", chunk_steps=chunk_steps, behaviour_classes=behaviour_classes))
     path = save_checkpoint(tmp_path / "ckpt", model, stats=_stats(), spec=ERGOCUB, epoch=3,
                            train_episodes=["ep0"], val_episodes=["ep1"], summary={"val_loss": 0.5})
     return model, path
 
 
-@pytest.mark.parametrize("walk_branch", [False, True])
-def test_save_load_gives_identical_outputs(tmp_path: Path, walk_branch: bool) -> None:
-    model, path = _save(tmp_path, walk_branch=walk_branch)
+@pytest.mark.parametrize(("chunk_steps", "behaviour_classes"), [(1, 0), (10, 7)])
+def test_save_load_gives_identical_outputs(tmp_path: Path, chunk_steps: int, behaviour_classes: int) -> None:
+    model, path = _save(tmp_path, chunk_steps=chunk_steps, behaviour_classes=behaviour_classes)
     loaded = load_checkpoint(path, expected_spec=ERGOCUB)
     assert not loaded.model.training
     model.eval()
     depth, state = torch.rand(2, 4, 1, 96, 96), torch.randn(2, 4, 32)
     with torch.no_grad():
-        assert torch.equal(loaded.model(None, depth, state), model(None, depth, state))
+        got, want = loaded.model(None, depth, state), model(None, depth, state)
+    assert got.chunk.shape == (2, chunk_steps, 24) and torch.equal(got.chunk, want.chunk)
+    assert (got.behaviour is None) is (behaviour_classes == 0)
+    if behaviour_classes:
+        assert torch.equal(got.behaviour, want.behaviour)
     assert loaded.config == model.config
     assert loaded.stats.digest() == _stats().digest()
     assert loaded.info["epoch"] == 3 and loaded.info["output_names"] == list(ERGOCUB.target_names)

@@ -27,10 +27,9 @@ def test_small_preset_is_labelled_as_not_the_paper() -> None:
     assert "not the paper's network" in format_table(XBGNet(model_preset("small", variant="depth")))
 
 
-def test_a_walk_branch_is_counted_in_the_table_and_the_window_flops() -> None:
-    plain = XBGNet(model_preset("small", variant="depth"))
-    branched = XBGNet(model_preset("small", variant="depth", walk_branch=True))
-    table = layer_table(branched)
-    assert {"walk_lstm", "walk_head"} <= {r.name for r in table}
-    assert sum(r.trainable for r in table) == count_parameters(branched)[0]
-    assert temporal_flops_per_window(branched) == 2 * temporal_flops_per_window(plain)  # a second LSTM and head
+def test_a_behaviour_head_is_a_row_of_the_table_with_its_parameters() -> None:
+    model = XBGNet(model_preset("small", variant="depth", behaviour_classes=7))
+    rows = {r.name: r for r in layer_table(model)}
+    assert rows["behaviour_head"].out_shape == (7,) and rows["behaviour_head"].trainable == 128 * 7 + 7
+    assert sum(r.trainable for r in rows.values()) == count_parameters(model)[0]
+    assert temporal_flops_per_window(model) == temporal_flops_per_window(XBGNet(model_preset("small", variant="depth")))

@@ -27,7 +27,7 @@ def test_frozen_backbone_gets_no_gradient_and_does_not_change() -> None:
     before = {k: v.clone() for k, v in model.backbone.state_dict().items()}
     optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=1e-2)
     rgb, depth, state, target = _batch()
-    F.mse_loss(model(rgb, depth, state), target).backward()
+    F.mse_loss(model(rgb, depth, state).last, target).backward()
     optimizer.step()
     assert all(p.grad is None for p in model.backbone.parameters())
     assert model.fusion.weight.grad is not None
@@ -42,7 +42,7 @@ def test_trainable_backbone_does_learn() -> None:
     before = model.backbone.model[0].conv.weight.clone()
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-2)
     rgb, depth, state, target = _batch()
-    F.mse_loss(model(rgb, depth, state), target).backward()
+    F.mse_loss(model(rgb, depth, state).last, target).backward()
     optimizer.step()
     assert not torch.equal(before, model.backbone.model[0].conv.weight)
 
@@ -57,7 +57,7 @@ def test_tiny_model_overfits_one_batch() -> None:
     state, target = torch.randn(4, 2, 32, generator=g), torch.randn(4, 24, generator=g)
     losses = []
     for _ in range(100):
-        loss = F.mse_loss(model(rgb, depth, state), target)
+        loss = F.mse_loss(model(rgb, depth, state).last, target)
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()

@@ -6,9 +6,11 @@ import pytest
 import torch
 
 from xbg.model.config import ModelConfig, model_preset
-from xbg.model.xbg_net import XBGNet, count_parameters
+from xbg.model.xbg_net import NetOutputs, XBGNet, count_parameters
+from xbg.spec.errors import CheckpointError
+from xbg.spec.timing import TIMING
 
-PAPER_COUNTS = {  # trainable, frozen (xbg-reference.md §4.3-4.4)
+PAPER_COUNTS = {  # trainable, frozen: the authors' XBGdv2_2 and its two ablations
     "rgbd": (17_131_512, 1_272_656),
     "rgb": (10_127_384, 1_272_656),
     "depth": (10_708_984, 0),
@@ -20,18 +22,20 @@ def test_paper_parameter_counts_and_shapes(variant: str) -> None:
     torch.manual_seed(0)
     model = XBGNet(model_preset("paper", variant=variant)).eval()
     assert count_parameters(model) == PAPER_COUNTS[variant]
+    s = TIMING.image_size
+    assert model.config.image_size == s
     with torch.no_grad():
-        # One window of 2 steps at 224 px keeps the full network cheap on CPU.
-        feats = model.encode_frames(torch.rand(2, 3, 224, 224), torch.rand(2, 1, 224, 224), torch.randn(2, 32))
+        # One window of 2 steps at full size keeps the full network cheap on CPU.
+        feats = model.encode_frames(torch.rand(2, 3, s, s), torch.rand(2, 1, s, s), torch.randn(2, 32))
         out = model.temporal(feats.reshape(1, 2, -1))
     assert feats.shape == (2, 1024)
-    assert out.shape == (1, 24)
+    assert out.shape == (1, 1, 24)  # one window, one horizon (the paper's one output), 24 values
 
 
-@pytest.mark.parametrize(("variant", "walk_decision"), [("rgbd", False), ("rgb", False), ("depth", False), ("rgbd", True)])
-def test_forward_equals_temporal_of_encode_frames(variant: str, walk_decision: bool) -> None:
+@pytest.mark.parametrize("variant", ["rgbd", "rgb", "depth"])
+def test_forward_equals_temporal_of_encode_frames(variant: str) -> None:
     torch.manual_seed(0)
-    model = XBGNet(model_preset("small", variant=variant, walk_decision=walk_decision)).eval()
+    model = XBGNet(model_preset("small", variant=variant)).eval()
     b, t, s = 2, 5, 96
     rgb, depth, state = torch.rand(b, t, 3, s, s), torch.rand(b, t, 1, s, s), torch.randn(b, t, 32)
     with torch.no_grad():
@@ -39,8 +43,8 @@ def test_forward_equals_temporal_of_encode_frames(variant: str, walk_decision: b
         split = model.temporal(
             model.encode_frames(rgb.flatten(0, 1), depth.flatten(0, 1), state.flatten(0, 1)).reshape(b, t, -1)
         )
-    assert out.shape == (b, 24)
-    assert torch.equal(out, split)
+    assert isinstance(out, NetOutputs) and out.chunk.shape == (b, 1, 24) and out.behaviour is None
+    assert torch.equal(out.chunk, split) and torch.equal(out.last, split[:, -1])
 
 
 def test_variants_ignore_the_missing_modality() -> None:
@@ -49,8 +53,8 @@ def test_variants_ignore_the_missing_modality() -> None:
     depth_only = XBGNet(model_preset("small", variant="depth")).eval()
     rgb, depth, state = torch.rand(1, 3, 3, 96, 96), torch.rand(1, 3, 1, 96, 96), torch.randn(1, 3, 32)
     with torch.no_grad():
-        assert torch.equal(rgb_only(rgb, None, state), rgb_only(rgb, depth, state))
-        assert torch.equal(depth_only(None, depth, state), depth_only(rgb, depth, state))
+        assert torch.equal(rgb_only(rgb, None, state).chunk, rgb_only(rgb, depth, state).chunk)
+        assert torch.equal(depth_only(None, depth, state).chunk, depth_only(rgb, depth, state).chunk)
 
 
 @pytest.mark.parametrize("walk_feedback", [True, False])
@@ -62,40 +66,47 @@ def test_walk_feedback_decides_whether_the_walking_inputs_matter(walk_feedback: 
     other_walk[..., -3:] += 5.0
     other_joint[..., -4] += 5.0  # the last joint position, just before the walking goal
     with torch.no_grad():
-        base = model(None, depth, state)
-        assert torch.equal(base, model(None, depth, other_walk)) is (not walk_feedback)
-        assert not torch.equal(base, model(None, depth, other_joint))
+        base = model(None, depth, state).chunk
+        assert torch.equal(base, model(None, depth, other_walk).chunk) is (not walk_feedback)
+        assert not torch.equal(base, model(None, depth, other_joint).chunk)
 
 
-def test_walk_decision_keeps_the_walking_values_only_where_the_logit_is_positive() -> None:
-    torch.manual_seed(0)
-    model = XBGNet(model_preset("small", variant="depth", walk_decision=True)).eval()
-    model.walk_rest_z.copy_(torch.tensor([-1.5, 0.25, 0.0]))
-    with torch.no_grad():
-        feats = model.encode_frames(None, torch.rand(6, 1, 96, 96), torch.randn(6, 32)).reshape(3, 2, -1)
-        model.head[-1].bias[-1] -= model.temporal(feats, raw=True)[:, -1].median()  # one logit above 0, one below
-        raw, decided = model.temporal(feats, raw=True), model.temporal(feats)
-    assert raw.shape == (3, 25) and decided.shape == (3, 24)
-    assert torch.equal(decided[:, :21], raw[:, :21])
-    moving = raw[:, 24] > 0
-    assert moving.any() and not moving.all()
-    assert torch.equal(decided[moving, 21:], raw[moving, 21:24])
-    assert torch.equal(decided[~moving, 21:], model.walk_rest_z.expand(int((~moving).sum()), 3))
-
-
-def test_a_chunk_is_k_outputs_whose_last_is_the_one_output() -> None:
+def test_a_chunk_is_k_outputs_whose_last_is_the_lookahead_one() -> None:
     torch.manual_seed(0)
     model = XBGNet(model_preset("small", variant="depth", chunk_steps=10)).eval()
     depth, state = torch.rand(2, 3, 1, 96, 96), torch.randn(2, 3, 32)
     with torch.no_grad():
-        chunk, out = model(None, depth, state, raw=True), model(None, depth, state)
-    assert chunk.shape == (2, 10, 24) and out.shape == (2, 24)
-    assert torch.equal(out, chunk[:, -1])
-    assert not torch.equal(chunk[:, 0], chunk[:, -1])  # K separate outputs, not one repeated
+        out = model(None, depth, state)
+    assert out.chunk.shape == (2, 10, 24) and out.last.shape == (2, 24)
+    assert torch.equal(out.last, out.chunk[:, -1])
+    assert not torch.equal(out.chunk[:, 0], out.chunk[:, -1])  # K separate outputs, not one repeated
     with pytest.raises(ValueError, match="chunk_steps"):
         model_preset("small", chunk_steps=0)
-    with pytest.raises(ValueError, match="not combined"):
-        model_preset("small", chunk_steps=2, walk_decision=True)
+
+
+def test_the_behaviour_head_names_each_encoded_frame_from_its_image_features() -> None:
+    torch.manual_seed(0)
+    model = XBGNet(model_preset("small", variant="depth", behaviour_classes=7)).eval()
+    depth, state = torch.rand(2, 3, 1, 96, 96), torch.randn(2, 3, 32)
+    with torch.no_grad():
+        out = model(None, depth, state)
+        frames = model.encode_frames(None, depth.flatten(0, 1), state.flatten(0, 1))
+        expected = model.behaviour_head(frames[:, : model.config.hidden])
+        moved = model(None, depth, state + 1.0)
+    assert out.behaviour is not None and out.behaviour.shape == (6, 7)
+    assert torch.equal(out.behaviour, expected)
+    # The head reads the fused image features only: another state moves the chunk, not the logits.
+    assert torch.equal(moved.behaviour, out.behaviour) and not torch.equal(moved.chunk, out.chunk)
+
+
+def test_checkpoints_recording_retired_options_load_only_when_they_were_off() -> None:
+    obj = model_preset("small").to_json()
+    assert ModelConfig.from_json({**obj, "walk_decision": False, "walk_branch": False}) == model_preset("small")
+    for retired in ("walk_decision", "walk_branch"):
+        with pytest.raises(CheckpointError, match=retired):
+            ModelConfig.from_json({**obj, retired: True})
+    with pytest.raises(CheckpointError, match="unknown keys"):
+        ModelConfig.from_json({**obj, "walk_head": 1})
 
 
 def test_old_configs_without_walk_feedback_load_as_the_paper_fed_it_back() -> None:
@@ -110,7 +121,8 @@ def test_precomputed_rgb_features_give_the_same_output() -> None:
     rgb, depth, state = torch.rand(2, 3, 3, 96, 96), torch.rand(2, 3, 1, 96, 96), torch.randn(2, 3, 32)
     with torch.no_grad():
         feats = model.rgb_features(rgb.flatten(0, 1)).reshape(2, 3, 256, 3, 3)
-        assert torch.allclose(model(None, depth, state, rgb_features=feats), model(rgb, depth, state), atol=1e-6)
+        assert torch.allclose(model(None, depth, state, rgb_features=feats).chunk, model(rgb, depth, state).chunk,
+                              atol=1e-6)
 
 
 def test_small_preset_fusion_kernel_is_the_map_size() -> None:
@@ -143,7 +155,7 @@ def test_frame_index_gradients_are_bitwise_reproducible() -> None:
     grads = []
     for _ in range(5):
         model.zero_grad()
-        model(None, depth, state, frame_index=index).square().sum().backward()
+        model(None, depth, state, frame_index=index).chunk.square().sum().backward()
         grads.append({k: p.grad.clone() for k, p in model.named_parameters() if p.grad is not None})
     differ = [k for k in grads[0] if not all(torch.equal(grads[0][k], g[k]) for g in grads[1:])]
     assert not differ, f"gradients changed between identical backward passes: {differ}"
@@ -157,42 +169,11 @@ def test_frame_index_forward_equals_repeated_frames_with_gradients(variant: str)
                                depth_channels=(4, 4, 4, 8, 8, 8, 8), drop_rate=0.0))  # fmt: skip
     rgb, depth, state = torch.rand(6, 3, 64, 64), torch.rand(6, 1, 64, 64), torch.randn(6, 32)
     index = torch.arange(4)[None] + torch.arange(3)[:, None]
-    shared = model(rgb, depth, state, frame_index=index)
+    shared = model(rgb, depth, state, frame_index=index).chunk
     shared.square().sum().backward()
     grads = {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}
     model.zero_grad()
-    repeated = model(rgb[index], depth[index], state[index])
+    repeated = model(rgb[index], depth[index], state[index]).chunk
     repeated.square().sum().backward()
     assert torch.allclose(shared, repeated, atol=1e-6)
     assert grads and all(torch.allclose(grads[n], p.grad, atol=1e-5, rtol=1e-4) for n, p in model.named_parameters() if n in grads)
-
-
-def test_a_walk_branch_sends_its_walking_values_and_the_first_head_its_joints() -> None:
-    torch.manual_seed(0)
-    model = XBGNet(model_preset("small", variant="depth", chunk_steps=3, walk_branch=True)).eval()
-    torch.manual_seed(0)
-    plain = XBGNet(model_preset("small", variant="depth", chunk_steps=3))
-    assert model.walk_head is not None and model.walk_lstm is not None
-    assert all(torch.equal(a, b) for a, b in zip(plain.state_dict().values(), model.state_dict().values()))
-    depth, state = torch.rand(2, 4, 1, 96, 96), torch.randn(2, 4, 32)
-    with torch.no_grad():  # the branch starts as the first head; moved here, as training would
-        assert torch.equal(*model(None, depth, state, raw=True, branches=True).unbind(1))
-        model.walk_head[-1].bias.add_(1.0)
-        both = model(None, depth, state, raw=True, branches=True)
-        sent = model(None, depth, state, raw=True)
-        plain.eval()
-        assert torch.equal(both[:, 0], plain(None, depth, state, raw=True))  # the first head: the plain network
-    assert both.shape == (2, 2, 3, 24) and sent.shape == (2, 3, 24)
-    assert torch.equal(sent[..., :21], both[:, 0, :, :21]) and torch.equal(sent[..., 21:], both[:, 1, :, 21:])
-    assert not torch.equal(both[:, 0], both[:, 1])
-    # The walking values sent train the branch alone: no gradient reaches the encoder or the first head.
-    model.train()
-    model(None, depth, state, raw=True)[..., 21:].square().mean().backward()
-    assert model.walk_lstm.weight_hh_l0.grad is not None and model.walk_lstm.weight_hh_l0.grad.any()
-    first = [*model.depth_cnn.parameters(), *model.fusion.parameters(), *model.proprio.parameters(),
-             *model.lstm.parameters(), *model.head.parameters()]
-    assert all(p.grad is None or not p.grad.any() for p in first)
-    with pytest.raises(ValueError, match="walk_branch"):
-        plain(None, depth, state, branches=True)
-    with pytest.raises(ValueError, match="not combined"):
-        model_preset("small", walk_branch=True, walk_decision=True)

@@ -13,8 +13,9 @@ def _batch(size: int) -> dict[str, torch.Tensor]:
     return {
         "rgb": torch.full((2, 3, 3, size, size), 255, dtype=torch.uint8),
         "depth": torch.full((2, 3, 1, size, size), 0.5),
-        "state": torch.zeros(2, 3, 32), "target": torch.zeros(2, 24),
-        "frames": torch.zeros(2, 3, dtype=torch.int64), "episode": torch.zeros(2, dtype=torch.int64),
+        "state": torch.zeros(2, 3, 32), "target": torch.zeros(2, 1, 24),
+        "frames": torch.zeros(2, 3, dtype=torch.int64), "behaviour": torch.zeros(2, 3, dtype=torch.int64),
+        "episode": torch.zeros(2, dtype=torch.int64),
     }  # fmt: skip
 
 
@@ -46,32 +47,15 @@ def test_distinct_frames_encode_each_frame_once_and_rebuild_the_batch() -> None:
     state = (10 * episode[:, None, None] + frames[..., None]).float().expand(3, 3, 32).clone()
     batch = {**_batch(8), "frames": frames, "episode": episode, "state": state,
              "rgb": state[..., :1, None, None].expand(3, 3, 3, 8, 8).to(torch.uint8),
-             "target": torch.arange(3.0)[:, None].expand(3, 24)}  # fmt: skip
+             "behaviour": frames % 2, "target": torch.arange(3.0)[:, None, None].expand(3, 1, 24)}  # fmt: skip
     batch["depth"] = torch.zeros(3, 3, 1, 8, 8)
     distinct, index = distinct_frames(batch)
     assert distinct["state"].shape == (7, 1, 32) and index.shape == (3, 3)
-    for key in ("rgb", "state"):
+    for key in ("rgb", "state", "behaviour"):
         assert torch.equal(distinct[key][:, 0][index], batch[key])
     assert torch.equal(distinct["frames"][:, 0][index], frames)
     assert torch.equal(distinct["episode"][index], episode[:, None].expand(3, 3))
     assert torch.equal(distinct["target"], batch["target"])
-
-
-def test_state_dropout_replaces_whole_frames_by_the_mean() -> None:
-    from xbg.model.config import ModelConfig
-    from xbg.model.xbg_net import XBGNet
-    from xbg.train.batch import predict_batch
-
-    torch.manual_seed(0)
-    model = XBGNet(ModelConfig(preset="custom", variant="depth", image_size=32, hidden=8,
-                               depth_channels=(2, 2, 2, 2, 2, 2, 4), drop_rate=0.0))  # fmt: skip
-    batch = {**_batch(32), "state": torch.randn(2, 3, 32), "frames": torch.tensor([[0, 1, 2], [5, 6, 7]])}
-    args = {"device": torch.device("cpu"), "image_size": 32, "amp_dtype": None, "cache": None, "episode_ids": ["e"]}
-    with torch.no_grad():
-        dropped = predict_batch(model, batch, state_dropout=0.999999, generator=torch.Generator().manual_seed(0), **args).pred
-        mean_state = predict_batch(model, {**batch, "state": torch.zeros(2, 3, 32)}, **args).pred
-        kept = predict_batch(model, batch, **args).pred
-    assert torch.allclose(dropped, mean_state) and not torch.allclose(kept, mean_state)
 
 
 def test_state_noise_adds_one_gaussian_draw_per_distinct_frame() -> None:
@@ -87,11 +71,11 @@ def test_state_noise_adds_one_gaussian_draw_per_distinct_frame() -> None:
     batch = {**_batch(32), "state": torch.randn(2, 3, 32), "frames": torch.tensor([[0, 1, 2], [1, 2, 3]])}
     distinct, index = distinct_frames(batch)
     noise = torch.randn(distinct["state"].shape, generator=torch.Generator().manual_seed(3)) * 0.2
-    args = {"device": torch.device("cpu"), "image_size": 32, "amp_dtype": None, "cache": None, "episode_ids": ["e"]}
+    cpu = torch.device("cpu")
     with torch.no_grad():
-        noisy = predict_batch(model, batch, state_noise=0.2, generator=torch.Generator().manual_seed(3), **args).pred
-        by_hand = predict_batch(model, {**distinct, "state": distinct["state"] + noise, "frame_index": index}, **args).pred
-        clean = predict_batch(model, batch, **args).pred
+        noisy = predict_batch(model, batch, device=cpu, state_noise=0.2, generator=torch.Generator().manual_seed(3)).pred
+        by_hand = predict_batch(model, {**distinct, "state": distinct["state"] + noise, "frame_index": index}, device=cpu).pred
+        clean = predict_batch(model, batch, device=cpu).pred
     assert distinct["state"].shape[0] == 4
     torch.testing.assert_close(noisy, by_hand)
     assert not torch.allclose(noisy, clean, atol=1e-4)
@@ -101,6 +85,7 @@ def test_behaviour_loss_is_the_cross_entropy_of_the_known_frames() -> None:
     from xbg.model.config import ModelConfig
     from xbg.model.xbg_net import XBGNet
     from xbg.train.batch import predict_batch
+    from xbg.train.loss import behaviour_loss
 
     torch.manual_seed(0)
     model = XBGNet(ModelConfig(preset="custom", variant="depth", image_size=32, hidden=8, behaviour_classes=7,
@@ -110,14 +95,14 @@ def test_behaviour_loss_is_the_cross_entropy_of_the_known_frames() -> None:
     batch["depth"] = torch.rand(2, 3, 1, 32, 32)
     batch["depth"][1, :2] = batch["depth"][0, 1:]  # frames 1 and 2 are shared by both windows
     batch["state"][1, :2] = batch["state"][0, 1:]
-    args = {"device": torch.device("cpu"), "image_size": 32, "amp_dtype": None, "cache": None, "episode_ids": ["e"]}
     with torch.no_grad():
-        plain = predict_batch(model, batch, **args)
-        out = predict_batch(model, batch, behaviour=True, **args)
+        out = predict_batch(model, batch, device=torch.device("cpu"))
         # The known frames 0, 1 and 3, each encoded on its own; the head reads the fused image part.
         depth = torch.stack([batch["depth"][0, 0], batch["depth"][0, 1], batch["depth"][1, 2]])
         state = torch.stack([batch["state"][0, 0], batch["state"][0, 1], batch["state"][1, 2]])
         logits = model.behaviour_head(model.encode_frames(None, depth, state)[:, :8])
         expected = torch.nn.functional.cross_entropy(logits, torch.tensor([4, 4, 2]))
-    assert plain.behaviour_loss is None and torch.equal(plain.pred, out.pred)
-    assert out.behaviour_loss is not None and torch.allclose(out.behaviour_loss, expected, atol=1e-6)
+    assert out.logits is not None and out.logits.shape == (4, 7) and out.labels.tolist() == [4, 4, -1, 2]
+    assert torch.allclose(behaviour_loss(out.logits, out.labels), expected, atol=1e-6)
+    unknown = torch.full((4,), -1)
+    assert behaviour_loss(out.logits, unknown) == 0.0

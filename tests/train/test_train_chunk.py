@@ -13,7 +13,8 @@ from tests.train.train_tiny_data import make_dataset, tiny_config
 from xbg.dataset import Dataset, compute_stats
 from xbg.model.checkpoint import load_checkpoint
 from xbg.train.batch import distinct_frames
-from xbg.train.keyframes import chunk_loss, horizon_weights, keyframe_weights, weighted_loss
+from xbg.train.keyframes import horizon_weights, keyframe_weights
+from xbg.train.loss import chunk_loss, weighted_loss
 from xbg.train.loop import train
 from xbg.windows.dataset import WindowConfig, WindowDataset
 
@@ -35,13 +36,13 @@ def test_chunk_targets_are_the_targets_of_each_horizon(dataset: Path) -> None:
         rows = {tuple(r): i for i, r in enumerate(single.index.tolist())}
         for i in (0, len(chunked) // 2, len(chunked) - 1):  # every chunk window is also a window of each horizon
             item = chunked[i]
-            assert item["chunk_target"].shape == (3, 24)
-            assert torch.equal(item["chunk_target"][k], single[rows[tuple(chunked.index[i].tolist())]]["target"])
-    assert torch.equal(chunked[0]["chunk_target"][-1], chunked[0]["target"])
+            assert item["target"].shape == (3, 24)
+            assert torch.equal(item["target"][k], single[rows[tuple(chunked.index[i].tolist())]]["target"][0])
+    one = WindowDataset(ds, ids, stats, geometry)
+    assert one[0]["target"].shape == (1, 24) and torch.equal(chunked[0]["target"][-1], one[0]["target"][0])
     picks = [0, 5, 6, 7, len(chunked) - 1]
     collated = {key: torch.stack([chunked[i][key] for i in picks]) for key in chunked[0]}
-    assert torch.equal(chunked.distinct_batch(picks)["chunk_target"], distinct_frames(collated)[0]["chunk_target"])
-    assert "chunk_target" not in WindowDataset(ds, ids, stats, geometry)[0]
+    assert torch.equal(chunked.distinct_batch(picks)["target"], distinct_frames(collated)[0]["target"])
     with pytest.raises(ValueError, match="chunk_steps"):
         WindowDataset(ds, ids, stats, geometry, chunk_steps=4)
 
@@ -59,8 +60,9 @@ def test_chunk_loss_is_the_mean_of_each_horizons_weighted_loss() -> None:
     assert weights is not None and weights.shape == (5, 2)
     assert torch.allclose(chunk_loss(pred, target, weights), expected)
     assert horizon_weights(state, target, lookaheads=lookaheads, n_currents=8, strength=0.0) is None
-    one = chunk_loss(pred[:, 1:], target[:, 1:], None, loss="l1")
-    assert torch.allclose(one, weighted_loss(pred[:, 1], target[:, 1], None, loss="l1"))
+    # One horizon (the paper's one output): exactly its weighted loss, bit for bit.
+    w = keyframe_weights(state, target[:, 1], n_currents=8, lookahead_steps=4, strength=1.0)
+    assert torch.equal(chunk_loss(pred[:, 1:], target[:, 1:], w[:, None]), weighted_loss(pred[:, 1], target[:, 1], w))
 
 
 def test_a_chunk_network_trains_saves_and_loads_with_its_chunk(dataset: Path, tmp_path: Path) -> None:
@@ -71,6 +73,6 @@ def test_a_chunk_network_trains_saves_and_loads_with_its_chunk(dataset: Path, tm
     torch.manual_seed(0)
     rgb, depth, state = torch.rand(2, 4, 3, 64, 64), torch.rand(2, 4, 1, 64, 64), torch.randn(2, 4, 32)
     with torch.no_grad():
-        chunk, out = loaded.model(rgb, depth, state, raw=True), loaded.model(rgb, depth, state)
-    assert chunk.shape == (2, 2, 24) and torch.equal(out, chunk[:, -1])
+        out = loaded.model(rgb, depth, state)
+    assert out.chunk.shape == (2, 2, 24)
     assert np.isfinite(loaded.info["summary"]["val_loss"])

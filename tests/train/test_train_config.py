@@ -36,3 +36,31 @@ def test_unknown_keys_are_errors(tmp_path: Path) -> None:
         load_config(path)
     with pytest.raises(ValueError, match="unknown preset"):
         load_config(None, {"model": {"preset": "smal"}})
+
+
+def test_values_are_checked_against_the_fields_types() -> None:
+    config = load_config(None, {"lr": 1, "max_steps": None, "model": {"depth_channels": [2] * 7, "variant": "rgb"}})
+    assert config.lr == 1.0 and isinstance(config.lr, float)  # an int for a float is that float
+    assert config.model.depth_channels == (2,) * 7  # a list for a tuple is that tuple
+    for bad, match in (({"epochs": 2.5}, "train.epochs must be int"), ({"progress": "yes"}, "train.progress must be bool"),
+                       ({"model": {"variant": "rgbd-x"}}, "model.variant must be one of"),
+                       ({"window": {"steps": "16"}}, "window.steps must be int"),
+                       ({"model": "small"}, "section 'model' must be a mapping")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            load_config(None, bad)
+
+
+def test_retired_settings_load_at_the_value_that_ran_and_are_refused_otherwise() -> None:
+    off = {"loss": "mse", "state_dropout": 0.0, "average_last_epochs": 0, "walk_branch_weight": 4.0,
+           "model": {"walk_decision": False, "walk_branch": False}}
+    assert load_config(None, off) == TrainConfig()
+    for on in ({"loss": "l1"}, {"state_dropout": 0.2}, {"average_last_epochs": 3}, {"model": {"walk_branch": True}}):
+        with pytest.raises(ValueError, match="removed after tag experiments-2026-12-23"):
+            load_config(None, on)
+
+
+def test_overrides_apply_in_order_section_by_section() -> None:
+    config = load_config(CONFIGS / "small.yaml", {"model": {"backbone": {"bn": "train"}}}, {"model": {"hidden": 64}},
+                         {"epochs": 2}, {"epochs": 3})
+    assert config.model.backbone.bn == "train" and config.model.hidden == 64 and config.epochs == 3
+    assert config.model.chunk_steps == 10 and config.model.backbone.weights is None  # the file's, kept

@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from xbg.train.config import TrainConfig
-from xbg.train.keyframes import chunk_loss, keyframe_weights, value_weights, weighted_loss
+from xbg.train.keyframes import keyframe_weights
+from xbg.train.loss import chunk_loss, value_weights, weighted_loss
 
 
 def _windows() -> tuple[torch.Tensor, torch.Tensor]:
@@ -40,22 +41,6 @@ def test_current_features_do_not_count() -> None:
     noisy = torch.cat([torch.randn(3, 16, 2) * 100, state], dim=2)
     assert torch.allclose(keyframe_weights(noisy, target, n_currents=2, lookahead_steps=10, strength=1.0),
                           keyframe_weights(state, target, n_currents=0, lookahead_steps=10, strength=1.0))
-
-
-def test_l1_is_the_weighted_mean_absolute_error_and_picks_the_majority() -> None:
-    pred, target = torch.randn(4, 3), torch.randn(4, 3)
-    w = torch.tensor([0.5, 1.5, 1.0, 1.0])
-    expected = (w * (pred - target).abs().mean(dim=1)).mean()
-    assert torch.allclose(weighted_loss(pred, target, w, loss="l1"), expected)
-    # Same input, targets 0 (three windows) and 1 (one): MSE's optimum is the mean 0.25,
-    # L1's the median 0, one of the two outcomes.
-    targets = torch.tensor([[0.0], [0.0], [0.0], [1.0]])
-    grid = torch.linspace(0, 1, 101)
-    best = {k: float(grid[torch.stack([weighted_loss(torch.full((4, 1), float(g)), targets, None, loss=k)
-                                       for g in grid]).argmin()]) for k in ("mse", "l1")}  # fmt: skip
-    assert best == {"mse": 0.25, "l1": 0.0}
-    with pytest.raises(ValueError, match="loss must be one of"):
-        weighted_loss(pred, target, None, loss="huber")
 
 
 def test_walk_weight_weighs_the_three_walking_values_against_each_joint() -> None:

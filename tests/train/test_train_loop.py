@@ -5,7 +5,9 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 import torch
@@ -87,19 +89,34 @@ def test_resume_with_another_config_is_refused(dataset: Path, tmp_path: Path) ->
         train(tiny_config(dataset, tmp_path / "run", max_steps=2, lr=1e-3), resume=True)
 
 
-def test_a_run_saved_before_a_setting_existed_or_moved_resumes(dataset: Path, tmp_path: Path) -> None:
-    run = train(tiny_config(dataset, tmp_path / "run", max_steps=1))
+def _edit_saved_config(run: Path, edit: Callable[[dict[str, Any]], None]) -> None:
+    """Rewrite ``run/last``'s recorded config with ``edit``, under a valid manifest."""
     last = run / "last"
     files = {p.name: p.read_bytes() for p in last.iterdir() if p.name != "manifest.json"}
     saved = json.loads(files["train_state.json"])
-    del saved["config"]["loss"]  # as written before TrainConfig.loss existed
+    edit(saved["config"])
     files["train_state.json"] = json.dumps(saved).encode()
     shutil.rmtree(last)
-    write_dir_atomic(last, files)  # a valid manifest for the edited state
+    write_dir_atomic(last, files)
+
+
+def test_a_run_saved_before_a_setting_existed_or_moved_resumes(dataset: Path, tmp_path: Path) -> None:
+    run = train(tiny_config(dataset, tmp_path / "run", max_steps=1))
+    _edit_saved_config(run, lambda config: config.pop("walk_weight"))  # as written before walk_weight existed
     moved = shutil.copytree(run, tmp_path / "moved")  # and resumed in another directory
     assert load_train_state(train(tiny_config(dataset, moved, max_steps=2), resume=True) / "last").position.global_step == 2
-    with pytest.raises(TrainingError, match="loss"):
-        train(tiny_config(dataset, moved, max_steps=3, loss="l1"), resume=True)
+    with pytest.raises(TrainingError, match="walk_weight"):
+        train(tiny_config(dataset, moved, max_steps=3, walk_weight=4.0), resume=True)
+
+
+def test_a_run_saved_with_retired_settings_resumes_only_if_they_were_off(dataset: Path, tmp_path: Path) -> None:
+    run = train(tiny_config(dataset, tmp_path / "run", max_steps=1))
+    off = {"loss": "mse", "state_dropout": 0.0, "average_last_epochs": 0, "walk_branch_weight": 4.0}
+    _edit_saved_config(run, lambda config: config.update(off) or config["model"].update(walk_branch=False))
+    assert load_train_state(train(tiny_config(dataset, run, max_steps=2), resume=True) / "last").position.global_step == 2
+    _edit_saved_config(run, lambda config: config.update(state_dropout=0.3))
+    with pytest.raises(TrainingError, match="state_dropout"):
+        train(tiny_config(dataset, run, max_steps=3), resume=True)
 
 
 def test_feature_cache_gives_the_same_training(dataset: Path, tmp_path: Path) -> None:
@@ -153,30 +170,3 @@ def test_behaviour_loss_trains_the_image_head(dataset: Path, tmp_path: Path) -> 
     on = _weights(train(base.replace(out=str(tmp_path / "on"), behaviour_weight=0.5)))
     assert not torch.equal(off["behaviour_head.weight"], on["behaviour_head.weight"])
     assert not torch.equal(off["depth_cnn.layers.0.weight"], on["depth_cnn.layers.0.weight"])  # reaches the images
-
-
-def test_average_of_the_last_epochs_is_written_validated_and_resumable(dataset: Path, tmp_path: Path) -> None:
-    changes = {"epochs": 3, "batch_size": 16, "average_last_epochs": 2}
-    run = train(tiny_config(dataset, tmp_path / "run", **changes))
-    tail = [load_file(str(run / e / "model.safetensors")) for e in ("epoch_1", "epoch_2")]
-    mean = load_file(str(run / "average" / "model.safetensors"))
-    assert mean.keys() == tail[0].keys()
-    for key, value in mean.items():
-        if value.is_floating_point():
-            assert torch.equal(value, ((tail[0][key].double() + tail[1][key].double()) / 2).to(value.dtype)), key
-    assert any(not torch.equal(tail[0][k], tail[1][k]) for k in mean)  # two different points were averaged
-    summary = load_checkpoint(run / "average").info["summary"]
-    assert summary["averaged"] == ["epoch_1", "epoch_2"]
-    assert summary["val_loss"] > 0 and summary["val_loss"] != load_checkpoint(run / "epoch_2").info["summary"]["val_loss"]
-    # Interrupted, no average yet; resumed to the end, the same average as the run above.
-    stopped = train(tiny_config(dataset, tmp_path / "b", max_steps=4, **changes))
-    assert not (stopped / "average").exists()
-    resumed = load_file(str(train(tiny_config(dataset, tmp_path / "b", **changes), resume=True) / "average" / "model.safetensors"))
-    for key in mean:
-        assert torch.allclose(mean[key].float(), resumed[key].float(), atol=1e-6, rtol=0), key
-
-
-@pytest.mark.parametrize("k", [1, -1])
-def test_average_needs_at_least_two_epochs(dataset: Path, tmp_path: Path, k: int) -> None:
-    with pytest.raises(ValueError, match="average_last_epochs"):
-        tiny_config(dataset, tmp_path / "run", epochs=3, average_last_epochs=k)

@@ -51,7 +51,7 @@ def test_items_have_documented_shapes_and_values(dataset: Dataset) -> None:
     item = wds[7]
     assert item["rgb"].shape == (16, 3, 8, 8) and item["rgb"].dtype == torch.uint8
     assert item["depth"].shape == (16, 1, 8, 8) and item["depth"].dtype == torch.float32
-    assert item["state"].shape == (16, 32) and item["target"].shape == (24,)
+    assert item["state"].shape == (16, 32) and item["target"].shape == (1, 24)
     frames = item["frames"].numpy()
     assert frames.tolist() == list(range(7, 7 + 46, 3))
     np.testing.assert_array_equal(item["rgb"][:, 0, 0, 0].numpy(), frames % 256)  # R channel first
@@ -60,7 +60,7 @@ def test_items_have_documented_shapes_and_values(dataset: Dataset) -> None:
     raw = state_array(dataset.episode("a"))
     np.testing.assert_allclose(item["state"].numpy(), (raw[frames] - stats.mean) / stats.std, rtol=1e-5, atol=1e-6)
     target_frame = frames[-1] + 30
-    np.testing.assert_allclose(item["target"].numpy(), ((raw[target_frame] - stats.mean) / stats.std)[8:], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(item["target"][0].numpy(), ((raw[target_frame] - stats.mean) / stats.std)[8:], rtol=1e-5, atol=1e-6)
 
 
 def test_windows_never_cross_the_gap(dataset: Dataset) -> None:
@@ -86,9 +86,8 @@ def test_takeover_episodes_give_only_windows_whose_target_the_operator_commanded
     assert int(item["frames"][0]) == 5 and int(item["frames"][-1]) == 50
 
 
-def test_lookahead_in_seconds_and_depth_clamp_parameter(dataset: Dataset) -> None:
-    cfg = WindowConfig.with_lookahead_s(0.5, depth_clamp_mm=6000.0)
-    assert cfg.lookahead_steps == 5
+def test_lookahead_and_depth_clamp_parameters(dataset: Dataset) -> None:
+    cfg = WindowConfig(lookahead_steps=5, depth_clamp_mm=6000.0)  # 0.5 s ahead, 6 m clamp
     stats = compute_stats(dataset.episodes, ERGOCUB)
     wds = WindowDataset(dataset, ["a"], stats, cfg)
     assert len(wds) == 120 - 45 - 15

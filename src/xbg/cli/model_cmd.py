@@ -1,5 +1,4 @@
-"""``xbg model summary``: the network's layer table, parameter counts and FLOPs per frame.
-``xbg model average --out DIR CKPT CKPT ...``: one checkpoint, the mean of several of one run."""
+"""``xbg model summary``: the network's layer table, parameter counts and FLOPs per frame."""
 
 from __future__ import annotations
 
@@ -14,10 +13,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     s.add_argument("--preset", choices=["paper", "small"], default="paper")
     s.add_argument("--checkpoint", default=None, help="summarise a checkpoint directory instead")
     s.set_defaults(func=run)
-    a = actions.add_parser("average", help="write the mean of several checkpoints of one run (weight averaging)")
-    a.add_argument("checkpoints", nargs="+", help="checkpoint directories of one training run")
-    a.add_argument("--out", required=True, help="checkpoint directory to write")
-    a.set_defaults(func=run_average)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -32,23 +27,4 @@ def run(args: argparse.Namespace) -> int:
     else:
         model = XBGNet(model_preset(args.preset, variant=args.variant))
     print(format_table(model))
-    return 0
-
-
-def run_average(args: argparse.Namespace) -> int:
-    import sys
-    from pathlib import Path
-
-    from xbg.model.averaging import average_checkpoints
-    from xbg.spec.errors import XbgError
-
-    if len(args.checkpoints) < 2:
-        print("error: give at least two checkpoints to average", file=sys.stderr)
-        return 2
-    try:
-        out = average_checkpoints([Path(p) for p in args.checkpoints], Path(args.out))
-    except XbgError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    print(f"wrote {out}: the mean of {len(args.checkpoints)} checkpoints")
     return 0

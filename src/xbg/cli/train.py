@@ -1,5 +1,10 @@
 """``xbg train --config FILE.yaml [overrides]``: train the XBG network on an episode dataset.
 
+Every ``TrainConfig`` setting can be given without editing a YAML file: the common ones as
+flags, any one as ``--set KEY=VALUE`` (dotted keys for the sections: ``model.chunk_steps=10``,
+``model.backbone.trainable=true``, ``window.lookahead_steps=5``, ``augment.p=0.5``), checked
+against the config's dataclasses (an unknown key or a value of the wrong type is an error).
+
 Multi-GPU: ``torchrun --standalone --nproc_per_node=N -m xbg.cli.main train --config ...``
 (batch size is per GPU).
 """
@@ -23,15 +28,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--batch-size", type=int)
     p.add_argument("--lr", type=float)
     p.add_argument("--lr-schedule", choices=SCHEDULES, help="constant (the paper) or cosine to 0")
-    p.add_argument("--loss", help="mse (the paper) or l1 per output value")
     p.add_argument("--walk-weight", type=float,
                    help="loss weight of each walking value relative to a joint (4: a walking network, README)")
     p.add_argument("--seed", type=int)
     p.add_argument("--val-fraction", type=float)
     p.add_argument("--keep-failed-demos", action="store_true",
                    help="also train on demonstrations the simulator scored as failed (left out by default)")
-    p.add_argument("--average-last-epochs", type=int, metavar="K",
-                   help="also write RUN/average, the mean of the last K epochs' weights (0 = off)")
     p.add_argument("--max-steps", type=int, help="stop after this many optimiser steps (state saved in RUN/last)")
     p.add_argument("--backbone-weights", help="YOLOv8n safetensors from `xbg weights import`, or 'none' (random init)")
     p.add_argument("--backbone-trainable", action="store_true", default=None, help="fine-tune the backbone")
@@ -45,15 +47,34 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--num-workers", type=int)
     p.add_argument("--resume", action="store_true", help="continue from RUN/last (exact: model, optimiser, RNG, position)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--set", action="append", type=setting, default=[], metavar="KEY=VALUE", dest="settings",
+                   help="any training setting (a TrainConfig field; dotted for a section, e.g. model.chunk_steps=10, "
+                        "window.steps=16, model.backbone.trainable=true), VALUE as JSON, else a string; "
+                        "repeatable, applied after the flags above")  # fmt: skip
     p.set_defaults(func=run)
+
+
+def setting(text: str) -> tuple[tuple[str, ...], Any]:
+    """One ``KEY=VALUE`` of ``--set``: the dotted key's parts and the value read as JSON (a bare
+    word such as ``rgb`` as itself). Keys and types are checked when the config is built."""
+    import json
+
+    key, sep, raw = text.partition("=")
+    parts = tuple(key.split("."))
+    if not sep or not all(parts):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected KEY=VALUE, e.g. epochs=2 or model.chunk_steps=10")
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    return parts, value
 
 
 def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Nested config overrides from the flags that were given."""
     out: dict[str, Any] = {}
-    for key in ("dataset", "out", "epochs", "batch_size", "lr", "lr_schedule", "loss", "walk_weight", "seed", "val_fraction",
-                "average_last_epochs", "max_steps", "precision", "device", "compile", "num_workers",
-                "feature_cache_dir"):
+    for key in ("dataset", "out", "epochs", "batch_size", "lr", "lr_schedule", "walk_weight", "seed", "val_fraction",
+                "max_steps", "precision", "device", "compile", "num_workers", "feature_cache_dir"):
         if getattr(args, key) is not None:
             out[key] = getattr(args, key)
     model: dict[str, Any] = {}
@@ -80,6 +101,13 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
         out["skip_failed_demos"] = False
     if args.no_progress:
         out["progress"] = False
+    for parts, value in args.settings:
+        section = out
+        for part in parts[:-1]:
+            section = section.setdefault(part, {})
+            if not isinstance(section, dict):
+                raise ValueError(f"--set {'.'.join(parts)}: {part!r} is a setting, not a section")
+        section[parts[-1]] = value
     return out
 
 
@@ -92,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         config = load_config(args.config, overrides_from_args(args))
-    except (OSError, ValueError, TypeError) as exc:
+    except (OSError, ValueError, TypeError) as exc:  # a missing file, an unknown key, a bad value
         print(f"error: bad config {args.config or '(defaults)'}: {exc}")
         return 2
     if not config.dataset:

@@ -16,11 +16,16 @@ from typing import Any, Literal
 from xbg.model.backbone import BACKBONE_STRIDE, BackboneConfig
 from xbg.model.depth_cnn import PAPER_DEPTH_CHANNELS, pools_after
 from xbg.spec.errors import CheckpointError
+from xbg.spec.timing import TIMING
 
 Variant = Literal["rgbd", "rgb", "depth"]
 WALK_INPUTS = 3  # the state vector ends with the 3 walking-goal values (RobotSpec.state_names)
 WALK_OUTPUTS = 3  # and so does the target (RobotSpec.target_names)
 VARIANTS: tuple[str, ...] = ("rgbd", "rgb", "depth")
+RETIRED: dict[str, Any] = {"walk_decision": False, "walk_branch": False}
+"""Settings removed after the experiments of tag ``experiments-2026-12-23``, at the value every
+network then had unless asked otherwise: a checkpoint that records one at this value loads, one
+trained with the option on is refused (that tag's code runs it)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -48,31 +53,17 @@ class ModelConfig:
         behaviour_classes: 0 (the paper), or the number of behaviour ids: adds a linear
             head on each frame's fused image features that training can teach to name the
             behaviour (``TrainConfig.behaviour_weight``); never used at run time.
-        walk_decision: False (the paper), or True: the head also outputs a walking logit
-            (whether the operator is moving the robot at the target time) and the walking
-            values count only where it is positive, else they are those of standing still.
-            The operator either stands or walks at 0.5-1.0 of full scale, so a regression of
-            both averages them to values under the runtime's 20 % dead-band whenever the
-            network is unsure when the walk starts; the logit decides, the values say how fast
-            (``xbg.train.walk_decision``).
         chunk_steps: 1 (the paper): one output, the state ``lookahead`` window steps after the
             newest frame; K > 1: the K states ``lookahead - K + 1 ... lookahead`` steps after it
             (0.1 s apart), an action chunk as in ACT, trained on all K. The runner then sends,
             at each tick, a mix of the predictions meant for that moment made by the last K
             windows (``RunnerConfig.chunk_mix``): the newest window's nearest horizon answers
             0.1 s after what it saw, where the 1 s output answers a second after.
-        walk_branch: False (the paper: one LSTM and head for all outputs), or True: a second
-            LSTM and head (``walk_lstm``, ``walk_head``) read the same per-frame features,
-            detached (they never train the encoder), and predict all the outputs under a loss
-            that weighs the walking values more (``TrainConfig.walk_branch_weight``); the
-            network sends the first head's joints and the second's walking values. The branch
-            starts as a copy of the first head and draws its dropout from its own generator,
-            so the encoder and the first head train bit for bit as without it.
     """
 
     variant: Variant = "rgbd"
     preset: str = "paper"
-    image_size: int = 224
+    image_size: int = TIMING.image_size
     state_dim: int = 32
     target_dim: int = 24
     hidden: int = 512
@@ -82,9 +73,7 @@ class ModelConfig:
     backbone: BackboneConfig = BackboneConfig()
     walk_feedback: bool = True
     behaviour_classes: int = 0
-    walk_decision: bool = False
     chunk_steps: int = 1
-    walk_branch: bool = False
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -94,10 +83,6 @@ class ModelConfig:
         pools_after(self.depth_stem)  # raises on an unknown stem
         if self.chunk_steps < 1:
             raise ValueError(f"chunk_steps must be >= 1, got {self.chunk_steps}")
-        if self.chunk_steps > 1 and self.walk_decision:
-            raise ValueError("chunk_steps > 1 and walk_decision are not combined (one head layout at a time)")
-        if self.walk_branch and self.walk_decision:
-            raise ValueError("walk_branch and walk_decision are not combined (one head layout at a time)")
 
     @property
     def uses_rgb(self) -> bool:
@@ -114,9 +99,8 @@ class ModelConfig:
 
     @property
     def head_dim(self) -> int:
-        """Values of the head's last layer: the outputs (per chunk step), plus the walking logit
-        if decided."""
-        return self.target_dim * self.chunk_steps + int(self.walk_decision)
+        """Values of the head's last layer: the outputs of every chunk step (24 x K)."""
+        return self.target_dim * self.chunk_steps
 
     @property
     def feature_dim(self) -> int:
@@ -130,11 +114,15 @@ class ModelConfig:
 
     @classmethod
     def from_json(cls, obj: dict[str, Any]) -> ModelConfig:
+        retired_on = sorted(k for k, off in RETIRED.items() if k in obj and obj[k] != off)
+        if retired_on:
+            raise CheckpointError(f"model config uses {retired_on}, removed after tag experiments-2026-12-23 "
+                                  "(that tag's code still runs it)")
+        args = {k: v for k, v in obj.items() if k not in RETIRED}
         known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(obj) - known)
+        unknown = sorted(set(args) - known)
         if unknown:
             raise CheckpointError(f"model config has unknown keys {unknown}; known: {sorted(known)}")
-        args = dict(obj)
         args["backbone"] = BackboneConfig(**args.get("backbone", {}))
         if "depth_channels" in args:
             args["depth_channels"] = tuple(args["depth_channels"])

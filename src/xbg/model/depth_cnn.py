@@ -1,4 +1,4 @@
-"""Depth branch: the reference's depth CNN "v3" (xbg-reference.md §4.2).
+"""Depth branch: the authors' reference depth CNN "v3".
 
 Seven 3x3 convolutions (stride 1, padding 1, bias), ReLU after every conv, 2x2 max-pool
 after the ReLU of convs 2, 4, 5, 6 and 7 (computed as pool then ReLU: identical), so the map

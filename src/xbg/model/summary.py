@@ -50,8 +50,8 @@ def _rows(model: XBGNet) -> list[tuple[str, nn.Module]]:
             if isinstance(m, nn.Conv2d | nn.MaxPool2d)
         ]
     rows += [("fusion", model.fusion), ("proprio", model.proprio), ("lstm", model.lstm), ("head", model.head)]
-    if model.walk_lstm is not None and model.walk_head is not None:
-        rows += [("walk_lstm", model.walk_lstm), ("walk_head", model.walk_head)]
+    if model.behaviour_head is not None:
+        rows.append(("behaviour_head", model.behaviour_head))
     return rows
 
 
@@ -93,15 +93,10 @@ def layer_table(model: XBGNet) -> list[LayerRow]:
 
 
 def temporal_flops_per_window(model: XBGNet, steps: int = 16) -> int:
-    """LSTM FLOPs over a ``steps``-long window plus one head evaluation (both branches')."""
-    pairs = [(model.lstm, model.head)]
-    if model.walk_lstm is not None and model.walk_head is not None:
-        pairs.append((model.walk_lstm, model.walk_head))
-    total = 0
-    for lstm, head in pairs:
-        total += 2 * 4 * lstm.hidden_size * (lstm.input_size + lstm.hidden_size) * steps
-        total += sum(2 * m.in_features * m.out_features for m in head if isinstance(m, nn.Linear))
-    return total
+    """LSTM FLOPs over a ``steps``-long window plus one head evaluation."""
+    lstm = model.lstm
+    total = 2 * 4 * lstm.hidden_size * (lstm.input_size + lstm.hidden_size) * steps
+    return total + sum(2 * m.in_features * m.out_features for m in model.head if isinstance(m, nn.Linear))
 
 
 def format_table(model: XBGNet) -> str:

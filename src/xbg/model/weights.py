@@ -16,6 +16,7 @@ import torch
 from xbg.dataset.atomic import write_bytes_atomic
 from xbg.model.backbone import BackboneConfig, YoloBackbone
 from xbg.spec.errors import CheckpointError
+from xbg.spec.timing import TIMING
 
 N_BACKBONE_LAYERS = 10
 
@@ -26,7 +27,7 @@ class MissingDependencyError(CheckpointError):
 
 def _import_ultralytics() -> None:
     # ultralytics asks importlib.metadata for torchvision's version at import time; without
-    # torchvision (CPU torch here) that raises, so answer it (feasibility.md §1.2).
+    # torchvision (the CPU torch build comes without it) that raises, so answer it.
     original = metadata.version
 
     def version(name: str) -> str:
@@ -73,7 +74,7 @@ def import_yolov8_weights(pt_path: Path, out_path: Path) -> dict[str, object]:
     state = {f"model.{k}": v.contiguous() for k, v in layers.state_dict().items()}
     native = YoloBackbone(BackboneConfig(sppf_cv1_act=sppf_act)).eval()
     native.load_state_dict(state, strict=True)
-    x = torch.rand(2, 3, 224, 224, generator=torch.Generator().manual_seed(0))
+    x = torch.rand(2, 3, TIMING.image_size, TIMING.image_size, generator=torch.Generator().manual_seed(0))
     with torch.no_grad():
         diff = (native(x) - layers(x)).abs().max().item()
     if diff > 1e-4:

@@ -1,15 +1,15 @@
 """RGB augmentation of the reference, batched on the training device with kornia.
 
-With probability ``p`` (0.3) a frame gets one of nine transforms chosen uniformly
-(xbg-reference.md §3); the transform's own probability and parameters are then drawn as in
+With probability ``p`` (0.3) a frame gets one of nine transforms chosen uniformly, as in the
+authors' reference code; the transform's own probability and parameters are then drawn as in
 torchvision. ``per="frame"`` draws independently for every frame, as the reference did;
 ``per="window"`` draws once per window and applies the same transform and parameters to all
 its frames (temporally consistent). Depth is never augmented.
 
 Differences from torchvision, all small: RandomZoomOut(side_range 1-1.05, fill 1) + resize
 is an affine zoom-out by 1/1.05..1 with a random shift up to 2.4 %; ElasticTransform's
-alpha 50 / sigma 5 px at 224 px become kornia's normalised alpha 50/224 and sigma scaled
-with the image size. White fill (``fill=1``) is exact: geometric transforms run on the
+alpha 50 / sigma 5 px at the reference's 224 px (``TIMING.image_size``) become kornia's
+normalised alpha 50/224 and sigma scaled with the image size. White fill (``fill=1``) is exact: geometric transforms run on the
 inverted image with zero padding.
 """
 
@@ -21,6 +21,8 @@ from typing import Literal
 
 import torch
 from torch import nn
+
+from xbg.spec.timing import TIMING
 
 N_TRANSFORMS = 9
 TRANSFORM_NAMES = (
@@ -64,7 +66,8 @@ def _transforms(image_size: int) -> list[Callable[[], nn.Module]]:
     """Factories of the nine reference transforms, each for (N, 3, H, W) float in [0, 1]."""
     import kornia.augmentation as K
 
-    sigma_px = 5.0 * image_size / 224
+    reference_px = TIMING.image_size  # the reference's image size, at which its parameters are given
+    sigma_px = 5.0 * image_size / reference_px
     shift = (1 - 1 / 1.05) / 2
     return [
         lambda: K.RandomErasing(scale=(0.01, 0.02), value=1.0, p=0.3),
@@ -72,7 +75,7 @@ def _transforms(image_size: int) -> list[Callable[[], nn.Module]]:
         lambda: WhiteFill(K.RandomAffine(degrees=4.0, p=1.0)),
         lambda: WhiteFill(K.RandomElasticTransform(
             kernel_size=(_odd(8 * sigma_px + 1),) * 2, sigma=(sigma_px, sigma_px),
-            alpha=(50 / 224, 50 / 224), p=1.0)),
+            alpha=(50 / reference_px, 50 / reference_px), p=1.0)),
         lambda: K.RandomEqualize(p=0.5),
         lambda: K.ColorJitter(brightness=0.5, hue=0.3, p=1.0),
         lambda: K.RandomGaussianBlur(kernel_size=(9, 5), sigma=(0.1, 5.0), p=1.0),  # tv (w=5, h=9)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import Any
@@ -10,7 +10,7 @@ from typing import Any
 import torch
 import torch.nn.functional as F
 
-from xbg.model.xbg_net import XBGNet
+from xbg.model.xbg_net import NetOutputs, XBGNet
 from xbg.train.feature_cache import FeatureCache
 
 
@@ -21,7 +21,7 @@ def to_model_inputs(
 
     Args:
         batch: ``rgb`` u8 (B, T, 3, H, W), ``depth`` f32 (B, T, 1, H, W) in [0, 1],
-            ``state`` f32 (B, T, S), ``target`` f32 (B, Y), ``frames`` i64 (B, T), ``episode`` i64 (B,).
+            ``state`` f32 (B, T, S), ``target`` f32 (B, K, Y), ``frames`` i64 (B, T), ``episode`` i64 (B,).
         image_size: the model's input size; a dataset stored at another size is resized here
             (bilinear, antialiased, on the device) so the stored images stay untouched.
 
@@ -48,10 +48,9 @@ def distinct_frames(batch: dict[str, torch.Tensor]) -> tuple[dict[str, torch.Ten
     """Each (episode, frame) of a batch once: overlapping windows share most of their frames.
 
     Returns ``(frames_batch, frame_index)``: ``frames_batch`` has the per-frame keys
-    (``rgb``, ``depth``, ``state``, ``frames``) as N one-step windows (N, 1, ...) with their
-    ``episode`` (N,) and the untouched ``target`` (B, Y) (and ``chunk_target`` (B, K, Y) if
-    present); ``frame_index`` (B, T) maps each
-    window step to its row in 0..N-1.
+    (``rgb``, ``depth``, ``state``, ``frames``, ``behaviour``) as N one-step windows (N, 1, ...)
+    with their ``episode`` (N,) and the untouched ``target`` (B, K, Y); ``frame_index`` (B, T)
+    maps each window step to its row in 0..N-1.
     """
     b, t = batch["frames"].shape
     episode = batch["episode"].repeat_interleave(t)
@@ -62,9 +61,7 @@ def distinct_frames(batch: dict[str, torch.Tensor]) -> tuple[dict[str, torch.Ten
     fields = [k for k in ("rgb", "depth", "state", "frames", "behaviour") if k in batch]
     out = {k: batch[k].flatten(0, 1)[first][:, None] for k in fields}
     out["episode"] = episode[first]
-    for key in ("target", "chunk_target"):
-        if key in batch:
-            out[key] = batch[key]
+    out["target"] = batch["target"]
     return out, inverse.reshape(b, t)
 
 
@@ -77,12 +74,20 @@ def window_states(batch: dict[str, torch.Tensor]) -> torch.Tensor:
 
 @dataclass(frozen=True)
 class BatchPrediction:
-    """``pred`` and ``target`` (B, Y) float32, or (B, K, Y) for a chunk's ``raw`` prediction
-    (``pred`` (B, 2, ...) with ``branches``); ``behaviour_loss`` (scalar) when asked for."""
+    """One forward pass of a batch, float32.
+
+    Attributes:
+        pred: (B, K, Y) z-scored chunk predictions (``NetOutputs.chunk``).
+        target: (B, K, Y) z-scored targets of the same horizons; (B, 1, Y), the ``lookahead``
+            one, for windows loaded without a chunk (validation compares ``pred[:, -1]``).
+        logits: (N, C) behaviour logits of the N encoded frames, or None without a head.
+        labels: (N,) the behaviour ids of those frames (-1: unknown).
+    """
 
     pred: torch.Tensor
     target: torch.Tensor
-    behaviour_loss: torch.Tensor | None = None
+    logits: torch.Tensor | None
+    labels: torch.Tensor
 
 
 def predict_batch(
@@ -90,38 +95,30 @@ def predict_batch(
     batch: dict[str, torch.Tensor],
     *,
     device: torch.device,
-    image_size: int,
-    amp_dtype: torch.dtype | None,
-    cache: FeatureCache | None,
-    episode_ids: list[str],
-    call: Callable[..., torch.Tensor] | None = None,
+    amp_dtype: torch.dtype | None = None,
+    cache: FeatureCache | None = None,
+    episode_ids: Sequence[str] = (),
+    call: Callable[..., NetOutputs] | None = None,
     augment: Callable[..., torch.Tensor] | None = None,
-    generator: torch.Generator | None = None,
-    state_dropout: float = 0.0,
     state_noise: float = 0.0,
-    behaviour: bool = False,
-    raw: bool = False,
-    branches: bool = False,
+    generator: torch.Generator | None = None,
 ) -> BatchPrediction:
     """One forward pass shared by training and validation.
 
-    ``batch`` holds collated windows, or a window batch already reduced to its distinct
-    frames (``WindowDataset.distinct_batch``, with ``frame_index``).
-    ``call`` is what runs the network (the DDP/compiled wrapper in training; ``model``
-    itself by default). Without ``augment`` every distinct (episode, frame) of the batch is
-    encoded once (``distinct_frames``); with it (training only; its draws are per window)
-    each window's frames are augmented and encoded separately. With a ``cache`` the frozen
-    backbone's features of each (episode, frame) come from it instead of the images.
-    ``state_dropout`` (training only) replaces a frame's whole proprioceptive vector by the
-    training mean (0 after z-scoring) with that probability, drawn from ``generator``;
-    ``state_noise`` (training only) adds N(0, state_noise^2) to every z-scored state value
-    (one draw per distinct frame, so windows that share a frame see the same noise).
-    ``behaviour`` also returns the cross-entropy of the model's per-frame behaviour head
-    against the frames' ``behaviour`` ids (unknown ids, -1, are left out).
-    ``raw`` returns all the head's values (training; ``XBGNet.temporal``): (B, Y + 1) for a
-    model with ``walk_decision``; (B, K, Y) for a chunk, then against the batch's
-    ``chunk_target``. ``branches`` (a model with ``walk_branch``) returns both heads' values
-    stacked on dim 1 (``XBGNet.temporal``), against the same target.
+    Args:
+        batch: collated windows, or windows already reduced to their distinct frames
+            (``WindowDataset.distinct_batch``, with ``frame_index``).
+        amp_dtype: autocast dtype (bf16), or None for fp32.
+        cache: frozen-backbone features of each (episode, frame) (``episode_ids`` names the
+            batch's episode indices), used instead of the images.
+        call: what runs the network (the DDP / compiled wrapper in training; ``model`` itself
+            by default).
+        augment: training's RGB augmentation, drawn per window from ``generator``: the
+            windows' frames are then encoded window by window. Without it every distinct
+            (episode, frame) of the batch is encoded once (``distinct_frames``).
+        state_noise: training's N(0, state_noise^2) added to every z-scored state value, drawn
+            from ``generator``, one draw per encoded frame (windows that share a frame see the
+            same noise).
     """
     frame_index = batch.get("frame_index")
     if frame_index is not None:  # already distinct frames (``WindowDataset.distinct_batch``)
@@ -130,19 +127,15 @@ def predict_batch(
         batch = {k: v for k, v in batch.items() if k != "frame_index"}
     elif augment is None:
         batch, frame_index = distinct_frames(batch)
-    inputs = to_model_inputs(batch, device=device, image_size=image_size)
+    inputs = to_model_inputs(batch, device=device, image_size=model.config.image_size)
     rgb = inputs["rgb"] if model.config.uses_rgb else None
     if augment is not None and rgb is not None:
         rgb = augment(rgb, generator=generator)
     features = None
     depth, state = inputs["depth"], inputs["state"]
-    if state_dropout > 0:
-        keep = torch.rand(state.shape[:-1], generator=generator) >= state_dropout
-        state = state * keep.unsqueeze(-1).to(state.device, state.dtype)
     if state_noise > 0:
         noise = torch.randn(state.shape, generator=generator) * state_noise
         state = state + noise.to(state.device, state.dtype)
-    labels = inputs["behaviour"].flatten() if behaviour else None
     amp: Any = torch.autocast(device.type, dtype=amp_dtype) if amp_dtype is not None else nullcontext()
     with amp:
         if cache is not None and rgb is not None:
@@ -152,12 +145,7 @@ def predict_batch(
         if frame_index is not None:  # (N, 1, ...) one-step windows -> (N, ...) frames
             rgb, depth, state, features = (None if x is None else x[:, 0] for x in (rgb, depth, state, features))
             frame_index = frame_index.to(device)
-        out = (call or model)(rgb, depth, state, rgb_features=features, frame_index=frame_index,
-                              with_behaviour=behaviour, raw=raw, branches=branches)
-    target = inputs["chunk_target"] if raw and "chunk_target" in inputs else inputs["target"]
-    if labels is None:
-        return BatchPrediction(pred=out.float(), target=target)
-    pred, logits = out
-    known = labels >= 0
-    loss = F.cross_entropy(logits.float()[known], labels[known]) if bool(known.any()) else logits.sum() * 0.0
-    return BatchPrediction(pred=pred.float(), target=target, behaviour_loss=loss)
+        out = (call or model)(rgb, depth, state, rgb_features=features, frame_index=frame_index)
+    logits = None if out.behaviour is None else out.behaviour.float()
+    return BatchPrediction(pred=out.chunk.float(), target=inputs["target"], logits=logits,
+                           labels=inputs["behaviour"].flatten())

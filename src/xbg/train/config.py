@@ -7,17 +7,24 @@ Defaults are the paper's: Adam, lr 3e-4, batch 64, 20 epochs, MSE on z-scored ta
 from __future__ import annotations
 
 import dataclasses
+import types
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
 from xbg.model.backbone import BackboneConfig
+from xbg.model.config import RETIRED as RETIRED_MODEL
 from xbg.model.config import ModelConfig, model_preset
 from xbg.train.augment import AugmentConfig
 from xbg.train.schedule import SCHEDULES
 from xbg.windows.dataset import WindowConfig
 
-LOSSES = ("mse", "l1")
+RETIRED: dict[str, Any] = {"loss": "mse", "state_dropout": 0.0, "average_last_epochs": 0, "walk_branch_weight": None}
+"""Settings removed after the experiments of tag ``experiments-2026-12-23``, at the value that
+ran unless asked otherwise (None: any value; it counted only with the model's ``walk_branch``).
+A config or resumable run that records one at that value loads; one that asks for the option
+is refused (that tag's code runs it)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -27,11 +34,11 @@ class TrainConfig:
     Args:
         dataset: episode dataset directory.
         out: run directory (``epoch_<k>/`` checkpoints, ``last/`` resumable state, metrics).
-        model, window, augment: component configs.
+        model, window, augment: component configs (``window``: the one window geometry, recorded
+            in every checkpoint).
         epochs, batch_size, lr: paper defaults 20, 64, 3e-4 (batch = windows per process).
         lr_schedule: "constant" (the paper) or "cosine": annealed to 0 over ``epochs``
             (``xbg.train.schedule``).
-        loss: "mse" (the paper) or "l1" per output value (``xbg.train.keyframes.weighted_loss``).
         val_fraction: share of episodes held out for validation (split by episode).
         skip_failed_demos: leave out the episodes whose metadata records a failed
             demonstration (``xbg.windows.dataset.failed_demonstrations``: the simulator's
@@ -52,14 +59,10 @@ class TrainConfig:
             paper's plain shuffle). Runs share frames, and each distinct frame of a batch is
             encoded once, so 8 cuts the CNN work per window ~5x; every window is still seen
             once per epoch, but a batch holds ``batch_size / group_windows`` independent runs.
-        state_dropout: probability that a frame's proprioceptive input is replaced by the
-            training mean (0 = the paper). Counters the copycat shortcut: a network that can
-            read the robot's own motion from its joints learns to continue it instead of
-            starting it from what it sees.
         state_noise: standard deviation, in z-score units, of Gaussian noise added to every
             frame's proprioceptive input (0 = the paper): the network meets fed-back states
             off the demonstrated ones, as it does closed loop, and must answer from what it
-            sees rather than amplify its own motion.
+            sees rather than continue its own motion (the copycat shortcut).
         keyframe_weight: strength of the keyframe weighting (``xbg.train.keyframes``; 0 =
             the paper's plain MSE): windows whose target the state's own extrapolation misses
             weigh more, against the same copycat shortcut.
@@ -67,18 +70,12 @@ class TrainConfig:
             paper's plain mean over the 24 outputs; the weights are rescaled to mean 1, so
             the loss keeps its scale). The three walking values are 1/8 of the loss at 1 and
             have the largest validation error (z-units) of the output groups.
-        walk_branch_weight: the same weight in the loss of the second head, whose walking
-            values the network sends (``model.walk_branch``; unused without it). The training
-            loss reported is then the sum of both heads' losses.
         behaviour_weight: weight of an auxiliary loss (0 = the paper's MSE alone): the
             cross-entropy of naming each frame's behaviour from its fused image features
             (needs ``model.behaviour_classes``), so the image branch must encode what the
             person asks for rather than leave the decision to the robot's own state.
         in_memory_gb: decode the images into RAM when they take at most this many GB
             (training + validation episodes), else stream them from disk.
-        average_last_epochs: after the last epoch, also write ``RUN/average``: the checkpoint
-            whose weights are the mean of the last this-many epochs' (all of them in a shorter
-            run; ``xbg.model.averaging``; 0 = none, the paper), validated like an epoch.
         max_steps: stop (and save ``last/``) after this many optimiser steps in total.
         progress, tensorboard: tqdm bar and TensorBoard event files.
     """
@@ -92,7 +89,6 @@ class TrainConfig:
     batch_size: int = 64
     lr: float = 3e-4
     lr_schedule: Literal["constant", "cosine"] = "constant"
-    loss: Literal["mse", "l1"] = "mse"
     val_fraction: float = 0.2
     skip_failed_demos: bool = True
     seed: int = 0
@@ -106,13 +102,10 @@ class TrainConfig:
     num_workers: int = 0
     group_windows: int = 1
     in_memory_gb: float = 4.0
-    state_dropout: float = 0.0
     state_noise: float = 0.0
     keyframe_weight: float = 0.0
     walk_weight: float = 1.0
-    walk_branch_weight: float = 4.0
     behaviour_weight: float = 0.0
-    average_last_epochs: int = 0
     max_steps: int | None = None
     progress: bool = True
     tensorboard: bool = True
@@ -120,25 +113,17 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0:
             raise ValueError(f"need epochs >= 1, batch_size >= 1, lr > 0; got {self.epochs}, {self.batch_size}, {self.lr}")
-        if not 0 <= self.state_dropout < 1:
-            raise ValueError(f"state_dropout must be in [0, 1), got {self.state_dropout}")
         if not self.state_noise >= 0:  # refuses NaN too
             raise ValueError(f"state_noise must be >= 0, got {self.state_noise}")
         if self.keyframe_weight < 0:
             raise ValueError(f"keyframe_weight must be >= 0, got {self.keyframe_weight}")
         if self.walk_weight <= 0:
             raise ValueError(f"walk_weight must be > 0, got {self.walk_weight}")
-        if not self.walk_branch_weight > 0:  # refuses NaN too
-            raise ValueError(f"walk_branch_weight must be > 0, got {self.walk_branch_weight}")
         if self.behaviour_weight < 0 or (self.behaviour_weight > 0 and self.model.behaviour_classes == 0):
             raise ValueError(f"behaviour_weight must be >= 0 and needs model.behaviour_classes > 0, got "
                              f"{self.behaviour_weight} with {self.model.behaviour_classes} classes")
         if self.group_windows < 1 or self.in_memory_gb < 0:
             raise ValueError(f"need group_windows >= 1 and in_memory_gb >= 0, got {self.group_windows}, {self.in_memory_gb}")
-        if self.average_last_epochs < 0 or self.average_last_epochs == 1:
-            raise ValueError(f"average_last_epochs must be 0 (off) or >= 2, got {self.average_last_epochs}")
-        if self.loss not in LOSSES:
-            raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         if self.lr_schedule not in SCHEDULES:
             raise ValueError(f"lr_schedule must be one of {SCHEDULES}, got {self.lr_schedule!r}")
         if self.precision not in ("auto", "fp32", "bf16"):
@@ -168,42 +153,73 @@ class TrainConfig:
         return dataclasses.replace(self, **changes)
 
 
-def _check_keys(section: str, obj: dict[str, Any], cls: type) -> None:
+def _section(section: str, obj: Any, cls: type, retired: dict[str, Any] | None = None) -> dict[str, Any]:
+    """``obj``'s settings for dataclass ``cls``, each checked against its field's type (ints
+    given for floats become floats, lists for tuples become tuples); ValueError names the
+    ``section`` of an unknown key, a bad value, or a ``retired`` setting asked for."""
+    if not isinstance(obj, dict):
+        raise ValueError(f"config section {section!r} must be a mapping, got {obj!r}")
+    retired = retired or {}
+    asked = sorted(k for k, off in retired.items() if k in obj and off is not None and obj[k] != off)
+    if asked:
+        raise ValueError(f"config section {section!r}: {asked} were removed after tag experiments-2026-12-23 "
+                         "(that tag's code still runs them)")
+    hints = typing.get_type_hints(cls)
     known = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(obj) - known)
+    unknown = sorted(set(obj) - known - set(retired))
     if unknown:
         raise ValueError(f"config section {section!r}: unknown keys {unknown}; known: {sorted(known)}")
+    return {k: _typed(f"{section}.{k}", v, hints[k]) for k, v in obj.items() if k in known}
+
+
+def _typed(key: str, value: Any, hint: Any) -> Any:
+    """``value`` as a setting of type ``hint``; ValueError when it is not one."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (types.UnionType, typing.Union):  # X | None
+        if value is None and type(None) in args:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        return _typed(key, value, inner)
+    if origin is Literal:
+        if value not in args:
+            raise ValueError(f"{key} must be one of {list(args)}, got {value!r}")
+        return value
+    if origin is tuple:  # tuple[int, ...]
+        if not isinstance(value, list | tuple):
+            raise ValueError(f"{key} must be a list, got {value!r}")
+        return tuple(_typed(key, v, args[0]) for v in value)
+    if hint is float and type(value) is int:
+        return float(value)
+    if isinstance(hint, type) and type(value) is not hint and not dataclasses.is_dataclass(hint):
+        raise ValueError(f"{key} must be {hint.__name__}, got {value!r}")
+    return value
 
 
 def _model_from_dict(obj: dict[str, Any]) -> ModelConfig:
-    obj = dict(obj)
-    preset = obj.pop("preset", "paper")
-    _check_keys("model", obj, ModelConfig)
-    backbone = BackboneConfig(**obj.pop("backbone", {}))
-    if "depth_channels" in obj:
-        obj["depth_channels"] = tuple(obj["depth_channels"])
+    args = _section("model", obj, ModelConfig, RETIRED_MODEL)
+    preset = args.pop("preset", "paper")
+    args["backbone"] = BackboneConfig(**_section("model.backbone", obj.get("backbone", {}), BackboneConfig))
     if preset == "custom":  # every field given explicitly (e.g. a resolved config)
-        return ModelConfig(preset=preset, backbone=backbone, **obj)
-    return model_preset(preset, backbone=backbone, **obj)
+        return ModelConfig(preset=preset, **args)
+    return model_preset(preset, **args)
 
 
 def config_from_dict(obj: dict[str, Any]) -> TrainConfig:
-    """Build a ``TrainConfig`` from nested plain data (YAML or JSON); unknown keys are errors."""
-    obj = dict(obj)
-    _check_keys("train", obj, TrainConfig)
+    """Build a ``TrainConfig`` from nested plain data (YAML or JSON); unknown keys, values of the
+    wrong type and retired settings asked for are ValueErrors naming the key."""
+    args = _section("train", obj, TrainConfig, RETIRED)
     if "model" in obj:
-        obj["model"] = _model_from_dict(obj["model"])
+        args["model"] = _model_from_dict(obj["model"])
     if "window" in obj:
-        _check_keys("window", obj["window"], WindowConfig)
-        obj["window"] = WindowConfig(**obj["window"])
+        args["window"] = WindowConfig(**_section("window", obj["window"], WindowConfig))
     if "augment" in obj:
-        _check_keys("augment", obj["augment"], AugmentConfig)
-        obj["augment"] = AugmentConfig(**obj["augment"])
-    return TrainConfig(**obj)
+        args["augment"] = AugmentConfig(**_section("augment", obj["augment"], AugmentConfig))
+    return TrainConfig(**args)
 
 
-def load_config(path: Path | None, overrides: dict[str, Any] | None = None) -> TrainConfig:
-    """Read a YAML config (or the defaults when ``path`` is None) and apply nested ``overrides``.
+def load_config(path: Path | None, *overrides: dict[str, Any]) -> TrainConfig:
+    """Read a YAML config (or the defaults when ``path`` is None) and apply nested ``overrides``,
+    one after another.
 
     ``overrides`` use the same nesting, e.g. ``{"epochs": 2, "model": {"variant": "rgb"}}``.
     """
@@ -215,15 +231,17 @@ def load_config(path: Path | None, overrides: dict[str, Any] | None = None) -> T
         if not isinstance(loaded, dict):
             raise ValueError(f"{path}: expected a mapping at the top level")
         base = loaded
-    for key, value in (overrides or {}).items():
-        if isinstance(value, dict):
-            section = dict(base.get(key) or {})
-            for sub_key, sub_value in value.items():
-                if isinstance(sub_value, dict):
-                    section[sub_key] = {**(section.get(sub_key) or {}), **sub_value}
-                else:
-                    section[sub_key] = sub_value
-            base[key] = section
-        else:
-            base[key] = value
+    for changes in overrides:
+        base = _merged(base, changes)
     return config_from_dict(base)
+
+
+def _merged(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``overrides`` on top, section by section (nested mappings merge)."""
+    out = dict(base)
+    for key, value in overrides.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merged(out[key], value)
+        else:
+            out[key] = value
+    return out

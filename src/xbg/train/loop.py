@@ -1,6 +1,7 @@
-"""The training loop, top to bottom: data, model, resume, epochs of steps, validation,
-checkpoints, and optionally the average of the last epochs' weights (``RUN/average``). One
-function for every variant (rgbd / rgb / depth) and preset.
+"""The training loop. ``train`` reads top to bottom: set up the run (processes, data, model,
+optimiser, the loss, or all of them resumed), then for each epoch, for each batch: forward,
+loss, backward, step; then validate and write the epoch's checkpoint. One function for every
+variant (rgbd / rgb / depth) and preset.
 
 Single process: ``xbg train --config configs/paper.yaml``. Several GPUs (DDP, one process per
 GPU, ``DistributedSampler`` with ``set_epoch``):
@@ -17,6 +18,7 @@ import os
 import random
 import time
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,27 +30,25 @@ from torch.utils.data import DataLoader, DistributedSampler
 from xbg.dataset.atomic import write_bytes_atomic, write_json_atomic
 from xbg.dataset.reader import Dataset
 from xbg.dataset.stats import compute_stats
-from xbg.model.averaging import mean_weights
 from xbg.model.checkpoint import save_checkpoint
 from xbg.model.xbg_net import XBGNet
 from xbg.spec.errors import DataError, XbgError
 from xbg.train.augment import RgbAugment
 from xbg.train.batch import predict_batch, resize_frames, window_states
-from xbg.train.config import TrainConfig
+from xbg.train.config import TrainConfig, config_from_dict
 from xbg.train.feature_cache import FeatureCache, cache_key
-from xbg.train.keyframes import chunk_loss, horizon_weights, keyframe_weights, weighted_loss
+from xbg.train.loss import TrainingLoss
 from xbg.train.metrics import MetricsLog
 from xbg.train.schedule import scheduled_lr
 from xbg.train.state import Position, TrainState, load_train_state, restore_rng, save_train_state
 from xbg.train.validate import validate
-from xbg.train.walk_decision import WalkScale, decision_loss
 from xbg.windows.dataset import DistinctBatches, WindowDataset, failed_demonstrations, image_bytes, split_episodes
 from xbg.windows.index import grouped_order
 
 # Settings that may change between a run and its resumption without changing the result.
 # ``out`` too: a run directory moved or copied elsewhere resumes there.
 RESUMABLE_CHANGES = ("out", "epochs", "max_steps", "progress", "tensorboard", "num_workers", "feature_cache_dir",
-                     "in_memory_gb", "average_last_epochs")
+                     "in_memory_gb")
 
 
 class TrainingError(XbgError):
@@ -97,8 +97,13 @@ def resumable_state(run_dir: Path, config: TrainConfig) -> TrainState | None:
     if not (run_dir / "last").exists():
         return None
     state = load_train_state(run_dir / "last")
-    # A setting added after the run was saved is absent there: its default is what ran.
-    saved = {k: v for k, v in {**TrainConfig().to_json(), **state.config}.items() if k not in RESUMABLE_CHANGES}
+    # Read back as a config: a setting added after the run was saved takes its default (what
+    # ran), a retired one at the value that ran is dropped, one that asked for more is refused.
+    try:
+        saved_config = config_from_dict(state.config)
+    except (ValueError, TypeError) as exc:
+        raise TrainingError(f"{run_dir / 'last'}: cannot resume ({exc})") from None
+    saved = {k: v for k, v in saved_config.to_json().items() if k not in RESUMABLE_CHANGES}
     wanted = {k: v for k, v in config.to_json().items() if k not in RESUMABLE_CHANGES}
     if saved != wanted:
         diff = sorted(k for k in wanted if saved.get(k) != wanted[k])
@@ -117,9 +122,114 @@ def calibration_images(
         yield resize_frames(rgb.to(device).float().div_(255.0), image_size)
 
 
-def train(config: TrainConfig, *, resume: bool = False) -> Path:
-    """Train ``config.model`` on ``config.dataset``; returns the run directory."""
-    # --- processes and devices -------------------------------------------------------------
+@dataclass(frozen=True, kw_only=True)
+class TrainData:
+    """The episodes split by episode, their statistics (training episodes only) and windows."""
+
+    dataset: Dataset
+    train_set: WindowDataset
+    val_set: WindowDataset | None
+    skipped: list[str]
+    in_memory: bool
+
+
+def load_data(config: TrainConfig, *, rank: int) -> TrainData:
+    dataset = Dataset(Path(config.dataset))
+    spec = dataset.spec
+    skipped = failed_demonstrations(dataset) if config.skip_failed_demos else []
+    if skipped and rank == 0:
+        print(f"[train] left out {len(skipped)} failed demonstration(s): {', '.join(skipped)}", flush=True)
+    train_ids, val_ids = split_episodes(dataset, val_fraction=config.val_fraction, seed=config.seed, exclude=skipped)
+    stats = compute_stats([dataset.episode(e) for e in train_ids], spec)
+    in_memory = image_bytes(dataset, train_ids + val_ids) <= config.in_memory_gb * 1e9
+    train_set = WindowDataset(dataset, train_ids, stats, config.window, in_memory=in_memory,
+                              chunk_steps=config.model.chunk_steps)
+    # Validation scores the ``lookahead`` prediction only: its windows need no chunk targets.
+    val_set = WindowDataset(dataset, val_ids, stats, config.window, in_memory=in_memory) if val_ids else None
+    if len(train_set) == 0:
+        raise DataError("no training windows (episodes shorter than one window + lookahead?)", source=str(dataset.root))
+    if config.model.state_dim != spec.state_dim or config.model.target_dim != spec.target_dim:
+        raise TrainingError(f"model dims {config.model.state_dim}/{config.model.target_dim} != robot {spec.state_dim}/{spec.target_dim}")
+    return TrainData(dataset=dataset, train_set=train_set, val_set=val_set, skipped=skipped, in_memory=in_memory)
+
+
+@dataclass(kw_only=True)
+class Run:
+    """Everything a training run holds between its steps (``setup_run``)."""
+
+    config: TrainConfig
+    dir: Path
+    rank: int
+    world: int
+    device: torch.device
+    amp_dtype: torch.dtype | None
+    data: TrainData
+    model: XBGNet
+    step_model: torch.nn.Module  # what runs the forward pass: the model, or its DDP / compiled wrapper
+    optimizer: torch.optim.Optimizer
+    augment: RgbAugment | None
+    aug_generator: torch.Generator  # augmentation and state noise draws
+    cache: FeatureCache | None
+    cache_key: str
+    loss: TrainingLoss
+    metrics: MetricsLog
+    position: Position
+    summary: dict[str, Any]  # the run's resolved settings, in every checkpoint's summary
+    total_steps: int  # of the whole schedule: ``epochs`` times the first epoch's batches
+
+    def batches(self, epoch: int) -> tuple[Any, int, int]:
+        """``(loader, skip, n_steps)`` of ``epoch``: its batches after the ``skip`` a resumed run
+        already took, of ``n_steps`` in all."""
+        config = self.config
+        order = epoch_order(self.data.train_set, config, epoch=epoch, rank=self.rank, world=self.world)
+        skip = self.position.step_in_epoch if epoch == self.position.epoch else 0
+        remaining = order[skip * config.batch_size :]
+        source: Any
+        batching: dict[str, Any]
+        if self.augment is None:  # each batch read as its distinct frames: ~9x fewer images when grouped
+            source, batching = DistinctBatches(self.data.train_set, remaining, config.batch_size), {"batch_size": None}
+        else:  # augmentation draws per window, so it needs the windows
+            source, batching = self.data.train_set, {"batch_size": config.batch_size, "sampler": remaining}
+        loader = DataLoader(source, **batching, num_workers=config.num_workers, pin_memory=self.device.type == "cuda",
+                            # Own generator: creating the iterator must not draw from the global
+                            # RNG, or a resumed run would drift from an uninterrupted one.
+                            generator=torch.Generator().manual_seed(config.seed + epoch))
+        return loader, skip, math.ceil(len(order) / config.batch_size)
+
+    def checkpoint_args(self, epoch: int, summary: dict[str, Any]) -> dict[str, Any]:
+        """``save_checkpoint``'s keyword arguments; ``window`` is what the runtime streams with."""
+        train_set = self.data.train_set
+        return {"stats": train_set.stats, "spec": self.data.dataset.spec, "train_episodes": train_set.episode_ids,
+                "val_episodes": [] if self.data.val_set is None else self.data.val_set.episode_ids,
+                "window": dataclasses.asdict(self.config.window), "epoch": epoch, "summary": summary}
+
+    def save_last(self, position: Position, summary: dict[str, Any]) -> None:
+        """The resumable state ``RUN/last`` (rank 0)."""
+        if self.rank == 0:
+            save_train_state(self.dir / "last", model=self.model, optimizer=self.optimizer,
+                             aug_generator=self.aug_generator, position=position, history=self.metrics.history,
+                             config=self.config.to_json(), checkpoint=self.checkpoint_args(position.epoch, summary))
+
+    def end_epoch(self, epoch: int, row: dict[str, Any]) -> None:
+        """Validate, log ``row`` and write ``RUN/epoch_<epoch>`` and ``RUN/last`` (rank 0)."""
+        if self.rank == 0 and self.data.val_set is not None:
+            row.update(validate(self.model, self.data.val_set, device=self.device, batch_size=self.config.batch_size,
+                                amp_dtype=self.amp_dtype, cache=self.cache))
+        if self.rank == 0:
+            self.metrics.epoch(row)
+            summary = {**self.summary, **row}
+            save_checkpoint(self.dir / f"epoch_{epoch}", self.model, **self.checkpoint_args(epoch, summary))
+            self.save_last(Position(epoch=epoch + 1, step_in_epoch=0, global_step=row["global_step"]), summary)
+            if self.cache is not None and self.cache_key and self.cache.misses and epoch == self.position.epoch:
+                self.cache.save(Path(self.config.feature_cache_dir or ""), self.cache_key)  # every frame seen
+        if self.world > 1:
+            dist.barrier()
+
+
+def setup_run(config: TrainConfig, *, resume: bool) -> Run:
+    """Processes and device, data, model, optimiser, augmentation, feature cache, loss and
+    metrics of a run, in the order that fixes every random draw; with ``resume``, the model,
+    optimiser, every RNG and the position restored from ``RUN/last``."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world > 1 and not dist.is_initialized():
         dist.init_process_group(backend="nccl" if torch.cuda.is_available() else "gloo")
@@ -131,50 +241,25 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     run_dir = Path(config.out)
     run_dir.mkdir(parents=True, exist_ok=True)
     state = resumable_state(run_dir, config) if resume else None  # before the data: fail fast
+    data = load_data(config, rank=rank)
 
-    # --- data: split by episode, statistics from the training episodes only ----------------
-    dataset = Dataset(Path(config.dataset))
-    spec = dataset.spec
-    skipped = failed_demonstrations(dataset) if config.skip_failed_demos else []
-    if skipped and rank == 0:
-        print(f"[train] left out {len(skipped)} failed demonstration(s): {', '.join(skipped)}", flush=True)
-    train_ids, val_ids = split_episodes(dataset, val_fraction=config.val_fraction, seed=config.seed, exclude=skipped)
-    stats = compute_stats([dataset.episode(e) for e in train_ids], spec)
-    in_memory = image_bytes(dataset, train_ids + val_ids) <= config.in_memory_gb * 1e9
-    train_set = WindowDataset(dataset, train_ids, stats, config.window, in_memory=in_memory,
-                              chunk_steps=config.model.chunk_steps)
-    val_set = WindowDataset(dataset, val_ids, stats, config.window, in_memory=in_memory) if val_ids else None
-    if len(train_set) == 0:
-        raise DataError("no training windows (episodes shorter than one window + lookahead?)", source=str(dataset.root))
-    if config.model.state_dim != spec.state_dim or config.model.target_dim != spec.target_dim:
-        raise TrainingError(f"model dims {config.model.state_dim}/{config.model.target_dim} != robot {spec.state_dim}/{spec.target_dim}")
-
-    # --- model, optimiser, augmentation, RNG ------------------------------------------------
     random.seed(config.seed)
     np.random.seed(config.seed)
     torch.manual_seed(config.seed)
     model = XBGNet(config.model).to(device)
-    walk = WalkScale.from_stats(stats, spec) if config.model.walk_decision else None
-    if walk is not None:
-        model.walk_rest_z.copy_(walk.rest_z)
     if config.channels_last:
         model.set_channels_last()
     calibrated = 0
     if model.backbone is not None and config.model.backbone.weights is None:  # (a resume then loads its own)
-        calibrated = model.backbone.calibrate_batchnorm(calibration_images(train_set, device, config.model.image_size))
-    params = [p for p in model.parameters() if p.requires_grad]
-    optimizer = torch.optim.Adam(params, lr=config.lr)
+        calibrated = model.backbone.calibrate_batchnorm(calibration_images(data.train_set, device, config.model.image_size))
+    optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=config.lr)
     augment = RgbAugment(config.augment, image_size=config.model.image_size) if config.augment.enabled else None
     aug_generator = torch.Generator().manual_seed(config.seed + 1)
-    if model.branch_generator is not None:  # apart from the loaders' seed + epoch
-        model.branch_generator.manual_seed(config.seed + 100_003)
     position, history = Position(epoch=0, step_in_epoch=0, global_step=0), []
-
-    # --- resume: model, optimiser, every RNG, sampler position ------------------------------
     if state is not None:
         model.load_state_dict(state.model_state)
         optimizer.load_state_dict(state.optimizer_state)
-        restore_rng(state.rng, aug_generator, branch_generator=model.branch_generator)
+        restore_rng(state.rng, aug_generator)
         position, history = state.position, state.history
 
     step_model: torch.nn.Module = model
@@ -183,150 +268,83 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
     if config.compile:
         step_model = torch.compile(step_model)  # type: ignore[assignment]
     cache = FeatureCache(dtype=getattr(torch, config.cache_dtype), device=device) if config.uses_feature_cache else None
-    cache_key_ = ""
+    key = ""
     if cache is not None and config.feature_cache_dir and model.backbone is not None:
-        cache_key_ = cache_key(model.backbone, image_size=config.model.image_size, dtype=cache.dtype)
-        cache.load(Path(config.feature_cache_dir), cache_key_)
-    metrics = MetricsLog(run_dir, tensorboard=config.tensorboard and rank == 0, history=history)
-    summary_base: dict[str, Any] = {
+        key = cache_key(model.backbone, image_size=config.model.image_size, dtype=cache.dtype)
+        cache.load(Path(config.feature_cache_dir), key)
+    lookaheads = tuple(int(s) for s in data.train_set.chunk_lookaheads)
+    loss = TrainingLoss.from_config(config, lookaheads=lookaheads, n_currents=data.dataset.spec.n_currents)
+    summary: dict[str, Any] = {
         "backbone_init": config.model.backbone.weights or ("random" if config.model.uses_rgb else "n/a"),
         "backbone_bn_calibrated_on_images": calibrated,
         "backbone_trainable": config.model.backbone.trainable,
         "backbone_bn": config.model.backbone.bn,
-        "dataset_image_size": dataset.image_size,
-        "resized_to": config.model.image_size if dataset.image_size != config.model.image_size else None,
+        "dataset_image_size": data.dataset.image_size,
+        "resized_to": config.model.image_size if data.dataset.image_size != config.model.image_size else None,
         "precision": "fp32" if amp_dtype is None else "bf16-autocast",
         "feature_cache": cache is not None,
-        "images_in_memory": in_memory,
+        "images_in_memory": data.in_memory,
         "world_size": world,
-        "failed_demos_left_out": skipped,
+        "failed_demos_left_out": data.skipped,
     }
     if rank == 0:
         import yaml
 
-        write_json_atomic(run_dir / "config.json", {**config.to_json(), "resolved": summary_base})
+        write_json_atomic(run_dir / "config.json", {**config.to_json(), "resolved": summary})
         write_bytes_atomic(run_dir / "config.yaml", yaml.safe_dump(config.to_json(), sort_keys=False).encode())
-    ckpt_args: dict[str, Any] = {"stats": stats, "spec": spec, "train_episodes": train_ids, "val_episodes": val_ids,
-                                 "window": dataclasses.asdict(config.window)}  # fmt: skip
-
-    def save_last(pos: Position, summary: dict[str, Any]) -> None:
-        if rank == 0:
-            save_train_state(run_dir / "last", model=model, optimizer=optimizer, aug_generator=aug_generator,
-                             branch_generator=model.branch_generator, position=pos, history=metrics.history,
-                             config=config.to_json(), checkpoint={**ckpt_args, "epoch": pos.epoch, "summary": summary})
-
-    # --- epochs ---------------------------------------------------------------------------
-    from tqdm import tqdm
-
-    global_step = position.global_step
     # The schedule spans ``epochs`` (each deals about as many batches as the first); max_steps
     # only interrupts it, so a resumed run continues the same schedule.
-    total_steps = config.epochs * math.ceil(len(epoch_order(train_set, config, epoch=0, rank=rank, world=world))
-                                            / config.batch_size)
-    for epoch in range(position.epoch, config.epochs):
-        order = epoch_order(train_set, config, epoch=epoch, rank=rank, world=world)
-        skip = position.step_in_epoch if epoch == position.epoch else 0
-        remaining = order[skip * config.batch_size :]
-        source: Any
-        batching: dict[str, Any]
-        if augment is None:  # each batch read as its distinct frames: ~9x fewer images when grouped
-            source, batching = DistinctBatches(train_set, remaining, config.batch_size), {"batch_size": None}
-        else:  # augmentation draws per window, so it needs the windows
-            source, batching = train_set, {"batch_size": config.batch_size, "sampler": remaining}
-        loader = DataLoader(source, **batching, num_workers=config.num_workers, pin_memory=device.type == "cuda",
-                            # Own generator: creating the iterator must not draw from the global
-                            # RNG, or a resumed run would drift from an uninterrupted one.
-                            generator=torch.Generator().manual_seed(config.seed + epoch))
-        n_steps = math.ceil(len(order) / config.batch_size)
-        bar = tqdm(loader, total=n_steps, initial=skip, desc=f"epoch {epoch}", unit="batch",
-                   disable=not config.progress or rank != 0, dynamic_ncols=True)
-        model.train()
-        step_in_epoch, loss_sum, n_windows, t_start = skip, 0.0, 0, time.perf_counter()
+    first_epoch = epoch_order(data.train_set, config, epoch=0, rank=rank, world=world)
+    return Run(config=config, dir=run_dir, rank=rank, world=world, device=device, amp_dtype=amp_dtype, data=data,
+               model=model, step_model=step_model, optimizer=optimizer, augment=augment, aug_generator=aug_generator,
+               cache=cache, cache_key=key, loss=loss,
+               metrics=MetricsLog(run_dir, tensorboard=config.tensorboard and rank == 0, history=history),
+               position=position, summary=summary,
+               total_steps=config.epochs * math.ceil(len(first_epoch) / config.batch_size))
+
+
+def train(config: TrainConfig, *, resume: bool = False) -> Path:
+    """Train ``config.model`` on ``config.dataset``; returns the run directory."""
+    from tqdm import tqdm
+
+    run = setup_run(config, resume=resume)
+    global_step = run.position.global_step
+    for epoch in range(run.position.epoch, config.epochs):
+        loader, step_in_epoch, n_steps = run.batches(epoch)
+        bar = tqdm(loader, total=n_steps, initial=step_in_epoch, desc=f"epoch {epoch}", unit="batch",
+                   disable=not config.progress or run.rank != 0, dynamic_ncols=True)
+        run.model.train()
+        loss_sum, n_windows, t_start = 0.0, 0, time.perf_counter()
         for batch in bar:
             if config.max_steps is not None and global_step >= config.max_steps:
                 break
-            out = predict_batch(model, batch, device=device, image_size=config.model.image_size,
-                                amp_dtype=amp_dtype, cache=cache, episode_ids=train_ids,
-                                call=step_model, augment=augment, generator=aug_generator,
-                                state_dropout=config.state_dropout, state_noise=config.state_noise,
-                                behaviour=config.behaviour_weight > 0,
-                                raw=walk is not None or config.model.chunk_steps > 1,
-                                branches=config.model.walk_branch)
-            pred, target = out.pred, out.target
-
-            # The keyframe weights depend on the batch only: computed once, shared by both heads.
-            weights = None
-            if config.keyframe_weight > 0:
-                states = window_states(batch).to(target.device)
-                if target.dim() == 3:  # an action chunk: every horizon weighted by its own extrapolation
-                    weights = horizon_weights(states, target, lookaheads=train_set.chunk_lookaheads,
-                                              n_currents=spec.n_currents, strength=config.keyframe_weight)
-                else:
-                    weights = keyframe_weights(states, target, n_currents=spec.n_currents,
-                                               lookahead_steps=config.window.lookahead_steps,
-                                               strength=config.keyframe_weight)
-
-            def output_loss(pred: torch.Tensor, walk_weight: float) -> torch.Tensor:
-                if target.dim() == 3:
-                    return chunk_loss(pred, target, weights, loss=config.loss, walk_weight=walk_weight)
-                if walk is None:
-                    return weighted_loss(pred, target, weights, loss=config.loss, walk_weight=walk_weight)
-                return decision_loss(pred, target, weights, walk=walk, loss=config.loss, walk_weight=walk_weight)
-
-            if config.model.walk_branch:  # the branch reads detached features: its loss trains it alone
-                pred, branch = pred.unbind(1)
-                loss = output_loss(pred, config.walk_weight) + output_loss(branch, config.walk_branch_weight)
-            else:
-                loss = output_loss(pred, config.walk_weight)
-            if out.behaviour_loss is not None:
-                loss = loss + config.behaviour_weight * out.behaviour_loss
+            out = predict_batch(run.model, batch, device=run.device, amp_dtype=run.amp_dtype, cache=run.cache,
+                                episode_ids=run.data.train_set.episode_ids, call=run.step_model, augment=run.augment,
+                                state_noise=config.state_noise, generator=run.aug_generator)
+            loss = run.loss(out, window_states(batch))
             if not torch.isfinite(loss):
                 raise TrainingError(f"non-finite loss at epoch {epoch}, step {step_in_epoch} (global {global_step})")
-            optimizer.zero_grad(set_to_none=True)
+            run.optimizer.zero_grad(set_to_none=True)
             loss.backward()
-            for group in optimizer.param_groups:
-                group["lr"] = scheduled_lr(config.lr, schedule=config.lr_schedule, step=global_step, total_steps=total_steps)
-            optimizer.step()
+            for group in run.optimizer.param_groups:
+                group["lr"] = scheduled_lr(config.lr, schedule=config.lr_schedule, step=global_step,
+                                           total_steps=run.total_steps)
+            run.optimizer.step()
             global_step += 1
             step_in_epoch += 1
-            loss_sum += loss.item() * len(pred)
-            n_windows += len(pred)
-            rate = n_windows * world / (time.perf_counter() - t_start)
+            loss_sum += loss.item() * len(out.pred)
+            n_windows += len(out.pred)
+            rate = n_windows * run.world / (time.perf_counter() - t_start)
             bar.set_postfix(loss=f"{loss.item():.4f}", windows_s=f"{rate:.2f}")
-            if rank == 0:
-                metrics.step(global_step, loss=loss.item(), samples_per_s=rate)
+            if run.rank == 0:
+                run.metrics.step(global_step, loss=loss.item(), samples_per_s=rate)
         bar.close()
         if step_in_epoch < n_steps:  # stopped by max_steps: save where we are and leave
-            save_last(Position(epoch=epoch, step_in_epoch=step_in_epoch, global_step=global_step),
-                      {**summary_base, "stopped_at_step": global_step})
-            metrics.close()
-            return run_dir
-
-        # --- end of epoch: validation per output group, checkpoint kept for every epoch -----
-        row: dict[str, Any] = {"epoch": epoch, "global_step": global_step,
-                               "train_loss": loss_sum / max(n_windows, 1),
-                               "windows_per_s": n_windows * world / (time.perf_counter() - t_start),
-                               "lr": optimizer.param_groups[0]["lr"]}
-        if rank == 0 and val_set is not None:
-            row.update(validate(model, val_set, val_ids, spec=spec, device=device, batch_size=config.batch_size,
-                                amp_dtype=amp_dtype, cache=cache, image_size=config.model.image_size))
-        if rank == 0:
-            metrics.epoch(row)
-            summary = {**summary_base, **row}
-            save_checkpoint(run_dir / f"epoch_{epoch}", model, epoch=epoch, summary=summary, **ckpt_args)
-            save_last(Position(epoch=epoch + 1, step_in_epoch=0, global_step=global_step), summary)
-            if cache is not None and cache_key_ and cache.misses and epoch == position.epoch:  # all frames seen
-                cache.save(Path(config.feature_cache_dir or ""), cache_key_)
-        if world > 1:
-            dist.barrier()
-    if rank == 0 and config.average_last_epochs:
-        # Read back from the epoch directories, so a resumed run averages the same weights.
-        roots = [run_dir / f"epoch_{e}" for e in range(max(config.epochs - config.average_last_epochs, 0), config.epochs)]
-        model.load_state_dict(mean_weights(roots))
-        row = {"averaged": [r.name for r in roots], "global_step": global_step}
-        if val_set is not None:
-            row.update(validate(model, val_set, val_ids, spec=spec, device=device, batch_size=config.batch_size,
-                                amp_dtype=amp_dtype, cache=cache, image_size=config.model.image_size))
-        save_checkpoint(run_dir / "average", model, epoch=config.epochs - 1, summary={**summary_base, **row}, **ckpt_args)
-    metrics.close()
-    return run_dir
+            run.save_last(Position(epoch=epoch, step_in_epoch=step_in_epoch, global_step=global_step),
+                          {**run.summary, "stopped_at_step": global_step})
+            break
+        run.end_epoch(epoch, {"epoch": epoch, "global_step": global_step, "train_loss": loss_sum / max(n_windows, 1),
+                              "windows_per_s": n_windows * run.world / (time.perf_counter() - t_start),
+                              "lr": run.optimizer.param_groups[0]["lr"]})
+    run.metrics.close()
+    return run.dir

@@ -65,7 +65,6 @@ def save_train_state(
     model: torch.nn.Module,
     optimizer: torch.optim.Optimizer,
     aug_generator: torch.Generator,
-    branch_generator: torch.Generator | None = None,
     position: Position,
     history: list[dict[str, Any]],
     config: dict[str, Any],
@@ -75,8 +74,6 @@ def save_train_state(
     tensors, optim_meta = _optimizer_to_flat(optimizer)
     tensors["rng.torch"] = torch.get_rng_state()
     tensors["rng.augment"] = aug_generator.get_state()
-    if branch_generator is not None:
-        tensors["rng.walk_branch"] = branch_generator.get_state()
     if torch.cuda.is_available() and torch.cuda.is_initialized():
         tensors["rng.cuda"] = torch.cuda.get_rng_state()
     np_state = np.random.get_state()
@@ -126,16 +123,10 @@ def load_train_state(path: Path) -> TrainState:
     )
 
 
-def restore_rng(rng: dict[str, Any], aug_generator: torch.Generator, *,
-                branch_generator: torch.Generator | None = None) -> None:
-    """Put every random number generator back where the saved run left it
-    (``branch_generator``: the model's ``XBGNet.branch_generator``)."""
+def restore_rng(rng: dict[str, Any], aug_generator: torch.Generator) -> None:
+    """Put every random number generator back where the saved run left it."""
     torch.set_rng_state(rng["rng.torch"])
     aug_generator.set_state(rng["rng.augment"])
-    if branch_generator is not None:
-        if "rng.walk_branch" not in rng:
-            raise CheckpointError("the saved state has no walking-branch generator (saved by a model without walk_branch?)")
-        branch_generator.set_state(rng["rng.walk_branch"])
     if "rng.cuda" in rng and torch.cuda.is_available():
         torch.cuda.set_rng_state(rng["rng.cuda"])
     kind, keys, pos, has_gauss, cached = rng["numpy"]

@@ -6,10 +6,10 @@ Item (T = steps, H = W = dataset image size)::
                                    the training device, batched
     depth    float32 (T, 1, H, W)  depth clamped at ``depth_clamp_mm`` and divided by it
     state    float32 (T, 32)       [currents, joint positions, walking goal], z-scored
-    target   float32 (24,)         [joint positions, walking goal] ``lookahead`` steps after
-                                   the newest input, z-scored with the same statistics
-    chunk_target float32 (K, 24)   with ``chunk_steps`` K > 1 only: the same at ``lookahead - K
-                                   + 1 ... lookahead`` steps (``ModelConfig.chunk_steps``)
+    target   float32 (K, 24)       [joint positions, walking goal] ``lookahead - K + 1 ...
+                                   lookahead`` steps after the newest input (K = ``chunk_steps``,
+                                   ``ModelConfig.chunk_steps``; 1: ``lookahead`` only), z-scored
+                                   with the same statistics
     frames   int64   (T,)          frame indices of the inputs (for feature caches)
     behaviour int64  (T,)          behaviour id of each input frame (-1 = unknown)
     episode  int64   ()            index into ``episode_ids``
@@ -35,19 +35,21 @@ from xbg.windows.index import target_frame, window_frames, window_index
 
 @dataclass(frozen=True, kw_only=True)
 class WindowConfig:
-    """Window geometry in 30 Hz frames (see ``xbg.windows.index``)."""
+    """Window geometry, the one source of it: training windows its data with it, the checkpoint
+    records it (``checkpoint.json``'s ``window``, these four keys) and the runner streams the
+    network with it (see ``xbg.windows.index``).
+
+    Args:
+        steps: frames per window (16).
+        stride: camera frames between two steps of a window (3: 10 Hz at the 30 Hz camera).
+        lookahead_steps: how many strides after the newest frame the target is (10: 1 s).
+        depth_clamp_mm: depth beyond this is clamped, then divided by it into [0, 1] (4000).
+    """
 
     steps: int = TIMING.window_steps
     stride: int = TIMING.stride_frames
     lookahead_steps: int = TIMING.lookahead_steps
     depth_clamp_mm: float = TIMING.depth_clamp_mm
-
-    @classmethod
-    def with_lookahead_s(cls, lookahead_s: float, **kw: object) -> WindowConfig:
-        """Lookahead given in seconds, rounded to whole 10 Hz steps."""
-        stride = int(kw.get("stride", TIMING.stride_frames))  # type: ignore[call-overload]
-        steps = round(lookahead_s * TIMING.camera_hz / stride)
-        return cls(lookahead_steps=steps, **kw)  # type: ignore[arg-type]
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.stride < 1 or self.lookahead_steps < 0 or self.depth_clamp_mm <= 0:
@@ -110,7 +112,7 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
         self.config = config or WindowConfig()
         if not 1 <= chunk_steps <= max(self.config.lookahead_steps, 1):
             raise ValueError(f"chunk_steps must be 1..lookahead_steps ({self.config.lookahead_steps}), got {chunk_steps}")
-        # Lookahead of each chunk step, ascending; the last is the window's own target.
+        # Window steps ahead of each chunk step's target, ascending; the last is ``lookahead_steps``.
         self.chunk_lookaheads = np.arange(self.config.lookahead_steps - chunk_steps + 1, self.config.lookahead_steps + 1)
         self.stats = stats
         stats.check_names(dataset.spec.state_names, source=str(dataset.root))
@@ -138,25 +140,21 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
         e, last = (int(v) for v in self.index[i])
         ep = self.episodes[e]
         frames = window_frames(last, steps=self.config.steps, stride=self.config.stride)
-        tgt = int(target_frame(last, stride=self.config.stride, lookahead=self.config.lookahead_steps))
         if self._images is not None:
             rgb, depth = (a[frames] for a in self._images[e])
         else:
             rgb, depth = read_frames(ep["rgb"], frames), read_frames(ep["depth_mm"], frames)
-        item = {
+        return {
             "rgb": torch.from_numpy(np.ascontiguousarray(rgb.transpose(0, 3, 1, 2))),
             "depth": torch.from_numpy(depth_unit(depth, self.config.depth_clamp_mm)[:, None]),
             "state": torch.from_numpy(self._state[e][frames]),
-            "target": torch.from_numpy(self._state[e][tgt, self._target]),
+            "target": torch.from_numpy(self._targets(np.array([e]), np.array([last]))[0]),
             "frames": torch.from_numpy(frames.astype(np.int64)),
             "behaviour": torch.from_numpy(self._behaviour[e][frames]),
             "episode": torch.tensor(e, dtype=torch.int64),
         }
-        if len(self.chunk_lookaheads) > 1:
-            item["chunk_target"] = torch.from_numpy(self._chunk_targets(np.array([e]), np.array([last]))[0])
-        return item
 
-    def _chunk_targets(self, episode: np.ndarray, last: np.ndarray) -> np.ndarray:
+    def _targets(self, episode: np.ndarray, last: np.ndarray) -> np.ndarray:
         """(B, K, Y) z-scored targets of windows ``(episode, last)`` at ``chunk_lookaheads``."""
         frames = target_frame(last[:, None], stride=self.config.stride, lookahead=self.chunk_lookaheads)
         return np.stack([self._state[int(e)][f, self._target] for e, f in zip(episode, frames, strict=True)])
@@ -167,8 +165,7 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
         Returns the per-frame keys of ``__getitem__`` for the N distinct frames, in (episode,
         frame) order, as one-step windows: ``rgb`` (N, 1, 3, H, W), ``depth`` (N, 1, 1, H, W),
         ``state`` (N, 1, S), ``frames`` and ``behaviour`` (N, 1), ``episode`` (N,); the
-        windows' ``target`` (B, Y) (and ``chunk_target`` (B, K, Y) for a chunk); and
-        ``frame_index`` (B, T), the row of each window step.
+        windows' ``target`` (B, K, Y); and ``frame_index`` (B, T), the row of each window step.
         The same tensors as ``xbg.train.batch.distinct_frames`` of the collated windows
         (tested), without building the B x T frames that overlapping windows repeat.
         """
@@ -189,21 +186,16 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
                 depth.append(read_frames(self.episodes[e]["depth_mm"], fs))
             state.append(self._state[e][fs])
             behaviour.append(self._behaviour[e][fs])
-        tgt = target_frame(last, stride=self.config.stride, lookahead=self.config.lookahead_steps)
-        target = np.stack([self._state[int(e)][int(t), self._target] for e, t in zip(episode, tgt, strict=True)])
-        out = {
+        return {
             "rgb": torch.from_numpy(np.ascontiguousarray(np.concatenate(rgb).transpose(0, 3, 1, 2)))[:, None],
             "depth": torch.from_numpy(depth_unit(np.concatenate(depth), self.config.depth_clamp_mm))[:, None, None],
             "state": torch.from_numpy(np.concatenate(state))[:, None],
             "frames": torch.from_numpy(frame_of.astype(np.int64))[:, None],
             "behaviour": torch.from_numpy(np.concatenate(behaviour))[:, None],
             "episode": torch.from_numpy(ep_of.astype(np.int64)),
-            "target": torch.from_numpy(target),
+            "target": torch.from_numpy(self._targets(episode, last)),
             "frame_index": torch.from_numpy(inverse.reshape(frames.shape).astype(np.int64)),
         }
-        if len(self.chunk_lookaheads) > 1:
-            out["chunk_target"] = torch.from_numpy(self._chunk_targets(episode, last))
-        return out
 
 
 class DistinctBatches(TorchDataset[dict[str, torch.Tensor]]):
