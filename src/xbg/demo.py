@@ -2,13 +2,18 @@
 
 Stages (each a library call, each with a progress bar):
 1. generate a small demonstration set in the simulator (the scripted teleoperator, humans
-   from the ``train`` appearance pool, small images);
-2. train the ``small`` preset (NOT the paper's network: 96 px images, narrower layers) and,
-   beside it, its walking network (``walking_network``), ``workers`` trainings at a time
-   (with ``ensemble``/``runs``: consecutive seeds; with ``ablation``: once per input variant);
-3. evaluate the final checkpoints (one policy when there are several) closed loop on fresh
-   seeded scenes with humans from the ``heldout`` pool, idle/passer-by scenes included, in
-   ``workers`` processes, and write the report.
+   from the ``train`` appearance pool, images at the network's input size);
+2. train the network of ``configs/small.yaml`` (the ``small`` preset, NOT the paper's network:
+   96 px images, narrower layers) and, beside it, its walking network (``walking_network``),
+   ``workers`` trainings at a time (with ``runs``: consecutive seeds; with ``ablation``: once
+   per input variant);
+3. evaluate the final checkpoints closed loop on fresh seeded scenes with humans from the
+   ``heldout`` pool, idle/passer-by scenes included, in ``workers`` processes, and write the
+   report.
+
+The networks' settings are those of the training config file alone (``DemoConfig.training``):
+``xbg train --config configs/small.yaml`` trains the demo's network, and with
+``--walk-weight 4`` its walking network (``WALKING_NETWORK``).
 
 The paper-scale experiment needs a GPU; its command sequence is ``PAPER_COMMANDS`` below
 (``xbg demo --paper`` prints it).
@@ -18,7 +23,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -45,125 +50,75 @@ xbg eval --ablation --rgb runs/paper_rgb/epoch_19 --depth runs/paper_depth/epoch
 """
 
 
+SMALL_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "small.yaml"
+"""The demo's training config (``DemoConfig.training``), in the repository's ``configs/``."""
+
+WALKING_NETWORK: dict[str, Any] = {"walk_weight": 4.0}
+"""What a walking network changes in the training config (``DemoConfig.walking_network``):
+each walking value weighs 4 joints in the loss (``TrainConfig.walk_weight``)."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class DemoConfig:
-    """Sizes of the embedded default, chosen to fit 30 minutes on 2 CPU cores.
+    """What the demo runs and how often, sized to fit 30 minutes on 2 CPU cores; what the
+    networks are is the training config's (``training``).
 
-    ``train_behaviours`` are generated ``episodes_per_behaviour`` times each; evaluation runs
-    ``trials`` trials of each of ``eval_behaviours``. ``max_steps`` caps training (tests).
+    Args:
+        training: the YAML training config of every network (``configs/small.yaml``).
+        train_overrides: nested settings on top of it (``load_config``'s overrides), e.g.
+            ``{"epochs": 2}`` (``xbg demo --epochs``) or a smaller network for tests.
+        train_behaviours: behaviours demonstrated, ``episodes_per_behaviour`` episodes each.
+        operator: the scripted operator's settings (None: ``ExpertConfig()``).
+        eval_behaviours: behaviours evaluated, ``trials`` trials each.
+        seed: the demonstrations' scene seeds and the first network's training seed.
+        workers: processes at once: generating episodes, training networks (each on the
+            torch threads divided among them, ``xbg.train.concurrent``) and running
+            evaluation trials (``xbg.evaluate.workers``).
+        eval_threads: torch threads per evaluating process (batch-1 ticks of the small net are
+            fastest on one).
+        runs: networks trained with consecutive seeds on the same demonstrations (``run``,
+            ``run_1``, ...), evaluated one by one (``eval/run``, ``eval/run_1``, ...) and pooled
+            as ``xbg eval-runs`` does (``eval/runs_summary.json``). A run's success moves more
+            with its training than with any setting measured, so settings are compared across
+            runs (docs/journal.md).
+        ablation: also train the RGB-only and depth-only variants on the same data and seed
+            (``out/rgb``, ``out/depth``) and evaluate all three on the same trials: the paper's
+            Table I in the simulator. Triples the training time.
+        walking_network: also train, per network, a walking network on the same data and
+            seed (``WALKING_NETWORK``) and evaluate each network's joints with its walking
+            network's walking values (docs/journal.md, 2026-12-21, "a walking network of its own").
+            It adds about a third to the training time. Not with ``ablation``.
+        walk_start_agree: with the walking network, a standing robot starts a walk only when
+            the network's own walking values ask for one too, some value at least this far
+            from zero (None: whenever the walking network asks; docs/journal.md, 2026-12-22,
+            "walks that both networks ask for").
+        max_steps: cap on each training's optimiser steps (tests).
+        progress: progress bars.
     """
 
+    training: Path = SMALL_CONFIG
+    train_overrides: dict[str, Any] = field(default_factory=dict)
     train_behaviours: tuple[str, ...] = BEHAVIOURS
     episodes_per_behaviour: int = 16
-    sequence_episodes: int = 0
-    """Chained scenes added to the demonstrations (4 behaviours one after another,
-    ``Scene.sample("sequence")``, ~60 s each), so the networks see one interaction follow
-    another. 8 of them (walk with payload then only last, no take-back) scored 52 against
-    38 % on single scenes and 9/60 against 15/60 in blending, with more boxes dropped; 8 of
-    the earlier draw (payload reception only last) 60 % and the same 15/60. One run each
-    (docs/experiments.md): not the default on that evidence. 8 of the current draw (take-backs):
-    52 % again, blending 1/30 on the first chain with 8 boxes dropped."""
-    image_size: int = 96
-    epochs: int = 5
-    batch_size: int = 64
-    group_windows: int = 8
-    """Runs of 8 neighbouring windows per batch: 184 distinct frames encoded per 64 windows."""
-    lr: float = 1e-3
-    lr_schedule: str = "constant"
-    """``TrainConfig.lr_schedule``: the cosine schedule scored worse closed loop
-    (docs/experiments.md)."""
-    keyframe_weight: float = 1.0
-    """Windows its own state's extrapolation misses weigh more (``TrainConfig.keyframe_weight``)."""
-    state_noise: float = 0.2
-    """Gaussian noise on the z-scored proprioceptive input (``TrainConfig.state_noise``): over
-    four trainings on data seeds 0, 0, 1 and 2 the same mean success as without it (60.0
-    against 61.0 %) and fewer false triggers (4 against 12 of 80 scenes; docs/experiments.md)."""
-    behaviour_weight: float = 0.1
-    """Auxiliary loss naming each frame's behaviour from its image features
-    (``TrainConfig.behaviour_weight``; adds ``behaviour_classes`` to the model when > 0)."""
-    chunk_steps: int = 10
-    """``ModelConfig.chunk_steps``: the network predicts the states 0.1, 0.2, ..., 1 s ahead and
-    the runner sends the mean of the predictions due at each tick. With the gate's defaults
-    (no walk-start rule, the dead-band on the command), against the one-output network with
-    the former gate (the rule, a per-value dead-band) on the same four data/training seeds:
-    73.0 against 60.0 % and, on fresh trials, 67.0 against 51.0 %, all 8 pairs better
-    (docs/experiments.md, "The dead-band on the command")."""
-    walk_branch: bool = False
-    """``ModelConfig.walk_branch``: a second LSTM and head on the features detached, trained
-    with the walking values weighing 4 joints (``TrainConfig.walk_branch_weight``), send the
-    walking values; the first head, bit-identical to the network without it, the joints.
-    Measured alone on four data/training seeds and two trial sets: 71.0 against 70.0 % (16
-    trials decided differently, 10 for the branch; sign test p = 0.45), at 25 % more
-    training time, so not the default (docs/experiments.md, "The walking branch alone")."""
-    walking_network: bool = True
-    """Also train, per network, a walking network on the same data and seed with the walking
-    values weighing ``WALKING_NETWORK_WEIGHT`` joints in the loss (``run_walking``, ...), and
-    evaluate each network's joints with its walking network's walking values
-    (``xbg eval --walking-checkpoint``). On four data/training seeds and three trial sets,
-    76.2 against 71.0 % (docs/experiments.md, "A walking network of its own"). Trained beside
-    the network (``workers``), it adds about a third to the training time. Single networks
-    only: set it False with ``ensemble``, ``takeover_episodes`` or ``ablation``."""
-    walk_start_agree: float | None = 0.2
-    """With the walking network: a standing robot starts a walk only when the network's own
-    walking values ask for one too, some value at least this far from zero
-    (``ExperimentConfig.walk_start_agree``; None: whenever the walking network asks). The
-    walking network alone walked in idle scenes where the network did not (docs/experiments.md,
-    "Walks that both networks ask for")."""
-    average_last_epochs: int = 0
-    """``TrainConfig.average_last_epochs``; when > 0 the demo evaluates ``RUN/average``.
-    The mean of epochs 2-4 (3) scored no better than epoch 4 closed loop (docs/experiments.md)."""
-    ensemble: int = 1
-    """Networks trained (seeds ``seed``, ``seed + 1``, ...; ``run``, ``run_1``, ...) and evaluated
-    as one policy, their outputs averaged before the gate (``xbg.runtime.ensemble``)."""
-    runs: int = 1
-    """Networks trained with consecutive seeds on the same demonstrations (``run``, ``run_1``,
-    ...) and evaluated one by one (``eval/run``, ``eval/run_1``, ...), then pooled as ``xbg
-    eval-runs`` does (``eval/runs_summary.json``: mean, SD and 95 % t-interval across runs).
-    A run's success moves more with its training than with any setting measured (two
-    trainings of the same data and seed that differed only in float rounding scored 40 and
-    58 %), so settings are compared across runs. Each run adds a training and an evaluation."""
-    max_steps: int | None = None
-    takeover_episodes: int = 0
-    """Per behaviour, after training: takeover rollouts of the trained network (the operator
-    takes over at a random time; ``xbg.sim.generate``), then the networks are retrained from
-    scratch on demonstrations + takeovers into ``out/takeover/`` and those are evaluated.
-    0 = none: the round doubles the training time, past the 30-minute budget
-    (docs/experiments.md)."""
-    ablation: bool = False
-    """Also train the RGB-only and depth-only variants on the same data and seed (into
-    ``out/rgb``, ``out/depth``) and evaluate all three on the same trials: the paper's
-    Table I in the simulator (``xbg eval --ablation``). Triples the training time."""
-    model_overrides: dict[str, Any] = field(default_factory=dict)
     operator: ExpertConfig | None = None
-    """The scripted operator's settings for the demonstrations (None: ``ExpertConfig()``)."""
     eval_behaviours: tuple[str, ...] = BEHAVIOURS
     trials: int = 3
     seed: int = 0
     workers: int = 2
-    """Processes at once: generating episodes, training networks (each on the torch threads
-    divided among them, ``xbg.train.concurrent``) and running evaluation trials
-    (``xbg.evaluate.workers``)."""
     eval_threads: int = 1
-    """torch threads per evaluating process: batch-1 ticks of the small net are fastest on one."""
+    runs: int = 1
+    ablation: bool = False
+    walking_network: bool = True
+    walk_start_agree: float | None = 0.2
+    max_steps: int | None = None
     progress: bool = True
 
     def __post_init__(self) -> None:
-        if self.ensemble < 1 or self.takeover_episodes < 0 or self.sequence_episodes < 0:
-            raise ValueError(f"need ensemble >= 1 network, takeover_episodes and sequence_episodes >= 0, got "
-                             f"{self.ensemble}, {self.takeover_episodes}, {self.sequence_episodes}")
-        if self.ablation and (self.ensemble > 1 or self.takeover_episodes):
-            raise ValueError("the ablation compares single networks: no ensemble or takeover round with it")
-        if self.walking_network and (self.ensemble > 1 or self.takeover_episodes or self.ablation):
-            raise ValueError("a walking network pairs with single networks: set walking_network=False "
-                             "(--no-walking-network) for an ensemble, a takeover round or the ablation")
-        if self.runs < 1 or (self.runs > 1 and (self.ensemble > 1 or self.takeover_episodes or self.ablation)):
-            raise ValueError(f"runs must be >= 1, and several runs are single networks evaluated apart: no ensemble, "
-                             f"takeover round or ablation with them (got runs={self.runs})")
-
-    @property
-    def networks(self) -> int:
-        """How many networks the demo trains: the ensemble's members or the runs."""
-        return max(self.ensemble, self.runs)
+        if self.runs < 1 or (self.runs > 1 and self.ablation):
+            raise ValueError(f"runs must be >= 1, and several runs are single networks evaluated apart: no ablation "
+                             f"with them (got runs={self.runs})")
+        if self.walking_network and self.ablation:
+            raise ValueError("the ablation compares single networks: set walking_network=False (--no-walking-network)")
 
 
 def _stage(name: str, times: dict[str, float], t0: float) -> None:
@@ -171,89 +126,62 @@ def _stage(name: str, times: dict[str, float], t0: float) -> None:
     print(f"[demo] {name} done in {times[name]:.0f} s", flush=True)
 
 
-def generate_configs(out: Path, config: DemoConfig) -> list[GenerateConfig]:
-    """What ``generate_stage`` writes into ``out/dataset``: the single-behaviour scenes, then
-    the chained ones (if any), same seed, ``train`` appearance pool."""
+def train_config(dataset: Path, out: Path, config: DemoConfig, *, run: int = 0, walking: bool = False,
+                 variant: str | None = None) -> TrainConfig:
+    """A training of the demo: ``config.training`` with ``config.train_overrides``, on ``dataset``.
+    Run k > 0 trains with seed ``config.seed + k`` into ``out/run_k``; its ``walking`` network
+    (``WALKING_NETWORK``) with the same seed into ``out/run_k_walking``; ``variant`` replaces
+    the model's input variant (the ablation)."""
+    from xbg.train.config import load_config
+
+    name = ("run" if run == 0 else f"run_{run}") + ("_walking" if walking else "")
+    demo = {"dataset": str(dataset), "out": str(out / name), "seed": config.seed + run, "max_steps": config.max_steps,
+            "progress": config.progress, "tensorboard": False, "num_workers": 0}  # fmt: skip
+    return load_config(config.training, config.train_overrides, demo, WALKING_NETWORK if walking else {},
+                       {"model": {"variant": variant}} if variant else {})
+
+
+def generate_config(out: Path, config: DemoConfig) -> GenerateConfig:
+    """What ``generate_stage`` writes into ``out/dataset``: scenes of single behaviours, the
+    demo's seed, ``train`` appearance pool, images at the network's input size."""
     from xbg.sim.generate import GenerateConfig
 
-    single = GenerateConfig(
+    return GenerateConfig(
         out=out / "dataset", behaviours=config.train_behaviours, episodes=config.episodes_per_behaviour,
-        seed=config.seed, workers=config.workers, image_size=config.image_size, appearance="train",
+        seed=config.seed, workers=config.workers, image_size=network_image_size(config), appearance="train",
         progress=config.progress, operator=config.operator,
     )  # fmt: skip
-    chained = [replace(single, episodes=config.sequence_episodes, scene="sequence")] if config.sequence_episodes else []
-    return [single, *chained]
+
+
+def network_image_size(config: DemoConfig) -> int:
+    """The networks' input size, at which the demonstrations are rendered and evaluated [px]."""
+    return train_config(Path(), Path(), config).model.image_size
 
 
 def generate_stage(out: Path, config: DemoConfig) -> Path:
     from xbg.sim.generate import generate
 
-    for stage in generate_configs(out, config):
-        generate(stage)
+    generate(generate_config(out, config))
     return out / "dataset"
 
 
-WALKING_NETWORK_WEIGHT = 4.0
-"""``TrainConfig.walk_weight`` of a walking network (``DemoConfig.walking_network``)."""
-
-
-def train_config(dataset: Path, out: Path, config: DemoConfig, *, member: int = 0, walking: bool = False) -> TrainConfig:
-    """The demo's training run: ``configs/small.yaml`` with the demo's sizes (tested to agree).
-    Ensemble ``member`` k > 0 trains with seed ``config.seed + k`` into ``out/run_k``; its
-    ``walking`` network with the same seed into ``out/run_k_walking``."""
-    from xbg.model.config import model_preset
-    from xbg.train.config import TrainConfig
-
-    classes = {"behaviour_classes": len(BEHAVIOURS)} if config.behaviour_weight > 0 else {}
-    model = model_preset("small", image_size=config.image_size,
-                         **{"chunk_steps": config.chunk_steps, "walk_branch": config.walk_branch, **classes,
-                            **config.model_overrides})
-    name = ("run" if member == 0 else f"run_{member}") + ("_walking" if walking else "")
-    return TrainConfig(
-        dataset=str(dataset), out=str(out / name), model=model, epochs=config.epochs,
-        batch_size=config.batch_size, group_windows=config.group_windows, lr=config.lr,
-        lr_schedule=config.lr_schedule, keyframe_weight=config.keyframe_weight, state_noise=config.state_noise,
-        behaviour_weight=config.behaviour_weight, average_last_epochs=config.average_last_epochs,
-        max_steps=config.max_steps, seed=config.seed + member, walk_weight=WALKING_NETWORK_WEIGHT if walking else 1.0,
-        progress=config.progress, tensorboard=False, num_workers=0,
-    )  # fmt: skip
-
-
 def evaluated_checkpoints(run_dirs: list[Path]) -> tuple[Path, ...]:
-    """Of each run, the weight average where training wrote one, else the newest epoch."""
+    """Of each run, the newest epoch's checkpoint."""
     from xbg.evaluate.experiment import expand_checkpoints
 
     return tuple(expand_checkpoints((run_dir,))[-1] for run_dir in run_dirs)
 
 
-def takeover_stage(dataset: Path, run_dirs: list[Path], out: Path, config: DemoConfig) -> list[Path]:
-    """Takeover rollouts of the trained networks (one ensemble policy) into ``dataset``, then
-    the networks retrained on everything into ``out/takeover``; returns their run directories."""
-    from functools import partial
-
-    from xbg.evaluate.checkpoint_policy import load_checkpoint_policy
-    from xbg.sim.generate import GenerateConfig, generate
-    from xbg.spec.robot import ICUB_SIM
-
-    checkpoints = [str(c) for c in evaluated_checkpoints(run_dirs)]
-    generate(GenerateConfig(
-        out=dataset, behaviours=config.train_behaviours, episodes=config.takeover_episodes, seed=config.seed,
-        workers=config.workers, image_size=config.image_size, appearance="train", progress=config.progress,
-        takeover_policy=partial(load_checkpoint_policy, checkpoints, ICUB_SIM), operator=config.operator,
-    ))  # fmt: skip
-    return train_stage(dataset, out / "takeover", config)[0]
-
-
 def train_stage(dataset: Path, out: Path, config: DemoConfig) -> tuple[list[Path], list[Path]]:
-    """The run directories of the ``config.networks`` networks and of their walking networks
+    """The run directories of the ``config.runs`` networks and of their walking networks
     (none without ``walking_network``), trained ``config.workers`` at a time."""
     from xbg.train.concurrent import train_concurrently
 
-    configs = [train_config(dataset, out, config, member=k) for k in range(config.networks)]
+    configs = [train_config(dataset, out, config, run=k) for k in range(config.runs)]
     if config.walking_network:
-        configs += [train_config(dataset, out, config, member=k, walking=True) for k in range(config.networks)]
+        configs += [train_config(dataset, out, config, run=k, walking=True) for k in range(config.runs)]
     runs = train_concurrently(configs, workers=config.workers, progress=config.progress)
-    return runs[: config.networks], runs[config.networks :]
+    return runs[: config.runs], runs[config.runs :]
 
 
 ABLATION_VARIANTS = ("rgb", "depth")
@@ -265,9 +193,7 @@ def ablation_stage(dataset: Path, out: Path, config: DemoConfig) -> dict[str, Pa
     ``config.workers`` at a time: variant -> run dir."""
     from xbg.train.concurrent import train_concurrently
 
-    configs = [train_config(dataset, out / variant, replace(config, model_overrides={**config.model_overrides,
-                                                                                      "variant": variant}))
-               for variant in ABLATION_VARIANTS]  # fmt: skip
+    configs = [train_config(dataset, out / variant, config, variant=variant) for variant in ABLATION_VARIANTS]
     return dict(zip(ABLATION_VARIANTS, train_concurrently(configs, workers=config.workers, progress=config.progress),
                     strict=True))  # fmt: skip
 
@@ -284,11 +210,11 @@ def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
 
 def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig, *, ablation: dict[str, Path] | None = None,
                walking_dirs: list[Path] | None = None) -> dict[str, Any]:
-    """Closed-loop evaluation of the networks (one ensemble policy when several; with
-    ``walking_dirs``, the walking values of its walking network) or, given the ``ablation``
-    variants' run directories, of each variant and the RGB-D network on the same trials."""
+    """Closed-loop evaluation of the network (with ``walking_dirs``, the walking values of its
+    walking network) or, given the ``ablation`` variants' run directories, of each variant and
+    the RGB-D network on the same trials."""
     # No selection: evaluating every epoch (the paper's selection) does not fit the demo's
-    # budget. Several runs are one ensemble policy. The report states what was evaluated.
+    # budget. The report states what was evaluated.
     checkpoints = evaluated_checkpoints(run_dirs)
     check_eval_seeds_unseen(out / "dataset", config)
     variants: tuple[tuple[str, Path], ...] = ()
@@ -322,10 +248,10 @@ def _evaluate(checkpoints: tuple[Path, ...], out_dir: Path, config: DemoConfig, 
     from xbg.evaluate.rollout import EvalConfig
 
     experiment = ExperimentConfig(
-        policy="checkpoint", checkpoints=checkpoints, ensemble=len(checkpoints) > 1, ablation=variants,
+        policy="checkpoint", checkpoints=checkpoints, ablation=variants,
         walking_checkpoint=walking, walk_start_agree=config.walk_start_agree if walking is not None else None,
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
-        out_dir=out_dir, image_size=config.image_size, workers=config.workers, worker_threads=config.eval_threads,
+        out_dir=out_dir, image_size=network_image_size(config), workers=config.workers, worker_threads=config.eval_threads,
         progress=config.progress,
     )  # fmt: skip
     import torch
@@ -358,15 +284,15 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     times: dict[str, float] = {}
     t_all = time.perf_counter()
     t0 = time.perf_counter()
-    chains = f" + {config.sequence_episodes} chained scenes" if config.sequence_episodes else ""
-    print(f"[demo] 1/3 generating {config.episodes_per_behaviour} episodes x {len(config.train_behaviours)} behaviours{chains}", flush=True)
+    print(f"[demo] 1/3 generating {config.episodes_per_behaviour} episodes x {len(config.train_behaviours)} behaviours", flush=True)
     dataset = generate_stage(out, config)
     _stage("generate", times, t0)
     t0 = time.perf_counter()
-    networks = f"{config.networks} networks of " if config.networks > 1 else ""
-    walking = (f" and {'their' if config.networks > 1 else 'its'} walking network{'s' * (config.networks > 1)} "
-               f"(walking values weighing {WALKING_NETWORK_WEIGHT:g} joints)") if config.walking_network else ""
-    print(f"[demo] 2/3 training {networks}the 'small' preset (not the paper's network){walking}", flush=True)
+    several = config.runs > 1
+    networks = f"{config.runs} networks" if several else "the network"
+    walking = (f" and {'their' if several else 'its'} walking network{'s' * several} (walking values weighing "
+               f"{WALKING_NETWORK['walk_weight']:g} joints)") if config.walking_network else ""
+    print(f"[demo] 2/3 training {networks} of {config.training.name} (not the paper's network){walking}", flush=True)
     if not _has_fast_bf16():
         print("[demo] this CPU has no AMX / AVX512-BF16, so training runs in fp32: the network and its walking "
               "network trained in 15.5 min on a 2-core AMD EPYC, one network alone in 33 min on a 2-core Xeon "
@@ -379,18 +305,10 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         print("[demo] 2b/3 training the RGB-only and depth-only variants (the ablation)", flush=True)
         ablation = ablation_stage(dataset, out, config)
         _stage("ablation", times, t0)
-    if config.takeover_episodes:
-        t0 = time.perf_counter()
-        print(f"[demo] 2b/3 {config.takeover_episodes} takeover rollouts per behaviour, then retraining on them too", flush=True)
-        run_dirs = takeover_stage(dataset, run_dirs, out, config)
-        _stage("takeover", times, t0)
     t0 = time.perf_counter()
     each = f", each of the {config.runs} networks on its own" if config.runs > 1 else ""
     print(f"[demo] 3/3 evaluating closed loop: {config.trials} held-out trials per scene type{each}", flush=True)
-    summary: dict[str, Any] = {
-        "wall_time_s": times,
-        "config": {**asdict(replace(config, model_overrides={})), "model_overrides": config.model_overrides},
-    }
+    summary: dict[str, Any] = {"wall_time_s": times, "config": asdict(config)}
     if config.runs > 1:
         across = runs_eval_stage(run_dirs, out, config, walking_dirs=walking_dirs)
         where = out / "eval" / "runs_summary.json"

@@ -18,23 +18,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p = sub.add_parser("demo", help="run the whole system on its embedded default (target: <= 30 min on 2 CPU cores)")
     p.add_argument("--out", default="demo_out", help="output directory")
     p.add_argument("--episodes", type=int, default=None, help=f"demonstrations per behaviour (default {d.episodes_per_behaviour})")
-    p.add_argument("--sequences", type=int, default=None,
-                   help=f"chained scenes (several behaviours one after another) added to them (default {d.sequence_episodes})")
-    p.add_argument("--epochs", type=int, default=None, help=f"training epochs (default {d.epochs})")
-    p.add_argument("--ensemble", type=int, default=None,
-                   help=f"networks trained with consecutive seeds and evaluated as one policy (default {d.ensemble})")
+    p.add_argument("--epochs", type=int, default=None, help="training epochs (default: the training config's)")
     p.add_argument("--runs", type=int, default=None,
                    help="networks trained with consecutive seeds on the same demonstrations and evaluated one by one, "
                         "then pooled: mean, SD and 95 %% t-interval across runs (default 1)")
     p.add_argument("--max-steps", type=int, default=None, help="cap on training steps (default: none)")
-    p.add_argument("--takeover", type=int, default=None, metavar="EPISODES",
-                   help="after training, this many takeover rollouts per behaviour, then retrain on them too (default 0)")
     p.add_argument("--ablation", action="store_true",
                    help="also train the RGB-only and depth-only variants and evaluate all three (the paper's Table I)")
     p.add_argument("--walking-network", action=argparse.BooleanOptionalAction, default=None,
                    help="train a walking network beside each network (walking values weighing 4 joints) and send "
-                        "its walking values (default: on, except with --ensemble, --takeover or --ablation, which "
-                        "take single networks)")  # fmt: skip
+                        "its walking values (default: on, except with --ablation, which takes single networks)")
     p.add_argument("--trials", type=int, default=None, help=f"evaluation trials per scene type (default {d.trials})")
     add_operator_argument(p)
     p.add_argument("--walk-start-agree", type=float, default=None, metavar="F",
@@ -46,21 +39,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def demo_config(args: argparse.Namespace) -> DemoConfig:
-    """The demo's config from its flags: a walking network unless asked for none, or for an
-    ensemble, a takeover round or the ablation, which take single networks."""
+    """The demo's config from its flags: a walking network unless asked for none, or for the
+    ablation, which takes single networks."""
     from dataclasses import replace
 
     from xbg.demo import DemoConfig
 
     walking = args.walking_network
     if walking is None:
-        walking = not ((args.ensemble or 1) > 1 or args.takeover or args.ablation)
+        walking = not args.ablation
         if not walking:
-            print("[demo] no walking network: --ensemble, --takeover and --ablation take single networks")
-    changes = {"episodes_per_behaviour": args.episodes, "sequence_episodes": args.sequences, "epochs": args.epochs, "trials": args.trials,
-               "ensemble": args.ensemble, "runs": args.runs, "max_steps": args.max_steps, "takeover_episodes": args.takeover,
-               "ablation": args.ablation or None, "walking_network": walking, "operator": operator_config(args.operator)}
+            print("[demo] no walking network: --ablation takes single networks")
+    changes = {"episodes_per_behaviour": args.episodes, "trials": args.trials, "runs": args.runs,
+               "max_steps": args.max_steps, "ablation": args.ablation or None, "walking_network": walking,
+               "operator": operator_config(args.operator)}
     config = replace(DemoConfig(), **{k: v for k, v in changes.items() if v is not None})
+    if args.epochs is not None:
+        config = replace(config, train_overrides={**config.train_overrides, "epochs": args.epochs})
     if args.walk_start_agree is not None:
         config = replace(config, walk_start_agree=args.walk_start_agree or None)  # 0: off
     return config
