@@ -15,9 +15,10 @@ from xbg.spec.robot import ICUB_SIM
 
 
 def tiny_checkpoint(path: Path, *, variant: str = "rgbd", rest_rad: np.ndarray | None = None,
-                    behaviour_classes: int = 0) -> Path:
-    """Stats centred on ``rest_rad`` (default zeros) with a small std, so outputs move."""
-    torch.manual_seed(0)
+                    behaviour_classes: int = 0, seed: int = 0) -> Path:
+    """Stats centred on ``rest_rad`` (default zeros) with a small std, so outputs move;
+    ``seed``: the random initial weights."""
+    torch.manual_seed(seed)
     model = XBGNet(ModelConfig(variant=variant, preset="custom", image_size=32, hidden=16,  # type: ignore[arg-type]
                                depth_channels=(4, 4, 4, 4, 4, 4, 8), behaviour_classes=behaviour_classes))  # fmt: skip
     joints = np.zeros(ICUB_SIM.n_joints) if rest_rad is None else rest_rad

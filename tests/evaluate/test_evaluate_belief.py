@@ -12,7 +12,9 @@ from xbg.evaluate.report import build_report, write_report
 from xbg.evaluate.rollout import EvalConfig, evaluate_policy
 from xbg.evaluate.runs import format_runs, load_runs, summarise_runs
 from xbg.evaluate.trial import TrialResult
+from xbg.runtime.gate_config import GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.control import RunnerFrame
 from xbg.spec.robot import ICUB_SIM
 
 from evaluate_toy_sim import ToySim
@@ -63,24 +65,28 @@ class _ReadingPolicy:
         self.read = read
         self.ticks = 0
 
-    def reset(self, *, scene: object, env: object) -> None:
+    def reset(self) -> None:
         self.ticks = 0
 
-    def act(self, obs: object) -> tuple[np.ndarray, np.ndarray]:
-        self.ticks += 1
-        return np.full(ICUB_SIM.n_joints, 0.1), np.zeros(ICUB_SIM.n_walk)
+    def preprocess(self, frame: RunnerFrame) -> RunnerFrame:
+        return frame
 
-    def behaviour_belief(self) -> np.ndarray | None:
+    def infer(self, frame: RunnerFrame) -> np.ndarray:
+        self.ticks += 1
+        return np.concatenate([frame.joint_pos_rad, np.zeros(ICUB_SIM.n_walk)])
+
+    @property
+    def latest_belief(self) -> np.ndarray | None:
         return None if self.ticks < 5 else _onehot(self.read)  # none during a warm-up
 
 
 def test_trials_keep_the_belief_and_the_report_counts_what_each_scene_was_read_as(tmp_path: Path) -> None:
     config = EvalConfig(behaviours=("handwave", "idle"), trials=2, thumbnails=0)
-    trials = evaluate_policy(ToySim(), _ReadingPolicy(SHAKE), config, progress=False)
+    trials = evaluate_policy(ToySim(), _ReadingPolicy(SHAKE), config, gate=GateConfig(), progress=False)
     assert all(t.belief is not None and t.belief["read_as"] == "handshake" for t in trials)
     assert all(t.belief["read_from_s"] == 0.5 for t in trials)  # type: ignore[index]  # the scene's cue
     times, _ = trace_arrays(trials[0].belief)  # type: ignore[arg-type]
-    assert times[0] == pytest.approx(4 / 30, abs=1e-3) and len(times) == 9  # from the first reading, 1 s scene
+    assert times[0] == pytest.approx(4 / 30, abs=1e-3) and len(times) == 29  # from the first reading, 3 s scene
     report = build_report(trials, policy="reader")
     assert report["read_as"] == {"handwave": {"handshake": 2}, "idle": {"handshake": 2}}
     json_path, html_path = write_report(tmp_path, report, trials)

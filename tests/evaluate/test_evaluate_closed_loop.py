@@ -1,6 +1,7 @@
 """The baseline policies in the real simulator, scored by its own success predicates.
 
-Rendering is off (none of these policies looks at the images), so no GL context is needed:
+They run through the robot's loop and safety gate, as a network does. Rendering is off (none
+of these policies looks at the images; the frames are flat grey), so no GL context is needed:
 the oracle scores ~100 %, the frozen policy 0 % with "no_response" (or "dropped_payload" where
 the human lets go of the box onto arms that never came up), and a policy that answers every
 cue with a wave succeeds on handwave but triggers falsely on idle scenes.
@@ -19,6 +20,7 @@ from xbg.evaluate.blending import run_blending  # noqa: E402
 from xbg.evaluate.policy import AlwaysWavePolicy, FrozenPolicy  # noqa: E402
 from xbg.evaluate.report import build_report  # noqa: E402
 from xbg.evaluate.rollout import EvalConfig, evaluate_policy  # noqa: E402
+from xbg.runtime.gate_config import GateConfig  # noqa: E402
 from xbg.evaluate.sim_adapter import OraclePolicy, SimAdapter  # noqa: E402
 from xbg.spec.behaviours import BEHAVIOURS, INTERACTIVE  # noqa: E402
 from xbg.spec.robot import ICUB_SIM  # noqa: E402
@@ -31,12 +33,12 @@ def sim() -> SimAdapter:
 
 def _report(sim: SimAdapter, policy: object, behaviours: tuple[str, ...], trials: int) -> dict:
     config = EvalConfig(behaviours=behaviours, trials=trials, thumbnails=0)
-    return build_report(evaluate_policy(sim, policy, config, progress=False), policy="t")  # type: ignore[arg-type]
+    return build_report(evaluate_policy(sim, policy, config, gate=GateConfig(), progress=False), policy="t")  # type: ignore[arg-type]
 
 
 @pytest.mark.slow
 def test_oracle_succeeds_nearly_everywhere(sim: SimAdapter) -> None:
-    report = _report(sim, OraclePolicy(ICUB_SIM), BEHAVIOURS, trials=1)
+    report = _report(sim, OraclePolicy(ICUB_SIM, sim), BEHAVIOURS, trials=1)
     # ~100 %: the simulator's expert is specified at >= 98 %; allow one miss in these 5 trials.
     assert report["mean_rate"] >= 0.8, {b: v["failures"] for b, v in report["behaviours"].items()}
     assert report["false_trigger_rate"]["false_triggers"] == 0
@@ -53,7 +55,7 @@ def test_frozen_policy_scores_zero_with_no_response(sim: SimAdapter) -> None:
 
 
 def test_always_wave_scores_on_wave_and_triggers_on_idle(sim: SimAdapter) -> None:
-    report = _report(sim, AlwaysWavePolicy(ICUB_SIM), ("handwave", "handshake", "idle"), trials=1)
+    report = _report(sim, AlwaysWavePolicy(ICUB_SIM, sim), ("handwave", "handshake", "idle"), trials=1)
     assert report["behaviours"]["handwave"]["rate"] == 1.0, report["behaviours"]["handwave"]["failures"]
     assert report["behaviours"]["handshake"]["rate"] == 0.0
     assert report["behaviours"]["idle"]["failures"] == {"false_trigger": 1}
@@ -66,8 +68,8 @@ def test_blending_chains_scenes_without_reset(sim: SimAdapter) -> None:
     """Walk then handshake in one scene. The oracle completes both, walks in the walk only and
     meets the handshake with its arms at rest; a frozen robot completes neither; a robot that
     waves from the first cue on never walks and meets the second request arm raised."""
-    runs = {p.name: run_blending(sim, p, n_interactions=2, seed=8, appearance="heldout")
-            for p in (OraclePolicy(ICUB_SIM), FrozenPolicy(ICUB_SIM), AlwaysWavePolicy(ICUB_SIM))}  # fmt: skip
+    runs = {p.name: run_blending(sim, p, gate=GateConfig(), n_interactions=2, seed=8, appearance="heldout")
+            for p in (OraclePolicy(ICUB_SIM, sim), FrozenPolicy(ICUB_SIM), AlwaysWavePolicy(ICUB_SIM, sim))}  # fmt: skip
     assert runs["oracle"]["completed"] == 2 == runs["oracle"]["total"], runs["oracle"]["sequence"]
     assert runs["frozen"]["completed"] == 0
     assert runs["frozen"]["sequence"][0]["detail"].startswith("never walked forward after the person set off")

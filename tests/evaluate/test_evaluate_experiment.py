@@ -11,6 +11,7 @@ import pytest
 from xbg.evaluate.blending import blending_sequence
 from xbg.evaluate.experiment import ExperimentConfig, expand_checkpoints, run_experiment
 from xbg.evaluate.rollout import EvalConfig
+from xbg.runtime.policy_spec import PolicySpec
 from xbg.spec.errors import CheckpointError
 
 from evaluate_tiny_checkpoint import tiny_checkpoint
@@ -20,7 +21,7 @@ from evaluate_toy_sim import ToySim
 
 def test_experiment_writes_report_with_blending(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     config = ExperimentConfig(
-        policy="always_wave",
+        baseline="always_wave",
         evaluation=EvalConfig(behaviours=("handwave", "idle"), trials=2, thumbnails=2, thumbnail_px=6),
         blending=6, out_dir=tmp_path, progress=False,
     )  # fmt: skip
@@ -31,8 +32,8 @@ def test_experiment_writes_report_with_blending(tmp_path: Path, capsys: pytest.C
     chain = blending_sequence(6, config.evaluation.seed_base)
     assert [s["behaviour"] for s in report["blending"]["sequence"]] == chain
     assert report["blending"]["completed"] == chain.count("handwave")
-    assert on_disk["config"]["policy"] == "always_wave"
-    assert on_disk["config"]["gate"]["walk_start_s"] == 0.0 and on_disk["config"]["gate"]["walk_deadband_on"] == "command" and "walk_deadband" in on_disk["config"]["gate"]["protections"]
+    assert on_disk["config"]["baseline"] == "always_wave" and on_disk["config"]["policy"] is None
+    assert on_disk["config"]["gate"]["walk_deadband_on"] == "command" and "walk_deadband" in on_disk["config"]["gate"]["protections"]
     assert "chained interactions" in (tmp_path / "eval_report.html").read_text()
     # The console lists each failed trial with the simulator's account of it.
     seed = report["trials"][-1]["seed"]
@@ -40,12 +41,12 @@ def test_experiment_writes_report_with_blending(tmp_path: Path, capsys: pytest.C
 
 
 def test_expand_checkpoints(tmp_path: Path) -> None:
-    for epoch in ("epoch_10", "average", "epoch_9", "last"):
+    for epoch in ("epoch_10", "epoch_9", "last"):
         (tmp_path / "run" / epoch).mkdir(parents=True)
         (tmp_path / "run" / epoch / "checkpoint.json").write_text("{}")
     found = expand_checkpoints((tmp_path / "run", tmp_path / "run" / "epoch_9"))
-    # Epoch order, then the weight average; last/ left out.
-    assert [p.name for p in found] == ["epoch_9", "epoch_10", "average", "epoch_9"]
+    # Epoch order; last/ left out.
+    assert [p.name for p in found] == ["epoch_9", "epoch_10", "epoch_9"]
     (tmp_path / "stopped" / "last").mkdir(parents=True)
     (tmp_path / "stopped" / "last" / "checkpoint.json").write_text("{}")
     assert [p.name for p in expand_checkpoints((tmp_path / "stopped",))] == ["last"]
@@ -63,7 +64,7 @@ def test_ablation_prints_table_one_beside_the_paper(tmp_path: Path, capsys: pyte
     report = run_experiment(config, sim=ToySim())
     measured = [r for r in report["ablation"]["rows"] if r["source"] == "measured"]
     assert [r["variant"] for r in measured] == ["rgb", "depth", "rgbd"]
-    # One toy second is all warm-up (the runner needs 46 frames): every variant holds still.
+    # Three toy seconds: 2.5 s of warm-up and schedule, then no untrained net raises the arm that far.
     assert all(r["rates"] == {"handwave": 0.0} for r in measured)
     assert report["checkpoints"] == [str(p) for _, p in ablation]
     out = capsys.readouterr().out
@@ -71,34 +72,30 @@ def test_ablation_prints_table_one_beside_the_paper(tmp_path: Path, capsys: pyte
 
 
 @pytest.mark.usefixtures("one_torch_thread")
-def test_ensemble_runs_the_checkpoints_as_one_policy(tmp_path: Path) -> None:
-    members = (tiny_checkpoint(tmp_path / "a" / "epoch_0"), tiny_checkpoint(tmp_path / "b" / "epoch_0"))
-    evaluation = EvalConfig(behaviours=("handwave",), trials=1, thumbnails=0)
-    config = ExperimentConfig(checkpoints=members, ensemble=True, evaluation=evaluation, out_dir=tmp_path / "out",
-                              progress=False)  # fmt: skip
-    report = run_experiment(config, sim=ToySim())
-    assert report["policy"] == "ensemble(a/epoch_0+b/epoch_0)"
-    assert report["selection"]["members"] == [str(p) for p in members]
-    assert report["selection"]["rule"].startswith("ensemble of the 2 checkpoints")
-    assert report["behaviours"]["handwave"]["trials"] == 1  # one policy: one set of trials, not one per member
-    with pytest.raises(CheckpointError, match="two or more"):
-        run_experiment(replace(config, checkpoints=members[:1]), sim=ToySim())
-
-
-@pytest.mark.usefixtures("one_torch_thread")
-def test_a_walking_checkpoint_joins_the_selected_checkpoint(tmp_path: Path) -> None:
+def test_a_policy_file_is_evaluated_and_named_by_its_hash(tmp_path: Path) -> None:
     ck, walking = tiny_checkpoint(tmp_path / "a" / "epoch_0"), tiny_checkpoint(tmp_path / "w" / "epoch_0")
-    config = ExperimentConfig(checkpoints=(ck,), walking_checkpoint=walking, out_dir=tmp_path / "out", progress=False,
+    policy = tmp_path / "policy.json"
+    sha = PolicySpec(checkpoint=ck, walking_checkpoint=walking, walk_start_agree=0.2, schedule="now").write(policy)
+    config = ExperimentConfig(policy=policy, out_dir=tmp_path / "out", progress=False,
                               evaluation=EvalConfig(behaviours=("handwave",), trials=1, thumbnails=0))  # fmt: skip
     report = run_experiment(config, sim=ToySim())
-    assert report["policy"] == "a/epoch_0 + walking w/epoch_0"
-    assert report["trials"][0]["policy"] == "epoch_0+walking(w/epoch_0)"
-    assert report["config"]["walking_checkpoint"] == str(walking)
-    with pytest.raises(ValueError, match="walking checkpoint"):
-        replace(config, policy="oracle")
-    agreed = run_experiment(replace(config, walk_start_agree=0.2, out_dir=tmp_path / "agreed"), sim=ToySim())
-    assert agreed["policy"] == "a/epoch_0 + walking w/epoch_0 (starts agreed at 0.2)"
-    assert agreed["trials"][0]["policy"] == "epoch_0+walking(w/epoch_0)@agree0.2"
-    assert agreed["config"]["walk_start_agree"] == 0.2
-    with pytest.raises(ValueError, match="walk_start_agree needs a walking checkpoint"):
-        replace(config, walking_checkpoint=None, walk_start_agree=0.2)
+    assert report["policy"] == f"a/epoch_0 + walking w/epoch_0 (agree 0.2) [policy {sha[:12]}]"
+    assert report["trials"][0]["policy"] == "a/epoch_0 + walking w/epoch_0 (agree 0.2)"
+    assert report["config"]["policy_sha256"] == sha and report["config"]["policy"] == str(policy)
+    assert report["config"]["policy_spec"]["schedule"] == "now"  # the file's, not the config's default
+    assert report["checkpoints"] == [str(ck.resolve())]
+    with pytest.raises(ValueError, match="exactly one"):
+        replace(config, baseline="oracle")
+    with pytest.raises(ValueError, match="exactly one"):
+        ExperimentConfig()
+
+
+def test_a_changed_checkpoint_is_refused_by_its_policy_file(tmp_path: Path) -> None:
+    ck = tiny_checkpoint(tmp_path / "a" / "epoch_0")
+    policy = tmp_path / "policy.json"
+    PolicySpec(checkpoint=ck).write(policy)
+    tiny_checkpoint(ck, seed=1)  # retrained in place: another manifest
+    config = ExperimentConfig(policy=policy, out_dir=tmp_path / "out", progress=False,
+                              evaluation=EvalConfig(behaviours=("handwave",), trials=1, thumbnails=0))  # fmt: skip
+    with pytest.raises(CheckpointError, match="checkpoint changed since"):
+        run_experiment(config, sim=ToySim())

@@ -1,4 +1,5 @@
-"""A closed-loop replay beside its recording: exact for the recording's own operator."""
+"""A closed-loop replay beside its recording: exact for the recording's own operator, which runs
+through the same loop and safety gate as a network (it moves within the gate's limits)."""
 
 from __future__ import annotations
 
@@ -10,9 +11,11 @@ import pytest
 pytest.importorskip("mujoco")
 
 from xbg.dataset import Dataset  # noqa: E402
-from xbg.evaluate.checkpoint_policy import CheckpointPolicy  # noqa: E402
+from xbg.evaluate.experiment import network_policy  # noqa: E402
 from xbg.evaluate.sim_adapter import OraclePolicy, SimAdapter  # noqa: E402
 from xbg.evaluate.trace import replay, summarise, trace_table, write_trace  # noqa: E402
+from xbg.runtime.gate_config import GateConfig  # noqa: E402
+from xbg.runtime.policy_spec import PolicySpec  # noqa: E402
 from xbg.sim.env import rest_pose_rad  # noqa: E402
 from xbg.sim.generate import GenerateConfig, generate  # noqa: E402
 from xbg.spec.robot import ICUB_SIM  # noqa: E402
@@ -39,7 +42,7 @@ def test_the_recording_operator_replays_its_recording_exactly(recorded: Dataset)
     """The scene rebuilt from the episode's metadata is the recorded one, pixel for pixel."""
     (episode,) = recorded.episodes
     sim = SimAdapter(ICUB_SIM, image_size=32)
-    trace = replay(OraclePolicy(ICUB_SIM), sim, episode)
+    trace = replay(OraclePolicy(ICUB_SIM, sim), sim, episode, gate=GateConfig())
     assert len(trace.time_s) == episode.n_frames
     # Stored as float32: equal to the last bit of the recording's precision.
     np.testing.assert_array_equal(trace.measured_rad.astype(np.float32), trace.recorded_rad.astype(np.float32))
@@ -47,14 +50,16 @@ def test_the_recording_operator_replays_its_recording_exactly(recorded: Dataset)
     summary = summarise(trace, ICUB_SIM)
     assert summary["outcome"] == "success" and summary["joints_apart"] == {}
     assert summary["view_apart_s"] is None and summary["walk_apart_s"] is None
-    assert np.isnan(trace.proposal).all()  # the oracle has no runner: nothing proposed
+    # The operator moves within the gate's limits: the gate never had to cap or clip it.
+    assert trace.interventions.get("step_cap", 0) == 0 and trace.interventions.get("joint_limit", 0) == 0
+    assert np.isfinite(trace.proposal).all()  # the operator proposes on every tick
 
 
 @pytest.mark.gl
 def test_a_policy_trace_records_proposals_once_they_are_due(recorded: Dataset, tmp_path: Path) -> None:
     (episode,) = recorded.episodes
-    policy = CheckpointPolicy(tiny_checkpoint(tmp_path / "ckpt", rest_rad=rest_pose_rad()), ICUB_SIM)
-    trace = replay(policy, SimAdapter(ICUB_SIM, image_size=32), episode)
+    spec = PolicySpec(checkpoint=tiny_checkpoint(tmp_path / "ckpt", rest_rad=rest_pose_rad()))
+    trace = replay(network_policy(spec, "cpu", "icub_sim"), SimAdapter(ICUB_SIM, image_size=32), episode, gate=spec.gate)
     warm_up = 45 + 30  # 16 steps 3 frames apart, then the first output is due 1 s later
     # (the recorded operator holds still as long: TIMING.first_command_s)
     assert np.isnan(trace.proposal[:warm_up]).all() and np.isfinite(trace.proposal[warm_up:]).all()
@@ -76,4 +81,4 @@ def test_a_recording_without_a_scene_is_refused(tmp_path: Path) -> None:
 
     episode = SimpleNamespace(meta={"behaviour": "handwave"}, episode_id="real-0001", path=tmp_path)
     with pytest.raises(DataError, match=r"real-0001 has no \['seed', 'appearance'\]"):
-        replay(OraclePolicy(ICUB_SIM), None, episode)
+        replay(OraclePolicy(ICUB_SIM, None), None, episode, gate=GateConfig())  # type: ignore[arg-type]

@@ -5,18 +5,48 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from xbg.cli.run import add_walk_filter_args, chunk_mix, gate_config, schedule
+from xbg.evaluate.policy import BASELINES
+from xbg.runtime.gate_config import WALK_DEADBAND_ON, GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
-from xbg.spec.timing import DEFAULT_CHUNK_MIX, DEFAULT_SCHEDULE
+from xbg.spec.timing import SCHEDULES
+
+
+def add_runner_args(p: argparse.ArgumentParser) -> None:
+    """How a checkpoint is run when no policy file says so: the schedule and the gate's walking
+    dead-band (``RunnerConfig.schedule``, ``GateConfig.walk_deadband_on``)."""
+    p.add_argument("--schedule", choices=SCHEDULES, default=None,
+                   help="with --checkpoint: send each output when the time it predicts comes (due, the default) or "
+                        "at once (now, the authors')")  # fmt: skip
+    p.add_argument("--walk-deadband-on", choices=WALK_DEADBAND_ON, default=None,
+                   help="with --checkpoint: the walking dead-band zeroes the command while all three values are "
+                        f"under it (command, the default) or each value under it (value, the paper)")  # fmt: skip
+
+
+def schedule(args: argparse.Namespace) -> str:
+    return args.schedule or "due"
+
+
+def gate_config(args: argparse.Namespace) -> GateConfig:
+    """The gate's settings the command line chose (the dead-band's scope; the rest defaults)."""
+    return GateConfig() if args.walk_deadband_on is None else GateConfig(walk_deadband_on=args.walk_deadband_on)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("eval", help="evaluate a policy closed loop in the simulator and write a report")
-    p.add_argument("--checkpoint", action="append", type=Path, default=[],
-                   help="checkpoint directory, or a run directory of per-epoch checkpoints; repeat to compare "
-                        "several (the best is selected by closed-loop success, the rule stated in the report)")  # fmt: skip
-    p.add_argument("--policy", choices=("checkpoint", "oracle", "frozen", "always_wave"), default="checkpoint",
-                   help="what drives the robot: a trained checkpoint (default) or a baseline that needs no training")  # fmt: skip
+    what = p.add_argument_group("what is evaluated (one of)")
+    what.add_argument("--policy", type=Path, default=None, metavar="FILE",
+                      help="a policy file (policy.json, or a directory holding one): exactly what xbg run --policy "
+                           "deploys, its schedule and gate included")  # fmt: skip
+    what.add_argument("--checkpoint", action="append", type=Path, default=[],
+                      help="checkpoint directory, or a run directory of per-epoch checkpoints; repeat to compare "
+                           "several (the best is selected by closed-loop success, the rule stated in the report)")  # fmt: skip
+    what.add_argument("--baseline", choices=BASELINES, default=None,
+                      help="a reference policy that needs no training: the scripted operator (oracle), a robot that "
+                           "holds still (frozen), one that waves at every cue (always_wave)")  # fmt: skip
+    what.add_argument("--ablation", action="store_true",
+                      help="evaluate --rgb, --depth and --rgbd checkpoints and print the paper's Table I beside them")  # fmt: skip
+    for variant in ("rgb", "depth", "rgbd"):
+        what.add_argument(f"--{variant}", type=Path, help=f"{variant} checkpoint for --ablation")
     p.add_argument("--trials", type=int, default=30, help="trials per behaviour (paper: 10 ablation, 30 RGB-D)")
     p.add_argument("--appearance", choices=("heldout", "train"), default="heldout",
                    help="pool the humans and rooms are drawn from (heldout: never seen in training)")  # fmt: skip
@@ -25,43 +55,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--select-trials", type=int, default=0,
                    help="with several checkpoints: choose on this many separate trials per behaviour "
                         "(0: choose on the reported trials, as the paper did)")  # fmt: skip
-    p.add_argument("--ensemble", action="store_true",
-                   help="run every --checkpoint given (run directories: every epoch) as one policy, their "
-                        "outputs averaged before the safety gate, instead of selecting one")  # fmt: skip
-    p.add_argument("--walking-checkpoint", type=Path, default=None, metavar="DIR",
-                   help="send this network's walking values instead of the --checkpoint's, whose joints are sent "
-                        "(e.g. a network trained with walk_weight: 4; README, the walking network)")  # fmt: skip
-    p.add_argument("--walk-start-agree", type=float, default=None, metavar="F",
-                   help="with --walking-checkpoint: a standing robot starts a walk only when the --checkpoint's own "
-                        "walking values ask for one too (some value >= F, full-scale fraction); default: whenever "
-                        "the walking network asks")  # fmt: skip
     p.add_argument("--blending", type=int, default=0, metavar="N",
                    help="also chain N random behaviours in one scene without resets (paper: 30)")  # fmt: skip
-    p.add_argument("--ablation", action="store_true",
-                   help="evaluate --rgb, --depth and --rgbd checkpoints and print the paper's Table I beside them")  # fmt: skip
-    for variant in ("rgb", "depth", "rgbd"):
-        p.add_argument(f"--{variant}", type=Path, help=f"{variant} checkpoint for --ablation")
     p.add_argument("--offline", type=Path, metavar="DATASET",
                    help="no simulator: open-loop metrics of --checkpoint on DATASET's held-out episodes "
                         "(the checkpoint's validation split unless --episodes is given)")  # fmt: skip
     p.add_argument("--trace", type=Path, metavar="DATASET",
-                   help="replay --episodes of a simulated DATASET closed loop with --checkpoint beside their "
-                        "recordings: per-tick CSV and when the rollout first left the recording")  # fmt: skip
+                   help="replay --episodes of a simulated DATASET closed loop with --policy or --checkpoint beside "
+                        "their recordings: per-tick CSV and when the rollout first left the recording")  # fmt: skip
     p.add_argument("--episodes", nargs="+", default=None, help="episode ids for --offline or --trace")
     p.add_argument("--seed-base", type=int, default=None, help="first evaluation scene seed (default: far above training seeds)")
     p.add_argument("--robot", default="icub_sim", help="robot spec name")
     p.add_argument("--device", default="cpu", help="torch device for the network")
-    p.add_argument("--schedule", type=schedule, default=DEFAULT_SCHEDULE,
-                   help="send each output when the time it predicts comes (due), at once (now, the authors'), or S "
-                        "seconds before its time (due-S, e.g. due-0.5); default %(default)s")
-    p.add_argument("--chunk-mix", type=chunk_mix, default=DEFAULT_CHUNK_MIX,
-                   help="what a chunk network (model.chunk_steps > 1) sends at each tick: the mean of the "
-                        "predictions due then, the shortest horizon's, the longest's, recent-S (their mean, weights "
-                        "halving every S s of horizon), or JOINTS/WALKING, "
-                        "e.g. mean/longest (default %(default)s)")
-    add_walk_filter_args(p)
+    add_runner_args(p)
     p.add_argument("--image-size", type=int, default=None,
-                   help="rendered head-camera size in px (default: the checkpoint's input size, else 224)")  # fmt: skip
+                   help="rendered head-camera size in px (default: the network's input size, else 224)")  # fmt: skip
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads, per worker with --workers (batch-1 ticks of a small net run best on 1 "
                         "on a busy CPU; default: torch's own, 1 per worker)")  # fmt: skip
@@ -84,13 +92,9 @@ def run(args: argparse.Namespace) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
-    if args.walking_checkpoint is not None and (args.ablation or args.policy != "checkpoint"
-                                                or args.offline is not None or args.trace is not None):
-        print("xbg eval --walking-checkpoint joins a trained --checkpoint closed loop: no --ablation, reference "
-              "policy, --offline or --trace")
-        return 2
-    if args.walk_start_agree is not None and args.walking_checkpoint is None:
-        print("xbg eval --walk-start-agree needs --walking-checkpoint")
+    if args.policy is not None and (args.schedule is not None or args.walk_deadband_on is not None):
+        print("xbg eval --policy: the policy file holds its schedule and gate settings; no --schedule or "
+              "--walk-deadband-on with it")
         return 2
     if args.offline is not None:
         return _offline(args)
@@ -100,11 +104,12 @@ def run(args: argparse.Namespace) -> int:
     if args.ablation and not ablation:
         print("xbg eval --ablation needs at least one of --rgb, --depth, --rgbd CHECKPOINT")
         return 2
-    if args.policy == "checkpoint" and not args.ablation and not args.checkpoint:
-        print("xbg eval needs --checkpoint DIR (or --policy oracle|frozen|always_wave)")
-        return 2
-    if args.ensemble and (args.ablation or args.select_trials):
-        print("xbg eval --ensemble runs the --checkpoint directories as one policy: no --ablation or --select-trials")
+    chosen = [flag for flag, given in (("--policy", args.policy is not None), ("--checkpoint", bool(args.checkpoint)),
+                                       ("--baseline", args.baseline is not None), ("--ablation", args.ablation))
+              if given]  # fmt: skip
+    if len(chosen) != 1:
+        print("xbg eval needs exactly one of --policy FILE, --checkpoint DIR, --baseline NAME or --ablation"
+              + (f" (got {' and '.join(chosen)})" if chosen else ""))
         return 2
     evaluation = EvalConfig(
         behaviours=tuple(args.behaviours),
@@ -116,18 +121,15 @@ def run(args: argparse.Namespace) -> int:
     config = ExperimentConfig(
         policy=args.policy,
         checkpoints=tuple(args.checkpoint),
+        ablation=ablation if args.ablation else (),
+        baseline=args.baseline,
         evaluation=evaluation,
         select_trials=args.select_trials,
-        ensemble=args.ensemble,
-        walking_checkpoint=args.walking_checkpoint,
-        walk_start_agree=args.walk_start_agree,
-        ablation=ablation if args.ablation else (),
         blending=args.blending,
         out_dir=args.out,
         robot=args.robot,
         device=args.device,
-        schedule=args.schedule,
-        chunk_mix=args.chunk_mix,
+        schedule=schedule(args),
         gate=gate_config(args),
         image_size=args.image_size,
         workers=args.workers,
@@ -159,24 +161,26 @@ def _trace(args: argparse.Namespace) -> int:
 
     from xbg.dataset.atomic import write_json_atomic
     from xbg.dataset.reader import Dataset
-    from xbg.evaluate.checkpoint_policy import CheckpointPolicy
+    from xbg.evaluate.experiment import network_policy
     from xbg.evaluate.sim_adapter import SimAdapter
     from xbg.evaluate.trace import replay, summarise, write_trace
+    from xbg.runtime.policy_spec import PolicySpec, load_policy
     from xbg.spec.robot import robot_spec
 
-    if len(args.checkpoint) != 1 or not args.episodes:
-        print("xbg eval --trace DATASET needs exactly one --checkpoint DIR and --episodes ID [ID ...]")
+    if (args.policy is None) == (len(args.checkpoint) != 1) or not args.episodes:
+        print("xbg eval --trace DATASET needs --policy FILE or exactly one --checkpoint DIR, and --episodes ID [ID ...]")
         return 2
     spec = robot_spec(args.robot)
     dataset = Dataset(args.trace)
-    policy = CheckpointPolicy(args.checkpoint[0], spec, device=args.device, schedule=args.schedule,
-                              chunk_mix=args.chunk_mix, gate=gate_config(args))
+    policy_spec = (load_policy(args.policy).spec if args.policy is not None
+                   else PolicySpec(checkpoint=args.checkpoint[0], schedule=schedule(args), gate=gate_config(args)))
+    policy = network_policy(policy_spec, args.device, args.robot)
     size = args.image_size or int(dataset.episode(args.episodes[0])["rgb"].shape[1])
     sim = SimAdapter(spec, image_size=size)
     args.out.mkdir(parents=True, exist_ok=True)
     summaries = []
     for episode_id in args.episodes:
-        trace = replay(policy, sim, dataset.episode(episode_id))
+        trace = replay(policy, sim, dataset.episode(episode_id), gate=policy_spec.gate)
         csv = write_trace(trace, spec, args.out)
         summaries.append(summarise(trace, spec))
         print(json.dumps(summaries[-1]))

@@ -13,9 +13,10 @@ import sys
 from collections.abc import Sequence
 
 from xbg import __version__
-from xbg.cli import augment, demo, eval_cmd, eval_runs, ingest, inspect_cmd, model_cmd, run, sim, train, weights
+from xbg.cli import (augment, demo, eval_cmd, eval_runs, ingest, inspect_cmd, model_cmd, policy_cmd, run, sim, train,
+                     weights)
 
-COMMANDS = [ingest, inspect_cmd, sim, train, model_cmd, weights, augment, eval_cmd, eval_runs, run, demo]
+COMMANDS = [ingest, inspect_cmd, sim, train, model_cmd, weights, augment, policy_cmd, eval_cmd, eval_runs, run, demo]
 
 
 def build_parser() -> argparse.ArgumentParser:

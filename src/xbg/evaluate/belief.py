@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
@@ -25,15 +25,6 @@ from xbg.spec.timing import TIMING
 
 TRACE_HZ = 10.0
 """Readings kept per second of a trial (the window's step rate)."""
-
-
-@runtime_checkable
-class ReadsBehaviour(Protocol):
-    """A policy that can say what its newest frame showed (a ``CheckpointPolicy``)."""
-
-    def behaviour_belief(self) -> np.ndarray | None:
-        """(len(BEHAVIOURS),) probabilities, or None (warm-up, or no behaviour head)."""
-        ...
 
 
 @dataclass

@@ -11,11 +11,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from xbg.evaluate.policy import Policy
 from xbg.evaluate.rollout import Outcome, Simulation, drive
 from xbg.evaluate.stats import rate_of
+from xbg.runtime.gate_config import GateConfig
 from xbg.spec.behaviours import INTERACTIVE
-from xbg.spec.timing import TIMING
+from xbg.spec.control import Policy
 
 
 class SegmentOutcome(Outcome, Protocol):
@@ -43,7 +43,8 @@ def blending_sequence(n_interactions: int, seed: int) -> list[str]:
     return [INTERACTIVE[i] for i in rng.integers(0, len(INTERACTIVE), n_interactions)]
 
 
-def run_blending(sim: Any, policy: Policy, *, n_interactions: int, seed: int, appearance: str) -> dict[str, Any]:
+def run_blending(sim: Any, policy: Policy, *, gate: GateConfig, n_interactions: int, seed: int,
+                 appearance: str) -> dict[str, Any]:
     """Run one chained scene; ``{"completed", "total", "fraction", "wilson95", "sequence", "seed"}``.
 
     ``sequence`` has one row per interaction: its outcome, and the robot's state when asked
@@ -54,8 +55,7 @@ def run_blending(sim: Any, policy: Policy, *, n_interactions: int, seed: int, ap
         raise NotImplementedError(f"{type(sim).__name__} cannot build a chained (blending) scene")
     sequence = blending_sequence(n_interactions, seed)
     scene = sim.blend_scene(sequence, seed, appearance)
-    n_steps = max(1, int(round(sim.duration_s(scene) * TIMING.camera_hz)))
-    drive(sim, policy, scene, n_steps=n_steps, thumbnails=0, thumbnail_px=1)
+    drive(sim, policy, scene, gate=gate)
     outcomes = sim.score_segments()
     if len(outcomes) != len(sequence):
         raise ValueError(f"blended scene scored {len(outcomes)} interactions, expected {len(sequence)}")

@@ -1,37 +1,24 @@
-"""Policies the evaluator can run in closed loop, behind one small interface.
+"""Reference policies that need no training: what a learned policy is measured against.
 
-A policy sees the same 30 Hz observation the robot's runtime sees and answers 21 joint
-references [rad] and the 3 walking values in [-1, 1]. Baselines that need no training live
-here (frozen, always-wave); the trained checkpoint (``checkpoint_policy``) and the scripted
-oracle (``sim_adapter``) live beside the packages they wrap.
+Each implements the loop's one ``Policy`` protocol (``xbg.spec.control``) and runs through the
+same loop and safety gate as a trained network. A policy that is told something about the
+scene (the always-wave policy: when the cue comes; the scripted operator in ``sim_adapter``:
+everything) reads it from the ``Simulation`` it is built with, at ``reset``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from xbg.spec.behaviours import WAVE
+from xbg.spec.control import RunnerFrame
 from xbg.spec.robot import RobotSpec
 
-Command = tuple[np.ndarray, np.ndarray]
-"""``(joint_ref_rad (21,), walk_goal (3,))``."""
-
-
-class Policy(Protocol):
-    """A closed-loop controller. ``reset`` starts a trial; ``act`` answers one 30 Hz tick.
-
-    ``reset`` gets the scene and the environment: only a privileged policy (the scripted
-    oracle) may use them; a learned policy must ignore both.
-    """
-
-    name: str
-
-    def reset(self, *, scene: Any, env: Any) -> None: ...
-
-    def act(self, obs: Any) -> Command: ...
+BASELINES: tuple[str, ...] = ("oracle", "frozen", "always_wave")
+"""The reference policies ``xbg eval --baseline`` runs (the oracle lives in ``sim_adapter``)."""
 
 
 class FrozenPolicy:
@@ -43,13 +30,16 @@ class FrozenPolicy:
         self._spec = spec
         self._hold: np.ndarray | None = None
 
-    def reset(self, *, scene: Any, env: Any) -> None:
+    def reset(self) -> None:
         self._hold = None
 
-    def act(self, obs: Any) -> Command:
+    def preprocess(self, frame: RunnerFrame) -> RunnerFrame:
+        return frame
+
+    def infer(self, frame: RunnerFrame) -> np.ndarray:
         if self._hold is None:
-            self._hold = np.asarray(obs.joint_pos_rad, np.float64).copy()
-        return self._hold.copy(), np.zeros(self._spec.n_walk)
+            self._hold = np.asarray(frame.joint_pos_rad, np.float64).copy()
+        return np.concatenate([self._hold, np.zeros(self._spec.n_walk)])
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -68,41 +58,43 @@ class WaveConfig:
     amplitude_rad: float = float(np.deg2rad(WAVE.yaw_amplitude_deg))
     frequency_hz: float = WAVE.frequency_hz
     raise_s: float = 0.9
-    dt_s: float = 1.0 / 30.0
 
 
 class AlwaysWavePolicy:
     """Answers the human's first cue with a wave, whatever the cue asked, and keeps waving.
 
-    It is told *when* the cue comes (the scene's first ``cue_s`` plus ``reaction_s``; from
-    the start if the scene has no segments) but never *what* it asks: so it succeeds on
-    handwave, gives the wrong behaviour elsewhere and triggers falsely on idle scenes. Waving
-    from the very first tick instead would fail even handwave, whose predicate counts a wave
-    before the human's as a false trigger.
+    It is told *when* the cue comes (``sim.cue_s`` of the scene being run, plus ``reaction_s``;
+    from the start without a ``sim``) but never *what* it asks: so it succeeds on handwave,
+    gives the wrong behaviour elsewhere and triggers falsely on idle scenes. Waving from the
+    very first tick instead would fail even handwave, whose predicate counts a wave before the
+    human's as a false trigger.
     """
 
     name = "always_wave"
 
-    def __init__(self, spec: RobotSpec, config: WaveConfig = WaveConfig(), *, reaction_s: float = 0.5) -> None:
+    def __init__(self, spec: RobotSpec, sim: Any = None, config: WaveConfig = WaveConfig(), *,
+                 reaction_s: float = 0.5) -> None:
         self._spec = spec
+        self._sim = sim
         self._config = config
         self._reaction_s = reaction_s
         self._start: np.ndarray | None = None
         self._start_s = 0.0
-        self._tick = 0
         self._lo, self._hi = spec.limits_rad()
 
-    def reset(self, *, scene: Any, env: Any) -> None:
-        cues = [float(seg.cue_s) for seg in getattr(scene, "segments", ())]
-        self._start_s = min(cues) + self._reaction_s if cues else 0.0
-        self._start, self._tick = None, 0
+    def reset(self) -> None:
+        scene = None if self._sim is None else self._sim.current_scene
+        self._start_s = 0.0 if scene is None else self._sim.cue_s(scene) + self._reaction_s
+        self._start = None
 
-    def act(self, obs: Any) -> Command:
+    def preprocess(self, frame: RunnerFrame) -> RunnerFrame:
+        return frame
+
+    def infer(self, frame: RunnerFrame) -> np.ndarray:
         c = self._config
         if self._start is None:
-            self._start = np.asarray(obs.joint_pos_rad, np.float64).copy()
-        t_s = self._tick * c.dt_s - self._start_s  # time since the wave began
-        self._tick += 1
+            self._start = np.asarray(frame.joint_pos_rad, np.float64).copy()
+        t_s = float(frame.time_s) - self._start_s  # time since the wave began
         ref = self._start.copy()
         if t_s > 0:
             # Blend from the start pose so the wave never jumps.
@@ -113,4 +105,4 @@ class AlwaysWavePolicy:
             for name in c.swing:
                 i = self._spec.joint_names.index(name)
                 ref[i] += blend * c.amplitude_rad * np.sin(2 * np.pi * c.frequency_hz * t_s)
-        return np.clip(ref, self._lo, self._hi), np.zeros(self._spec.n_walk)
+        return np.concatenate([np.clip(ref, self._lo, self._hi), np.zeros(self._spec.n_walk)])

@@ -1,24 +1,34 @@
 """Closed-loop trials: a policy drives the simulated robot at 30 Hz on fresh seeded scenes.
 
-The simulator is reached through the small ``Simulation`` protocol (bound to ``xbg.sim`` in
-``sim_adapter``), so this loop is the same for every policy and is tested on its own. Time
-is simulated time: one ``step`` is one 33.3 ms camera frame, whatever the wall clock does.
+A trial is the robot's own loop (``xbg.runtime.loop.run_loop``: watchdog, policy, safety
+gate, backend) over the simulator's ``Backend``, on a clock that advances exactly 1/30 s per
+tick, so the outcome does not depend on how fast the computer runs it; thumbnails and
+behaviour readings are observers of the loop. The simulator is reached through the small
+``Simulation`` protocol (bound to ``xbg.sim`` in ``sim_adapter``), so trials are tested on a
+toy simulation too.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 from PIL import Image
 
-from xbg.evaluate.belief import BeliefLog, ReadsBehaviour
-from xbg.evaluate.policy import Policy
+from xbg.evaluate.belief import BeliefLog
 from xbg.evaluate.trial import TrialResult
+from xbg.runtime.backend import Backend
+from xbg.runtime.clock import Clock, FakeClock
+from xbg.runtime.gate import SafetyGate
+from xbg.runtime.gate_config import GateConfig
+from xbg.runtime.loop import LoopConfig, LoopReport, Tick, run_loop
 from xbg.spec.behaviours import BEHAVIOURS, INTERACTIVE
+from xbg.spec.control import Policy
 from xbg.spec.errors import XbgError
+from xbg.spec.robot import RobotSpec
 from xbg.spec.timing import TIMING
 
 EVAL_SEED_BASE = 900_000_000
@@ -39,7 +49,10 @@ class Outcome(Protocol):
 
 
 class Simulation(Protocol):
-    """What a trial needs from the simulator: scenes, reset/step at 30 Hz, and a score."""
+    """What a trial needs from the simulator: scenes, a backend over the world reset to one,
+    and a score of what happened since."""
+
+    spec: RobotSpec
 
     def scene(self, behaviour: str, seed: int, appearance: str) -> Any: ...
 
@@ -50,15 +63,21 @@ class Simulation(Protocol):
         ...
 
     @property
-    def env(self) -> Any: ...
+    def current_scene(self) -> Any:
+        """The scene of the last ``backend`` call (None before): privileged policies read it."""
+        ...
 
-    def reset(self, scene: Any) -> Any: ...
-
-    def step(self, joint_ref_rad: np.ndarray, walk_goal: np.ndarray) -> Any: ...
+    def backend(self, scene: Any, *, clock: Clock) -> Backend:
+        """The world reset to ``scene``, as the loop's ``Backend`` stamped with ``clock``."""
+        ...
 
     def score(self) -> Outcome:
-        """Score the trial run since the last ``reset`` with the simulator's predicates."""
+        """Score the trial run since the last ``backend`` with the simulator's predicates."""
         ...
+
+
+PolicyFactory = Callable[["Simulation"], Policy]
+"""Makes a policy for a simulator (reference policies read the scene from it; networks ignore it)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -107,38 +126,46 @@ def thumbnail(rgb: np.ndarray, size_px: int) -> np.ndarray:
     return np.asarray(img)
 
 
-@dataclass(frozen=True, kw_only=True)
-class Drive:
-    """What a run of ticks leaves besides the simulator's log: ``thumbnails`` head-camera
-    frames spread evenly over the run, and the policy's behaviour readings (empty: it has none)."""
-
-    frames: list[np.ndarray]
-    beliefs: BeliefLog
+def n_steps(sim: Simulation, scene: Any) -> int:
+    """30 Hz steps of the world a scene runs for."""
+    return max(1, int(round(sim.duration_s(scene) * TIMING.camera_hz)))
 
 
-def drive(sim: Simulation, policy: Policy, scene: Any, *, n_steps: int, thumbnails: int, thumbnail_px: int) -> Drive:
-    """Reset ``sim`` to ``scene`` and run ``n_steps`` 30 Hz ticks of ``policy``."""
-    keep = set(np.linspace(0, n_steps - 1, thumbnails).round().astype(int).tolist()) if thumbnails else set()
-    obs = sim.reset(scene)
-    policy.reset(scene=scene, env=sim.env)
-    frames = []
-    beliefs = BeliefLog()
-    reads = isinstance(policy, ReadsBehaviour)
-    for step in range(n_steps):
-        if step in keep:
-            frames.append(thumbnail(obs.rgb, thumbnail_px))
-        joint_ref_rad, walk_goal = policy.act(obs)
-        if reads:
-            beliefs.add(float(obs.time_s), policy.behaviour_belief())
-        obs = sim.step(np.asarray(joint_ref_rad, np.float64), np.asarray(walk_goal, np.float64))
-    return Drive(frames=frames, beliefs=beliefs)
+def drive(sim: Simulation, policy: Policy, scene: Any, *, gate: GateConfig,
+          on_tick: Callable[[Tick], None] | None = None, ticks: int | None = None) -> LoopReport:
+    """Reset the world to ``scene`` and the policy, then run the loop for the scene's steps.
+
+    Tick k reads frame k (frame 0 is the reset) and sends the command that acts during step
+    k + 1, so ``n_steps`` steps take ``n_steps + 1`` ticks; the last tick's command falls after
+    the scene's end. ``ticks`` runs fewer (a trace of a shorter recording).
+    """
+    clock = FakeClock()
+    backend = sim.backend(scene, clock=clock)
+    policy.reset()
+    config = LoopConfig(max_ticks=n_steps(sim, scene) + 1 if ticks is None else ticks, status_every_s=math.inf,
+                        guard_deadline_s=None)  # the simulated clock never runs late: no deadline thread
+    return run_loop(backend, policy, SafetyGate(sim.spec, gate), clock=clock, config=config, status=lambda _: None,
+                    on_tick=on_tick)
 
 
-def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, config: EvalConfig) -> TrialResult:
+def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, config: EvalConfig,
+              gate: GateConfig) -> TrialResult:
     """Run one scene to its end with ``policy`` in the loop and score it."""
     scene = sim.scene(behaviour, seed, config.appearance)
-    n_steps = max(1, int(round(sim.duration_s(scene) * TIMING.camera_hz)))
-    run = drive(sim, policy, scene, n_steps=n_steps, thumbnails=config.thumbnails, thumbnail_px=config.thumbnail_px)
+    steps = n_steps(sim, scene)
+    keep = set(np.linspace(0, steps - 1, config.thumbnails).round().astype(int).tolist()) if config.thumbnails else set()
+    frames: list[np.ndarray] = []
+    beliefs = BeliefLog()
+
+    def observe(tick: Tick) -> None:
+        if tick.obs is None:
+            return
+        if tick.index in keep:
+            frames.append(thumbnail(tick.obs.rgb, config.thumbnail_px))
+        frame_time_s = tick.obs.camera_stamp_s if tick.obs.frame_time_s is None else tick.obs.frame_time_s
+        beliefs.add(frame_time_s, tick.belief)
+
+    drive(sim, policy, scene, gate=gate, on_tick=observe)
     outcome = sim.score()
     return TrialResult(
         behaviour=behaviour,
@@ -146,12 +173,12 @@ def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, con
         success=bool(outcome.success),
         reason=str(outcome.reason),
         response_time_s=None if outcome.response_time_s is None else float(outcome.response_time_s),
-        duration_s=n_steps / TIMING.camera_hz,
+        duration_s=steps / TIMING.camera_hz,
         policy=policy.name,
         appearance=config.appearance,
         detail=str(outcome.detail),
-        belief=run.beliefs.summary(read_from_s=sim.cue_s(scene)),
-        frames=tuple(run.frames),
+        belief=beliefs.summary(read_from_s=sim.cue_s(scene)),
+        frames=tuple(frames),
     )
 
 
@@ -160,7 +187,8 @@ def trial_seeds(config: EvalConfig) -> list[tuple[str, int]]:
     return [(b, eval_seed(b, i, base=config.seed_base)) for b in config.behaviours for i in range(config.trials)]
 
 
-def evaluate_policy(sim: Simulation, policy: Policy, config: EvalConfig, *, progress: bool = True) -> list[TrialResult]:
+def evaluate_policy(sim: Simulation, policy: Policy, config: EvalConfig, *, gate: GateConfig,
+                    progress: bool = True) -> list[TrialResult]:
     """``config.trials`` trials of every behaviour in ``config.behaviours``, in that order
     (``xbg.evaluate.workers`` runs the same trials in several processes)."""
     from tqdm import tqdm
@@ -169,7 +197,7 @@ def evaluate_policy(sim: Simulation, policy: Policy, config: EvalConfig, *, prog
     results = []
     with tqdm(total=len(jobs), desc=f"eval {policy.name}", unit="trial", disable=not progress) as bar:
         for behaviour, seed in jobs:
-            result = run_trial(sim, policy, behaviour=behaviour, seed=seed, config=config)
+            result = run_trial(sim, policy, behaviour=behaviour, seed=seed, config=config, gate=gate)
             results.append(result)
             bar.set_postfix_str(f"{behaviour} {result.reason}")
             bar.update()

@@ -1,8 +1,9 @@
 """The simulator bound to the evaluator's ``Simulation`` protocol, and the scripted oracle.
 
 This is the only module of ``xbg.evaluate`` that imports ``xbg.sim``: scenes come from
-``Scene.sample``, the world from ``SimEnv``, scores from the simulator's success predicates
-applied to the env's ``TrialLog``, and the oracle is the simulator's teleoperator ``Expert``.
+``Scene.sample``, the world from ``SimEnv`` (driven by the runtime's ``SimBackend``), scores
+from the simulator's success predicates applied to the env's ``TrialLog``, and the oracle is
+the simulator's teleoperator ``Expert``.
 """
 
 from __future__ import annotations
@@ -14,8 +15,9 @@ from typing import Any
 import numpy as np
 
 from xbg.evaluate.offline import target_groups
-from xbg.evaluate.policy import Command
 from xbg.evaluate.trial import SUCCESS
+from xbg.runtime.clock import Clock
+from xbg.spec.control import RunnerFrame
 from xbg.spec.robot import RobotSpec
 from xbg.spec.timing import TIMING
 
@@ -80,12 +82,16 @@ class SimAdapter:
     def cue_s(self, scene: Any) -> float:
         return float(scene.segments[0].cue_s)
 
-    def reset(self, scene: Any) -> Any:
-        self._scene = scene
-        return self._env.reset(scene)
+    @property
+    def current_scene(self) -> Any:
+        return self._scene
 
-    def step(self, joint_ref_rad: np.ndarray, walk_goal: np.ndarray) -> Any:
-        return self._env.step(joint_ref_rad, walk_goal)
+    def backend(self, scene: Any, *, clock: Clock) -> Any:
+        """A ``SimBackend`` over this adapter's env, reset to ``scene`` (closing it is the adapter's job)."""
+        from xbg.runtime.sim_backend import SimBackend
+
+        self._scene = scene
+        return SimBackend(self._env, scene, clock=clock)
 
     def score(self) -> TrialOutcome:
         from xbg.sim.predicates import score
@@ -124,21 +130,24 @@ class SimAdapter:
 
 
 class OraclePolicy:
-    """The simulator's scripted teleoperator, with privileged access to the scene and world."""
+    """The simulator's scripted teleoperator, with privileged access to the scene and world of
+    ``sim`` (a ``SimAdapter``); it runs through the same loop and gate as a network."""
 
     name = "oracle"
 
-    def __init__(self, spec: RobotSpec) -> None:
+    def __init__(self, spec: RobotSpec, sim: SimAdapter) -> None:
         self.spec = spec
+        self._sim = sim
         self._expert: Any = None
-        self._env: Any = None
 
-    def reset(self, *, scene: Any, env: Any) -> None:
+    def reset(self) -> None:
         from xbg.sim.expert import Expert
 
-        self._expert = Expert(scene, spec=self.spec)
-        self._env = env
+        self._expert = Expert(self._sim.current_scene, spec=self.spec)
 
-    def act(self, obs: Any) -> Command:
-        joint_ref_rad, walk_goal = self._expert.act(self._env)
-        return np.asarray(joint_ref_rad, np.float64), np.asarray(walk_goal, np.float64)
+    def preprocess(self, frame: RunnerFrame) -> RunnerFrame:
+        return frame
+
+    def infer(self, frame: RunnerFrame) -> np.ndarray:
+        joint_ref_rad, walk_goal = self._expert.act(self._sim.env)
+        return np.concatenate([np.asarray(joint_ref_rad, np.float64), np.asarray(walk_goal, np.float64)])

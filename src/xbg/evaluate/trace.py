@@ -19,9 +19,12 @@ from typing import Any
 
 import numpy as np
 
+from xbg.evaluate.rollout import drive, n_steps
+from xbg.runtime.gate_config import GateConfig
+from xbg.runtime.loop import Tick
+from xbg.spec.control import Policy
 from xbg.spec.errors import DataError
 from xbg.spec.robot import RobotSpec
-from xbg.spec.timing import TIMING
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -44,11 +47,9 @@ class Trace:
     interventions: dict[str, int]
 
 
-def replay(policy: Any, sim: Any, episode: Any) -> Trace:
-    """Run ``policy`` closed loop on ``episode``'s scene in ``sim`` (a ``SimAdapter``).
-
-    Proposals are recorded when ``policy`` exposes them (``CheckpointPolicy.proposal``).
-    """
+def replay(policy: Policy, sim: Any, episode: Any, *, gate: GateConfig) -> Trace:
+    """Run ``policy`` closed loop on ``episode``'s scene in ``sim`` (a ``SimAdapter``), through
+    the same loop and ``gate`` as a trial, beside the recording."""
     meta = episode.meta
     missing = [k for k in ("behaviour", "seed", "appearance") if k not in meta]
     if missing:
@@ -58,27 +59,28 @@ def replay(policy: Any, sim: Any, episode: Any) -> Trace:
     recorded = episode.load("joint_pos_rad")
     walk_recorded = episode.load("walk_goal")
     rgb, depth = episode["rgb"], episode["depth_mm"]
-    n = min(len(recorded), int(round(sim.duration_s(scene) * TIMING.camera_hz)))
-    obs = sim.reset(scene)
-    policy.reset(scene=scene, env=sim.env)
+    n = min(len(recorded), n_steps(sim, scene))
     rows: dict[str, list[Any]] = {k: [] for k in ("time", "measured", "proposal", "sent", "rgb", "depth")}
-    no_proposal = np.full(policy.spec.target_dim, np.nan)
-    for k in range(n):
-        joint_ref, walk = policy.act(obs)
-        proposal = getattr(policy, "proposal", None)
-        rows["time"].append(obs.time_s)
+    no_proposal = np.full(sim.spec.target_dim, np.nan)
+
+    def observe(tick: Tick) -> None:
+        k, obs = tick.index, tick.obs
+        if k >= n or obs is None:
+            return
+        rows["time"].append(obs.frame_time_s)
         rows["measured"].append(np.asarray(obs.joint_pos_rad, np.float64))
-        rows["proposal"].append(no_proposal if proposal is None else np.asarray(proposal, np.float64))
-        rows["sent"].append(np.asarray(walk, np.float64))
+        rows["proposal"].append(no_proposal if tick.proposal is None else np.asarray(tick.proposal, np.float64))
+        rows["sent"].append(np.zeros(sim.spec.n_walk) if tick.command is None else tick.command.walk_goal)
         rows["rgb"].append(np.abs(obs.rgb.astype(np.int16) - np.asarray(rgb[k]).astype(np.int16)).mean())
         rows["depth"].append(np.abs(obs.depth_mm.astype(np.float64) - np.asarray(depth[k], np.float64)).mean())
-        obs = sim.step(np.asarray(joint_ref), np.asarray(walk))
+
+    report = drive(sim, policy, scene, gate=gate, on_tick=observe, ticks=n + 1)
     return Trace(
         episode_id=episode.episode_id, time_s=np.asarray(rows["time"]), measured_rad=np.stack(rows["measured"]),
         recorded_rad=np.asarray(recorded[:n], np.float64), proposal=np.stack(rows["proposal"]),
         walk_sent=np.stack(rows["sent"]), walk_recorded=np.asarray(walk_recorded[:n], np.float64),
         rgb_diff=np.asarray(rows["rgb"]), depth_diff_mm=np.asarray(rows["depth"]),
-        outcome=sim.score().reason, interventions=dict(getattr(policy, "interventions", {})),
+        outcome=sim.score().reason, interventions=dict(report.counters),
     )  # fmt: skip
 
 

@@ -1,9 +1,9 @@
 """Closed-loop trials in worker processes: ``evaluate_policy``'s trials, in its order, N at a time.
 
 Each worker is a "spawn" process (its own EGL context, as generation's workers) that builds
-its simulator and policy once, from picklable factories, then takes trials from a shared
-queue and sends each scored ``TrialResult`` back. A trial depends only on its scene seed
-(``drive`` resets the simulator and the policy first), so the results equal one process's
+its simulator and then its policy once, from picklable factories, then takes trials from a
+shared queue and sends each scored ``TrialResult`` back. A trial depends only on its scene
+seed (``drive`` resets the simulator and the policy first), so the results equal one process's
 (tested, on the real simulator too). A worker that raises or dies stops the evaluation with
 an error naming it; nothing is reported from a part of the trials.
 """
@@ -17,9 +17,9 @@ import traceback
 from collections.abc import Callable
 from typing import Any
 
-from xbg.evaluate.policy import Policy
-from xbg.evaluate.rollout import EvalConfig, Simulation, run_trial, trial_seeds
+from xbg.evaluate.rollout import EvalConfig, PolicyFactory, Simulation, run_trial, trial_seeds
 from xbg.evaluate.trial import TrialResult
+from xbg.runtime.gate_config import GateConfig
 from xbg.spec.errors import XbgError
 
 POLL_S = 1.0
@@ -30,26 +30,29 @@ class WorkerError(XbgError):
     """An evaluation worker raised, or exited before its trials were done."""
 
 
-def _work(worker: int, make_sim: Callable[[], Simulation], make_policy: Callable[[], Policy], config: EvalConfig,
-          threads: int | None, tasks: Any, results: Any) -> None:
+def _work(worker: int, make_sim: Callable[[], Simulation], make_policy: PolicyFactory, gate: GateConfig,
+          config: EvalConfig, threads: int | None, tasks: Any, results: Any) -> None:
     """A worker's life: build, then run trials until the ``None`` that ends its share."""
     try:
         if threads is not None:
             import torch
 
             torch.set_num_threads(threads)
-        sim, policy = make_sim(), make_policy()
+        sim = make_sim()
+        policy = make_policy(sim)
         while (task := tasks.get()) is not None:
             index, behaviour, seed = task
-            results.put(("trial", index, run_trial(sim, policy, behaviour=behaviour, seed=seed, config=config)))
+            results.put(("trial", index, run_trial(sim, policy, behaviour=behaviour, seed=seed, config=config, gate=gate)))
     except BaseException:  # noqa: BLE001 - sent to the parent, which raises it with the worker's name
         results.put(("error", worker, traceback.format_exc()))
 
 
-def evaluate_in_workers(make_sim: Callable[[], Simulation], make_policy: Callable[[], Policy], config: EvalConfig, *,
-                        workers: int, threads: int | None = 1, progress: bool = True) -> list[TrialResult]:
-    """The trials of ``evaluate_policy(make_sim(), make_policy(), config)`` run by ``workers``
-    processes, each with ``threads`` torch threads (None: torch's default), in the same order."""
+def evaluate_in_workers(make_sim: Callable[[], Simulation], make_policy: PolicyFactory, config: EvalConfig, *,
+                        gate: GateConfig, workers: int, threads: int | None = 1,
+                        progress: bool = True) -> list[TrialResult]:
+    """The trials of ``evaluate_policy(sim := make_sim(), make_policy(sim), config, gate=gate)``
+    run by ``workers`` processes, each with ``threads`` torch threads (None: torch's default),
+    in the same order."""
     from tqdm import tqdm
 
     if workers < 1:
@@ -62,7 +65,7 @@ def evaluate_in_workers(make_sim: Callable[[], Simulation], make_policy: Callabl
         tasks.put((index, behaviour, seed))
     for _ in range(n):
         tasks.put(None)
-    procs = [ctx.Process(target=_work, args=(k, make_sim, make_policy, config, threads, tasks, results), daemon=True)
+    procs = [ctx.Process(target=_work, args=(k, make_sim, make_policy, gate, config, threads, tasks, results), daemon=True)
              for k in range(n)]  # fmt: skip
     done: dict[int, TrialResult] = {}
     # A thread lock: tqdm's default multiprocessing lock leaks a semaphore with "spawn" processes.

@@ -31,6 +31,8 @@ from xbg.spec.robot import RobotSpec
 log = logging.getLogger(__name__)
 
 DISARMED, HOLD, ACTIVE = "DISARMED", "HOLD", "ACTIVE"
+_ROUNDING_RAD = 1e-12
+"""Float rounding of a step [rad], far below any joint's resolution."""
 
 
 class SafetyGate:
@@ -203,7 +205,9 @@ class SafetyGate:
             target = clipped
         if cfg.on("step_cap") and last is not None:
             delta = target - last
-            over = np.abs(delta) > self._cap_rad
+            # A step at the cap computed elsewhere ((last + cap) - last) can exceed it by rounding
+            # alone: that is not an intervention.
+            over = np.abs(delta) > self._cap_rad + _ROUNDING_RAD
             if over.any():
                 ratio = float(np.min(self._cap_rad[over] / np.abs(delta[over])))
                 target = last + delta * ratio  # one scale for all joints keeps the direction

@@ -1,0 +1,52 @@
+"""``xbg policy``: write a policy file from checkpoints, or check and show one."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from xbg.spec.timing import SCHEDULES
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("policy", help="write a policy file (networks, schedule, gate) or verify and show one")
+    p.add_argument("--show", type=Path, default=None, metavar="FILE",
+                   help="verify FILE (every checkpoint's sha256) and print it with its own sha256")  # fmt: skip
+    p.add_argument("--checkpoint", type=Path, default=None, help="the network's checkpoint directory")
+    p.add_argument("--walking-checkpoint", type=Path, default=None,
+                   help="send this network's walking values instead (the joints stay --checkpoint's)")
+    p.add_argument("--walk-start-agree", type=float, default=None, metavar="F",
+                   help="with --walking-checkpoint: a standing robot starts a walk only when --checkpoint's own "
+                        "walking values ask for one too (some value >= F, full-scale fraction)")  # fmt: skip
+    p.add_argument("--schedule", choices=SCHEDULES, default="due", help="when outputs are sent (default %(default)s)")
+    p.add_argument("--walk-deadband-on", choices=("command", "value"), default="command",
+                   help="the gate's walking dead-band on the whole command or on each value (default %(default)s)")
+    p.add_argument("--bf16", action="store_true", help="bf16 convolutions (AMX CPUs, CUDA); LSTM stays fp32")
+    p.add_argument("--out", type=Path, default=None, help="the policy file to write (e.g. RUN/policy.json)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from xbg.runtime.gate_config import GateConfig
+    from xbg.runtime.policy_spec import PolicySpec, load_policy
+    from xbg.spec.errors import XbgError
+
+    try:
+        if args.show is not None:
+            loaded = load_policy(args.show)
+            print(json.dumps(loaded.spec.to_json(), indent=2))
+            print(f"policy {loaded.path}: sha256 {loaded.sha256}; every checkpoint verified")
+            return 0
+        if args.checkpoint is None or args.out is None:
+            print("xbg policy needs --checkpoint DIR and --out FILE (or --show FILE)")
+            return 2
+        spec = PolicySpec(checkpoint=args.checkpoint, walking_checkpoint=args.walking_checkpoint,
+                          walk_start_agree=args.walk_start_agree, schedule=args.schedule, bf16=args.bf16,
+                          gate=GateConfig(walk_deadband_on=args.walk_deadband_on))  # fmt: skip
+        sha = spec.write(args.out)
+    except (XbgError, ValueError) as exc:
+        print(f"xbg policy: {exc}")
+        return 2
+    print(f"policy {args.out}: sha256 {sha}")
+    return 0
