@@ -42,7 +42,7 @@ def main() -> None:
     root = Path(tempfile.mkdtemp(prefix="xbg-concurrent-bench-"))
     try:
         dataset = args.dataset or make_dataset(root / "ds", episodes=args.episodes, frames=args.frames)
-        demo = DemoConfig(epochs=args.epochs, progress=False)
+        demo = DemoConfig(train_overrides={"epochs": args.epochs}, progress=False)
 
         def pair(out: Path) -> list:
             return [train_config(dataset, out, demo), train_config(dataset, out, demo, walking=True)]

@@ -40,7 +40,8 @@ from PIL import Image
 from xbg.model.backbone import BackboneConfig
 from xbg.model.config import model_preset
 from xbg.model.depth_cnn import POOL_AFTER
-from xbg.model.xbg_net import XBGNet
+from xbg.model.xbg_net import NetOutputs, XBGNet
+from xbg.spec.timing import TIMING
 
 FRAME_REUSE = 48  # windows that contain a given frame: 16 steps x 3 phases
 
@@ -90,7 +91,7 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--batch", type=int, default=8, help="windows per step")
     parser.add_argument("--steps", type=int, default=16, help="frames per window")
-    parser.add_argument("--image", type=int, default=224)
+    parser.add_argument("--image", type=int, default=TIMING.image_size)
     parser.add_argument("--warmup", type=int, default=1)
     parser.add_argument("--iters", type=int, default=2)
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0 = leave torch's default)")
@@ -115,8 +116,8 @@ def main() -> None:
         model = XBGNet(model_preset("paper", image_size=s, backbone=BackboneConfig(bn=bn))).to(device).train()  # type: ignore[arg-type]
         return model, torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=3e-4)
 
-    def optimise(model: XBGNet, opt: torch.optim.Optimizer, pred: torch.Tensor) -> None:
-        loss = F.mse_loss(pred.float(), target)
+    def optimise(model: XBGNet, opt: torch.optim.Optimizer, out: NetOutputs) -> None:
+        loss = F.mse_loss(out.last.float(), target)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
