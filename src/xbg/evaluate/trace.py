@@ -24,6 +24,7 @@ from xbg.runtime.gate_config import GateConfig
 from xbg.runtime.loop import Tick
 from xbg.spec.control import Policy
 from xbg.spec.errors import DataError
+from xbg.spec.limits import WALK_DEADBAND
 from xbg.spec.robot import RobotSpec
 
 
@@ -105,9 +106,9 @@ def summarise(trace: Trace, spec: RobotSpec, *, joint_tol_rad: float = 0.1, rgb_
         "outcome": trace.outcome,
         "interventions": trace.interventions,
         "joints_apart": dict(sorted(joints.items(), key=lambda kv: kv[1]["first_apart_s"])),
-        "walk_apart_s": first_time(trace, walk_gap > 0.2),
+        "walk_apart_s": first_time(trace, walk_gap > WALK_DEADBAND),
         "view_apart_s": first_time(trace, trace.rgb_diff > rgb_tol),
-        "tolerances": {"joint_rad": joint_tol_rad, "rgb_grey": rgb_tol, "walk": 0.2},
+        "tolerances": {"joint_rad": joint_tol_rad, "rgb_grey": rgb_tol, "walk": WALK_DEADBAND},
     }
 
 

@@ -13,6 +13,7 @@ from xbg.ingest.convert import IngestConfig, ingest_selection
 from xbg.ingest.records import RecordSelection
 from xbg.spec.errors import DataError
 from xbg.spec.robot import RobotSpec
+from xbg.spec.timing import TIMING
 
 
 @dataclass(kw_only=True)
@@ -31,7 +32,7 @@ def ingest(
     *,
     spec: RobotSpec,
     selections: list[RecordSelection] | None = None,
-    image_size: int = 224,
+    image_size: int = TIMING.image_size,
     config: IngestConfig | None = None,
     behaviour: str | None = None,
     on_episode: Callable[[str, str], None] | None = None,

@@ -26,6 +26,7 @@ from xbg.runtime.gate_config import GateConfig
 from xbg.runtime.watchdog import InputWatchdog
 from xbg.spec.control import Command, Observation
 from xbg.spec.errors import DataError
+from xbg.spec.limits import step_cap_rad
 from xbg.spec.robot import RobotSpec
 
 log = logging.getLogger(__name__)
@@ -44,7 +45,7 @@ class SafetyGate:
         lo, hi = spec.limits_rad()
         m = self.config.margin_rad
         self._lo, self._hi = lo + m, hi - m
-        self._cap_rad = self.config.vel_fraction * np.asarray(spec.vel_max_rad_s) * self.config.dt_s
+        self._cap_rad = step_cap_rad(spec.vel_max_rad_s, vel_fraction=self.config.vel_fraction, dt_s=self.config.dt_s)
         self.watchdog = InputWatchdog(spec, self.config)
         self.counters: Counter[str] = Counter()
         self.cycle = 0

@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from xbg.spec.limits import VEL_FRACTION, WALK_DEADBAND, WALK_SLEW_PER_CYCLE
+from xbg.spec.timing import TIMING
+
 PROTECTIONS: tuple[str, ...] = (
     "finite",  # R-01: non-finite joint targets never pass; non-finite walking values -> 0
     "limits",  # R-02: joint targets clamped to spec limits minus a margin
@@ -62,12 +65,12 @@ class GateConfig:
         protections: the protections switched on (see ``PROTECTIONS``).
     """
 
-    dt_s: float = 1.0 / 30.0
+    dt_s: float = TIMING.frame_dt_s
     margin_rad: float = 0.05
-    vel_fraction: float = 0.5
-    walk_deadband: float = 0.2
+    vel_fraction: float = VEL_FRACTION
+    walk_deadband: float = WALK_DEADBAND
     walk_deadband_on: str = "command"
-    walk_slew_per_cycle: float = 0.067
+    walk_slew_per_cycle: float = WALK_SLEW_PER_CYCLE
     camera_max_age_s: float = 0.100
     joint_max_age_s: float = 0.050
     frozen_cycles: int = 3

@@ -20,6 +20,7 @@ from xbg.spec.control import Observation
 from xbg.runtime.clock import Clock
 from xbg.sim.env import SimEnv, SimObservation
 from xbg.sim.scene import Scene
+from xbg.spec.timing import TIMING
 
 
 class SimBackend:
@@ -36,7 +37,7 @@ class SimBackend:
 
     @classmethod
     def create(
-        cls, *, behaviour: str, seed: int, clock: Clock, appearance: str = "train", image_size: int = 224
+        cls, *, behaviour: str, seed: int, clock: Clock, appearance: str = "train", image_size: int = TIMING.image_size
     ) -> SimBackend:
         scene = Scene.sample(behaviour, seed, appearance)  # type: ignore[arg-type]
         return cls(SimEnv(scene, image_size=image_size), scene, clock=clock)
