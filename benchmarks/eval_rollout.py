@@ -7,6 +7,8 @@ Measured in one run, on the same scenes (handwave and idle, seeds 900000000 and 
 * ``checkpoint``: the ``small`` preset (96 px, random weights: speed does not depend on them)
   through the runtime's ``PolicyRunner`` + ``SafetyGate``, one torch thread.
 
+Both run through the robot's loop (``run_loop``) and gate, as every trial does.
+
 The ratio says how much the network adds to a trial; ``realtime_factor`` > 1 means a trial
 runs faster than the 30 Hz wall clock. The last line is one JSON object.
 """
@@ -25,12 +27,15 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from xbg.dataset.stats import NormStats  # noqa: E402
-from xbg.evaluate.checkpoint_policy import CheckpointPolicy  # noqa: E402
+from xbg.evaluate.experiment import network_policy  # noqa: E402
 from xbg.evaluate.rollout import EvalConfig, eval_seed, run_trial  # noqa: E402
 from xbg.evaluate.sim_adapter import OraclePolicy, SimAdapter  # noqa: E402
 from xbg.model.checkpoint import save_checkpoint  # noqa: E402
 from xbg.model.config import model_preset  # noqa: E402
 from xbg.model.xbg_net import XBGNet  # noqa: E402
+from xbg.runtime.clock import FakeClock  # noqa: E402
+from xbg.runtime.gate_config import GateConfig  # noqa: E402
+from xbg.runtime.policy_spec import PolicySpec  # noqa: E402
 from xbg.spec.robot import ICUB_SIM  # noqa: E402
 
 SCENES = (("handwave", eval_seed("handwave", 0)), ("idle", eval_seed("idle", 0)))
@@ -49,7 +54,8 @@ def _measure(sim: SimAdapter, policy: object) -> dict[str, float]:
     sim_s = wall_s = 0.0
     for behaviour, seed in SCENES:
         t0 = time.perf_counter()
-        result = run_trial(sim, policy, behaviour=behaviour, seed=seed, config=EvalConfig(trials=1, thumbnails=0))  # type: ignore[arg-type]
+        result = run_trial(sim, policy, behaviour=behaviour, seed=seed, config=EvalConfig(trials=1, thumbnails=0),  # type: ignore[arg-type]
+                           gate=GateConfig())
         wall_s += time.perf_counter() - t0
         sim_s += result.duration_s
     return {"sim_s": round(sim_s, 2), "wall_s": round(wall_s, 2), "realtime_factor": round(sim_s / wall_s, 3)}
@@ -58,10 +64,10 @@ def _measure(sim: SimAdapter, policy: object) -> dict[str, float]:
 def main() -> None:
     torch.set_num_threads(1)
     sim = SimAdapter(ICUB_SIM, image_size=96)
-    sim.reset(sim.scene("idle", 0, "heldout"))  # compile the world and open the GL context once
+    sim.backend(sim.scene("idle", 0, "heldout"), clock=FakeClock())  # compile the world, open the GL context once
     with tempfile.TemporaryDirectory() as tmp:
-        policy = CheckpointPolicy(_small_checkpoint(Path(tmp)), ICUB_SIM)
-        oracle = _measure(sim, OraclePolicy(ICUB_SIM))
+        policy = network_policy(PolicySpec(checkpoint=_small_checkpoint(Path(tmp))), "cpu", "icub_sim")
+        oracle = _measure(sim, OraclePolicy(ICUB_SIM, sim))
         network = _measure(sim, policy)
     result = {
         "benchmark": "eval_rollout",

@@ -30,6 +30,7 @@ import torch  # noqa: E402
 from eval_rollout import _small_checkpoint  # noqa: E402
 from xbg.evaluate.experiment import ExperimentConfig, run_experiment  # noqa: E402
 from xbg.evaluate.rollout import EvalConfig  # noqa: E402
+from xbg.runtime.policy_spec import PolicySpec  # noqa: E402
 
 
 def main() -> None:
@@ -42,8 +43,9 @@ def main() -> None:
         root = Path(tmp)
         checkpoint, walking = _small_checkpoint(root / "joints"), _small_checkpoint(root / "walking")
         evaluation = EvalConfig(behaviours=("handwave", "walk", "idle"), trials=args.trials, thumbnails=0)
-        config = ExperimentConfig(checkpoints=(checkpoint,), walking_checkpoint=walking, evaluation=evaluation,
-                                  image_size=96, progress=False)  # fmt: skip
+        policy = root / "policy.json"
+        PolicySpec(checkpoint=checkpoint, walking_checkpoint=walking, walk_start_agree=0.2).write(policy)
+        config = ExperimentConfig(policy=policy, evaluation=evaluation, image_size=96, progress=False)
         t0 = time.perf_counter()
         alone = run_experiment(replace(config, out_dir=root / "alone"))
         alone_s = time.perf_counter() - t0

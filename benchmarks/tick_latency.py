@@ -32,7 +32,8 @@ import torch
 from xbg.dataset.stats import NormStats
 from xbg.model.config import model_preset
 from xbg.model.xbg_net import XBGNet
-from xbg.runtime.runner import PolicyRunner, RunnerConfig, RunnerFrame
+from xbg.runtime.runner import PolicyRunner, RunnerConfig
+from xbg.spec.control import RunnerFrame
 from xbg.spec.robot import ERGOCUB
 
 
@@ -71,7 +72,7 @@ def _runner(model: XBGNet, *, bf16: bool, device: str, channels_last: bool) -> P
 
 
 def bench_cached(runner: PolicyRunner, frames: list[RunnerFrame], *, ticks: int, device: str) -> dict[str, float]:
-    need = runner.config.frames_needed
+    need = runner.frames_needed
     for f in frames[:need]:  # warm-up: fill the 46-frame cache (not timed)
         runner.push(f)
     total, pre, inf, cpu = [], [], [], []
