@@ -2,6 +2,6 @@
 
 from xbg.model.backbone import BackboneConfig, YoloBackbone
 from xbg.model.config import ModelConfig, model_preset
-from xbg.model.xbg_net import XBGNet, count_parameters
+from xbg.model.xbg_net import NetOutputs, XBGNet, count_parameters
 
-__all__ = ["BackboneConfig", "ModelConfig", "XBGNet", "YoloBackbone", "count_parameters", "model_preset"]
+__all__ = ["BackboneConfig", "ModelConfig", "NetOutputs", "XBGNet", "YoloBackbone", "count_parameters", "model_preset"]

@@ -94,7 +94,6 @@ class TrainingLoss:
                                   n_currents=self.n_currents, strength=self.keyframe_weight)
         loss = chunk_loss(out.pred, out.target, weights, walk_weight=self.walk_weight)
         if self.behaviour_weight > 0:
-            if out.logits is None:
-                raise ValueError("behaviour_weight > 0 needs a network with a behaviour head")
+            assert out.logits is not None  # TrainConfig asks for model.behaviour_classes with behaviour_weight
             loss = loss + self.behaviour_weight * behaviour_loss(out.logits, out.labels)
         return loss
