@@ -9,8 +9,8 @@ its frames (temporally consistent). Depth is never augmented.
 Differences from torchvision, all small: RandomZoomOut(side_range 1-1.05, fill 1) + resize
 is an affine zoom-out by 1/1.05..1 with a random shift up to 2.4 %; ElasticTransform's
 alpha 50 / sigma 5 px at the reference's 224 px (``TIMING.image_size``) become kornia's
-normalised alpha 50/224 and sigma scaled with the image size. White fill (``fill=1``) is exact: geometric transforms run on the
-inverted image with zero padding.
+normalised alpha 50/224 and sigma scaled with the image size. White fill (``fill=1``) is
+exact: geometric transforms run on the inverted image with zero padding.
 """
 
 from __future__ import annotations
