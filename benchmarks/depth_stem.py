@@ -54,7 +54,7 @@ def main() -> None:
         def step() -> None:
             with torch.autocast("cpu", dtype=torch.bfloat16):
                 pred = model(None, x, state, rgb_features=features, frame_index=frame_index)
-            loss = F.mse_loss(pred.float(), target)
+            loss = F.mse_loss(pred.last.float(), target)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
