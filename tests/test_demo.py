@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from xbg.demo import PAPER_COMMANDS, SMALL_CONFIG, WALKING_NETWORK, DemoConfig, generate_config, generate_stage, run_demo
+from xbg.runtime.policy_spec import load_policy
 
 TINY = DemoConfig(
     train_behaviours=("idle",), episodes_per_behaviour=2,
@@ -52,7 +53,11 @@ def test_demo_runs_end_to_end(tmp_path: Path, tiny_dataset: Path) -> None:
     report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
     assert report["behaviours"]["idle"]["trials"] == 1
     assert report["config"]["evaluation"]["appearance"] == "heldout"
-    assert report["config"]["checkpoints"] == [str(tmp_path / "run" / "epoch_1")]
+    # What was evaluated is the policy file the demo wrote, named by its hash: what xbg run deploys.
+    policy = load_policy(tmp_path / "policy.json")
+    assert report["config"]["policy"] == str(tmp_path / "policy.json") == summary["policy"]
+    assert report["config"]["policy_sha256"] == policy.sha256 and policy.sha256[:12] in report["policy"]
+    assert report["checkpoints"] == [str(policy.spec.checkpoint)] == [str((tmp_path / "run" / "epoch_1").resolve())]
     # What trained is the training config with the demo's data, directory and seed.
     expected = train_config(tmp_path / "dataset", tmp_path, TINY).to_json()
     assert {k: v for k, v in trained_config(tmp_path / "run").items() if k != "resolved"} == expected
@@ -69,10 +74,12 @@ def test_a_demo_of_several_runs_evaluates_each_network_apart_and_pools_them(tmp_
     assert [trained_config(tmp_path / run)["seed"] for run in ("run", "run_1")] == [TINY.seed, TINY.seed + 1]
     for run in ("run", "run_1"):  # each network on its own, on the same trial
         report = json.loads((tmp_path / "eval" / run / "eval_report.json").read_text())
-        assert report["checkpoints"] == [str(tmp_path / run / "epoch_1")] and report["behaviours"]["idle"]["trials"] == 1
+        assert report["checkpoints"] == [str((tmp_path / run / "epoch_1").resolve())]
+        assert report["behaviours"]["idle"]["trials"] == 1
         assert [t["seed"] for t in report["trials"]] == [905000000]
     across = json.loads((tmp_path / "eval" / "runs_summary.json").read_text())
-    assert [r["run"] for r in across["runs"]] == [str(tmp_path / "run" / "epoch_1"), str(tmp_path / "run_1" / "epoch_1")]
+    assert [r["run"] for r in across["runs"]] == [str((tmp_path / run / "epoch_1").resolve()) for run in ("run", "run_1")]
+    assert load_policy(tmp_path / "policy_run_1.json").spec.checkpoint == (tmp_path / "run_1" / "epoch_1").resolve()
     assert across["across"]["n_runs"] == 2 and across["across"]["pooled"]["idle"]["trials"] == 2
     summary = json.loads((tmp_path / "demo_summary.json").read_text())
     assert summary["runs"] == across and summary["report"] == str(tmp_path / "eval" / "runs_summary.json")
@@ -88,10 +95,14 @@ def test_a_demo_with_a_walking_network_sends_its_walking_values(tmp_path: Path, 
     assert [trained[r]["seed"] for r in trained] == [TINY.seed, TINY.seed]  # the same data, split and seed
     assert trained["run"]["walk_weight"] == 1.0 and trained["run_walking"]["walk_weight"] == 4.0
     report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
-    assert report["config"]["checkpoints"] == [str(tmp_path / "run" / "epoch_1")]
-    assert report["config"]["walking_checkpoint"] == str(tmp_path / "run_walking" / "epoch_1")
+    spec = load_policy(tmp_path / "policy.json").spec
+    assert report["checkpoints"] == [str((tmp_path / "run" / "epoch_1").resolve())]
+    assert spec.walking_checkpoint == (tmp_path / "run_walking" / "epoch_1").resolve()
+    assert report["config"]["policy_spec"]["walking_checkpoint"]["path"] == str(spec.walking_checkpoint)
+    on_disk = json.loads((tmp_path / "policy.json").read_text())  # relative: the directory can move
+    assert on_disk["walking_checkpoint"]["path"] == "run_walking/epoch_1" and on_disk["checkpoint"]["path"] == "run/epoch_1"
     assert report["config"]["workers"] == 2 and [t["behaviour"] for t in report["trials"]] == ["idle", "walk"]
-    assert report["config"]["walk_start_agree"] == DemoConfig().walk_start_agree == 0.2
+    assert spec.walk_start_agree == report["config"]["policy_spec"]["walk_start_agree"] == DemoConfig().walk_start_agree == 0.2
     assert set(json.loads((tmp_path / "demo_summary.json").read_text())["wall_time_s"]) == {"generate", "train", "eval", "total"}
 
 

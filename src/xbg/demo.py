@@ -208,48 +208,62 @@ def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
     check_disjoint(evaluation, training)
 
 
-def eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig, *, ablation: dict[str, Path] | None = None,
-               walking_dirs: list[Path] | None = None) -> dict[str, Any]:
-    """Closed-loop evaluation of the network (with ``walking_dirs``, the walking values of its
-    walking network) or, given the ``ablation`` variants' run directories, of each variant and
-    the RGB-D network on the same trials."""
+def write_policies(out: Path, run_dirs: list[Path], walking_dirs: list[Path], config: DemoConfig) -> list[Path]:
+    """One policy file per network: its newest epoch, with its walking network's walking values
+    and the walk-start agreement when there is one; ``out/policy.json`` for the first network,
+    ``out/policy_<run>.json`` for the others. What the demo evaluates is exactly these files,
+    which ``xbg run --policy`` deploys."""
+    from xbg.runtime.policy_spec import POLICY_FILE, PolicySpec
+
+    walking: list[Path | None] = list(evaluated_checkpoints(walking_dirs)) if walking_dirs else [None] * len(run_dirs)
+    paths = []
+    for k, (checkpoint, walk) in enumerate(zip(evaluated_checkpoints(run_dirs), walking, strict=True)):
+        spec = PolicySpec(checkpoint=checkpoint, walking_checkpoint=walk,
+                          walk_start_agree=config.walk_start_agree if walk is not None else None)  # fmt: skip
+        path = out / (POLICY_FILE if k == 0 else f"policy_{run_dirs[k].name}.json")
+        spec.write(path)
+        paths.append(path)
+    return paths
+
+
+def eval_stage(policy: Path, out: Path, config: DemoConfig, *, ablation: dict[str, Path] | None = None,
+               rgbd: Path | None = None) -> dict[str, Any]:
+    """Closed-loop evaluation of the ``policy`` file or, given the ``ablation`` variants' run
+    directories, of each variant and the RGB-D network (``rgbd``'s newest epoch) on the same trials."""
     # No selection: evaluating every epoch (the paper's selection) does not fit the demo's
     # budget. The report states what was evaluated.
-    checkpoints = evaluated_checkpoints(run_dirs)
     check_eval_seeds_unseen(out / "dataset", config)
-    variants: tuple[tuple[str, Path], ...] = ()
     if ablation:
-        variants = (*zip(ablation, evaluated_checkpoints(list(ablation.values())), strict=True), ("rgbd", checkpoints[0]))
-    walking = evaluated_checkpoints(walking_dirs)[0] if walking_dirs else None
-    return _evaluate(checkpoints, out / "eval", config, variants=variants, walking=walking)
+        assert rgbd is not None
+        variants = (*zip(ablation, evaluated_checkpoints(list(ablation.values())), strict=True),
+                    ("rgbd", evaluated_checkpoints([rgbd])[0]))  # fmt: skip
+        return _evaluate(out / "eval", config, ablation=variants)
+    return _evaluate(out / "eval", config, policy=policy)
 
 
-def runs_eval_stage(run_dirs: list[Path], out: Path, config: DemoConfig, *,
-                    walking_dirs: list[Path] | None = None) -> dict[str, Any]:
-    """Each network evaluated on its own (with its walking network, if any) on the same trials
-    (``out/eval/<run>``), then the across-run summary (``xbg.evaluate.runs.summarise_runs``),
-    written to ``out/eval/runs_summary.json``."""
+def runs_eval_stage(policies: list[Path], run_dirs: list[Path], out: Path, config: DemoConfig) -> dict[str, Any]:
+    """Each network's policy evaluated on its own on the same trials (``out/eval/<run>``), then
+    the across-run summary (``xbg.evaluate.runs.summarise_runs``), written to
+    ``out/eval/runs_summary.json``."""
     from xbg.dataset.atomic import write_json_atomic
     from xbg.evaluate.runs import format_runs, load_runs, summarise_runs
 
     check_eval_seeds_unseen(out / "dataset", config)
-    walking: list[Path | None] = list(evaluated_checkpoints(walking_dirs)) if walking_dirs else [None] * len(run_dirs)
-    for run_dir, checkpoint, walk in zip(run_dirs, evaluated_checkpoints(run_dirs), walking, strict=True):
-        _evaluate((checkpoint,), out / "eval" / run_dir.name, config, walking=walk)
+    for policy, run_dir in zip(policies, run_dirs, strict=True):
+        _evaluate(out / "eval" / run_dir.name, config, policy=policy)
     summary = summarise_runs(load_runs([out / "eval" / run_dir.name for run_dir in run_dirs]))
     write_json_atomic(out / "eval" / "runs_summary.json", summary)
     print(format_runs(summary), flush=True)
     return summary
 
 
-def _evaluate(checkpoints: tuple[Path, ...], out_dir: Path, config: DemoConfig, *,
-              variants: tuple[tuple[str, Path], ...] = (), walking: Path | None = None) -> dict[str, Any]:
+def _evaluate(out_dir: Path, config: DemoConfig, *, policy: Path | None = None,
+              ablation: tuple[tuple[str, Path], ...] = ()) -> dict[str, Any]:
     from xbg.evaluate.experiment import ExperimentConfig, run_experiment
     from xbg.evaluate.rollout import EvalConfig
 
     experiment = ExperimentConfig(
-        policy="checkpoint", checkpoints=checkpoints, ablation=variants,
-        walking_checkpoint=walking, walk_start_agree=config.walk_start_agree if walking is not None else None,
+        policy=policy, ablation=ablation,
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
         out_dir=out_dir, image_size=network_image_size(config), workers=config.workers, worker_threads=config.eval_threads,
         progress=config.progress,
@@ -308,13 +322,14 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     t0 = time.perf_counter()
     each = f", each of the {config.runs} networks on its own" if config.runs > 1 else ""
     print(f"[demo] 3/3 evaluating closed loop: {config.trials} held-out trials per scene type{each}", flush=True)
-    summary: dict[str, Any] = {"wall_time_s": times, "config": asdict(config)}
+    policies = write_policies(out, run_dirs, walking_dirs, config)
+    summary: dict[str, Any] = {"wall_time_s": times, "config": asdict(config), "policy": str(policies[0])}
     if config.runs > 1:
-        across = runs_eval_stage(run_dirs, out, config, walking_dirs=walking_dirs)
+        across = runs_eval_stage(policies, run_dirs, out, config)
         where = out / "eval" / "runs_summary.json"
         summary.update(mean_rate=across["across"]["mean"], runs=across, report=str(where))
     else:
-        report = eval_stage(run_dirs, out, config, ablation=ablation, walking_dirs=walking_dirs)
+        report = eval_stage(policies[0], out, config, ablation=ablation, rgbd=run_dirs[0])
         where = out / "eval" / "eval_report.html"
         summary.update(mean_rate=report["mean_rate"], false_trigger_rate=report["false_trigger_rate"]["rate"],
                        rates={b: v["rate"] for b, v in report["behaviours"].items()}, ablation=report.get("ablation"),
@@ -324,5 +339,6 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     from xbg.dataset.atomic import write_json_atomic
 
     write_json_atomic(out / "demo_summary.json", json.loads(json.dumps(summary, default=str)))
-    print(f"[demo] finished in {times['total'] / 60:.1f} min. Open {where}", flush=True)
+    print(f"[demo] finished in {times['total'] / 60:.1f} min. Open {where}; run what was evaluated with "
+          f"`xbg run --policy {policies[0]} --backend sim`", flush=True)
     return 0

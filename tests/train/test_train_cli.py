@@ -35,6 +35,12 @@ def test_train_small_preset_one_epoch(dataset: Path, tmp_path: Path) -> None:
     assert load_train_state(run / "last").position.epoch == 1
     # The settings reach the network and the checkpoint's window geometry.
     assert loaded.config.chunk_steps == 5 and loaded.info["window"]["depth_clamp_mm"] == 5000.0
+    # RUN/policy.json: what xbg eval --policy and xbg run --policy take, pinned to the newest epoch.
+    from xbg.runtime.policy_spec import load_policy
+
+    policy = load_policy(run).spec
+    assert policy.checkpoint == (run / "epoch_0").resolve() and policy.walking_checkpoint is None
+    assert policy.schedule == "due"
 
 
 def test_paper_config_without_weights_file_is_a_clear_error(dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -12,6 +12,7 @@ Multi-GPU: ``torchrun --standalone --nproc_per_node=N -m xbg.cli.main train --co
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 from xbg.train.schedule import SCHEDULES  # numpy/torch-free: keeps `xbg --help` fast
@@ -138,5 +139,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: {exc}")
         return 2
     if not quiet:
-        print(f"run written to {run_dir} (checkpoints epoch_<k>/, resumable state last/, metrics.csv)")
+        policy = write_run_policy(Path(run_dir))
+        print(f"run written to {run_dir} (checkpoints epoch_<k>/, resumable state last/, metrics.csv); "
+              f"its policy: {policy} (xbg eval --policy / xbg run --policy)")
     return 0
+
+
+def write_run_policy(run_dir: Path) -> Path:
+    """``RUN/policy.json``: the run's newest epoch with the default schedule and gate (pair it
+    with a walking network through ``xbg policy``)."""
+    from xbg.evaluate.experiment import expand_checkpoints
+    from xbg.runtime.policy_spec import POLICY_FILE, PolicySpec
+
+    PolicySpec(checkpoint=expand_checkpoints((run_dir,))[-1]).write(run_dir / POLICY_FILE)
+    return run_dir / POLICY_FILE
