@@ -28,7 +28,7 @@ ALLOWED: dict[str, frozenset[str]] = {
     "train": frozenset({"spec", "dataset", "windows", "model"}),
     "runtime": frozenset({"spec", "dataset", "windows", "model", "sim"}),
     "evaluate": frozenset({"spec", "dataset", "runtime", "sim"}),
-    "demo": frozenset({"spec", "dataset", "model", "sim", "train", "evaluate"}),
+    "demo": frozenset({"spec", "dataset", "model", "sim", "train", "runtime", "evaluate"}),
     "cli": frozenset({"spec", "dataset", "ingest", "windows", "model", "sim", "train", "runtime", "evaluate", "demo"}),
 }
 """Package -> the packages it may import: the edges the code has, no more. Beyond the design's
