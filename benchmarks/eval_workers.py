@@ -45,7 +45,7 @@ def main() -> None:
         evaluation = EvalConfig(behaviours=("handwave", "walk", "idle"), trials=args.trials, thumbnails=0)
         policy = root / "policy.json"
         PolicySpec(checkpoint=checkpoint, walking_checkpoint=walking, walk_start_agree=0.2).write(policy)
-        config = ExperimentConfig(policy=policy, evaluation=evaluation, image_size=96, progress=False)
+        config = ExperimentConfig(policy=policy, evaluation=evaluation, progress=False)  # the small preset's 96 px
         t0 = time.perf_counter()
         alone = run_experiment(replace(config, out_dir=root / "alone"))
         alone_s = time.perf_counter() - t0

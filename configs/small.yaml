@@ -20,7 +20,6 @@ epochs: 5
 batch_size: 64
 group_windows: 8  # runs of 8 neighbouring windows per batch: 184 distinct frames encoded per 64 windows
 lr: 0.001
-lr_schedule: constant  # as the paper; "cosine" (annealed to 0) scored worse closed loop
 val_fraction: 0.2
 precision: auto
 feature_cache: auto

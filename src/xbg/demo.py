@@ -265,7 +265,7 @@ def _evaluate(out_dir: Path, config: DemoConfig, *, policy: Path | None = None,
     experiment = ExperimentConfig(
         policy=policy, ablation=ablation,
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
-        out_dir=out_dir, image_size=network_image_size(config), workers=config.workers, worker_threads=config.eval_threads,
+        out_dir=out_dir, workers=config.workers, worker_threads=config.eval_threads,
         progress=config.progress,
     )  # fmt: skip
     import torch

@@ -70,7 +70,7 @@ def test_a_checkpoint_on_the_real_simulator_scores_the_same_in_workers(tmp_path:
     policy = tmp_path / "policy.json"
     PolicySpec(checkpoint=checkpoint, walking_checkpoint=checkpoint, walk_start_agree=0.2).write(policy)
     evaluation = EvalConfig(behaviours=("handwave", "walk"), trials=1, thumbnails=2, thumbnail_px=8)
-    config = ExperimentConfig(policy=policy, evaluation=evaluation, progress=False, image_size=32)
+    config = ExperimentConfig(policy=policy, evaluation=evaluation, progress=False)  # renders at the network's 32 px
     alone = run_experiment(replace(config, out_dir=tmp_path / "alone"))
     split = run_experiment(replace(config, out_dir=tmp_path / "split", workers=2))
     assert split["trials"] == alone["trials"]

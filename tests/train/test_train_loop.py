@@ -63,16 +63,15 @@ def test_failed_demonstrations_are_left_out_and_listed(tmp_path: Path) -> None:
         assert left_out == info["summary"]["failed_demos_left_out"] == (["ep2"] if skip else [])
 
 
-@pytest.mark.parametrize(("augment", "batch_size", "group", "schedule"),
-                         [(False, 24, 1, "constant"), (True, 6, 1, "constant"), (False, 24, 4, "cosine")])
+@pytest.mark.parametrize(("augment", "batch_size", "group"), [(False, 24, 1), (True, 6, 1), (False, 24, 4)])
 def test_resume_after_2_steps_equals_4_uninterrupted(
-    dataset: Path, tmp_path: Path, augment: bool, batch_size: int, group: int, schedule: str
+    dataset: Path, tmp_path: Path, augment: bool, batch_size: int, group: int
 ) -> None:
     # Batch 24 -> 3 steps per epoch: the resumed run crosses an epoch end (validation, checkpoint).
     # With augmentation (its own RNG) a smaller batch keeps the test cheap. group > 1: the
-    # grouped shuffle is replayed too; the cosine rate continues from the step reached.
+    # grouped shuffle is replayed too.
     changes = {"epochs": 2, "batch_size": batch_size, "augment": AugmentConfig(enabled=augment, p=0.5),
-               "group_windows": group, "lr_schedule": schedule}  # fmt: skip
+               "group_windows": group}  # fmt: skip
     straight = train(tiny_config(dataset, tmp_path / "a", max_steps=4, **changes))
     train(tiny_config(dataset, tmp_path / "b", max_steps=2, **changes))
     resumed = train(tiny_config(dataset, tmp_path / "b", max_steps=4, **changes), resume=True)
@@ -139,18 +138,6 @@ def test_ablation_variants_train(dataset: Path, tmp_path: Path, variant: str) ->
     base = tiny_config(dataset, tmp_path / "run")
     run = train(base.replace(model=base.model.__class__(**{**base.model.__dict__, "variant": variant}), max_steps=1))
     assert load_train_state(run / "last").position.global_step == 1
-
-
-def test_cosine_schedule_anneals_the_rate_over_the_run(dataset: Path, tmp_path: Path) -> None:
-    changes = {"epochs": 3, "batch_size": 16, "lr": 1e-3}
-    constant = train(tiny_config(dataset, tmp_path / "constant", **changes))
-    cosine = train(tiny_config(dataset, tmp_path / "cosine", lr_schedule="cosine", **changes))
-    lrs = {run: [float(r["lr"]) for r in csv.DictReader((run / "metrics.csv").open())] for run in (constant, cosine)}
-    assert lrs[constant] == [1e-3] * 3
-    assert 1e-3 > lrs[cosine][0] > lrs[cosine][1] > lrs[cosine][2] > 0
-    assert lrs[cosine][2] < 0.1e-3  # the last step of the last epoch is near the end of the half cosine
-    a, b = _weights(constant), _weights(cosine)
-    assert any(not torch.equal(a[k], b[k]) for k in a)
 
 
 def test_keyframe_weighting_changes_the_update(dataset: Path, tmp_path: Path) -> None:

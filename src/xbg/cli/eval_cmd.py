@@ -68,8 +68,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--robot", default="icub_sim", help="robot spec name")
     p.add_argument("--device", default="cpu", help="torch device for the network")
     add_runner_args(p)
-    p.add_argument("--image-size", type=int, default=None,
-                   help="rendered head-camera size in px (default: the network's input size, else 224)")  # fmt: skip
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads, per worker with --workers (batch-1 ticks of a small net run best on 1 "
                         "on a busy CPU; default: torch's own, 1 per worker)")  # fmt: skip
@@ -131,7 +129,6 @@ def run(args: argparse.Namespace) -> int:
         device=args.device,
         schedule=schedule(args),
         gate=gate_config(args),
-        image_size=args.image_size,
         workers=args.workers,
         worker_threads=args.threads or 1,
     )
@@ -175,7 +172,7 @@ def _trace(args: argparse.Namespace) -> int:
     policy_spec = (load_policy(args.policy).spec if args.policy is not None
                    else PolicySpec(checkpoint=args.checkpoint[0], schedule=schedule(args), gate=gate_config(args)))
     policy = network_policy(policy_spec, args.device, args.robot)
-    size = args.image_size or int(dataset.episode(args.episodes[0])["rgb"].shape[1])
+    size = int(dataset.episode(args.episodes[0])["rgb"].shape[1])  # render as the recording was
     sim = SimAdapter(spec, image_size=size)
     args.out.mkdir(parents=True, exist_ok=True)
     summaries = []

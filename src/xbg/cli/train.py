@@ -15,7 +15,6 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from xbg.train.schedule import SCHEDULES  # numpy/torch-free: keeps `xbg --help` fast
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -28,7 +27,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--epochs", type=int)
     p.add_argument("--batch-size", type=int)
     p.add_argument("--lr", type=float)
-    p.add_argument("--lr-schedule", choices=SCHEDULES, help="constant (the paper) or cosine to 0")
     p.add_argument("--walk-weight", type=float,
                    help="loss weight of each walking value relative to a joint (4: a walking network, README)")
     p.add_argument("--seed", type=int)
@@ -74,7 +72,7 @@ def setting(text: str) -> tuple[tuple[str, ...], Any]:
 def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Nested config overrides from the flags that were given."""
     out: dict[str, Any] = {}
-    for key in ("dataset", "out", "epochs", "batch_size", "lr", "lr_schedule", "walk_weight", "seed", "val_fraction",
+    for key in ("dataset", "out", "epochs", "batch_size", "lr", "walk_weight", "seed", "val_fraction",
                 "max_steps", "precision", "device", "compile", "num_workers", "feature_cache_dir"):
         if getattr(args, key) is not None:
             out[key] = getattr(args, key)

@@ -58,8 +58,6 @@ class ExperimentConfig:
     """When a candidate checkpoint's outputs are sent (``RunnerConfig.schedule``): "due" or "now"."""
     gate: GateConfig = field(default_factory=GateConfig)
     """The safety gate of candidate checkpoints and reference policies, as on the robot."""
-    image_size: int | None = None
-    """Rendered head-camera size; None = the (first) network's input size (else 224)."""
     workers: int = 1
     """Processes running trials at once, each with its own simulator and policy
     (``xbg.evaluate.workers``); the results are those of one process."""
@@ -190,11 +188,10 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
                   for p in expand_checkpoints(config.checkpoints)] if config.checkpoints else []  # fmt: skip
     if loaded is not None:
         candidates = [loaded.spec]
+    # The head camera renders at the network's input size (the checkpoint is its only source);
+    # reference policies do not look, and render at the paper's size.
     first = candidates[0].checkpoint if candidates else (config.ablation[0][1] if config.ablation else None)
-    if config.image_size is not None:
-        size = config.image_size
-    else:
-        size = TIMING.image_size if first is None else image_size_of(expand_checkpoints((first,))[0])
+    size = TIMING.image_size if first is None else image_size_of(expand_checkpoints((first,))[0])
     make_sim: Callable[[], Simulation] | None = None
     if sim is None:
         from xbg.evaluate.sim_adapter import SimAdapter

@@ -17,10 +17,10 @@ from xbg.model.backbone import BackboneConfig
 from xbg.model.config import RETIRED as RETIRED_MODEL
 from xbg.model.config import ModelConfig, model_preset
 from xbg.train.augment import AugmentConfig
-from xbg.train.schedule import SCHEDULES
 from xbg.windows.dataset import WindowConfig
 
-RETIRED: dict[str, Any] = {"loss": "mse", "state_dropout": 0.0, "average_last_epochs": 0, "walk_branch_weight": None}
+RETIRED: dict[str, Any] = {"loss": "mse", "state_dropout": 0.0, "average_last_epochs": 0, "walk_branch_weight": None,
+                           "lr_schedule": "constant"}
 """Settings removed after the experiments of tag ``experiments-2026-12-23``, at the value that
 ran unless asked otherwise (None: any value; it counted only with the model's ``walk_branch``).
 A config or resumable run that records one at that value loads; one that asks for the option
@@ -37,8 +37,6 @@ class TrainConfig:
         model, window, augment: component configs (``window``: the one window geometry, recorded
             in every checkpoint).
         epochs, batch_size, lr: paper defaults 20, 64, 3e-4 (batch = windows per process).
-        lr_schedule: "constant" (the paper) or "cosine": annealed to 0 over ``epochs``
-            (``xbg.train.schedule``).
         val_fraction: share of episodes held out for validation (split by episode).
         skip_failed_demos: leave out the episodes whose metadata records a failed
             demonstration (``xbg.windows.dataset.failed_demonstrations``: the simulator's
@@ -88,7 +86,6 @@ class TrainConfig:
     epochs: int = 20
     batch_size: int = 64
     lr: float = 3e-4
-    lr_schedule: Literal["constant", "cosine"] = "constant"
     val_fraction: float = 0.2
     skip_failed_demos: bool = True
     seed: int = 0
@@ -124,8 +121,6 @@ class TrainConfig:
                              f"{self.behaviour_weight} with {self.model.behaviour_classes} classes")
         if self.group_windows < 1 or self.in_memory_gb < 0:
             raise ValueError(f"need group_windows >= 1 and in_memory_gb >= 0, got {self.group_windows}, {self.in_memory_gb}")
-        if self.lr_schedule not in SCHEDULES:
-            raise ValueError(f"lr_schedule must be one of {SCHEDULES}, got {self.lr_schedule!r}")
         if self.precision not in ("auto", "fp32", "bf16"):
             raise ValueError(f"precision must be auto, fp32 or bf16, got {self.precision!r}")
         if self.feature_cache not in ("auto", "off"):

@@ -39,7 +39,6 @@ from xbg.train.config import TrainConfig, config_from_dict
 from xbg.train.feature_cache import FeatureCache, cache_key
 from xbg.train.loss import TrainingLoss
 from xbg.train.metrics import MetricsLog
-from xbg.train.schedule import scheduled_lr
 from xbg.train.state import Position, TrainState, load_train_state, restore_rng, save_train_state
 from xbg.train.validate import validate
 from xbg.windows.dataset import DistinctBatches, WindowDataset, failed_demonstrations, image_bytes, split_episodes
@@ -175,7 +174,6 @@ class Run:
     metrics: MetricsLog
     position: Position
     summary: dict[str, Any]  # the run's resolved settings, in every checkpoint's summary
-    total_steps: int  # of the whole schedule: ``epochs`` times the first epoch's batches
 
     def batches(self, epoch: int) -> tuple[Any, int, int]:
         """``(loader, skip, n_steps)`` of ``epoch``: its batches after the ``skip`` a resumed run
@@ -292,15 +290,11 @@ def setup_run(config: TrainConfig, *, resume: bool) -> Run:
 
         write_json_atomic(run_dir / "config.json", {**config.to_json(), "resolved": summary})
         write_bytes_atomic(run_dir / "config.yaml", yaml.safe_dump(config.to_json(), sort_keys=False).encode())
-    # The schedule spans ``epochs`` (each deals about as many batches as the first); max_steps
-    # only interrupts it, so a resumed run continues the same schedule.
-    first_epoch = epoch_order(data.train_set, config, epoch=0, rank=rank, world=world)
     return Run(config=config, dir=run_dir, rank=rank, world=world, device=device, amp_dtype=amp_dtype, data=data,
                model=model, step_model=step_model, optimizer=optimizer, augment=augment, aug_generator=aug_generator,
                cache=cache, cache_key=key, loss=loss,
                metrics=MetricsLog(run_dir, tensorboard=config.tensorboard and rank == 0, history=history),
-               position=position, summary=summary,
-               total_steps=config.epochs * math.ceil(len(first_epoch) / config.batch_size))
+               position=position, summary=summary)
 
 
 def train(config: TrainConfig, *, resume: bool = False) -> Path:
@@ -326,9 +320,6 @@ def train(config: TrainConfig, *, resume: bool = False) -> Path:
                 raise TrainingError(f"non-finite loss at epoch {epoch}, step {step_in_epoch} (global {global_step})")
             run.optimizer.zero_grad(set_to_none=True)
             loss.backward()
-            for group in run.optimizer.param_groups:
-                group["lr"] = scheduled_lr(config.lr, schedule=config.lr_schedule, step=global_step,
-                                           total_steps=run.total_steps)
             run.optimizer.step()
             global_step += 1
             step_in_epoch += 1
