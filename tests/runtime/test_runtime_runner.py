@@ -183,7 +183,7 @@ def test_belief_is_the_behaviour_head_on_the_newest_frame_as_in_training() -> No
     for f in frames:
         runner.push(f)
         beliefs.append(runner.latest_belief)
-    # Training's per-frame logits (``with_behaviour``) of the window ending at the last frame.
+    # Training's per-frame logits (``NetOutputs.behaviour``) of the window ending at the last frame.
     stats = tiny_stats()
     idx = [45 - 3 * (15 - i) for i in range(16)]
     rgb = np.stack([resize_crop_rgb(frames[i].rgb, TINY_IMAGE) for i in idx]).transpose(0, 3, 1, 2)

@@ -56,9 +56,9 @@ class ModelConfig:
         chunk_steps: 1 (the paper): one output, the state ``lookahead`` window steps after the
             newest frame; K > 1: the K states ``lookahead - K + 1 ... lookahead`` steps after it
             (0.1 s apart), an action chunk as in ACT, trained on all K. The runner then sends,
-            at each tick, a mix of the predictions meant for that moment made by the last K
-            windows (``RunnerConfig.chunk_mix``): the newest window's nearest horizon answers
-            0.1 s after what it saw, where the 1 s output answers a second after.
+            at each tick, the mean of the predictions meant for that moment made by the last K
+            windows (``xbg.runtime.runner``): the newest window's nearest horizon answers 0.1 s
+            after what it saw, where the 1 s output answers a second after.
     """
 
     variant: Variant = "rgbd"
