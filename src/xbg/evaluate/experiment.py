@@ -217,8 +217,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
     if config.ablation:
         measured: dict[str, dict[str, Any]] = {}
         variant_trials: dict[str, list[TrialResult]] = {}
-        for variant, path in config.ablation:
-            spec = PolicySpec(checkpoint=Path(path), schedule=config.schedule, gate=config.gate)
+        specs = {v: PolicySpec(checkpoint=Path(p), schedule=config.schedule, gate=config.gate) for v, p in config.ablation}
+        for variant, spec in specs.items():
             trials = trials_of(partial(network_policy, spec, config.device, config.robot), spec.gate, ev)
             variant_trials[variant] = trials
             measured[variant] = build_report(trials, policy=variant)["behaviours"]
@@ -226,8 +226,7 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         print(format_table(ablation))
         main_variant = "rgbd" if "rgbd" in variant_trials else next(iter(variant_trials))
         trials, checkpoints = variant_trials[main_variant], [str(p) for _, p in config.ablation]
-        chosen = PolicySpec(checkpoint=Path(dict(config.ablation)[main_variant]), schedule=config.schedule,
-                            gate=config.gate)  # fmt: skip
+        chosen = specs[main_variant]
         label = f"ablation ({main_variant} shown)"
     elif candidates:
         trials, chosen, selection = _evaluate_candidates(trials_of, config, candidates)
