@@ -72,10 +72,6 @@ class PolicySpec:
                 raise ValueError(f"walk_start_agree must be in (0, 1], got {self.walk_start_agree}")
 
     @property
-    def checkpoints(self) -> tuple[Path, ...]:
-        return (self.checkpoint,) if self.walking_checkpoint is None else (self.checkpoint, self.walking_checkpoint)
-
-    @property
     def label(self) -> str:
         """A short human name: ``run/epoch_4`` or ``run/epoch_4 + walking run_walking/epoch_4 (agree 0.2)``."""
         def short(p: Path) -> str:
