@@ -82,11 +82,6 @@ class SafetyGate:
     def armed(self) -> bool:
         return self.mode != DISARMED
 
-    @property
-    def has_command(self) -> bool:
-        """False until a joint reference exists to hold (never armed, or ramp disabled)."""
-        return self._last_q is not None
-
     # -- per cycle -------------------------------------------------------------------------
     def check_inputs(self, obs: Observation | None, now_s: float) -> list[str]:
         """Input faults of this cycle (empty: the policy may run on ``obs``)."""
