@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from xbg.runtime.gate_config import WALK_DEADBAND_ON, GateConfig
 from xbg.spec.timing import SCHEDULES
 
 
@@ -20,7 +21,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="with --walking-checkpoint: a standing robot starts a walk only when --checkpoint's own "
                         "walking values ask for one too (some value >= F, full-scale fraction)")  # fmt: skip
     p.add_argument("--schedule", choices=SCHEDULES, default="due", help="when outputs are sent (default %(default)s)")
-    p.add_argument("--walk-deadband-on", choices=("command", "value"), default="command",
+    p.add_argument("--walk-deadband-on", choices=WALK_DEADBAND_ON, default=GateConfig().walk_deadband_on,
                    help="the gate's walking dead-band on the whole command or on each value (default %(default)s)")
     p.add_argument("--bf16", action="store_true", help="bf16 convolutions (AMX CPUs, CUDA); LSTM stays fp32")
     p.add_argument("--out", type=Path, default=None, help="the policy file to write (e.g. RUN/policy.json)")
@@ -28,7 +29,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def run(args: argparse.Namespace) -> int:
-    from xbg.runtime.gate_config import GateConfig
     from xbg.runtime.policy_spec import PolicySpec, load_policy
     from xbg.spec.errors import XbgError
 
