@@ -140,6 +140,14 @@ def baseline_policy(kind: str, robot: str, sim: Simulation) -> Policy:
     raise ValueError(f"unknown baseline {kind!r}; known: {', '.join(BASELINES)}")
 
 
+def check_loadable(specs: list[PolicySpec], *, robot: str) -> None:
+    """Build every policy's runner once before any trial runs, so that a corrupt or foreign
+    checkpoint (or a walking network that does not fit its network) among several is refused
+    up front, not after the trials of the ones before it."""
+    for spec in specs:
+        build_runner(spec, robot=robot_spec(robot))
+
+
 TrialsOf = Callable[[PolicyFactory, GateConfig, EvalConfig], list[TrialResult]]
 """Runs an evaluation's trials with the policy a factory makes (in-process or in workers)."""
 
@@ -188,6 +196,9 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
                   for p in expand_checkpoints(config.checkpoints)] if config.checkpoints else []  # fmt: skip
     if loaded is not None:
         candidates = [loaded.spec]
+    ablation_specs = {v: PolicySpec(checkpoint=Path(p), schedule=config.schedule, gate=config.gate)
+                      for v, p in config.ablation}  # fmt: skip
+    check_loadable([*candidates, *ablation_specs.values()], robot=config.robot)
     # The head camera renders at the network's input size (the checkpoint is its only source);
     # reference policies do not look, and render at the paper's size.
     first = candidates[0].checkpoint if candidates else (config.ablation[0][1] if config.ablation else None)
@@ -217,8 +228,7 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
     if config.ablation:
         measured: dict[str, dict[str, Any]] = {}
         variant_trials: dict[str, list[TrialResult]] = {}
-        specs = {v: PolicySpec(checkpoint=Path(p), schedule=config.schedule, gate=config.gate) for v, p in config.ablation}
-        for variant, spec in specs.items():
+        for variant, spec in ablation_specs.items():
             trials = trials_of(partial(network_policy, spec, config.device, config.robot), spec.gate, ev)
             variant_trials[variant] = trials
             measured[variant] = build_report(trials, policy=variant)["behaviours"]
@@ -226,7 +236,7 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         print(format_table(ablation))
         main_variant = "rgbd" if "rgbd" in variant_trials else next(iter(variant_trials))
         trials, checkpoints = variant_trials[main_variant], [str(p) for _, p in config.ablation]
-        chosen = specs[main_variant]
+        chosen = ablation_specs[main_variant]
         label = f"ablation ({main_variant} shown)"
     elif candidates:
         trials, chosen, selection = _evaluate_candidates(trials_of, config, candidates)
