@@ -180,7 +180,8 @@ def train_stage(dataset: Path, out: Path, config: DemoConfig) -> tuple[list[Path
     configs = [train_config(dataset, out, config, run=k) for k in range(config.runs)]
     if config.walking_network:
         configs += [train_config(dataset, out, config, run=k, walking=True) for k in range(config.runs)]
-    runs = train_concurrently(configs, workers=config.workers, progress=config.progress)
+    # The demo owns its output directory: a second `make demo` trains its networks anew.
+    runs = train_concurrently(configs, workers=config.workers, progress=config.progress, overwrite=True)
     return runs[: config.runs], runs[config.runs :]
 
 
@@ -194,7 +195,8 @@ def ablation_stage(dataset: Path, out: Path, config: DemoConfig) -> dict[str, Pa
     from xbg.train.concurrent import train_concurrently
 
     configs = [train_config(dataset, out / variant, config, variant=variant) for variant in ABLATION_VARIANTS]
-    return dict(zip(ABLATION_VARIANTS, train_concurrently(configs, workers=config.workers, progress=config.progress),
+    return dict(zip(ABLATION_VARIANTS, train_concurrently(configs, workers=config.workers, progress=config.progress,
+                                                          overwrite=True),
                     strict=True))  # fmt: skip
 
 

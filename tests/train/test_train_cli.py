@@ -41,6 +41,12 @@ def test_train_small_preset_one_epoch(dataset: Path, tmp_path: Path) -> None:
     policy = load_policy(run).spec
     assert policy.checkpoint == (run / "epoch_0").resolve() and policy.walking_checkpoint is None
     assert policy.schedule == "due"
+    # The same --out again: refused in one line, the run kept; --overwrite replaces it.
+    again = ["train", "--config", str(CONFIGS / "small.yaml"), "--dataset", str(dataset), "--out", str(run),
+             "--epochs", "1", "--batch-size", "4", "--val-fraction", "0.5", "--no-progress", "--precision", "fp32"]
+    weights = (run / "epoch_0" / "model.safetensors").read_bytes()
+    assert main(again) == 2 and (run / "epoch_0" / "model.safetensors").read_bytes() == weights
+    assert main([*again, "--overwrite"]) == 0 and load_checkpoint(run / "epoch_0").config.chunk_steps == 10
 
 
 def test_paper_config_without_weights_file_is_a_clear_error(dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

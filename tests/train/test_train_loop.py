@@ -157,3 +157,16 @@ def test_behaviour_loss_trains_the_image_head(dataset: Path, tmp_path: Path) -> 
     on = _weights(train(base.replace(out=str(tmp_path / "on"), behaviour_weight=0.5)))
     assert not torch.equal(off["behaviour_head.weight"], on["behaviour_head.weight"])
     assert not torch.equal(off["depth_cnn.layers.0.weight"], on["depth_cnn.layers.0.weight"])  # reaches the images
+
+
+def test_a_directory_holding_a_run_is_refused_unless_resumed_or_overwritten(dataset: Path, tmp_path: Path) -> None:
+    """Two runs never mix in one directory: the second is refused, the first kept byte for byte;
+    ``overwrite`` replaces the whole run, so none of the old run's epochs remain."""
+    run = train(tiny_config(dataset, tmp_path / "run", epochs=2, batch_size=16))
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    with pytest.raises(TrainingError, match=r"holds a training run already: --resume continues it, --overwrite"):
+        train(tiny_config(dataset, tmp_path / "run", epochs=1, batch_size=16))
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
+    train(tiny_config(dataset, tmp_path / "run", epochs=1, batch_size=16), overwrite=True)
+    assert sorted(p.name for p in run.glob("epoch_*")) == ["epoch_0"]
+    assert json.loads((run / "config.json").read_text())["epochs"] == 1

@@ -45,6 +45,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--feature-cache-dir", help="save/load frozen-backbone features here, shared between runs")
     p.add_argument("--num-workers", type=int)
     p.add_argument("--resume", action="store_true", help="continue from RUN/last (exact: model, optimiser, RNG, position)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a run already in --out (without it, or --resume, such a directory is refused)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--set", action="append", type=setting, default=[], metavar="KEY=VALUE", dest="settings",
                    help="any training setting (a TrainConfig field; dotted for a section, e.g. model.chunk_steps=10, "
@@ -132,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
     if config.model.preset == "small" and not quiet:
         print("note: preset 'small' is a reduced CPU network, not the paper's")
     try:
-        run_dir = train(config, resume=args.resume)
+        run_dir = train(config, resume=args.resume, overwrite=args.overwrite)
     except XbgError as exc:
         print(f"error: {exc}")
         return 2

@@ -28,7 +28,7 @@ POLL_S = 2.0
 """How often the progress bar counts the epochs written [s]."""
 
 
-def _train_on(config: TrainConfig, threads: int, errors: Connection) -> None:
+def _train_on(config: TrainConfig, threads: int, overwrite: bool, errors: Connection) -> None:
     """A training process: train, or send the traceback and exit with code 1."""
     try:
         import torch
@@ -36,7 +36,7 @@ def _train_on(config: TrainConfig, threads: int, errors: Connection) -> None:
         from xbg.train.loop import train
 
         torch.set_num_threads(threads)
-        train(config)
+        train(config, overwrite=overwrite)
     except BaseException:  # noqa: BLE001 - sent to the parent, which raises it naming the run
         errors.send(traceback.format_exc())
         raise SystemExit(1) from None
@@ -57,10 +57,12 @@ class _Running:
     error: str | None = None
 
 
-def train_concurrently(configs: list[TrainConfig], *, workers: int, progress: bool = True) -> list[Path]:
+def train_concurrently(configs: list[TrainConfig], *, workers: int, progress: bool = True,
+                       overwrite: bool = False) -> list[Path]:
     """Train every config, ``workers`` at a time ("spawn" processes, each with the parent's
     torch threads divided among them, at least one); returns the run directories in order.
-    One config, or ``workers`` = 1, trains in this process as ``xbg.train.loop.train`` does.
+    One config, or ``workers`` = 1, trains in this process as ``xbg.train.loop.train`` does
+    (``overwrite`` as there).
 
     Fails fast, as ``torchrun`` does: when one training raises or its process dies, the others
     are stopped (their epochs written are kept; ``xbg train --resume`` continues one) and
@@ -73,7 +75,7 @@ def train_concurrently(configs: list[TrainConfig], *, workers: int, progress: bo
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     if workers == 1 or len(configs) <= 1:
-        return [train(c) for c in configs]
+        return [train(c, overwrite=overwrite) for c in configs]
     n = min(workers, len(configs))
     threads = max(1, torch.get_num_threads() // n)
     ctx = multiprocessing.get_context("spawn")
@@ -90,7 +92,7 @@ def train_concurrently(configs: list[TrainConfig], *, workers: int, progress: bo
             while waiting and len(running) < n:
                 index = waiting.pop(0)
                 receive, send = ctx.Pipe(duplex=False)
-                process = ctx.Process(target=_train_on, args=(replace(configs[index], progress=False), threads, send),
+                process = ctx.Process(target=_train_on, args=(replace(configs[index], progress=False), threads, overwrite, send),
                                       name=f"xbg-train-{index}")  # fmt: skip
                 process.start()
                 send.close()  # the child holds its own end

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import shutil
 import os
 import random
 import time
@@ -224,10 +225,17 @@ class Run:
             dist.barrier()
 
 
-def setup_run(config: TrainConfig, *, resume: bool) -> Run:
+def holds_a_run(run_dir: Path) -> bool:
+    """Whether ``run_dir`` already holds a training run (its config, an epoch or ``last/``)."""
+    return (run_dir / "config.json").exists() or (run_dir / "last").exists() or any(run_dir.glob("epoch_*"))
+
+
+def setup_run(config: TrainConfig, *, resume: bool, overwrite: bool = False) -> Run:
     """Processes and device, data, model, optimiser, augmentation, feature cache, loss and
     metrics of a run, in the order that fixes every random draw; with ``resume``, the model,
-    optimiser, every RNG and the position restored from ``RUN/last``."""
+    optimiser, every RNG and the position restored from ``RUN/last``. A directory that holds
+    another run is refused unless ``resume`` continues it or ``overwrite`` replaces it (two
+    runs mixed in one directory would have one's epochs, the other's config and metrics)."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world > 1 and not dist.is_initialized():
         dist.init_process_group(backend="nccl" if torch.cuda.is_available() else "gloo")
@@ -237,6 +245,11 @@ def setup_run(config: TrainConfig, *, resume: bool) -> Run:
         torch.cuda.set_device(device)
     amp_dtype = autocast_dtype(config.precision, device)
     run_dir = Path(config.out)
+    if rank == 0 and not resume and holds_a_run(run_dir):
+        if not overwrite:
+            raise TrainingError(f"{run_dir} holds a training run already: --resume continues it, --overwrite "
+                                "replaces it, or choose another --out")
+        shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     state = resumable_state(run_dir, config) if resume else None  # before the data: fail fast
     data = load_data(config, rank=rank)
@@ -297,11 +310,12 @@ def setup_run(config: TrainConfig, *, resume: bool) -> Run:
                position=position, summary=summary)
 
 
-def train(config: TrainConfig, *, resume: bool = False) -> Path:
-    """Train ``config.model`` on ``config.dataset``; returns the run directory."""
+def train(config: TrainConfig, *, resume: bool = False, overwrite: bool = False) -> Path:
+    """Train ``config.model`` on ``config.dataset``; returns the run directory (``resume`` and
+    ``overwrite`` as ``setup_run``)."""
     from tqdm import tqdm
 
-    run = setup_run(config, resume=resume)
+    run = setup_run(config, resume=resume, overwrite=overwrite)
     global_step = run.position.global_step
     for epoch in range(run.position.epoch, config.epochs):
         loader, step_in_epoch, n_steps = run.batches(epoch)
