@@ -163,6 +163,28 @@ class SimEnv:
         assert self.data is not None
         return self.data.qpos.copy(), self.data.qvel.copy()
 
+    def branch(self) -> SimEnv:
+        """A copy of the world as it is now, for a what-if rollout (``xbg.sim.branch``): the
+        same compiled model, its own physics state (``mj_copyData``: the solver's warm start
+        too, so it steps exactly as this env would), human, walking and current noise; no
+        camera (flat frames) and an empty trial log. Stepping it leaves this env untouched."""
+        if self.model is None or self.data is None:
+            raise RuntimeError("SimEnv.branch before reset")
+        other = copy.copy(self)
+        other.render_enabled = False
+        other._cameras = {}
+        other.data = mujoco.MjData(self.model)
+        mujoco.mj_copyData(other.data, self.model, self.data)
+        memo: dict[int, object] = {id(m): m for m in self._models.values()}  # models are shared, not copied
+        other.rng = copy.deepcopy(self.rng, memo)
+        other.currents = copy.deepcopy(self.currents, memo)  # draws from ``other.rng`` via the memo
+        other.walking = copy.deepcopy(self.walking, memo)
+        other.human = copy.deepcopy(self.human, memo)
+        other.q_ref, other.human_qpos = self.q_ref.copy(), self.human_qpos.copy()
+        other.recorder = TrialRecorder()
+        other.state_samples = []
+        return other
+
     # -- stepping ------------------------------------------------------------------------------
     def step(self, joint_ref_rad: np.ndarray, walk_goal: np.ndarray) -> SimObservation:
         if self.data is None or self.model is None:
