@@ -74,18 +74,23 @@ def test_offline_metrics_on_validation_episodes(setup: tuple[Dataset, Path]) -> 
     assert out["episodes"]["ep0"]["frames"] == N_FRAMES - 75
 
 
-def test_a_takeover_episode_is_scored_only_where_the_operator_commanded_the_target(setup: tuple[Dataset, Path]) -> None:
-    from xbg.dataset.schema import OPERATOR_FIELD
+def test_a_relabelled_episode_is_scored_on_its_labels_at_its_labelled_frames(setup: tuple[Dataset, Path]) -> None:
+    from xbg.dataset.schema import RELABEL_AT_FIELD, relabel_target_field
 
     ds, ck = setup
     ep = ds.episode("ep0")
     arrays = {name: ep.load(name) for name in ("timestamp_s", "rgb", "depth_mm", "joint_pos_rad", "motor_current",
                                                "walk_goal", "behaviour_id", "segment")}  # fmt: skip
-    with EpisodeWriter(ds.root, "takeover", spec=ICUB_SIM, meta={"behaviour": "handwave"},
-                       extra_fields={OPERATOR_FIELD.name: OPERATOR_FIELD}) as w:  # fmt: skip
-        w.append_many({**arrays, OPERATOR_FIELD.name: np.arange(N_FRAMES) >= 50})
+    at = np.arange(N_FRAMES) % 3 == 0
+    labels = np.random.default_rng(1).standard_normal((N_FRAMES, 10, 24)).astype(np.float32)
+    field = relabel_target_field(10, 24)
+    with EpisodeWriter(ds.root, "relabelled", spec=ICUB_SIM, meta={"behaviour": "handwave", "relabel": {"stride": 3}},
+                       extra_fields={RELABEL_AT_FIELD.name: RELABEL_AT_FIELD, field.name: field}) as w:  # fmt: skip
+        w.append_many({**arrays, RELABEL_AT_FIELD.name: at, field.name: labels})
     runner = PolicyRunner.from_checkpoint(ck, spec=ICUB_SIM)
-    pred, target = predict_episode(runner, Dataset(ds.root).episode("takeover"))
-    full_pred, full_target = predict_episode(runner, ep)
-    # Windows ending at frames 50..59 (the policy drove frames 0-49), the last 10 of ep0's 15.
-    assert np.array_equal(target, full_target[5:]) and np.allclose(pred, full_pred[5:])
+    pred, target = predict_episode(runner, Dataset(ds.root).episode("relabelled"))
+    full_pred, _ = predict_episode(runner, ep)
+    # Every third frame from 45 on has a full window, to the episode's end: no future frame needed.
+    frames = np.arange(45, N_FRAMES, 3)
+    assert np.array_equal(target, labels[frames, 9].astype(np.float64))
+    assert np.allclose(pred[: len(full_pred[::3])], full_pred[::3])

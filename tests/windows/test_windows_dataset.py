@@ -8,24 +8,26 @@ import torch
 import zarr
 
 from xbg.dataset import Dataset, EpisodeWriter, compute_stats, create_dataset
-from xbg.dataset.schema import OPERATOR_FIELD
+from xbg.dataset.schema import RELABEL_AT_FIELD, relabel_target_field
 from xbg.dataset.stats import state_array
 from xbg.spec import ERGOCUB
 from xbg.spec.errors import DataError
 from xbg.windows.dataset import WindowConfig, WindowDataset, failed_demonstrations, image_bytes, read_frames, split_episodes
 
 
-def _episode(root: Path, name: str, n: int, behaviour: str, gap_at: int | None = None, operator_from: int | None = None,
-             meta: dict[str, object] | None = None) -> None:
+def _episode(root: Path, name: str, n: int, behaviour: str, gap_at: int | None = None,
+             labels: tuple[np.ndarray, np.ndarray] | None = None, meta: dict[str, object] | None = None) -> None:
+    """``labels``: (at (n,) bool, target (n, 10, 24)), written as a relabelled episode's branch labels."""
     k = np.arange(n)
     rgb = np.zeros((n, 8, 8, 3), np.uint8)
     rgb[..., 0] = (k % 256)[:, None, None]
     rgb[..., 1] = 7
     seg = np.zeros(n, np.int32) if gap_at is None else (k >= gap_at).astype(np.int32)
-    takeover = {} if operator_from is None else {OPERATOR_FIELD.name: k >= operator_from}
-    extra = {OPERATOR_FIELD.name: OPERATOR_FIELD} if takeover else None
+    field = relabel_target_field(10, 24)
+    relabelled = {} if labels is None else {RELABEL_AT_FIELD.name: labels[0], field.name: labels[1]}
+    extra = {RELABEL_AT_FIELD.name: RELABEL_AT_FIELD, field.name: field} if labels is not None else None
     with EpisodeWriter(root, name, spec=ERGOCUB, meta={"behaviour": behaviour, **(meta or {})}, extra_fields=extra) as w:
-        w.append_many({**takeover,
+        w.append_many({**relabelled,
             "timestamp_s": k / 30.0, "rgb": rgb,
             "depth_mm": np.broadcast_to((k * 50 % 6000).astype(np.uint16)[:, None, None], (n, 8, 8)).copy(),
             "joint_pos_rad": np.tile(k[:, None] * 1e-3, (1, 21)), "motor_current": np.tile(k[:, None] * 0.01, (1, 8)),
@@ -72,18 +74,34 @@ def test_windows_never_cross_the_gap(dataset: Dataset) -> None:
         assert (tgt < 100) or (first >= 100)
 
 
-def test_takeover_episodes_give_only_windows_whose_target_the_operator_commanded(tmp_path: Path) -> None:
+def test_a_relabelled_episode_gives_windows_at_its_labelled_frames_with_the_labels_as_targets(tmp_path: Path) -> None:
     create_dataset(tmp_path, ERGOCUB, image_size=8)
     _episode(tmp_path, "demo", 120, "walk")
-    _episode(tmp_path, "takeover", 120, "walk", operator_from=50)
+    at = np.arange(120) % 3 == 1
+    labels = np.random.default_rng(0).standard_normal((120, 10, 24)).astype(np.float32)
+    _episode(tmp_path, "relabelled", 120, "walk", labels=(at, labels), meta={"relabel": {"stride": 3}})
     ds = Dataset(tmp_path)
-    wds = WindowDataset(ds, ["demo", "takeover"], compute_stats(ds.episodes, ERGOCUB))
+    stats = compute_stats(ds.episodes, ERGOCUB)
+    wds = WindowDataset(ds, ["demo", "relabelled"], stats, chunk_steps=4)
     newest = {e: wds.index[wds.index[:, 0] == e, 1].tolist() for e in (0, 1)}
     assert newest[0] == list(range(45, 90))
-    # The policy drove frames 0-49: windows may show them as inputs, never as targets.
-    assert newest[1] == list(range(50, 90))
-    item = wds[len(newest[0])]
-    assert int(item["frames"][0]) == 5 and int(item["frames"][-1]) == 50
+    # A policy drove: windows end at labelled frames, up to the episode's end (no future frame needed).
+    assert newest[1] == list(range(46, 120, 3))
+    item = wds[len(newest[0]) + 2]
+    assert int(item["frames"][-1]) == 52
+    target = stats.state_part(labels[52, 6:10], slice(ERGOCUB.n_currents, ERGOCUB.state_dim))
+    assert np.array_equal(item["target"].numpy(), target)
+    batch = wds.distinct_batch([0, len(newest[0]) + 2])
+    assert np.array_equal(batch["target"][1].numpy(), target) and np.array_equal(batch["target"][0], wds[0]["target"])
+
+
+def test_branch_labels_of_another_geometry_are_refused(tmp_path: Path) -> None:
+    create_dataset(tmp_path, ERGOCUB, image_size=8)
+    labels = (np.ones(90, bool), np.zeros((90, 10, 24), np.float32))
+    _episode(tmp_path, "relabelled", 90, "walk", labels=labels, meta={"relabel": {"stride": 2}})
+    ds = Dataset(tmp_path)
+    with pytest.raises(DataError, match="branch labels of 10 steps every 2 frames; windows need 10 steps every 3"):
+        WindowDataset(ds, ["relabelled"], compute_stats(ds.episodes, ERGOCUB))
 
 
 def test_lookahead_and_depth_clamp_parameters(dataset: Dataset) -> None:
@@ -117,14 +135,14 @@ def test_failed_demonstrations_are_listed_and_split_leaves_them_out(tmp_path: Pa
     failed = {"expert": {"success": False, "reason": "dropped_payload"}}
     _episode(tmp_path, "ok", 90, "walk", meta={"expert": {"success": True}})
     _episode(tmp_path, "miss", 90, "walk", meta=failed)
-    _episode(tmp_path, "takeover_miss", 90, "walk", meta={**failed, "takeover": {"frame": 40}})
+    _episode(tmp_path, "relabelled_miss", 90, "walk", meta={**failed, "relabel": {"stride": 3}})
     _episode(tmp_path, "robot_log", 90, "walk")  # no expert record: a real log is kept
     dataset = Dataset(tmp_path)
     assert failed_demonstrations(dataset) == ["miss"]
     train, val = split_episodes(dataset, val_fraction=0.3, seed=0, exclude=["miss"])
-    assert sorted(train + val) == ["ok", "robot_log", "takeover_miss"]
+    assert sorted(train + val) == ["ok", "relabelled_miss", "robot_log"]
     with pytest.raises(DataError, match="no episodes left after excluding 4"):
-        split_episodes(dataset, val_fraction=0.3, seed=0, exclude=["ok", "miss", "takeover_miss", "robot_log"])
+        split_episodes(dataset, val_fraction=0.3, seed=0, exclude=["ok", "miss", "relabelled_miss", "robot_log"])
 
 
 def test_in_memory_items_equal_streamed_items(dataset: Dataset) -> None:

@@ -46,24 +46,24 @@ def test_index_equals_brute_force_and_never_crosses(segments, steps, stride, loo
 @settings(max_examples=200, deadline=None)
 @given(segments=segments_strategy, steps=st.integers(1, 6), stride=st.integers(1, 4), lookahead=st.integers(0, 5),
        seed=st.integers(0, 2**16))  # fmt: skip
-def test_operator_flags_keep_exactly_the_windows_the_operator_commanded_from_newest_to_target(
+def test_a_labelled_episode_gives_exactly_the_windows_ending_at_its_labelled_frames(
     segments, steps, stride, lookahead, seed
 ) -> None:
     rng = np.random.default_rng(seed)
-    # Takeover-like flags (a policy, then the operator) on some episodes, random ones on others.
-    flags = [None if rng.random() < 0.3 else (np.arange(len(s)) >= rng.integers(0, len(s) + 1)) if rng.random() < 0.5
-             else rng.random(len(s)) < 0.8 for s in segments]  # fmt: skip
-    idx = window_index(segments, steps=steps, stride=stride, lookahead=lookahead, operator=flags)
-    expected = {(e, last) for e, last in brute_force(segments, steps, stride, lookahead)
-                if flags[e] is None or flags[e][last : last + stride * lookahead + 1].all()}  # fmt: skip
+    labelled = [None if rng.random() < 0.3 else rng.random(len(s)) < 0.4 for s in segments]
+    idx = window_index(segments, steps=steps, stride=stride, lookahead=lookahead, labelled=labelled)
+    # Episodes without labels: as before. Labelled ones: the inputs in one segment, no target frame needed.
+    no_future = brute_force(segments, steps, stride, 0)
+    expected = {(e, last) for e, last in brute_force(segments, steps, stride, lookahead) if labelled[e] is None}
+    expected |= {(e, last) for e, last in no_future if labelled[e] is not None and labelled[e][last]}
     assert {tuple(map(int, r)) for r in idx} == expected
-    assert np.array_equal(window_index(segments, steps=steps, stride=stride, lookahead=lookahead, operator=[None] * len(segments)),
+    assert np.array_equal(window_index(segments, steps=steps, stride=stride, lookahead=lookahead, labelled=[None] * len(segments)),
                           window_index(segments, steps=steps, stride=stride, lookahead=lookahead))  # fmt: skip
 
 
-def test_operator_flags_must_match_the_episode() -> None:
-    with pytest.raises(ValueError, match="operator flags"):
-        window_index([np.zeros(10, np.int32)], steps=2, stride=1, lookahead=1, operator=[np.ones(9, bool)])
+def test_labelled_flags_must_match_the_episode() -> None:
+    with pytest.raises(ValueError, match="labelled flags"):
+        window_index([np.zeros(10, np.int32)], steps=2, stride=1, lookahead=1, labelled=[np.ones(9, bool)])
 
 
 def test_reference_geometry_counts() -> None:

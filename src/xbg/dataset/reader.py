@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import zarr
 
-from xbg.dataset.schema import EPISODES_DIR, OPERATOR_FIELD, SCHEMA_VERSION, TMP_PREFIX
+from xbg.dataset.schema import EPISODES_DIR, RELABEL_AT_FIELD, SCHEMA_VERSION, TMP_PREFIX
 from xbg.spec.errors import DataError
 from xbg.spec.robot import RobotSpec, robot_spec
 
@@ -65,10 +65,13 @@ class Episode:
         with zarr.config.set({"codec_pipeline.batch_size": max(int(array.shape[0]), 1)}):
             return np.asarray(array[:])
 
-    def operator_flags(self) -> np.ndarray | None:
-        """(T,) bool: where the operator commanded each frame (``OPERATOR_FIELD``); None for an
-        episode without the field, which the operator commanded throughout."""
-        return self.load(OPERATOR_FIELD.name) if OPERATOR_FIELD.name in self.fields() else None
+    def relabels(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(at (T,) bool, target (T, L, Y) float32)`` of a relabelled episode (``RELABEL_AT_FIELD``,
+        ``relabel_target_field``), the label window stride in ``meta["relabel"]["stride"]``;
+        None for an episode without labels, whose targets are its own future."""
+        if RELABEL_AT_FIELD.name not in self.fields():
+            return None
+        return self.load(RELABEL_AT_FIELD.name), self.load("relabel_target")
 
     def __repr__(self) -> str:
         return f"Episode({self.episode_id!r}, n_frames={self.n_frames})"

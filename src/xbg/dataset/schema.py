@@ -71,12 +71,20 @@ def frame_fields(spec: RobotSpec, image_size: int) -> dict[str, FrameField]:
     return {f.name: f for f in fields}
 
 
-OPERATOR_FIELD = FrameField(
-    name="operator", dtype="bool", shape=(), unit="1",
-    doc="True where the operator commanded the robot, False where a policy did; absent: all True",
+RELABEL_AT_FIELD = FrameField(
+    name="relabel_at", dtype="bool", shape=(), unit="1",
+    doc="True where the frame carries the operator's branch label (relabel_target)",
 )
-"""Optional: written by takeover rollouts, where a policy drives and the operator then takes
-over. Training targets come only from the operator's frames (``window_index(operator=...)``)."""
+
+
+def relabel_target_field(steps: int, n_targets: int) -> FrameField:
+    """The per-frame branch label of a relabelled episode (``xbg.evaluate.relabel``): (steps,
+    n_targets) = the operator's ``[joint_pos_rad, walk_goal]`` 1 ... ``steps`` window strides
+    after the frame, had it taken over there (``xbg.sim.branch``); zeros where ``relabel_at``
+    is False. In such an episode a policy drove, so training takes its targets from these labels
+    (``window_index(labelled=...)``), never from the episode's own future."""
+    return FrameField(name="relabel_target", dtype="float32", shape=(steps, n_targets), unit="as joint_pos_rad, walk_goal",
+                      doc="operator branch label: [joint_pos_rad, walk_goal] 1..steps strides ahead")  # fmt: skip
 
 
 def check_frame_array(field: FrameField, values: np.ndarray, *, source: str) -> np.ndarray:

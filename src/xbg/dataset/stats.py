@@ -57,6 +57,10 @@ class NormStats:
         """Z-score a (..., state_dim) state array."""
         return ((x - self.mean) / self.std).astype(np.float32)
 
+    def state_part(self, x: np.ndarray, part: slice) -> np.ndarray:
+        """Z-score a (..., n) array of the features ``part`` of the state (e.g. the targets)."""
+        return ((x - self.mean[part]) / self.std[part]).astype(np.float32)
+
     def target_slice(self, spec: RobotSpec) -> slice:
         return slice(spec.n_currents, spec.state_dim)
 

@@ -24,14 +24,15 @@ def predict_episode(runner: Any, episode: Any, *, lookahead_frames: int = TIMING
     """``(pred (N, 24), target (N, 24))`` over the frames with a full window and a target.
 
     Physical units (rad, walk values); frames in warm-up or without a recorded target
-    ``lookahead_frames`` later (in the same segment), and in a takeover episode frames whose
-    target a policy commanded (as in training, ``window_index``), are left out.
+    ``lookahead_frames`` later (in the same segment) are left out. In a relabelled episode
+    the target is the operator's branch label of the frame, and only labelled frames count
+    (as in training, ``window_index``).
     """
     from xbg.runtime.runner import RunnerFrame
 
     fields = ("timestamp_s", "joint_pos_rad", "motor_current", "walk_goal", "segment")
     data = {name: episode.load(name) for name in fields}
-    operator = episode.operator_flags()
+    relabels = episode.relabels()
     rgb, depth = episode["rgb"], episode["depth_mm"]
     n = len(data["timestamp_s"])
     target_all = np.concatenate([data["joint_pos_rad"], data["walk_goal"]], axis=1).astype(np.float64)
@@ -46,7 +47,14 @@ def predict_episode(runner: Any, episode: Any, *, lookahead_frames: int = TIMING
         ))  # fmt: skip
         out = runner.latest_output  # the output for t + lookahead, whatever the runner's schedule
         k = t + lookahead_frames
-        if out is not None and k < n and data["segment"][k] == data["segment"][t] and (operator is None or operator[t : k + 1].all()):
+        if out is None:
+            continue
+        if relabels is not None:
+            at, label = relabels
+            if at[t]:
+                preds.append(out)
+                targets.append(label[t, lookahead_frames // episode.meta["relabel"]["stride"] - 1].astype(np.float64))
+        elif k < n and data["segment"][k] == data["segment"][t]:
             preds.append(out)
             targets.append(target_all[k])
     if not preds:

@@ -9,7 +9,8 @@ Item (T = steps, H = W = dataset image size)::
     target   float32 (K, 24)       [joint positions, walking goal] ``lookahead - K + 1 ...
                                    lookahead`` steps after the newest input (K = ``chunk_steps``,
                                    ``ModelConfig.chunk_steps``; 1: ``lookahead`` only), z-scored
-                                   with the same statistics
+                                   with the same statistics; in a relabelled episode the
+                                   operator's branch label of the newest frame
     frames   int64   (T,)          frame indices of the inputs (for feature caches)
     behaviour int64  (T,)          behaviour id of each input frame (-1 = unknown)
     episode  int64   ()            index into ``episode_ids``
@@ -121,14 +122,17 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
         # The small per-frame vectors are loaded once (32 floats a frame); images stay on disk.
         self._state = [stats.state(state_array(ep)) for ep in self.episodes]
         self._behaviour = [ep.load("behaviour_id").astype(np.int64) for ep in self.episodes]
+        relabels = [_checked_relabels(ep, self.config) for ep in self.episodes]
         self.index = window_index(
             [ep.load("segment") for ep in self.episodes],
             steps=self.config.steps,
             stride=self.config.stride,
             lookahead=self.config.lookahead_steps,
-            operator=[ep.operator_flags() for ep in self.episodes],
+            labelled=[None if r is None else r[0] for r in relabels],
         )
         self._target = slice(dataset.spec.n_currents, dataset.spec.state_dim)
+        # z-scored branch labels (T, lookahead_steps, Y) of relabelled episodes, None for the others.
+        self._labels = [None if r is None else stats.state_part(r[1], self._target) for r in relabels]
         self._images: list[tuple[np.ndarray, np.ndarray]] | None = None
         if in_memory:
             self._images = [(ep.load("rgb"), ep.load("depth_mm")) for ep in self.episodes]
@@ -155,9 +159,14 @@ class WindowDataset(TorchDataset[dict[str, torch.Tensor]]):
         }
 
     def _targets(self, episode: np.ndarray, last: np.ndarray) -> np.ndarray:
-        """(B, K, Y) z-scored targets of windows ``(episode, last)`` at ``chunk_lookaheads``."""
+        """(B, K, Y) z-scored targets of windows ``(episode, last)`` at ``chunk_lookaheads``: the
+        episode's own states then, or in a relabelled episode the operator's branch label."""
         frames = target_frame(last[:, None], stride=self.config.stride, lookahead=self.chunk_lookaheads)
-        return np.stack([self._state[int(e)][f, self._target] for e, f in zip(episode, frames, strict=True)])
+        out = []
+        for e, newest, f in zip(episode.tolist(), last.tolist(), frames, strict=True):
+            labels = self._labels[e]
+            out.append(self._state[e][f, self._target] if labels is None else labels[newest, self.chunk_lookaheads - 1])
+        return np.stack(out)
 
     def distinct_batch(self, indices: Sequence[int]) -> dict[str, torch.Tensor]:
         """The windows ``indices`` as their distinct frames, each (episode, frame) read once.
@@ -214,16 +223,30 @@ class DistinctBatches(TorchDataset[dict[str, torch.Tensor]]):
         return self.windows.distinct_batch(self.order[b * self.batch_size : (b + 1) * self.batch_size])
 
 
+def _checked_relabels(episode: Episode, config: WindowConfig) -> tuple[np.ndarray, np.ndarray] | None:
+    """``episode.relabels()``, refused unless its labels span this window geometry: label
+    row j is ``j + 1`` strides of ``meta["relabel"]["stride"]`` frames ahead."""
+    relabels = episode.relabels()
+    if relabels is None:
+        return None
+    stride = (episode.meta.get("relabel") or {}).get("stride")
+    steps = relabels[1].shape[1]
+    if stride != config.stride or steps < config.lookahead_steps:
+        raise DataError(f"branch labels of {steps} steps every {stride} frames; windows need "
+                        f"{config.lookahead_steps} steps every {config.stride} frames", source=str(episode.path))  # fmt: skip
+    return relabels
+
+
 def failed_demonstrations(dataset: Dataset) -> list[str]:
     """Ids of episodes whose metadata records a failed demonstration, sorted.
 
     The simulator writes ``meta["expert"]["success"]`` (its predicates scored the scripted
-    operator); episodes without that record (robot logs) are never listed, nor are takeover
-    episodes (``meta["takeover"]``), whose outcome also counts the policy's part before the
-    operator took over, and whose recoveries are what they are for.
+    operator); episodes without that record (robot logs) are never listed, nor are relabelled
+    episodes (``meta["relabel"]``), where a policy drove and the operator's labels are what
+    they are for.
     """
     return sorted(ep.episode_id for ep in dataset.episodes
-                  if ep.meta.get("expert", {}).get("success") is False and "takeover" not in ep.meta)  # fmt: skip
+                  if ep.meta.get("expert", {}).get("success") is False and "relabel" not in ep.meta)  # fmt: skip
 
 
 def split_episodes(dataset: Dataset, *, val_fraction: float, seed: int,

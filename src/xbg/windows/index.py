@@ -21,16 +21,16 @@ import numpy as np
 
 
 def window_index(segments: Sequence[np.ndarray], *, steps: int, stride: int, lookahead: int,
-                 operator: Sequence[np.ndarray | None] | None = None) -> np.ndarray:
+                 labelled: Sequence[np.ndarray | None] | None = None) -> np.ndarray:
     """All windows of all episodes.
 
     Args:
         segments: per episode, the (T_e,) segment id of every frame (non-decreasing).
         steps, stride, lookahead: window geometry in steps and frames per step.
-        operator: per episode, None or a (T_e,) bool: True where the operator commanded the
-            robot, False where a policy did (takeover rollouts). A window is kept only when
-            the operator commanded every frame from its newest input to its target, so its
-            target is a demonstration and its inputs may show the policy's states.
+        labelled: per episode, None or a (T_e,) bool: the frames that carry their own target
+            (an operator's branch label, ``relabel_at``). Such an episode shows a policy
+            driving, so its own future is no target: its windows end only at labelled frames
+            and need no frames after them.
 
     Returns:
         int64 (N, 2): rows ``(episode_index, last_frame)`` in episode then frame order.
@@ -46,20 +46,16 @@ def window_index(segments: Sequence[np.ndarray], *, steps: int, stride: int, loo
             raise ValueError(f"episode {e}: segment ids must be 1-D, got shape {seg.shape}")
         if len(seg) and np.any(np.diff(seg) < 0):
             raise ValueError(f"episode {e}: segment ids must be non-decreasing")
+        flags = None if labelled is None or labelled[e] is None else np.asarray(labelled[e], bool)
+        if flags is not None and flags.shape != seg.shape:
+            raise ValueError(f"episode {e}: labelled flags {flags.shape} do not match segment ids {seg.shape}")
         # Boundaries of contiguous runs of equal segment id.
         starts = np.flatnonzero(np.concatenate([[True], seg[1:] != seg[:-1]])) if len(seg) else np.zeros(0, int)
         ends = np.concatenate([starts[1:], [len(seg)]]) if len(seg) else np.zeros(0, int)
-        # not_operator[k] = frames before k that a policy commanded.
-        not_operator = None
-        if operator is not None and operator[e] is not None:
-            flags = np.asarray(operator[e], bool)
-            if flags.shape != seg.shape:
-                raise ValueError(f"episode {e}: operator flags {flags.shape} do not match segment ids {seg.shape}")
-            not_operator = np.concatenate([[0], np.cumsum(~flags)])
         for s, t in zip(starts, ends, strict=True):
-            last = np.arange(s + back, t - ahead)
-            if not_operator is not None:
-                last = last[not_operator[last + ahead + 1] == not_operator[last]]
+            last = np.arange(s + back, t - ahead) if flags is None else np.arange(s + back, t)
+            if flags is not None:
+                last = last[flags[last]]
             if len(last):
                 rows.append(np.stack([np.full(len(last), e), last], axis=1))
     if not rows:
