@@ -83,6 +83,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     v.add_argument("--image-size", type=int, default=TIMING.image_size, help="head-camera image size in px")
     v.add_argument("--every", type=int, default=2, help="keep every n-th 30 Hz frame")
     v.set_defaults(func=run_view)
+    r = cmds.add_parser("relabel", help="a policy drives fresh scenes; the scripted operator labels what it would do "
+                                         "from each state (on-policy relabelling, DAgger)")  # fmt: skip
+    r.add_argument("out", metavar="DATASET", help="dataset the relabelled episodes join (usually the policy's demonstrations)")
+    r.add_argument("--policy", required=True, help="policy file (xbg policy / xbg train) or a directory holding policy.json")
+    r.add_argument("--scenes", default="all", help="'all' (every behaviour and 'sequence') or a comma list")
+    r.add_argument("--episodes", type=int, default=1, help="episodes per scene type")
+    r.add_argument("--round", type=int, default=0, help="names the episodes and draws their scenes: a new round, new scenes")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--every-frames", type=int, default=TIMING.stride_frames,
+                   help=f"a branch label every this many frames ({TIMING.stride_frames}: 10 Hz)")
+    r.add_argument("--workers", type=int, default=1, help="worker processes")
+    add_operator_argument(r)
+    r.set_defaults(func=run_relabel)
     c = cmds.add_parser("check-expert", help="success rate of the scripted teleoperator per behaviour (no rendering)")
     c.add_argument("--behaviours", default="all", help="'all' (every behaviour and 'sequence') or a comma list")
     c.add_argument("--seeds", type=int, default=10, help="scenes per behaviour")
@@ -113,6 +126,22 @@ def run_generate(args: argparse.Namespace) -> int:
     for r in results:
         if not r["success"]:
             print(f"  expert failed: {r['episode_id']} ({r['reason']})")
+    return 0
+
+
+def run_relabel(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    from xbg.evaluate.relabel import SCENES, RelabelConfig, relabel, relabel_summary
+
+    names = SCENES if args.scenes == "all" else tuple(b.strip() for b in args.scenes.split(",") if b.strip())
+    config = RelabelConfig(policy=Path(args.policy), out=Path(args.out), scenes=names, episodes=args.episodes, seed=args.seed,
+                           round=args.round, every_frames=args.every_frames, workers=args.workers,
+                           operator=operator_config(args.operator))  # fmt: skip
+    start = time.perf_counter()
+    results = relabel(config)
+    print(f"{relabel_summary(results)} ({time.perf_counter() - start:.1f} s)")
     return 0
 
 

@@ -64,6 +64,7 @@ class SplitRunner:
         self.joints, self.walking = joints, walking
         self.spec = joints.spec
         self.image_size = joints.image_size
+        self.window = joints.window  # the walking network's is the same (checked above)
         self.walk_start_agree = walk_start_agree
         self._walking = False  # the newest inferred frame's ``SplitFrame.walking``, for latest_output
 

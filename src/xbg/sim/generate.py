@@ -146,23 +146,46 @@ def rollout(job: EpisodeJob, *, image_size: int, appearance: str,
             if i > 0:
                 q_ref, walk = expert.act(env)
                 obs = env.step(np.asarray(q_ref, np.float64), np.asarray(walk, np.float64))
-            qpos, qvel = env.sim_state()
-            frame = {
-                "timestamp_s": np.float64(obs.time_s), "rgb": obs.rgb, "depth_mm": obs.depth_mm,
-                "joint_pos_rad": obs.joint_pos_rad.astype(np.float32),
-                "motor_current": obs.motor_current.astype(np.float32),
-                "walk_goal": obs.walk_goal.astype(np.float32), "behaviour_id": np.int16(obs.behaviour_id),
-                "segment": np.int32(0), "sim_qpos": qpos, "sim_qvel": qvel,
-            }  # fmt: skip
-            yield frame, env
+            yield frame_record(env, rgb=obs.rgb, depth_mm=obs.depth_mm), env
     finally:
         env.close()
 
 
-def write_episode(root: Path, job: EpisodeJob, *, image_size: int, appearance: str) -> dict[str, Any]:
-    """Generate and write one episode; returns a summary (frames, expert outcome)."""
+def frame_record(env: Any, *, rgb: np.ndarray, depth_mm: np.ndarray) -> dict[str, np.ndarray]:
+    """One 30 Hz frame of ``env`` (a ``SimEnv``) as it is now, in the fields a simulated
+    episode records; ``rgb`` and ``depth_mm`` are its rendered images."""
+    from xbg.spec.behaviours import behaviour_id
+
+    qpos, qvel = env.sim_state()
+    return {
+        "timestamp_s": np.float64(env.time_s), "rgb": rgb, "depth_mm": depth_mm,
+        "joint_pos_rad": qpos[env.q_adr].astype(np.float32), "motor_current": env.currents.latest.astype(np.float32),
+        "walk_goal": env.walking.applied_goal.astype(np.float32),
+        "behaviour_id": np.int16(behaviour_id(env.scene.segment_at(env.time_s).behaviour)),
+        "segment": np.int32(0), "sim_qpos": qpos, "sim_qvel": qvel,
+    }  # fmt: skip
+
+
+def sim_fields(frame: dict[str, np.ndarray]) -> dict[str, FrameField]:
+    """The extra per-frame fields of a simulated episode whose first frame is ``frame``."""
+    return {
+        "sim_qpos": FrameField(name="sim_qpos", dtype="float64", shape=frame["sim_qpos"].shape, unit="MuJoCo qpos",
+                               doc="simulator generalised positions (re-render with the scene in meta)"),
+        "sim_qvel": FrameField(name="sim_qvel", dtype="float64", shape=frame["sim_qvel"].shape, unit="MuJoCo qvel",
+                               doc="simulator generalised velocities"),
+    }  # fmt: skip
+
+
+def simulator_meta(image_size: int) -> dict[str, Any]:
+    """What a simulated episode's metadata records of the simulator."""
     import mujoco
 
+    return {"engine": f"mujoco {mujoco.__version__}", "robot_model": "icub-models iCubGazeboV2_7",
+            "human_model": "dm_control suite/humanoid_CMU.xml", "image_size": image_size}  # fmt: skip
+
+
+def write_episode(root: Path, job: EpisodeJob, *, image_size: int, appearance: str) -> dict[str, Any]:
+    """Generate and write one episode; returns a summary (frames, expert outcome)."""
     from xbg.sim.expert import Expert
     from xbg.sim.predicates import score
 
@@ -170,13 +193,7 @@ def write_episode(root: Path, job: EpisodeJob, *, image_size: int, appearance: s
     env = None
     for frame, env in rollout(job, image_size=image_size, appearance=appearance):
         if writer is None:
-            extra = {
-                "sim_qpos": FrameField(name="sim_qpos", dtype="float64", shape=frame["sim_qpos"].shape, unit="MuJoCo qpos",
-                                       doc="simulator generalised positions (re-render with the scene in meta)"),
-                "sim_qvel": FrameField(name="sim_qvel", dtype="float64", shape=frame["sim_qvel"].shape, unit="MuJoCo qvel",
-                                       doc="simulator generalised velocities"),
-            }  # fmt: skip
-            writer = EpisodeWriter(root, job.episode_id, spec=ICUB_SIM, extra_fields=extra)
+            writer = EpisodeWriter(root, job.episode_id, spec=ICUB_SIM, extra_fields=sim_fields(frame))
         writer.append(**frame)
     assert writer is not None and env is not None
     outcome = score(env.scene, env.trial_log())
@@ -188,8 +205,7 @@ def write_episode(root: Path, job: EpisodeJob, *, image_size: int, appearance: s
         "scene": env.scene.to_json(),
         "expert": {"reaction_s": Expert(env.scene, config=job.operator).delay_s, "success": outcome.success, "reason": outcome.reason,
                    "response_time_s": outcome.response_time_s, "config": operator_settings(job.operator)},
-        "simulator": {"engine": f"mujoco {mujoco.__version__}", "robot_model": "icub-models iCubGazeboV2_7",
-                      "human_model": "dm_control suite/humanoid_CMU.xml", "image_size": image_size},
+        "simulator": simulator_meta(image_size),
     }  # fmt: skip
     writer.close(**meta)
     return {"episode_id": job.episode_id, "frames": writer.n_frames, "success": outcome.success, "reason": outcome.reason}

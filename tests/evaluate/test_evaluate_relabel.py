@@ -1,0 +1,88 @@
+"""A relabelling round: the policy's own closed-loop frames, with the operator's branch labels."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from xbg.dataset.reader import Dataset  # noqa: E402
+from xbg.dataset.stats import compute_stats  # noqa: E402
+from xbg.evaluate.experiment import network_policy  # noqa: E402
+from xbg.evaluate.relabel import RelabelConfig, relabel, relabel_jobs  # noqa: E402
+from xbg.evaluate.rollout import drive, n_steps  # noqa: E402
+from xbg.evaluate.sim_adapter import SimAdapter  # noqa: E402
+from xbg.runtime.policy_spec import PolicySpec  # noqa: E402
+from xbg.sim.env import rest_pose_rad  # noqa: E402
+from xbg.sim.generate import episode_seed  # noqa: E402
+from xbg.sim.scene import Scene  # noqa: E402
+from xbg.spec.errors import DataError  # noqa: E402
+from xbg.spec.robot import ICUB_SIM  # noqa: E402
+from xbg.windows.dataset import WindowDataset  # noqa: E402
+
+from evaluate_tiny_checkpoint import tiny_checkpoint  # noqa: E402
+from evaluate_torch_threads import one_torch_thread  # noqa: E402, F401
+
+pytestmark = [pytest.mark.gl, pytest.mark.usefixtures("one_torch_thread")]
+EVERY = 15
+
+
+@pytest.fixture
+def relabelled(tmp_path: Path) -> tuple[RelabelConfig, list[dict[str, object]], Path]:
+    spec = PolicySpec(checkpoint=tiny_checkpoint(tmp_path / "run" / "ck", rest_rad=rest_pose_rad(ICUB_SIM)))
+    policy_file = tmp_path / "run" / "policy.json"
+    spec.write(policy_file)
+    config = RelabelConfig(policy=policy_file, out=tmp_path / "ds", scenes=("handwave",), every_frames=EVERY, progress=False)
+    try:
+        results = relabel(config)
+    except Exception as exc:  # no EGL/OSMesa context on this machine
+        if "GL" not in str(exc) and "EGL" not in str(exc):
+            raise
+        pytest.skip(f"no OpenGL context: {exc}")
+    return config, results, tmp_path
+
+
+def test_a_relabelled_episode_holds_the_policys_own_closed_loop_frames_and_a_label_stream(relabelled) -> None:
+    config, results, tmp_path = relabelled
+    (job,) = relabel_jobs(config)
+    assert [r["episode_id"] for r in results] == [job.episode_id]
+    assert job.scene_seed != episode_seed(0, "handwave", 0)  # its own scenes, not the demonstrations'
+    episode = Dataset(config.out).episode(job.episode_id)
+    scene = Scene.sample("handwave", job.scene_seed, "train")
+    frames = n_steps(SimAdapter(ICUB_SIM, render=False), scene) + 1  # the loop's ticks: the reset frame, then one a step
+    assert episode.n_frames == frames and episode.meta["relabel"]["stride"] == 3
+
+    # The branches left the world alone: the frames are what the policy meets without them.
+    sim = SimAdapter(ICUB_SIM, image_size=32)
+    plain: list[np.ndarray] = []
+    policy = network_policy(PolicySpec(checkpoint=tmp_path / "run" / "ck"), "cpu", "icub_sim")
+    drive(sim, policy, scene, gate=PolicySpec(checkpoint=tmp_path / "run" / "ck").gate,
+          on_tick=lambda t: plain.append(np.asarray(t.obs.joint_pos_rad, np.float32)))  # fmt: skip
+    assert np.array_equal(episode.load("joint_pos_rad"), np.stack(plain))
+
+    at, label = episode.relabels()  # type: ignore[misc]
+    expected_at = (np.arange(frames) % EVERY == 0) & (np.arange(frames) <= frames - 1 - 30)
+    assert np.array_equal(at, expected_at) and results[0]["labelled"] == int(expected_at.sum())
+    assert label.shape == (frames, 10, 24) and not label[~at].any()
+    # A label starts where the robot is and moves on from there as the operator drives.
+    joints = episode.load("joint_pos_rad")
+    first = np.flatnonzero(at)[4]
+    assert np.abs(label[first, 0, :21] - joints[first]).max() < 0.1
+
+    # Training windows: at the labelled frames with a full history, the labels their targets.
+    wds = WindowDataset(Dataset(config.out), [job.episode_id], compute_stats(Dataset(config.out).episodes, ICUB_SIM))
+    assert wds.index[:, 1].tolist() == [k for k in np.flatnonzero(at).tolist() if k >= 45]
+
+
+def test_a_kept_episode_of_another_policy_is_refused(relabelled) -> None:
+    config, _, tmp_path = relabelled
+    other = PolicySpec(checkpoint=tiny_checkpoint(tmp_path / "other" / "ck", rest_rad=rest_pose_rad(ICUB_SIM), seed=1))
+    other.write(tmp_path / "other" / "policy.json")
+    from dataclasses import replace
+
+    with pytest.raises(DataError, match="kept relabelled episode"):
+        relabel(replace(config, policy=tmp_path / "other" / "policy.json"))
+    assert relabel(config) == []  # the same round again: kept, nothing new
