@@ -6,7 +6,7 @@ are exercised in ``test_evaluate_closed_loop.py``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -26,6 +26,7 @@ class ToyOutcome:
     reason: str
     response_time_s: float | None
     detail: str = ""
+    measures: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(kw_only=True)

@@ -111,3 +111,69 @@ def test_cli_prints_and_writes_the_summary(tmp_path: Path, capsys: pytest.Captur
     assert json.loads((tmp_path / "s.json").read_text())["across"]["n_runs"] == 2
     assert main(["eval-runs", str(tmp_path / "nothing")]) == 1
     assert "nothing" in capsys.readouterr().err
+
+
+def _network(rates: dict[str, float], n: int, rng: object, *, swing_m: float = 0.0) -> list[TrialResult]:
+    """One network's trials: ``n`` per behaviour, each a success with the behaviour's rate."""
+    out = []
+    for b, p in rates.items():
+        for i in range(n):
+            ok = bool(rng.random() < p)  # type: ignore[attr-defined]
+            out.append(TrialResult(behaviour=b, seed=i, success=ok, reason="success" if ok else "late", response_time_s=None,
+                                   duration_s=10.0, policy="p", measures={"palm_swing_m": swing_m + 0.01 * i}))  # fmt: skip
+    return out
+
+
+def test_the_network_level_interval_covers_a_known_difference_about_95_percent_of_the_time() -> None:
+    import numpy as np
+
+    from xbg.evaluate.runs import welch_interval
+
+    # Networks drawn around a recipe's mean with a network SD of 10 points, 4 per group; the
+    # interval of the difference of means must hold the true difference (8 points) ~95 % of the time.
+    rng = np.random.default_rng(0)
+    covered = 0
+    for _ in range(2000):
+        a, b = rng.normal(0.70, 0.10, 4), rng.normal(0.78, 0.10, 4)
+        t = welch_interval(a.tolist(), b.tolist())
+        covered += t["low"] <= 0.08 <= t["high"]
+    assert 0.93 <= covered / 2000 <= 0.98
+
+
+def test_groups_compare_network_by_network_and_say_when_it_is_not_resolved() -> None:
+    import numpy as np
+
+    from xbg.evaluate.runs import compare_groups
+
+    rng = np.random.default_rng(1)
+    low = {f"a{i}": _network({b: 0.5 for b in INTERACTIVE}, 40, rng) for i in range(4)}
+    high = {f"b{i}": _network({b: 0.95 for b in INTERACTIVE}, 40, rng, swing_m=0.05) for i in range(4)}
+    far = compare_groups(low, high, resamples=2000)
+    r = far["mean_rate"]
+    assert far["n"] == [4, 4] and r["resolved"] and r["t95"][0] < 0.45 < r["t95"][1] and r["bootstrap95"][0] < 0.45 < r["bootstrap95"][1]
+    assert far["measures"]["palm_swing_m"]["diff"] == pytest.approx(0.05) and far["measures"]["palm_swing_m"]["resolved"]
+    # The same recipe twice: the interval straddles zero.
+    same = {f"c{i}": _network({b: 0.5 for b in INTERACTIVE}, 40, rng) for i in range(4)}
+    near = compare_groups(low, same, resamples=2000)["mean_rate"]
+    assert not near["resolved"] and near["t95"][0] < 0 < near["t95"][1]
+
+
+def test_a_comparison_with_one_network_a_side_is_refused() -> None:
+    import numpy as np
+
+    from xbg.evaluate.runs import compare_groups
+
+    rng = np.random.default_rng(2)
+    with pytest.raises(DataError, match="at least 2 networks per group"):
+        compare_groups({"a": _network({"handwave": 0.5}, 5, rng)}, {"b": _network({"handwave": 0.5}, 5, rng),
+                                                                   "c": _network({"handwave": 0.5}, 5, rng)})  # fmt: skip
+
+
+def test_eval_runs_against_prints_the_comparison(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for name, k in {"a1": 1, "a2": 2, "b1": 4, "b2": 3}.items():
+        _write(tmp_path / name[0] / name, _trials({b: k for b in INTERACTIVE}), f"run_{name}/epoch_4")
+    assert main(["eval-runs", str(tmp_path / "a"), "--against", str(tmp_path / "b"), "--out", str(tmp_path / "s.json")]) == 0
+    out = capsys.readouterr().out
+    assert "+50.0 points of mean success (87.5 vs 37.5 %, 2 vs 2 networks)" in out
+    saved = json.loads((tmp_path / "s.json").read_text())
+    assert saved["comparison"]["mean_rate"]["diff"] == pytest.approx(0.5) and saved["comparison"]["n"] == [2, 2]

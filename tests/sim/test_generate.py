@@ -123,7 +123,7 @@ def test_an_episode_that_recorded_a_retired_operator_setting_is_kept_only_at_the
 
 
 def test_a_rollout_runs_the_operator_its_job_names() -> None:
-    from xbg.sim.expert_check import farthest_follow_m
+    from xbg.sim.measures import farthest_follow_m
 
     def farthest(operator: ExpertConfig | None) -> float | None:
         job = EpisodeJob(episode_id="sim-walk-00000", behaviour="walk", scene_seed=101, operator=operator)

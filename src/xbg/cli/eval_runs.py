@@ -1,5 +1,7 @@
-"""``xbg eval-runs REPORT_OR_DIR ...``: several training runs' evaluations side by side, with
-the mean over runs, the spread between them and a 95 % t-interval (``xbg.evaluate.runs``)."""
+"""``xbg eval-runs REPORT_OR_DIR ... [--against REPORT_OR_DIR ...]``: several training runs'
+evaluations side by side, with the mean over runs, the spread between them and a 95 %
+t-interval; with ``--against``, a second group compared with the first at the network level
+(``xbg.evaluate.runs.compare_groups``)."""
 
 from __future__ import annotations
 
@@ -10,6 +12,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p = sub.add_parser("eval-runs", help="summarise eval reports of several training runs: mean, SD, t-interval")
     p.add_argument("reports", nargs="+", help="eval_report.json files or directories holding them; "
                                               "reports of one checkpoint are pooled")  # fmt: skip
+    p.add_argument("--against", nargs="+", default=None, metavar="REPORT_OR_DIR",
+                   help="a second group of runs (e.g. a changed recipe), compared with the first network by network: "
+                        "difference of means with a Welch t-interval and a nested bootstrap, resolved or not")  # fmt: skip
     p.add_argument("--out", default=None, help="also write the summary as JSON here")
     p.set_defaults(func=run)
 
@@ -19,15 +24,23 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from xbg.dataset.atomic import write_json_atomic
-    from xbg.evaluate.runs import format_runs, load_runs, summarise_runs
+    from xbg.evaluate.runs import compare_groups, format_comparison, format_runs, load_runs, summarise_runs
     from xbg.spec.errors import XbgError
 
     try:
-        summary = summarise_runs(load_runs([Path(p) for p in args.reports]))
+        runs = load_runs([Path(p) for p in args.reports])
+        summary = summarise_runs(runs)
+        if args.against:
+            against = load_runs([Path(p) for p in args.against])
+            summary = {"reports": summary, "against": summarise_runs(against), "comparison": compare_groups(runs, against)}
     except XbgError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    print(format_runs(summary))
+    if args.against:
+        print("reports:\n" + format_runs(summary["reports"]) + "\nagainst:\n" + format_runs(summary["against"]))
+        print(format_comparison(summary["comparison"]))
+    else:
+        print(format_runs(summary))
     if args.out:
         write_json_atomic(Path(args.out), summary)
         print(f"summary: {args.out}")

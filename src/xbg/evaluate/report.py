@@ -45,10 +45,14 @@ def code_version() -> str:
 
 
 def behaviour_summary(trials: Sequence[TrialResult]) -> dict[str, Any]:
-    """``{"successes", "trials", "rate", "wilson95", "failures", "response_time_s"}`` of one behaviour."""
+    """``{"successes", "trials", "rate", "wilson95", "failures", "response_time_s", "measures"}`` of
+    one behaviour; ``measures`` summarises each continuous measure over every trial that has
+    it, succeeded or not (``time_summary``'s keys, in the measure's unit)."""
     summary = rate_of([t.success for t in trials]).to_json()
     summary["failures"] = dict(Counter(t.reason for t in trials if t.reason != SUCCESS))
     summary["response_time_s"] = time_summary([t.response_time_s for t in trials if t.success])
+    names = sorted({name for t in trials for name in t.measures})
+    summary["measures"] = {name: time_summary([t.measures[name] for t in trials if name in t.measures]) for name in names}
     return summary
 
 

@@ -46,6 +46,7 @@ class Outcome(Protocol):
     reason: str
     response_time_s: float | None
     detail: str  # why it failed, in numbers ("" on success)
+    measures: dict[str, float]  # continuous measures of how it was carried out (xbg.sim.measures)
 
 
 class Simulation(Protocol):
@@ -177,6 +178,7 @@ def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, con
         policy=policy.name,
         appearance=config.appearance,
         detail=str(outcome.detail),
+        measures=dict(outcome.measures),
         belief=beliefs.summary(read_from_s=sim.cue_s(scene)),
         frames=tuple(frames),
     )

@@ -6,6 +6,11 @@ training seeds 0 and 1 scored 62 % and 40 % on 10 held-out trials per scene type
 is therefore judged by its mean over runs and the spread between them, which this module
 states (mean, standard deviation, 95 % Student-t interval over runs).
 
+Two groups of runs (a recipe and a change to it) are compared the same way, at the network
+level (``compare_groups``): each network's mean is one sample, with a Welch t-interval of the
+difference and a nested bootstrap (networks resampled, then each network's trials), and the
+difference is called resolved only when the interval excludes zero.
+
 A run is the network a report evaluated (its selected checkpoint). Reports of one run from
 several processes (``xbg eval --behaviours ...`` split across cores) are pooled; a trial seen
 twice is an error, not a double count.
@@ -20,6 +25,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from scipy import stats
 
 from xbg.evaluate.belief import read_as_counts
@@ -141,4 +147,99 @@ def format_runs(summary: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["format_runs", "load_runs", "report_files", "run_of", "summarise_runs"]
+def _interactive_counts(trials: Sequence[TrialResult]) -> dict[str, tuple[int, int]]:
+    """{interactive behaviour: (successes, trials)} of one network."""
+    counts: dict[str, list[int]] = {}
+    for t in trials:
+        if t.behaviour in INTERACTIVE:
+            c = counts.setdefault(t.behaviour, [0, 0])
+            c[0], c[1] = c[0] + int(t.success), c[1] + 1
+    return {b: (s, n) for b, (s, n) in counts.items()}
+
+
+def welch_interval(a: Sequence[float], b: Sequence[float], *, level: float = 0.95) -> dict[str, float]:
+    """``mean(b) - mean(a)`` with its Welch t-interval: ``{"diff", "low", "high", "df"}``.
+    Each sample needs at least 2 values; a zero spread in both gives a zero-width interval."""
+    if len(a) < 2 or len(b) < 2:
+        raise DataError(f"a network-level comparison needs at least 2 networks per group (4 recommended), got {len(a)} and {len(b)}")
+    va, vb = statistics.variance(a) / len(a), statistics.variance(b) / len(b)
+    diff = statistics.fmean(b) - statistics.fmean(a)
+    if va + vb == 0:
+        return {"diff": diff, "low": diff, "high": diff, "df": float("inf")}
+    df = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+    half = float(stats.t.ppf(0.5 + level / 2, df)) * math.sqrt(va + vb)
+    return {"diff": diff, "low": diff - half, "high": diff + half, "df": df}
+
+
+def nested_bootstrap(a: Sequence[Mapping[str, tuple[int, int]]], b: Sequence[Mapping[str, tuple[int, int]]], *,
+                     resamples: int = 10_000, seed: int = 0, level: float = 0.95) -> tuple[float, float]:
+    """Percentile interval of the difference of group mean success, ``b - a``, resampling the
+    networks of each group, then each network's trials within each behaviour (a resampled
+    behaviour's successes are binomial at its observed rate). Networks are ``{behaviour:
+    (successes, trials)}``; a network's mean is the unweighted mean over its behaviours."""
+    rng = np.random.default_rng(seed)
+
+    def group_means(group: Sequence[Mapping[str, tuple[int, int]]]) -> np.ndarray:
+        behaviours = sorted(group[0])
+        k = np.array([[net[x][0] for x in behaviours] for net in group], np.float64)  # (N, B)
+        n = np.array([[net[x][1] for x in behaviours] for net in group], np.int64)
+        pick = rng.integers(0, len(group), (resamples, len(group)))  # (R, N) networks drawn
+        rates = rng.binomial(n[pick], (k / n)[pick]) / n[pick]  # (R, N, B) trials redrawn
+        return rates.mean(axis=2).mean(axis=1)
+
+    diffs = group_means(b) - group_means(a)
+    tail = 100 * (1 - level) / 2
+    return float(np.percentile(diffs, tail)), float(np.percentile(diffs, 100 - tail))
+
+
+def compare_groups(a: Mapping[str, Sequence[TrialResult]], b: Mapping[str, Sequence[TrialResult]], *,
+                   resamples: int = 10_000, seed: int = 0) -> dict[str, Any]:
+    """Group ``b`` against group ``a``, each network one sample.
+
+    Returns ``{"n": [N_a, N_b], "mean_rate": {"a", "b", "diff", "t95": [low, high], "df",
+    "bootstrap95": [low, high], "resolved"}, "measures": {name: {"a", "b", "diff", "t95",
+    "resolved"}}}``: the mean success over the interactive behaviours, then each continuous
+    measure (``xbg.sim.measures``) as a per-network mean over the trials that have it, for the
+    measures every network has. ``resolved``: the 95 % interval(s) exclude zero.
+    """
+    counts = {side: [_interactive_counts(t) for t in group.values()] for side, group in (("a", a), ("b", b))}
+    asked = {tuple(sorted(c)) for side in counts.values() for c in side}
+    if len(asked) != 1 or not next(iter(asked)):
+        raise DataError(f"the networks evaluated different interactive behaviours: {sorted(asked)}; compare like with like")
+    means = {side: [statistics.fmean(s / n for s, n in c.values()) for c in nets] for side, nets in counts.items()}
+    t = welch_interval(means["a"], means["b"])
+    boot = nested_bootstrap(counts["a"], counts["b"], resamples=resamples, seed=seed)
+    out: dict[str, Any] = {
+        "n": [len(a), len(b)],
+        "mean_rate": {"a": statistics.fmean(means["a"]), "b": statistics.fmean(means["b"]), "diff": t["diff"],
+                      "t95": [t["low"], t["high"]], "df": t["df"], "bootstrap95": list(boot),
+                      "resolved": bool(t["low"] > 0 or t["high"] < 0) and bool(boot[0] > 0 or boot[1] < 0)},
+        "measures": {},
+    }  # fmt: skip
+    names = set.intersection(*({m for trial in trials for m in trial.measures} for group in (a, b) for trials in group.values()))
+    for name in sorted(names):
+        per_net = {side: [statistics.fmean(trial.measures[name] for trial in trials if name in trial.measures)
+                          for trials in group.values()] for side, group in (("a", a), ("b", b))}  # fmt: skip
+        m = welch_interval(per_net["a"], per_net["b"])
+        out["measures"][name] = {"a": statistics.fmean(per_net["a"]), "b": statistics.fmean(per_net["b"]), "diff": m["diff"],
+                                 "t95": [m["low"], m["high"]], "resolved": bool(m["low"] > 0 or m["high"] < 0)}  # fmt: skip
+    return out
+
+
+def format_comparison(comparison: Mapping[str, Any]) -> str:
+    """Plain text: the mean-success difference with both intervals, then each measure's."""
+    na, nb = comparison["n"]
+    r = comparison["mean_rate"]
+    verdict = "resolved" if r["resolved"] else "not resolved (an interval includes 0)"
+    lines = [f"against vs reports: {100 * r['diff']:+.1f} points of mean success ({100 * r['b']:.1f} vs {100 * r['a']:.1f} %, "
+             f"{nb} vs {na} networks); Welch 95 % t-interval {100 * r['t95'][0]:+.1f} to {100 * r['t95'][1]:+.1f} "
+             f"(df {r['df']:.1f}), nested bootstrap {100 * r['bootstrap95'][0]:+.1f} to {100 * r['bootstrap95'][1]:+.1f}: {verdict}"]  # fmt: skip
+    for name, m in comparison["measures"].items():
+        word = "resolved" if m["resolved"] else "not resolved"
+        lines.append(f"  {name}: {m['b']:.4g} vs {m['a']:.4g}, difference {m['diff']:+.4g}, "
+                     f"95 % t-interval {m['t95'][0]:+.4g} to {m['t95'][1]:+.4g}: {word}")  # fmt: skip
+    return "\n".join(lines)
+
+
+__all__ = ["compare_groups", "format_comparison", "format_runs", "load_runs", "nested_bootstrap", "report_files", "run_of",
+           "summarise_runs", "welch_interval"]

@@ -9,7 +9,7 @@ the simulator's teleoperator ``Expert``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -30,6 +30,7 @@ class TrialOutcome:
     reason: str
     response_time_s: float | None
     detail: str = ""  # the predicate's account of a failure
+    measures: dict[str, float] = field(default_factory=dict)  # xbg.sim.measures.trial_measures
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -94,9 +95,11 @@ class SimAdapter:
         return SimBackend(self._env, scene, clock=clock)
 
     def score(self) -> TrialOutcome:
+        from xbg.sim.measures import trial_measures
         from xbg.sim.predicates import score
 
-        return _outcome(score(self._scene, self._env.trial_log()))
+        log = self._env.trial_log()
+        return replace(_outcome(score(self._scene, log)), measures=trial_measures(self._scene, log))
 
     # -- blending ----------------------------------------------------------------------------
     def blend_scene(self, behaviours: Sequence[str], seed: int, appearance: str) -> Any:

@@ -31,7 +31,9 @@ class TrialResult:
     and in reports written before it existed). ``frames`` holds a few head-camera
     thumbnails, u8 (h, w, 3) RGB, for the report's frame strip; empty when not recorded.
     ``belief`` is what the network's behaviour head read in the trial
-    (``xbg.evaluate.belief.BeliefLog.summary``), None for policies without one.
+    (``xbg.evaluate.belief.BeliefLog.summary``), None for policies without one. ``measures``
+    are the simulator's continuous measures of how it was carried out (``xbg.sim.measures``:
+    ``palm_swing_m``, ``farthest_follow_m``, ``carry_shoulder_pitch_deg``, those that apply).
     """
 
     behaviour: str
@@ -44,6 +46,7 @@ class TrialResult:
     appearance: str = "heldout"
     detail: str = ""
     belief: dict[str, Any] | None = field(default=None, repr=False)
+    measures: dict[str, float] = field(default_factory=dict)
     frames: tuple[np.ndarray, ...] = field(default=(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -63,4 +66,5 @@ class TrialResult:
             "appearance": self.appearance,
             "detail": self.detail,
             "belief": self.belief,
+            "measures": self.measures,
         }

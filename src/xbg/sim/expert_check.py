@@ -7,13 +7,12 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 
 from xbg.sim.env import SimEnv
 from xbg.sim.expert import Expert, ExpertConfig
+from xbg.sim.measures import farthest_follow_m
 from xbg.sim.predicates import score
 from xbg.sim.scene import Scene
-from xbg.sim.trial_log import TrialLog
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -23,17 +22,6 @@ class ExpertCheckConfig:
     first_seed: int = 0
     appearance: str = "train"
     operator: ExpertConfig | None = None  # None: ExpertConfig()
-
-
-def farthest_follow_m(scene: Scene, log: TrialLog) -> float | None:
-    """The farthest the person got from the robot while walking (m); None without a walk."""
-    walking = np.zeros(len(log.time_s), dtype=bool)
-    for seg in scene.segments:
-        if seg.walk_s > 0:
-            walking |= log.window(seg.walk_start_s, seg.walk_end_s)
-    if not walking.any():
-        return None
-    return float(np.linalg.norm(log.human_xy - log.base_pose[:, :2], axis=1)[walking].max())
 
 
 def check_expert(config: ExpertCheckConfig) -> dict[str, Any]:

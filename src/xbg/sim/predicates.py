@@ -94,7 +94,7 @@ def walking(log: TrialLog) -> np.ndarray:
     return np.any(log.walk_goal != 0.0, axis=1)
 
 
-def _lateral(log: TrialLog, side: int) -> np.ndarray:
+def palm_lateral_m(log: TrialLog, side: int) -> np.ndarray:
     """(T,) palm position to the robot's left, in the robot's frame, metres."""
     rel = log.robot_palm[:, side, :2] - log.base_pose[:, :2]
     yaw = log.base_pose[:, 2]
@@ -130,7 +130,7 @@ def score_handwave(seg: Segment, log: TrialLog) -> Outcome:
     span = log.window(log.time_s[first], log.time_s[first] + RESPONSE_DEADLINE_S)
     swing_m = 0.0
     for side in (0, 1):
-        lateral = _lateral(log, side)[span & raised[:, side]]
+        lateral = palm_lateral_m(log, side)[span & raised[:, side]]
         if len(lateral) and _oscillates(lateral):
             return _ok(response)
         swing_m = max(swing_m, float(np.ptp(lateral)) if len(lateral) else 0.0)

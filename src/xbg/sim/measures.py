@@ -1,0 +1,69 @@
+"""Continuous per-trial measures: how well a behaviour was carried out, not only whether.
+
+Pass/fail needs many networks to show a small effect; these move before the predicates flip
+(the standards' "prefer continuous per-trial measures when screening"). Each is read from the
+same ``TrialLog`` the predicates score, for the scene's first segment of its kind:
+
+- ``palm_swing_m`` (hand wave): the larger side-to-side swing (peak to peak, m) of a raised
+  palm in the 3 s after it was first raised (the predicate asks 0.05 m and 2 reversals); 0
+  when no palm was raised.
+- ``farthest_follow_m`` (walks): the farthest the person got from the robot while walking
+  (the predicate allows 2.5 m).
+- ``carry_shoulder_pitch_deg`` (payload scenes): the higher of the two shoulder pitches,
+  averaged from 1 s after the release to the take-back or the end (the reception pose holds
+  -50 deg; an arm that sank shows here first).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from xbg.sim.predicates import RESPONSE_DEADLINE_S, arm_raised, palm_lateral_m
+from xbg.sim.scene import Scene
+from xbg.sim.trial_log import TrialLog
+from xbg.spec.robot import ICUB_SIM
+
+SHOULDER_PITCH = (ICUB_SIM.joint_names.index("l_shoulder_pitch"), ICUB_SIM.joint_names.index("r_shoulder_pitch"))
+
+
+def palm_swing_m(log: TrialLog, *, from_s: float, to_s: float) -> float:
+    """Peak-to-peak lateral swing (m) of the more swinging raised palm within 3 s of its first
+    raise in ``[from_s, to_s)``; 0.0 when no palm was raised there."""
+    raised = arm_raised(log)
+    up = raised.any(axis=1) & log.window(from_s, to_s)
+    if not up.any():
+        return 0.0
+    first_s = float(log.time_s[int(np.argmax(up))])
+    span = log.window(first_s, first_s + RESPONSE_DEADLINE_S)
+    swings = [np.ptp(palm_lateral_m(log, side)[span & raised[:, side]]) for side in (0, 1) if (span & raised[:, side]).any()]
+    return float(max(swings))
+
+
+def farthest_follow_m(scene: Scene, log: TrialLog) -> float | None:
+    """The farthest the person got from the robot while walking (m); None without a walk."""
+    walking = np.zeros(len(log.time_s), dtype=bool)
+    for seg in scene.segments:
+        if seg.walk_s > 0:
+            walking |= log.window(seg.walk_start_s, seg.walk_end_s)
+    if not walking.any():
+        return None
+    return float(np.linalg.norm(log.human_xy - log.base_pose[:, :2], axis=1)[walking].max())
+
+
+def trial_measures(scene: Scene, log: TrialLog) -> dict[str, float]:
+    """The measures that apply to ``scene`` (see the module docstring), rounded to 0.1 mm / 0.01 deg."""
+    out: dict[str, float] = {}
+    for seg in scene.segments:
+        if seg.behaviour == "handwave" and "palm_swing_m" not in out:
+            out["palm_swing_m"] = round(palm_swing_m(log, from_s=seg.cue_s, to_s=seg.end_s), 4)
+        if seg.uses_payload and seg.release_s > 0 and "carry_shoulder_pitch_deg" not in out:
+            carried = log.window(seg.release_s + 1.0, seg.takeback_s if seg.takeback_s > 0 else seg.end_s)
+            if carried.any():
+                pitch = log.joint_pos_rad[carried][:, SHOULDER_PITCH].mean(axis=0)
+                out["carry_shoulder_pitch_deg"] = round(float(np.rad2deg(pitch.max())), 2)
+    if (far := farthest_follow_m(scene, log)) is not None:
+        out["farthest_follow_m"] = round(far, 4)
+    return out
+
+
+__all__ = ["farthest_follow_m", "palm_swing_m", "trial_measures"]
