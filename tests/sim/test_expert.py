@@ -350,3 +350,33 @@ def test_a_pause_in_following_lets_the_person_get_ahead_then_the_operator_catche
     pauses = [Expert(Scene.sample("walk", s)).pauses for s in range(100, 120)]
     assert 5 <= sum(map(bool, pauses)) <= 15
     assert all(1.5 <= resume_m <= 1.7 for p in pauses for _, resume_m in p.values())
+
+
+def test_without_restarts_a_lapse_delays_the_wave_by_its_length_and_nothing_else() -> None:
+    # lapse_restarts_move=False: the arms carry on from where they froze, so after the lapse the
+    # wave is the one without it, late by the lapse's frames (no new ramp, no phase reset).
+    from dataclasses import replace
+
+    scene = Scene.sample("handwave", 100)
+    config = ExpertConfig(lapse_restarts_move=False)
+    yaws = []
+    for lapses in ([], "one"):
+        env = SimEnv(render=False)
+        env.reset(scene)
+        expert = Expert(scene, config=config)
+        onset_s = scene.segments[0].cue_s + expert.delay_s
+        expert.lapses = [] if lapses == [] else [(onset_s + 1.5, onset_s + 2.0)]  # mid-swing
+        sent = []
+        while env.time_s < onset_s + 4.0:
+            q, walk = expert.act(env)
+            sent.append(q[expert.j["r_shoulder_yaw"]])
+            env.step(q, walk)
+        yaws.append(np.array(sent))
+    steady, lapsed = yaws
+    frozen = int(np.sum(np.diff(lapsed) == 0.0) - np.sum(np.diff(steady) == 0.0))
+    assert 14 <= frozen <= 16  # the 0.5 s lapse froze the arm for its 15 frames
+    start = round((onset_s + 2.0) * 30) + 2
+    end = min(len(lapsed), round((scene.segments[0].cue_s + scene.segments[0].gesture_s + expert.delay_s) * 30) - 2)
+    assert end - start > 30  # a second of the wave after the lapse, before the wave's scheduled end
+    assert np.allclose(lapsed[start:end], steady[start - frozen : end - frozen], atol=1e-9)
+    assert replace(config, lapse_restarts_move=True) == ExpertConfig()  # the default restarts

@@ -11,7 +11,7 @@ touched, so the policy carries on from exactly where it was.
 The operator's timeline from an arbitrary state: its reaction delay, glances and lapses are
 functions of the scene seed and the time, so a copy continues them as they were; the person's
 perceived speed is what ``observe`` kept; the arms blend from the robot's pose into the
-scene's move within ``ExpertConfig.takeover_move_s`` and a wave continues in the phase of
+scene's move within ``expert.TAKEOVER_BLEND_S`` and a wave continues in the phase of
 the arm's swing. Labels come from ``labelling_operator``: without lapses, glances and
 pauses in following, which demonstrations show so that recoveries appear in the data, and
 which branch labels need not: every branch starts from a state the policy itself reached.

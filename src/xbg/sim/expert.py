@@ -31,8 +31,12 @@ from xbg.spec.limits import WALK_SLEW_PER_CYCLE, step_cap_rad
 from xbg.spec.robot import ICUB_SIM, RobotSpec
 from xbg.spec.timing import TIMING
 
-SWING_RAMP_S = (0.3, 0.9)  # the wave's amplitude ramps in over this span of its move (s)
+SWING_RAMP_FROM_S, SWING_RAMP_S = 0.3, 0.6  # the wave's amplitude ramps in from 0.3 s into its move, over 0.6 s
 SWING_FROM_S = 0.6  # and its oscillation's phase counts from here (s)
+TAKEOVER_BLEND_S = 0.3
+"""After ``Expert.take_over`` the arms blend from the robot's pose into the scene's move this
+fast (s), and a wave carries on in the phase of the robot's arm: the operator's answer to the
+state a policy left, not a fresh start (``xbg.sim.branch``'s labels)."""
 RECEIVE_POSE_DEG = {"shoulder_pitch": -50.0, "shoulder_roll": 12.0, "shoulder_yaw": 0.0, "elbow": 42.0, "wrist_roll": 0.0}
 GAZE_HEIGHT = 1.0  # m (x the person's scale): between the chest and the hands of a hand-over
 
@@ -79,13 +83,15 @@ class ExpertConfig:
     # The data then shows a half-done or not-yet-begun move being carried on, the state a
     # policy that reads its own motion gets stuck in (observed: a wave stalled half-raised,
     # walking never started).
-    # A lapse pauses the operator's own timeline too: the move and the wave's oscillation carry
-    # on from the phase they stopped at. Restarting them (a fresh move, the swing from phase 0)
-    # put a phase reset inside the 1 s horizon of 1 in 5 hand-wave windows, which a predictor
-    # cannot foresee and averages into a smaller swing (docs/journal.md, 2026-12-23).
     lapse_rate_hz: float = 0.25
     lapse_s: tuple[float, float] = (0.3, 0.7)
     lapse_gap_s: float = 2.0  # between lapses: three in a row once made a handshake 3.8 s late
+    # After a lapse the arms restart their move from the frozen pose, the wave's oscillation
+    # from phase 0 (True), or carry on from where they stopped (False). A restart puts a phase
+    # reset inside the 1 s horizon of hand-wave windows, which a predictor cannot foresee and
+    # may average into a smaller swing; False is a candidate not yet measured against it at
+    # the network level (docs/journal.md, 2026-12-23).
+    lapse_restarts_move: bool = True
     # A pause in following: in this fraction of walks the operator lets go of the stick once,
     # from 1 s into the person's walk to 3 s before they stop, while the person walks on (arms
     # and gaze carry on), and catches up once they are ``catch_up_from_m`` away (or stop).
@@ -102,11 +108,6 @@ class ExpertConfig:
     # walking frames recorded no turn at all, and policies learned a turn rate of 0.01-0.06
     # for bearings of 10-40 deg, under the dead-band (docs/journal.md, 2026-12-18).
     joypad_deadzone: float = JOYPAD_DEADZONE
-    # After ``take_over`` the arms blend from the robot's pose into the scene's move this fast
-    # (s), and a wave carries on from the phase the robot's arm is in: the operator's answer
-    # to the state a policy left, not a fresh start (``xbg.sim.branch``'s labels).
-    takeover_move_s: float = 0.3
-
     def __post_init__(self) -> None:
         if not 0 <= self.catch_up_fraction <= 1:
             raise ValueError(f"catch_up_fraction must be in [0, 1], got {self.catch_up_fraction}")
@@ -128,13 +129,17 @@ class Expert:
         self._last_walk = np.zeros(3)
         self._arm_from = self.rest.copy()  # pose at the start of the current arm move
         self._arm_mode = "rest"
-        # The current move's own timeline (s, not counting lapses): its blend from
-        # ``_arm_from`` over ``_blend_s``, and the wave's oscillation (amplitude ramp, phase).
-        self._move_elapsed_s = 0.0
+        # The current move's timeline: begun at ``_move_since_s`` (s), less the lapses it carried
+        # on over (``_paused_s``); its blend from ``_arm_from`` takes ``_blend_s``. The wave's
+        # oscillation runs ``_swing_lead_s`` ahead of it, from ``_swing_phase_rad``. Kept as
+        # times, not sums of frames: the demonstrations stay bit for bit what they were.
+        self._move_since_s = -1.0
+        self._paused_s = 0.0
         self._blend_s = cfg.move_s
-        self._swing_elapsed_s = 0.0
+        self._swing_lead_s = 0.0
         self._swing_phase_rad = 0.0
         self._taken_over: tuple[np.ndarray, np.ndarray] | None = None  # (q rad, qdot rad/s) at ``take_over``
+        self._in_lapse = False
         self._gaze = np.zeros(3)
         self._person_seen: tuple[float, np.ndarray] | None = None  # (time_s, world xy m)
         self._person_away_m_s = 0.0
@@ -180,12 +185,13 @@ class Expert:
         their mean, a half-raised pose on both sides that is no wave (observed in closed loop)."""
         return self._arm_pose(self.rest, ("r",), dict(WAVE.pose_deg))
 
-    def _target(self, env: SimEnv, seg: Segment, mode: str) -> np.ndarray:
+    def _target(self, env: SimEnv, seg: Segment, mode: str, elapsed_s: float) -> np.ndarray:
+        """The arms' goal ``elapsed_s`` into the move into ``mode``."""
         if mode == "wave":
             q = self._wave_pose()
-            elapsed = self._swing_elapsed_s
-            phase = 2 * np.pi * WAVE.frequency_hz * max(elapsed - SWING_FROM_S, 0.0) + self._swing_phase_rad
-            ramp = min_jerk((elapsed - SWING_RAMP_S[0]) / (SWING_RAMP_S[1] - SWING_RAMP_S[0]))
+            swing_s = elapsed_s + self._swing_lead_s
+            phase = 2 * np.pi * WAVE.frequency_hz * max(swing_s - SWING_FROM_S, 0.0) + self._swing_phase_rad
+            ramp = min_jerk((swing_s - SWING_RAMP_FROM_S) / SWING_RAMP_S)
             q[self.j["r_shoulder_yaw"]] += np.deg2rad(WAVE.yaw_amplitude_deg) * np.sin(phase) * ramp
             return q
         if mode == "receive":
@@ -219,7 +225,7 @@ class Expert:
     def take_over(self, joint_pos_rad: np.ndarray, walk_goal: np.ndarray, joint_vel_rad_s: np.ndarray | None = None) -> None:
         """Carry on from where another driver (a policy) left the robot: the next command
         steps from ``joint_pos_rad`` (21,) rad, the gaze and walking goal (3,) from theirs,
-        and the arms blend within ``takeover_move_s`` into whatever the scene asks for now; a
+        and the arms blend within ``TAKEOVER_BLEND_S`` into whatever the scene asks for now; a
         wave continues from the phase of the arm's swing, read from its shoulder yaw and
         ``joint_vel_rad_s`` (21,) rad/s (None: at rest)."""
         q = np.asarray(joint_pos_rad, np.float64)
@@ -235,27 +241,27 @@ class Expert:
         what ``act`` reads of the past (the person's speed) stays current for a ``take_over``."""
         self._watch_person(env)
 
-    def _begin_move(self, mode: str) -> None:
-        """Start the arms' move into ``mode`` from the last command."""
+    def _begin_move(self, mode: str, t: float) -> None:
+        """Start the arms' move into ``mode`` from the last command, at time ``t`` (s)."""
         self._arm_from = self._last_ref.copy()
         self._arm_mode = mode
-        self._move_elapsed_s, self._blend_s = 0.0, self.config.move_s
-        self._swing_elapsed_s, self._swing_phase_rad = 0.0, 0.0
+        self._move_since_s, self._paused_s, self._blend_s = t, 0.0, self.config.move_s
+        self._swing_lead_s, self._swing_phase_rad = 0.0, 0.0
         if self._taken_over is None:
             return
         q, qd = self._taken_over
         self._taken_over = None
-        self._blend_s = self.config.takeover_move_s
+        self._blend_s = TAKEOVER_BLEND_S
         if mode == "wave":  # the swing at full amplitude, in the phase of the robot's own
             yaw = self.j["r_shoulder_yaw"]
             omega = 2 * np.pi * WAVE.frequency_hz
             offset = q[yaw] - self._wave_pose()[yaw]
-            self._swing_elapsed_s = SWING_RAMP_S[1]
+            self._swing_lead_s = SWING_RAMP_FROM_S + SWING_RAMP_S
             # offset = A sin(phase), on the rising or falling side as the arm moves: the
             # velocity's size says little, the step cap clips the swing's middle.
             rising = np.arcsin(np.clip(offset / np.deg2rad(WAVE.yaw_amplitude_deg), -1.0, 1.0))
             now = float(rising if qd[yaw] >= 0 else np.pi - rising)
-            self._swing_phase_rad = now - omega * (SWING_RAMP_S[1] - SWING_FROM_S)
+            self._swing_phase_rad = now - omega * (self._swing_lead_s - SWING_FROM_S)
 
     def act(self, env: SimEnv) -> tuple[np.ndarray, np.ndarray]:
         """The next command: joint references (21,) rad and walking goal (3,) in [-1, 1]."""
@@ -267,16 +273,20 @@ class Expert:
         seg = self.scene.segment_at(t)
         mode = self._mode(seg, t)
         if mode != self._arm_mode:
-            self._begin_move(mode)
+            self._begin_move(mode, t)
         lapse = any(a <= t < b for a, b in self.lapses)
-        if lapse:  # frozen, and so is the move's timeline: it resumes where it stopped
+        if self._in_lapse and not lapse and self.config.lapse_restarts_move:  # a fresh move from the frozen pose
+            self._arm_from = self._last_ref.copy()
+            self._move_since_s = t
+        self._in_lapse = lapse
+        if lapse:  # frozen; without a restart the move's timeline pauses with it
             ref = self._last_ref.copy()
+            self._paused_s += 0.0 if self.config.lapse_restarts_move else dt_s
         else:
-            goal_q = self._target(env, seg, mode)
-            w = min_jerk(self._move_elapsed_s / self._blend_s)
+            elapsed_s = t - self._move_since_s - self._paused_s
+            goal_q = self._target(env, seg, mode, elapsed_s)
+            w = min_jerk(elapsed_s / self._blend_s)
             ref = self._arm_from + w * (goal_q - self._arm_from)
-            self._move_elapsed_s += dt_s
-            self._swing_elapsed_s += dt_s
         ref[:4] = self._gaze_ref(env, carrying=self._carrying(seg, t, mode))  # neck_pitch, neck_roll, neck_yaw, camera_tilt
         # No faster than the safety gate lets a policy move: a demonstration the gated policy
         # cannot reproduce sends it off the data (observed: the neck lagged the operator's

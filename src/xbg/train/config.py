@@ -42,7 +42,9 @@ class TrainConfig:
             demonstration (``xbg.windows.dataset.failed_demonstrations``: the simulator's
             scripted operator missed its own predicates), so the network is not taught the
             miss; the ids left out are listed in ``config.json`` and the checkpoint.
-        seed: seeds the split, the model init, the sampler, dropout and augmentation.
+        split_seed: seeds the validation split alone, so networks trained with several
+            ``seed``s learn from the same episodes (a seed's spread is then the training's).
+        seed: seeds the model init, the sampler, dropout and augmentation.
         precision: "auto" = bf16 autocast where the device supports it, else fp32.
         channels_last: NHWC convolutions.
         compile: wrap the model in ``torch.compile``.
@@ -88,6 +90,7 @@ class TrainConfig:
     lr: float = 3e-4
     val_fraction: float = 0.2
     skip_failed_demos: bool = True
+    split_seed: int = 0
     seed: int = 0
     precision: Literal["auto", "fp32", "bf16"] = "auto"
     channels_last: bool = True

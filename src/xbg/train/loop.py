@@ -139,7 +139,7 @@ def load_data(config: TrainConfig, *, rank: int) -> TrainData:
     skipped = failed_demonstrations(dataset) if config.skip_failed_demos else []
     if skipped and rank == 0:
         print(f"[train] left out {len(skipped)} failed demonstration(s): {', '.join(skipped)}", flush=True)
-    train_ids, val_ids = split_episodes(dataset, val_fraction=config.val_fraction, seed=config.seed, exclude=skipped)
+    train_ids, val_ids = split_episodes(dataset, val_fraction=config.val_fraction, seed=config.split_seed, exclude=skipped)
     stats = compute_stats([dataset.episode(e) for e in train_ids], spec)
     in_memory = image_bytes(dataset, train_ids + val_ids) <= config.in_memory_gb * 1e9
     train_set = WindowDataset(dataset, train_ids, stats, config.window, in_memory=in_memory,
