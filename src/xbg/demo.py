@@ -11,6 +11,11 @@ Stages (each a library call, each with a progress bar):
    ``heldout`` pool, idle/passer-by scenes included, in ``workers`` processes, and write the
    report.
 
+With ``relabel_rounds``, between 2 and 3 each network's policy drives fresh training scenes
+and the scripted operator labels what it would have done (``xbg.evaluate.relabel``); the
+networks are trained again, from scratch, on the demonstrations and every round's
+relabelled episodes of their own policies, once per round.
+
 The networks' settings are those of the training config file alone (``DemoConfig.training``):
 ``xbg train --config configs/small.yaml`` trains the demo's network, and with
 ``--walk-weight 4`` its walking network (``WALKING_NETWORK``).
@@ -92,6 +97,12 @@ class DemoConfig:
             the network's own walking values ask for one too, some value at least this far
             from zero (None: whenever the walking network asks; docs/journal.md, 2026-12-22,
             "walks that both networks ask for").
+        relabel_rounds: rounds of on-policy relabelling after the first training (0: none).
+            Run k's policy labels its own episodes into ``out/relabelled/<run>``, a dataset
+            that links the demonstrations and holds every round's relabelled episodes of that
+            run; its networks then train again there (``xbg.evaluate.relabel``).
+        relabel_episodes: relabelled episodes per scene type (each behaviour and a chained
+            scene) per round and network.
         max_steps: cap on each training's optimiser steps (tests).
         progress: progress bars.
     """
@@ -110,6 +121,8 @@ class DemoConfig:
     ablation: bool = False
     walking_network: bool = True
     walk_start_agree: float | None = 0.2
+    relabel_rounds: int = 0
+    relabel_episodes: int = 4
     max_steps: int | None = None
     progress: bool = True
 
@@ -119,6 +132,8 @@ class DemoConfig:
                              f"with them (got runs={self.runs})")
         if self.walking_network and self.ablation:
             raise ValueError("the ablation compares single networks: set walking_network=False (--no-walking-network)")
+        if self.relabel_rounds < 0 or self.relabel_episodes < 1 or (self.relabel_rounds and self.ablation):
+            raise ValueError("relabel_rounds must be >= 0 and relabel_episodes >= 1; no relabelling with the ablation")
 
 
 def _stage(name: str, times: dict[str, float], t0: float) -> None:
@@ -172,17 +187,40 @@ def evaluated_checkpoints(run_dirs: list[Path]) -> tuple[Path, ...]:
     return tuple(expand_checkpoints((run_dir,))[-1] for run_dir in run_dirs)
 
 
-def train_stage(dataset: Path, out: Path, config: DemoConfig) -> tuple[list[Path], list[Path]]:
+def train_stage(datasets: list[Path], out: Path, config: DemoConfig) -> tuple[list[Path], list[Path]]:
     """The run directories of the ``config.runs`` networks and of their walking networks
-    (none without ``walking_network``), trained ``config.workers`` at a time."""
+    (none without ``walking_network``), trained ``config.workers`` at a time; run k on
+    ``datasets[k]``."""
     from xbg.train.concurrent import train_concurrently
 
-    configs = [train_config(dataset, out, config, run=k) for k in range(config.runs)]
+    configs = [train_config(datasets[k], out, config, run=k) for k in range(config.runs)]
     if config.walking_network:
-        configs += [train_config(dataset, out, config, run=k, walking=True) for k in range(config.runs)]
+        configs += [train_config(datasets[k], out, config, run=k, walking=True) for k in range(config.runs)]
     # The demo owns its output directory: a second `make demo` trains its networks anew.
     runs = train_concurrently(configs, workers=config.workers, progress=config.progress, overwrite=True)
     return runs[: config.runs], runs[config.runs :]
+
+
+def relabel_stage(dataset: Path, policies: list[Path], run_dirs: list[Path], out: Path, config: DemoConfig, *,
+                  round_: int) -> list[Path]:
+    """Round ``round_`` of relabelling: each run's policy labels ``config.relabel_episodes``
+    fresh scenes of every demonstrated type (and chained scenes when every behaviour is
+    demonstrated) into ``out/relabelled/<run>``, which links the demonstrations of
+    ``dataset``; returns those datasets, in run order."""
+    from xbg.dataset.writer import link_episodes
+    from xbg.evaluate.relabel import RelabelConfig, relabel, relabel_summary
+
+    chained = ("sequence",) if set(config.train_behaviours) == set(BEHAVIOURS) else ()
+    datasets = []
+    for k, (policy, run_dir) in enumerate(zip(policies, run_dirs, strict=True)):
+        target = out / "relabelled" / run_dir.name
+        link_episodes(dataset, target)
+        results = relabel(RelabelConfig(policy=policy, out=target, scenes=(*config.train_behaviours, *chained), episodes=config.relabel_episodes,
+                                        seed=config.seed + k, round=round_, workers=config.workers,
+                                        operator=config.operator, progress=config.progress))  # fmt: skip
+        print(f"[demo] {run_dir.name}, round {round_}: {relabel_summary(results)}", flush=True)
+        datasets.append(target)
+    return datasets
 
 
 ABLATION_VARIANTS = ("rgb", "depth")
@@ -313,8 +351,18 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         print("[demo] this CPU has no AMX / AVX512-BF16, so training runs in fp32: the network and its walking "
               "network trained in 15.5 min on a 2-core AMD EPYC, one network alone in 33 min on a 2-core Xeon "
               "(7 min with AMX)", flush=True)  # fmt: skip
-    run_dirs, walking_dirs = train_stage(dataset, out, config)
+    run_dirs, walking_dirs = train_stage([dataset] * config.runs, out, config)
     _stage("train", times, t0)
+    for round_ in range(1, config.relabel_rounds + 1):
+        t0 = time.perf_counter()
+        print(f"[demo] 2r/3 relabelling round {round_}: each policy drives {config.relabel_episodes} scenes per type, "
+              "the operator labels them; then training again", flush=True)  # fmt: skip
+        policies = write_policies(out, run_dirs, walking_dirs, config)
+        datasets = relabel_stage(dataset, policies, run_dirs, out, config, round_=round_)
+        _stage(f"relabel_{round_}", times, t0)
+        t0 = time.perf_counter()
+        run_dirs, walking_dirs = train_stage(datasets, out, config)
+        _stage(f"train_{round_}", times, t0)
     ablation = None
     if config.ablation:
         t0 = time.perf_counter()

@@ -173,3 +173,23 @@ def test_images_are_chunked_per_20_frames_and_vectors_per_shard(tmp_path: Path) 
             assert array.shards is not None and array.shards[0] == SHARD_FRAMES, name
         else:
             assert array.chunks[0] == SHARD_FRAMES and array.shards is None, name
+
+
+def test_a_linked_dataset_shows_the_sources_episodes_beside_its_own_and_leaves_the_source_alone(tmp_path: Path, make_episode) -> None:
+    from xbg.dataset.writer import link_episodes
+
+    make_episode(tmp_path / "src", "demo-0", 3)
+    make_episode(tmp_path / "src", "demo-1", 4)
+    view = link_episodes(tmp_path / "src", tmp_path / "view")
+    make_episode(view, "own", 5)
+    assert link_episodes(tmp_path / "src", view) == view  # again: the links are kept
+    assert [(e.episode_id, e.n_frames) for e in Dataset(view)] == [("demo-0", 3), ("demo-1", 4), ("own", 5)]
+    assert [e.episode_id for e in Dataset(tmp_path / "src")] == ["demo-0", "demo-1"]
+    assert np.array_equal(Dataset(view).episode("demo-1").load("joint_pos_rad"),
+                          Dataset(tmp_path / "src").episode("demo-1").load("joint_pos_rad"))  # fmt: skip
+    make_episode(tmp_path / "src", "own", 2)  # the source now has an id the view holds for real
+    with pytest.raises(DataError, match="episode own is already there and is not a link"):
+        link_episodes(tmp_path / "src", view)
+    make_episode(tmp_path / "small", "x", 2, size=8)
+    with pytest.raises(DataError, match="image_size"):
+        link_episodes(tmp_path / "small", view)

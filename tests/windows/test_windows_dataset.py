@@ -201,3 +201,12 @@ def test_read_frames_equals_indexing_for_any_order_repeats_and_gaps(tmp_path: Pa
                                       values[np.asarray(frames, dtype=np.int64)])  # fmt: skip
     with pytest.raises(IndexError, match="outside 0..299"):
         read_frames(array, np.array([3, 300]))
+
+
+def test_relabelled_episodes_always_train_and_leave_the_demonstrations_split_alone(dataset: Dataset, tmp_path: Path) -> None:
+    before = split_episodes(dataset, val_fraction=0.5, seed=3)
+    labels = (np.ones(90, bool), np.zeros((90, 10, 24), np.float32))
+    for i in range(3):
+        _episode(tmp_path, f"relabel-r1-walk-{i}", 90, "walk", labels=labels, meta={"relabel": {"stride": 3}})
+    train, val = split_episodes(Dataset(tmp_path), val_fraction=0.5, seed=3)
+    assert val == before[1] and train == sorted(before[0] + [f"relabel-r1-walk-{i}" for i in range(3)])

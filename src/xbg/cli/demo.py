@@ -29,6 +29,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="train a walking network beside each network (walking values weighing 4 joints) and send "
                         "its walking values (default: on, except with --ablation, which takes single networks)")
     p.add_argument("--trials", type=int, default=None, help=f"evaluation trials per scene type (default {d.trials})")
+    p.add_argument("--relabel-rounds", type=int, default=None,
+                   help="rounds of on-policy relabelling after the first training: each network's policy drives fresh "
+                        "scenes, the scripted operator labels them, the networks train again (default 0)")
+    p.add_argument("--relabel-episodes", type=int, default=None,
+                   help=f"relabelled episodes per scene type, round and network (default {d.relabel_episodes})")
     add_operator_argument(p)
     p.add_argument("--walk-start-agree", type=float, default=None, metavar="F",
                    help="with the walking network: start a walk from standing only when the network's own walking "
@@ -52,6 +57,7 @@ def demo_config(args: argparse.Namespace) -> DemoConfig:
             print("[demo] no walking network: --ablation takes single networks")
     changes = {"episodes_per_behaviour": args.episodes, "trials": args.trials, "runs": args.runs,
                "max_steps": args.max_steps, "ablation": args.ablation or None, "walking_network": walking,
+               "relabel_rounds": args.relabel_rounds, "relabel_episodes": args.relabel_episodes,
                "operator": operator_config(args.operator)}
     config = replace(DemoConfig(), **{k: v for k, v in changes.items() if v is not None})
     if args.epochs is not None:

@@ -70,6 +70,36 @@ def create_dataset(root: Path, spec: RobotSpec, *, image_size: int = TIMING.imag
     return root
 
 
+def link_episodes(source: Path, target: Path) -> Path:
+    """Make ``target`` a dataset holding ``source``'s episodes as symbolic links (the same
+    header), beside the episodes written into it: a view that adds episodes (relabelled ones)
+    without copying or touching the source's. Links already there are kept; an episode of the
+    same id that is not a link to the source's is refused. Returns ``target``."""
+    source, target = Path(source), Path(target)
+    try:
+        header = json.loads((source / "dataset.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise DataError(f"not a readable xbg dataset ({exc})", source=str(source)) from None
+    (target / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
+    if (target / "dataset.json").exists():
+        existing = json.loads((target / "dataset.json").read_text())
+        for key in ("schema_version", "robot", "joint_names", "image_size"):
+            if existing.get(key) != header.get(key):
+                raise DataError(f"has {key}={existing.get(key)!r}, the linked dataset {header.get(key)!r}", source=str(target))
+    else:
+        write_json_atomic(target / "dataset.json", header)
+    for episode in sorted((source / EPISODES_DIR).iterdir()):
+        if not episode.is_dir() or episode.name.startswith(TMP_PREFIX):
+            continue
+        link = target / EPISODES_DIR / episode.name
+        if link.is_symlink() and link.resolve() == episode.resolve():
+            continue
+        if link.exists() or link.is_symlink():
+            raise DataError(f"episode {episode.name} is already there and is not a link to {episode}", source=str(target))
+        link.symlink_to(episode.resolve(), target_is_directory=True)
+    return target
+
+
 def remove_stale_temps(root: Path) -> list[Path]:
     """Delete leftovers of killed writers (``episodes/.tmp-*`` not owned by a live process)."""
     removed = []

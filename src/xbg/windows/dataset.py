@@ -255,15 +255,22 @@ def split_episodes(dataset: Dataset, *, val_fraction: float, seed: int,
 
     Stratified by behaviour label where labels exist, so each behaviour with >= 2 episodes
     keeps at least one in training and, when ``val_fraction > 0``, one in validation.
-    Episodes in ``exclude`` are in neither list.
+    Episodes in ``exclude`` are in neither list. Relabelled episodes (``meta["relabel"]``)
+    always train: validation stays the demonstrations alone, the same split whatever rounds
+    of relabelling joined the dataset.
     """
     if not 0.0 <= val_fraction < 1.0:
         raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
     by_label: dict[str, list[str]] = {}
+    relabelled = []
     for ep in dataset.episodes:
-        if ep.episode_id not in exclude:
+        if ep.episode_id in exclude:
+            continue
+        if "relabel" in ep.meta:
+            relabelled.append(ep.episode_id)
+        else:
             by_label.setdefault(str(ep.meta.get("behaviour", "unknown")), []).append(ep.episode_id)
-    if not by_label:
+    if not by_label and not relabelled:
         raise DataError("dataset has no episodes" + (f" left after excluding {len(exclude)}" if exclude else ""),
                         source=str(dataset.root))  # fmt: skip
     rng = np.random.default_rng(seed)
@@ -278,4 +285,4 @@ def split_episodes(dataset: Dataset, *, val_fraction: float, seed: int,
             n_val = 0 if len(ids) < 2 else n_val
         val += ids[:n_val]
         train += ids[n_val:]
-    return sorted(train), sorted(val)
+    return sorted(train + relabelled), sorted(val)
