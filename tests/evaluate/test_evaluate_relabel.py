@@ -86,3 +86,17 @@ def test_a_kept_episode_of_another_policy_is_refused(relabelled) -> None:
     with pytest.raises(DataError, match="kept relabelled episode"):
         relabel(replace(config, policy=tmp_path / "other" / "policy.json"))
     assert relabel(config) == []  # the same round again: kept, nothing new
+
+
+def test_the_label_gap_is_the_policys_distance_from_the_operators_answer_one_second_on() -> None:
+    from xbg.evaluate.relabel import label_gap
+
+    states = np.zeros((50, 24))
+    at = np.zeros(50, bool)
+    at[[0, 10, 30]] = True  # frame 30's horizon (frame 60) lies past the episode: not counted
+    labels = np.zeros((50, 10, 24), np.float32)
+    labels[0, -1, 7:21] = 0.2  # every arm joint 0.2 rad off at frame 30
+    labels[10, -1, 21] = 0.5
+    gap = label_gap(states, at, labels, stride=3)
+    assert gap["arms_rad"] == pytest.approx(0.1) and gap["walk_forward"] == pytest.approx(0.25)
+    assert label_gap(states, np.zeros(50, bool), labels, stride=3) == {"arms_rad": None, "walk_forward": None}

@@ -87,9 +87,32 @@ def relabel_jobs(config: RelabelConfig) -> list[RelabelJob]:
             for name in config.scenes for i in range(config.episodes)]  # fmt: skip
 
 
+def label_gap(states: np.ndarray, at: np.ndarray, labels: np.ndarray, *, stride: int) -> dict[str, float | None]:
+    """How far the policy went from what the operator would have done, over the labelled
+    frames whose 1 s horizon the episode holds: ``arms_rad``, the mean over those frames of the
+    RMS over the arm joints of (the policy's state - the label) 1 s later; ``walk_forward``, the
+    mean absolute difference of the forward walking value then. None without such a frame.
+
+    Args:
+        states: (T, Y) the episode's ``[joint_pos_rad, walk_goal]``; at: (T,) bool labelled
+            frames; labels: (T, L, Y) branch labels, row j ``(j + 1) * stride`` frames ahead.
+    """
+    from xbg.evaluate.offline import target_groups
+
+    ahead = labels.shape[1] * stride
+    frames = np.flatnonzero(at)
+    frames = frames[frames + ahead < len(states)]
+    if not len(frames):
+        return {"arms_rad": None, "walk_forward": None}
+    gap = states[frames + ahead] - labels[frames, -1]
+    arms = target_groups(ICUB_SIM)["arms"]
+    return {"arms_rad": round(float(np.sqrt((gap[:, arms] ** 2).mean(axis=1)).mean()), 4),
+            "walk_forward": round(float(np.abs(gap[:, ICUB_SIM.n_joints]).mean()), 4)}  # fmt: skip
+
+
 def relabel_episode(root: Path, job: RelabelJob, config: RelabelConfig) -> dict[str, Any]:
     """Drive ``job``'s scene with the policy, label it, write the episode; returns a summary
-    (frames, labelled frames, the policy's outcome in the scene)."""
+    (frames, labelled frames, the policy's outcome in the scene, its ``label_gap``)."""
     import torch
 
     from xbg.evaluate.experiment import image_size_of, network_policy
@@ -113,6 +136,7 @@ def relabel_episode(root: Path, job: RelabelJob, config: RelabelConfig) -> dict[
     last_labelled = n_steps(sim, scene) - steps * stride  # the loop reads frames 0 ... n_steps; a label stays inside
     writer: EpisodeWriter | None = None
     labelled = 0
+    states, ats, labels = [], [], []
 
     def record(tick: Tick) -> None:
         nonlocal writer, labelled
@@ -124,6 +148,9 @@ def relabel_episode(root: Path, job: RelabelJob, config: RelabelConfig) -> dict[
         at = env.frame % config.every_frames == 0 and env.frame <= last_labelled
         label = operator_label(env, operator, steps=steps, stride=stride) if at else np.zeros(label_field.shape, np.float32)
         labelled += int(at)
+        states.append(np.concatenate([frame["joint_pos_rad"], frame["walk_goal"]]))
+        ats.append(at)
+        labels.append(label)
         if writer is None:
             fields = {**sim_fields(frame), RELABEL_AT_FIELD.name: RELABEL_AT_FIELD, label_field.name: label_field}
             writer = EpisodeWriter(root, job.episode_id, spec=ICUB_SIM, extra_fields=fields)
@@ -132,13 +159,14 @@ def relabel_episode(root: Path, job: RelabelJob, config: RelabelConfig) -> dict[
     try:
         drive(sim, policy, scene, gate=loaded.spec.gate, on_tick=record)
         outcome = sim.score()
+        gap = label_gap(np.stack(states), np.array(ats), np.stack(labels), stride=stride)
         assert writer is not None
         writer.close(
             source="sim", behaviour=job.scene, seed=job.scene_seed, appearance=config.appearance, scene=scene.to_json(),
             relabel={"policy": str(config.policy), "policy_sha256": loaded.sha256, "round": config.round,
                      "stride": stride, "steps": steps, "every_frames": config.every_frames,
                      "operator": operator_settings(labelling_operator(config.operator)),
-                     "policy_success": outcome.success, "policy_reason": outcome.reason},
+                     "policy_success": outcome.success, "policy_reason": outcome.reason, "label_gap": gap},
             simulator=simulator_meta(sim.env.image_size),
         )  # fmt: skip
     except BaseException:
@@ -148,7 +176,7 @@ def relabel_episode(root: Path, job: RelabelJob, config: RelabelConfig) -> dict[
     finally:
         sim.close()
     return {"episode_id": job.episode_id, "frames": writer.n_frames, "labelled": labelled,
-            "policy_success": outcome.success, "policy_reason": outcome.reason}  # fmt: skip
+            "policy_success": outcome.success, "policy_reason": outcome.reason, "label_gap": gap}  # fmt: skip
 
 
 def check_kept(path: Path, job: RelabelJob, config: RelabelConfig, policy_sha256: str) -> None:
@@ -208,7 +236,9 @@ def relabel_summary(results: Sequence[dict[str, Any]]) -> str:
     frames = sum(r["frames"] for r in results)
     labels = sum(r["labelled"] for r in results)
     ok = sum(bool(r["policy_success"]) for r in results)
-    return f"relabelled {len(results)} episodes: {frames} frames, {labels} branch labels; the policy succeeded in {ok}/{len(results)}"
+    arms = [r["label_gap"]["arms_rad"] for r in results if r["label_gap"]["arms_rad"] is not None]
+    gap = f"; 1 s after a label the arms were {np.mean(arms):.3f} rad (RMS) from it" if arms else ""
+    return f"relabelled {len(results)} episodes: {frames} frames, {labels} branch labels; the policy succeeded in {ok}/{len(results)}{gap}"
 
 
 __all__ = ["RelabelConfig", "RelabelJob", "relabel", "relabel_episode", "relabel_jobs", "relabel_seed", "relabel_summary"]
