@@ -50,6 +50,7 @@ def test_demo_runs_end_to_end(tmp_path: Path, tiny_dataset: Path) -> None:
     assert run_demo(demo_dir(tmp_path, tiny_dataset), TINY) == 0
     summary = json.loads((tmp_path / "demo_summary.json").read_text())
     assert set(summary["wall_time_s"]) == {"generate", "train", "eval", "total"}
+    assert summary["network_level"].startswith("one network: no interval over networks")
     report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
     assert report["behaviours"]["idle"]["trials"] == 1
     assert report["config"]["evaluation"]["appearance"] == "heldout"
@@ -83,6 +84,7 @@ def test_a_demo_of_several_runs_evaluates_each_network_apart_and_pools_them(tmp_
     assert across["across"]["n_runs"] == 2 and across["across"]["pooled"]["idle"]["trials"] == 2
     summary = json.loads((tmp_path / "demo_summary.json").read_text())
     assert summary["runs"] == across and summary["report"] == str(tmp_path / "eval" / "runs_summary.json")
+    assert summary["network_level"] == "no interval: no spread measured"  # idle scenes only: no mean success
 
 
 @pytest.mark.gl

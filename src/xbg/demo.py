@@ -55,6 +55,10 @@ xbg eval --ablation --rgb runs/paper_rgb/epoch_19 --depth runs/paper_depth/epoch
 """
 
 
+ONE_NETWORK = ("one network: no interval over networks can be claimed; networks of this recipe trained with "
+               "other seeds differ by about 10 points (SD), so compare recipes with --runs 4 or more (xbg eval-runs --against)")
+"""What a one-network demo says of the network-level interval it can claim (``demo_summary.json``)."""
+
 SMALL_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "small.yaml"
 """The demo's training config (``DemoConfig.training``), in the repository's ``configs/``."""
 
@@ -377,18 +381,22 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     if config.runs > 1:
         across = runs_eval_stage(policies, run_dirs, out, config)
         where = out / "eval" / "runs_summary.json"
-        summary.update(mean_rate=across["across"]["mean"], runs=across, report=str(where))
+        a = across["across"]
+        claim = (f"over {a['n_runs']} networks: mean {100 * a['mean']:.1f} %, 95 % t-interval "
+                 f"{100 * a['t95'][0]:.1f}-{100 * a['t95'][1]:.1f} %") if a["t95"] else "no interval: no spread measured"  # fmt: skip
+        summary.update(mean_rate=a["mean"], runs=across, report=str(where), network_level=claim)
     else:
         report = eval_stage(policies[0], out, config, ablation=ablation, rgbd=run_dirs[0])
         where = out / "eval" / "eval_report.html"
         summary.update(mean_rate=report["mean_rate"], false_trigger_rate=report["false_trigger_rate"]["rate"],
                        rates={b: v["rate"] for b, v in report["behaviours"].items()}, ablation=report.get("ablation"),
-                       report=str(where))  # fmt: skip
+                       report=str(where), network_level=ONE_NETWORK)  # fmt: skip
     _stage("eval", times, t0)
     times["total"] = round(time.perf_counter() - t_all, 1)
     from xbg.dataset.atomic import write_json_atomic
 
     write_json_atomic(out / "demo_summary.json", json.loads(json.dumps(summary, default=str)))
+    print(f"[demo] {summary['network_level']}", flush=True)
     print(f"[demo] finished in {times['total'] / 60:.1f} min. Open {where}; run what was evaluated with "
           f"`xbg run --policy {policies[0]} --backend sim`", flush=True)
     return 0

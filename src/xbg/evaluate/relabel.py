@@ -125,7 +125,6 @@ def relabel_episode(root: Path, job: RelabelJob, config: RelabelConfig) -> dict[
     from xbg.sim.generate import frame_record, operator_settings, sim_fields, simulator_meta
     from xbg.sim.scene import Scene
 
-    torch.set_num_threads(1)  # one scene per process; workers are the parallelism
     loaded = load_policy(config.policy)
     sim = SimAdapter(ICUB_SIM, image_size=image_size_of(loaded.spec.checkpoint))
     policy = network_policy(loaded.spec, config.device, ICUB_SIM.name)
@@ -156,6 +155,8 @@ def relabel_episode(root: Path, job: RelabelJob, config: RelabelConfig) -> dict[
             writer = EpisodeWriter(root, job.episode_id, spec=ICUB_SIM, extra_fields=fields)
         writer.append(**frame, **{RELABEL_AT_FIELD.name: np.bool_(at), label_field.name: label})
 
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # batch-1 ticks of a small network are fastest on one; workers are the parallelism
     try:
         drive(sim, policy, scene, gate=loaded.spec.gate, on_tick=record)
         outcome = sim.score()
@@ -175,6 +176,7 @@ def relabel_episode(root: Path, job: RelabelJob, config: RelabelConfig) -> dict[
         raise
     finally:
         sim.close()
+        torch.set_num_threads(threads)
     return {"episode_id": job.episode_id, "frames": writer.n_frames, "labelled": labelled,
             "policy_success": outcome.success, "policy_reason": outcome.reason, "label_gap": gap}  # fmt: skip
 

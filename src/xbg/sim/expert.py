@@ -108,6 +108,7 @@ class ExpertConfig:
     # walking frames recorded no turn at all, and policies learned a turn rate of 0.01-0.06
     # for bearings of 10-40 deg, under the dead-band (docs/journal.md, 2026-12-18).
     joypad_deadzone: float = JOYPAD_DEADZONE
+
     def __post_init__(self) -> None:
         if not 0 <= self.catch_up_fraction <= 1:
             raise ValueError(f"catch_up_fraction must be in [0, 1], got {self.catch_up_fraction}")
@@ -281,7 +282,8 @@ class Expert:
         self._in_lapse = lapse
         if lapse:  # frozen; without a restart the move's timeline pauses with it
             ref = self._last_ref.copy()
-            self._paused_s += 0.0 if self.config.lapse_restarts_move else dt_s
+            if not self.config.lapse_restarts_move:
+                self._paused_s += dt_s
         else:
             elapsed_s = t - self._move_since_s - self._paused_s
             goal_q = self._target(env, seg, mode, elapsed_s)
