@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
+from xbg.cli.numbers import COUNT, FRACTION, NONNEGATIVE
 from xbg.cli.sim import add_operator_argument, operator_config
 
 if TYPE_CHECKING:
@@ -17,25 +18,25 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     d = DemoConfig()
     p = sub.add_parser("demo", help="run the whole system on its embedded default (target: <= 30 min on 2 CPU cores)")
     p.add_argument("--out", default="demo_out", help="output directory")
-    p.add_argument("--episodes", type=int, default=None, help=f"demonstrations per behaviour (default {d.episodes_per_behaviour})")
-    p.add_argument("--epochs", type=int, default=None, help="training epochs (default: the training config's)")
-    p.add_argument("--runs", type=int, default=None,
+    p.add_argument("--episodes", type=COUNT, default=None, help=f"demonstrations per behaviour (default {d.episodes_per_behaviour})")
+    p.add_argument("--epochs", type=COUNT, default=None, help="training epochs (default: the training config's)")
+    p.add_argument("--runs", type=COUNT, default=None,
                    help="networks trained with consecutive seeds on the same demonstrations and evaluated one by one, "
                         "then pooled: mean, SD and 95 %% t-interval across runs (default 1)")
-    p.add_argument("--max-steps", type=int, default=None, help="cap on training steps (default: none)")
+    p.add_argument("--max-steps", type=COUNT, default=None, help="cap on training steps (default: none)")
     p.add_argument("--ablation", action="store_true",
                    help="also train the RGB-only and depth-only variants and evaluate all three (the paper's Table I)")
     p.add_argument("--walking-network", action=argparse.BooleanOptionalAction, default=None,
                    help="train a walking network beside each network (walking values weighing 4 joints) and send "
                         "its walking values (default: on, except with --ablation, which takes single networks)")
-    p.add_argument("--trials", type=int, default=None, help=f"evaluation trials per scene type (default {d.trials})")
-    p.add_argument("--relabel-rounds", type=int, default=None,
+    p.add_argument("--trials", type=COUNT, default=None, help=f"evaluation trials per scene type (default {d.trials})")
+    p.add_argument("--relabel-rounds", type=NONNEGATIVE, default=None,
                    help="rounds of on-policy relabelling after the first training: each network's policy drives fresh "
                         "scenes, the scripted operator labels them, the networks train again (default 0)")
-    p.add_argument("--relabel-episodes", type=int, default=None,
+    p.add_argument("--relabel-episodes", type=COUNT, default=None,
                    help=f"relabelled episodes per scene type, round and network (default {d.relabel_episodes})")
     add_operator_argument(p)
-    p.add_argument("--walk-start-agree", type=float, default=None, metavar="F",
+    p.add_argument("--walk-start-agree", type=FRACTION, default=None, metavar="F",
                    help="with the walking network: start a walk from standing only when the network's own walking "
                         f"values ask for one too (some value >= F; default {d.walk_start_agree}, 0: whenever the walking "
                         "network asks)")  # fmt: skip

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from xbg.cli.numbers import COUNT, NONNEGATIVE
 from xbg.evaluate.policy import BASELINES
 from xbg.runtime.gate_config import WALK_DEADBAND_ON, GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
@@ -47,15 +48,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                       help="evaluate --rgb, --depth and --rgbd checkpoints and print the paper's Table I beside them")  # fmt: skip
     for variant in ("rgb", "depth", "rgbd"):
         what.add_argument(f"--{variant}", type=Path, help=f"{variant} checkpoint for --ablation")
-    p.add_argument("--trials", type=int, default=30, help="trials per behaviour (paper: 10 ablation, 30 RGB-D)")
+    p.add_argument("--trials", type=COUNT, default=30, help="trials per behaviour (paper: 10 ablation, 30 RGB-D)")
     p.add_argument("--appearance", choices=("heldout", "train"), default="heldout",
                    help="pool the humans and rooms are drawn from (heldout: never seen in training)")  # fmt: skip
     p.add_argument("--behaviours", nargs="+", choices=BEHAVIOURS, default=list(BEHAVIOURS),
                    help="scenes to run; idle and passerby measure false triggers")  # fmt: skip
-    p.add_argument("--select-trials", type=int, default=0,
+    p.add_argument("--select-trials", type=NONNEGATIVE, default=0,
                    help="with several checkpoints: choose on this many separate trials per behaviour "
                         "(0: choose on the reported trials, as the paper did)")  # fmt: skip
-    p.add_argument("--blending", type=int, default=0, metavar="N",
+    p.add_argument("--blending", type=NONNEGATIVE, default=0, metavar="N",
                    help="also chain N random behaviours in one scene without resets (paper: 30)")  # fmt: skip
     p.add_argument("--offline", type=Path, metavar="DATASET",
                    help="no simulator: open-loop metrics of --checkpoint on DATASET's held-out episodes "
@@ -64,14 +65,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="replay --episodes of a simulated DATASET closed loop with --policy or --checkpoint beside "
                         "their recordings: per-tick CSV and when the rollout first left the recording")  # fmt: skip
     p.add_argument("--episodes", nargs="+", default=None, help="episode ids for --offline or --trace")
-    p.add_argument("--seed-base", type=int, default=None, help="first evaluation scene seed (default: far above training seeds)")
+    p.add_argument("--seed-base", type=NONNEGATIVE, default=None, help="first evaluation scene seed (default: far above training seeds)")
     p.add_argument("--robot", default="icub_sim", help="robot spec name")
     p.add_argument("--device", default="cpu", help="torch device for the network")
     add_runner_args(p)
-    p.add_argument("--threads", type=int, default=None,
+    p.add_argument("--threads", type=COUNT, default=None,
                    help="torch CPU threads, per worker with --workers (batch-1 ticks of a small net run best on 1 "
                         "on a busy CPU; default: torch's own, 1 per worker)")  # fmt: skip
-    p.add_argument("--workers", type=int, default=1,
+    p.add_argument("--workers", type=COUNT, default=1,
                    help="processes running trials at once, each with its own simulator and network; the results "
                         "are one process's (e.g. 2 on a 2-core CPU with --threads 1)")  # fmt: skip
     p.add_argument("--no-frames", action="store_true", help="do not keep head-camera thumbnails for the report")

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from xbg.cli.numbers import COUNT, IMAGE_SIZE
 from xbg.spec.timing import TIMING
 
 
@@ -23,12 +24,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--records", type=Path, help="YAML list of {record: NAME@START@END, behaviour: ...}")
     p.add_argument("--behaviour", help="behaviour label for selections that do not name one")
     p.add_argument("--robot", default="ergocub", help="robot spec (default ergocub)")
-    p.add_argument("--image-size", type=int, default=TIMING.image_size, help="stored image size in px (default %(default)s)")
+    p.add_argument("--image-size", type=IMAGE_SIZE, default=TIMING.image_size, help="stored image size in px (default %(default)s)")
     p.add_argument("--state-sampling", choices=["interpolate", "latest"], default="interpolate",
                    help="joint state at each frame time: linear interpolation or latest sample")
     p.add_argument("--walk-before-first", choices=["zero", "drop"], default="zero",
                    help="frames before the first walking-goal sample: zero-filled or dropped (reference)")
-    p.add_argument("--workers", type=int, default=2, help="PNG decoding processes (1 = none)")
+    p.add_argument("--workers", type=COUNT, default=2, help="PNG decoding processes (1 = none)")
     p.set_defaults(func=run)
 
 

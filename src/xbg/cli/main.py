@@ -19,6 +19,7 @@ from xbg import __version__
 from xbg.spec.errors import XbgError
 from xbg.cli import (augment, demo, eval_cmd, eval_runs, ingest, inspect_cmd, model_cmd, policy_cmd, run, sim, train,
                      weights)
+from xbg.cli.numbers import OneLineParser
 
 EXIT_CODES = {0: "done", 1: "an operating-system error (a missing or unwritable file, a full disk)",
               2: "refused: bad arguments, data, checkpoints or policy files", 130: "interrupted (Ctrl-C)",
@@ -30,7 +31,7 @@ COMMANDS = [ingest, inspect_cmd, sim, train, model_cmd, weights, augment, policy
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="xbg", description="eXteroceptive Behaviour Generation")
+    parser = OneLineParser(prog="xbg", description="eXteroceptive Behaviour Generation")
     parser.add_argument("--version", action="version", version=f"xbg {__version__}")
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error instead of one line")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from xbg.cli.numbers import FRACTION
 from xbg.runtime.gate_config import WALK_DEADBAND_ON, GateConfig
 from xbg.spec.timing import SCHEDULES
 
@@ -17,7 +18,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--checkpoint", type=Path, default=None, help="the network's checkpoint directory")
     p.add_argument("--walking-checkpoint", type=Path, default=None,
                    help="send this network's walking values instead (the joints stay --checkpoint's)")
-    p.add_argument("--walk-start-agree", type=float, default=None, metavar="F",
+    p.add_argument("--walk-start-agree", type=FRACTION, default=None, metavar="F",
                    help="with --walking-checkpoint: a standing robot starts a walk only when --checkpoint's own "
                         "walking values ask for one too (some value >= F, full-scale fraction)")  # fmt: skip
     p.add_argument("--schedule", choices=SCHEDULES, default="due", help="when outputs are sent (default %(default)s)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING, Any
 
+from xbg.cli.numbers import COUNT, IMAGE_SIZE, NONNEGATIVE
 from xbg.spec.timing import TIMING
 
 if TYPE_CHECKING:
@@ -65,10 +66,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     g = cmds.add_parser("generate", help="write expert demonstrations as a dataset (or robot-logger recordings)")
     g.add_argument("out", metavar="OUT_DATASET", help="dataset directory (created or extended)")
     g.add_argument("--behaviours", default="all", help="'all' or a comma list of behaviour names")
-    g.add_argument("--episodes", type=int, default=1, help="episodes per behaviour (sequence scenes with --scene sequence)")
-    g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--workers", type=int, default=1, help="worker processes")
-    g.add_argument("--image-size", type=int, default=TIMING.image_size,
+    g.add_argument("--episodes", type=COUNT, default=1, help="episodes per behaviour (sequence scenes with --scene sequence)")
+    g.add_argument("--seed", type=NONNEGATIVE, default=0)
+    g.add_argument("--workers", type=COUNT, default=1, help="worker processes")
+    g.add_argument("--image-size", type=IMAGE_SIZE, default=TIMING.image_size,
                    help=f"head-camera image size in px ({TIMING.image_size}; 96 for the small demo)")
     g.add_argument("--appearance", choices=("train", "heldout"), default="train", help="pool of humans and rooms")
     g.add_argument("--scene", choices=("single", "sequence"), default="single", help="one behaviour per episode, or a chain")
@@ -78,28 +79,28 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     v = cmds.add_parser("view", help="render head camera + third-person view of the expert in one scene")
     v.add_argument("out", metavar="OUT_VIDEO", help=".gif (pillow), .mp4 (needs PyAV), or .png: head-camera frames of every behaviour")
     v.add_argument("--behaviour", default="handwave", help="a behaviour name or 'sequence'")
-    v.add_argument("--seed", type=int, default=0)
+    v.add_argument("--seed", type=NONNEGATIVE, default=0)
     v.add_argument("--appearance", choices=("train", "heldout"), default="train")
-    v.add_argument("--image-size", type=int, default=TIMING.image_size, help="head-camera image size in px")
-    v.add_argument("--every", type=int, default=2, help="keep every n-th 30 Hz frame")
+    v.add_argument("--image-size", type=IMAGE_SIZE, default=TIMING.image_size, help="head-camera image size in px")
+    v.add_argument("--every", type=COUNT, default=2, help="keep every n-th 30 Hz frame")
     v.set_defaults(func=run_view)
     r = cmds.add_parser("relabel", help="a policy drives fresh scenes; the scripted operator labels what it would do "
                                          "from each state (on-policy relabelling, DAgger)")  # fmt: skip
     r.add_argument("out", metavar="DATASET", help="dataset the relabelled episodes join (usually the policy's demonstrations)")
     r.add_argument("--policy", required=True, help="policy file (xbg policy / xbg train) or a directory holding policy.json")
     r.add_argument("--scenes", default="all", help="'all' (every behaviour and 'sequence') or a comma list")
-    r.add_argument("--episodes", type=int, default=1, help="episodes per scene type")
-    r.add_argument("--round", type=int, default=0, help="names the episodes and draws their scenes: a new round, new scenes")
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--every-frames", type=int, default=TIMING.stride_frames,
+    r.add_argument("--episodes", type=COUNT, default=1, help="episodes per scene type")
+    r.add_argument("--round", type=NONNEGATIVE, default=0, help="names the episodes and draws their scenes: a new round, new scenes")
+    r.add_argument("--seed", type=NONNEGATIVE, default=0)
+    r.add_argument("--every-frames", type=COUNT, default=TIMING.stride_frames,
                    help=f"a branch label every this many frames ({TIMING.stride_frames}: 10 Hz)")
-    r.add_argument("--workers", type=int, default=1, help="worker processes")
+    r.add_argument("--workers", type=COUNT, default=1, help="worker processes")
     add_operator_argument(r)
     r.set_defaults(func=run_relabel)
     c = cmds.add_parser("check-expert", help="success rate of the scripted teleoperator per behaviour (no rendering)")
     c.add_argument("--behaviours", default="all", help="'all' (every behaviour and 'sequence') or a comma list")
-    c.add_argument("--seeds", type=int, default=10, help="scenes per behaviour")
-    c.add_argument("--first-seed", type=int, default=0)
+    c.add_argument("--seeds", type=COUNT, default=10, help="scenes per behaviour")
+    c.add_argument("--first-seed", type=NONNEGATIVE, default=0)
     c.add_argument("--appearance", choices=("train", "heldout"), default="train")
     add_operator_argument(c)
     c.set_defaults(func=run_check_expert)

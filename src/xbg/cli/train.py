@@ -15,6 +15,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from xbg.cli.numbers import COUNT, FRACTION, NONNEGATIVE, POSITIVE
+
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -24,16 +26,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--out", help="run directory")
     p.add_argument("--variant", choices=["rgbd", "rgb", "depth"])
     p.add_argument("--preset", choices=["paper", "small"], help="small = 96 px CPU quick start, not the paper's network")
-    p.add_argument("--epochs", type=int)
-    p.add_argument("--batch-size", type=int)
-    p.add_argument("--lr", type=float)
-    p.add_argument("--walk-weight", type=float,
+    p.add_argument("--epochs", type=COUNT)
+    p.add_argument("--batch-size", type=COUNT)
+    p.add_argument("--lr", type=POSITIVE)
+    p.add_argument("--walk-weight", type=POSITIVE,
                    help="loss weight of each walking value relative to a joint (4: a walking network, README)")
-    p.add_argument("--seed", type=int)
-    p.add_argument("--val-fraction", type=float)
+    p.add_argument("--seed", type=NONNEGATIVE)
+    p.add_argument("--val-fraction", type=FRACTION)
     p.add_argument("--keep-failed-demos", action="store_true",
                    help="also train on demonstrations the simulator scored as failed (left out by default)")
-    p.add_argument("--max-steps", type=int, help="stop after this many optimiser steps (state saved in RUN/last)")
+    p.add_argument("--max-steps", type=COUNT, help="stop after this many optimiser steps (state saved in RUN/last)")
     p.add_argument("--backbone-weights", help="YOLOv8n safetensors from `xbg weights import`, or 'none' (random init)")
     p.add_argument("--backbone-trainable", action="store_true", default=None, help="fine-tune the backbone")
     p.add_argument("--backbone-bn", choices=["eval", "train"], help="'train' reproduces the reference's BN drift")
@@ -43,7 +45,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--compile", action="store_true", default=None, help="torch.compile the model")
     p.add_argument("--no-feature-cache", action="store_true", help="recompute frozen backbone features every step")
     p.add_argument("--feature-cache-dir", help="save/load frozen-backbone features here, shared between runs")
-    p.add_argument("--num-workers", type=int)
+    p.add_argument("--num-workers", type=NONNEGATIVE)
     p.add_argument("--resume", action="store_true", help="continue from RUN/last (exact: model, optimiser, RNG, position)")
     p.add_argument("--overwrite", action="store_true",
                    help="replace a run already in --out (without it, or --resume, such a directory is refused)")

@@ -1,0 +1,68 @@
+"""Numeric command-line arguments, validated in one place: argparse ``type=`` callables that
+refuse a value outside its range in argparse's own one-line error (exit 2), before a command
+runs. A wrong number must never reach a loop or an allocation (an image size of 0 divided by
+zero; one of 100000 made an ingest worker allocate about 11 GB)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+
+IMAGE_SIZE_PX = (16, 1024)
+"""The image sizes a camera stream, a dataset or a network may have [px]."""
+
+
+def whole(lo: int = 0, hi: int | None = None) -> Callable[[str], int]:
+    """An integer in ``[lo, hi]`` (``hi`` None: no upper bound)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < lo or (hi is not None and value > hi):
+            raise argparse.ArgumentTypeError(f"{value} is outside {lo}..{'' if hi is None else hi}")
+        return value
+
+    parse.__name__ = "whole number"  # what argparse names in its messages
+    return parse
+
+
+def real(lo: float, hi: float = math.inf, *, above: bool = False, below: bool = False) -> Callable[[str], float]:
+    """A finite number in ``[lo, hi]``; ``above``/``below`` exclude the bound itself."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        inside = (value > lo if above else value >= lo) and (value < hi if below else value <= hi)
+        if not math.isfinite(value) or not inside:
+            span = f"{'(' if above else '['}{lo:g}, {hi:g}{')' if below or math.isinf(hi) else ']'}"
+            raise argparse.ArgumentTypeError(f"{text} is outside {span}")
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
+COUNT = whole(1)
+"""At least one: episodes, trials, workers, threads, epochs, steps."""
+NONNEGATIVE = whole(0)
+"""Zero or more: seeds, rounds, optional counts that 0 turns off."""
+IMAGE_SIZE = whole(*IMAGE_SIZE_PX)
+FRACTION = real(0.0, 1.0)
+POSITIVE = real(0.0, above=True)
+"""Greater than zero: durations, rates, learning rates, weights."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose refusals are one line on stderr (exit 2), naming the
+    command's ``--help`` instead of printing the whole usage."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+__all__ = ["COUNT", "FRACTION", "IMAGE_SIZE", "IMAGE_SIZE_PX", "NONNEGATIVE", "OneLineParser", "POSITIVE", "real", "whole"]
