@@ -1,4 +1,9 @@
-"""Crash-safe file operations: write to a temporary name, fsync, rename, fsync the directory."""
+"""Crash-safe file operations: write to a temporary name, fsync, rename, fsync the directory.
+
+Files and directories made through a temporary name get the modes the process's umask gives
+any new file (``tempfile`` makes them private, 0600 / 0700): a checkpoint one account trains is
+readable by another where the umask allows it, as ``open`` would have made it.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,19 @@ import os
 import tempfile
 from pathlib import Path
 from typing import Any
+
+
+def _read_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+UMASK = _read_umask()
+"""The process's umask, read once at import (reading it means setting it: not done per call,
+where another thread could create a file in between)."""
+FILE_MODE = 0o666 & ~UMASK
+DIR_MODE = 0o777 & ~UMASK
 
 
 def fsync_dir(path: Path) -> None:
@@ -35,6 +53,7 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, FILE_MODE)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()

@@ -16,7 +16,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from xbg.dataset.atomic import fsync_dir, fsync_tree, sha256_file
+from xbg.dataset.atomic import DIR_MODE, fsync_dir, fsync_tree, sha256_file
 from xbg.spec.errors import CheckpointError
 
 MANIFEST = "manifest.json"
@@ -33,6 +33,7 @@ def write_dir_atomic(final: Path, files: dict[str, bytes]) -> Path:
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp"))
     try:
+        os.chmod(tmp, DIR_MODE)
         entries: dict[str, dict[str, Any]] = {}
         for name, data in files.items():
             if "/" in name or name == MANIFEST:
