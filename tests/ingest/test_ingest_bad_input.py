@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -172,3 +173,21 @@ def test_camera_gap_and_duplicate_frames(tmp_path: Path) -> None:
     # Frames shifted past the end of the state recording are dropped and counted, not guessed.
     assert report["frames_outside_state_range"] == 6
     assert ep.n_frames == 90 - 1 - 6 and seg.max() == 2  # breaks at the dropped duplicate and at the gap
+
+
+def test_rerunning_an_ingest_keeps_what_it_wrote_and_exits_0(small_log, tmp_path: Path, capsys) -> None:
+    good, _ = _two_logs(small_log)
+    argv = ["ingest", str(good.parent), str(tmp_path / "ds"), "--image-size", "32", "--record", GOOD]
+    assert main(argv) == 0
+    first = json.loads((tmp_path / "ds" / "ingest_report.json").read_text())
+    capsys.readouterr()
+    assert main(argv) == 0  # resumed: nothing to do, nothing rejected
+    out = capsys.readouterr().out
+    assert f"{GOOD}: kept" in out and "0 episode(s) written" in out and "1 kept from an earlier run" in out
+    again = json.loads((tmp_path / "ds" / "ingest_report.json").read_text())
+    assert again["kept"] == first["written"] and again["rejected"] == {} and again["written"] == {}
+    # The same id from a changed recording is not silently kept.
+    mat = good / f"{GOOD}.mat"
+    mat.write_bytes(mat.read_bytes() + b"\0")
+    assert main(argv) == 1
+    assert f"an episode {GOOD} is already there" in capsys.readouterr().err

@@ -60,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
     except XbgError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"{len(result.written)} episode(s) written to {args.out}, {len(result.rejected)} rejected")
+    kept = f", {len(result.kept)} kept from an earlier run" if result.kept else ""
+    print(f"{len(result.written)} episode(s) written to {args.out}{kept}, {len(result.rejected)} rejected")
     for ep, reason in result.rejected.items():
         print(f"rejected {ep}: {reason}", file=sys.stderr)
     return 0 if result.ok else 1
