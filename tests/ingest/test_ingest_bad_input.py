@@ -61,6 +61,10 @@ CASES = {
         lambda rec: _dataset(rec, BAD, lambda g: _rewrite(g, f"{L.WALK_GOAL}/data", lambda d: _nan(d, 5, 1))),
         r"field 'joypad': NaN or Inf in joypad/yaw_rate at state sample 5",
     ),
+    "no_walk_goal_channel": (
+        lambda rec: _dataset(rec, BAD, lambda g: g.__delitem__(L.WALK_GOAL)),
+        r"field 'joypad': no walking-goal channel 'joypad': every frame would record standing still",
+    ),
     "joint_outside_limits": (
         lambda rec: _dataset(rec, BAD, lambda g: _rewrite(g, f"{L.JOINT_POSITIONS}/data", lambda d: _set(d, 150, 10, 3.0))),
         r"frame \d+, field 'joint_pos_rad'.*l_elbow = 3\.000 rad outside limits",
@@ -191,3 +195,13 @@ def test_rerunning_an_ingest_keeps_what_it_wrote_and_exits_0(small_log, tmp_path
     mat.write_bytes(mat.read_bytes() + b"\0")
     assert main(argv) == 1
     assert f"an episode {GOOD} is already there" in capsys.readouterr().err
+
+
+def test_a_log_without_walking_goal_is_kept_only_when_asked_and_then_stands_still(small_log, tmp_path: Path) -> None:
+    from xbg.ingest.convert import IngestConfig
+
+    _good, bad = _two_logs(small_log)
+    _dataset(bad, BAD, lambda g: g.__delitem__(L.WALK_GOAL))
+    result = ingest(bad.parent, tmp_path / "ds", spec=ERGOCUB, image_size=32, config=IngestConfig(allow_no_walk_goal=True))
+    assert sorted(result.written) == [GOOD, BAD] and not result.rejected
+    assert not Dataset(tmp_path / "ds").episode(BAD).load("walk_goal").any()

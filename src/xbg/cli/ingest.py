@@ -30,6 +30,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--walk-before-first", choices=["zero", "drop"], default="zero",
                    help="frames before the first walking-goal sample: zero-filled or dropped (reference)")
     p.add_argument("--workers", type=COUNT, default=2, help="PNG decoding processes (1 = none)")
+    p.add_argument("--allow-no-walk-goal", action="store_true",
+                   help="accept recordings without the walking-goal channel (joypad), their walking goal all zeros "
+                        "(arm-only logs); refused otherwise")  # fmt: skip
     p.set_defaults(func=run)
 
 
@@ -50,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         selections = [s if s.behaviour else replace(s, behaviour=args.behaviour) for s in selections]
         config = IngestConfig(
             sync=SyncConfig(state_sampling=args.state_sampling, walk_before_first=args.walk_before_first),
-            workers=args.workers,
+            workers=args.workers, allow_no_walk_goal=args.allow_no_walk_goal,
         )
         result = ingest(
             args.log_dir, args.out, spec=robot_spec(args.robot), selections=selections or None,

@@ -38,6 +38,10 @@ class IngestConfig:
     """Measured joints may exceed the spec limits by this much (calibration, overshoot)."""
     workers: int = 2
     """Processes decoding PNGs (1 = decode in this process)."""
+    allow_no_walk_goal: bool = False
+    """Accept a recording without the walking-goal channel (``joypad``), its walking goal all
+    zeros: an arm-only log. Refused by default, since a walking demonstration without it
+    teaches standing still."""
 
 
 def _read_rgb(path: Path, source: str, frame: int) -> np.ndarray:
@@ -111,6 +115,9 @@ def synchronise(rec: Recording, spec: RobotSpec, config: IngestConfig) -> Synced
     q = pos.columns(spec.joint_names, source=source)
     currents_raw = cur.columns(spec.current_joints, source=source)
     walk_ch = rec.channels.get(L.WALK_GOAL)
+    if walk_ch is None and not config.allow_no_walk_goal:
+        raise DataError(f"no walking-goal channel {L.WALK_GOAL!r}: every frame would record standing still. For a log "
+                        "without walking, ingest with --allow-no-walk-goal", source=source, field=L.WALK_GOAL)  # fmt: skip
     walk_t = walk = None
     if walk_ch is not None:
         check_increasing(walk_ch.timestamps_s, source=source, field_name=L.WALK_GOAL)
