@@ -144,3 +144,42 @@ def test_degenerate_normaliser_std_is_an_error(tmp_path: Path) -> None:
     write_dir_atomic(path, files)
     with pytest.raises(CheckpointError, match="statistics"):
         load_checkpoint(path)
+
+
+def test_a_replaced_directory_is_never_missing_and_a_killed_writers_leftovers_go(tmp_path: Path) -> None:
+    import threading
+
+    from xbg.model.manifest import write_dir_atomic
+
+    final = tmp_path / "last"
+    write_dir_atomic(final, {"a.bin": b"0"})
+    missing, stop = [], threading.Event()
+
+    def watch() -> None:
+        while not stop.is_set():
+            if not final.exists():
+                missing.append(1)
+
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    for k in range(200):
+        write_dir_atomic(final, {"a.bin": str(k).encode()})
+    stop.set()
+    watcher.join()
+    assert not missing and (final / "a.bin").read_bytes() == b"199"
+    # What a writer killed mid-save leaves (its pid no longer runs) is removed by the next save.
+    dead = tmp_path / ".last.999999999.abc.tmp"
+    dead.mkdir()
+    (tmp_path / ".last.999999999.old").mkdir()
+    write_dir_atomic(final, {"a.bin": b"x"})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["last"]
+
+
+def test_without_an_atomic_swap_a_directory_is_still_replaced_whole(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from xbg.model import manifest
+
+    monkeypatch.setattr(manifest, "_exchange", lambda a, b: False)  # a system without renameat2
+    manifest.write_dir_atomic(tmp_path / "last", {"a.bin": b"old", "b.bin": b"gone"})
+    manifest.write_dir_atomic(tmp_path / "last", {"a.bin": b"new"})
+    assert sorted(p.name for p in (tmp_path / "last").iterdir()) == ["a.bin", "manifest.json"]
+    assert (tmp_path / "last" / "a.bin").read_bytes() == b"new" and sorted(p.name for p in tmp_path.iterdir()) == ["last"]

@@ -170,3 +170,17 @@ def test_a_directory_holding_a_run_is_refused_unless_resumed_or_overwritten(data
     train(tiny_config(dataset, tmp_path / "run", epochs=1, batch_size=16), overwrite=True)
     assert sorted(p.name for p in run.glob("epoch_*")) == ["epoch_0"]
     assert json.loads((run / "config.json").read_text())["epochs"] == 1
+
+
+def test_resume_of_epochs_without_last_is_refused_not_restarted(dataset: Path, tmp_path: Path) -> None:
+    """``last/`` lost (a kill during its save on a system without an atomic swap): resuming
+    would start at step 0 and rewrite the epochs, so it is refused and nothing is touched."""
+    import shutil
+
+    run = train(tiny_config(dataset, tmp_path / "run", epochs=2, batch_size=16))
+    shutil.rmtree(run / "last")
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    with pytest.raises(TrainingError, match="holds epochs but no last/ to resume from"):
+        train(tiny_config(dataset, tmp_path / "run", epochs=2, batch_size=16), resume=True)
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
+    assert train(tiny_config(dataset, tmp_path / "fresh", epochs=1, batch_size=16), resume=True).exists()  # nothing to resume: a start

@@ -20,7 +20,7 @@ import zarr
 from zarr.codecs import BloscCodec
 
 from xbg import __version__
-from xbg.dataset.atomic import fsync_dir, fsync_tree, write_json_atomic
+from xbg.dataset.atomic import fsync_dir, fsync_tree, pid_alive, write_json_atomic
 from xbg.dataset.schema import (
     EPISODES_DIR,
     IMAGE_CHUNK_FRAMES,
@@ -105,23 +105,11 @@ def remove_stale_temps(root: Path) -> list[Path]:
     removed = []
     for tmp in sorted((Path(root) / EPISODES_DIR).glob(TMP_PREFIX + "*")):
         pid = tmp.name.split("-")[-2] if tmp.name.count("-") >= 3 else ""
-        if pid.isdigit() and _pid_alive(int(pid)):
+        if pid.isdigit() and pid_alive(int(pid)):
             continue
         shutil.rmtree(tmp, ignore_errors=True)
         removed.append(tmp)
     return removed
-
-
-def _pid_alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def _codec(dtype: str) -> BloscCodec:

@@ -8,6 +8,8 @@ of every other file; ``verify_manifest`` is the first thing a loader does.
 
 from __future__ import annotations
 
+import ctypes
+import errno
 import hashlib
 import json
 import os
@@ -16,22 +18,53 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from xbg.dataset.atomic import DIR_MODE, fsync_dir, fsync_tree, sha256_file
+from xbg.dataset.atomic import DIR_MODE, fsync_dir, fsync_tree, pid_alive, sha256_file
 from xbg.spec.errors import CheckpointError
 
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "xbg-manifest-1"
 
 
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap the paths ``a`` and ``b`` in one atomic step (Linux ``renameat2(RENAME_EXCHANGE)``);
+    False where the system or the file system cannot."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    renameat2 = getattr(libc, "renameat2", None)
+    if renameat2 is None:
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(a))
+
+
+def remove_stale_siblings(final: Path) -> list[Path]:
+    """Delete what a killed ``write_dir_atomic`` of ``final`` left beside it (its temporary
+    and old directories, named with the writing process's id) when that process is gone."""
+    removed = []
+    for path in sorted(final.parent.glob(f".{final.name}.*")):
+        pid = path.name[len(final.name) + 2 :].split(".", 1)[0]
+        if pid.isdigit() and not pid_alive(int(pid)):
+            shutil.rmtree(path, ignore_errors=True)
+            removed.append(path)
+    return removed
+
+
 def write_dir_atomic(final: Path, files: dict[str, bytes]) -> Path:
     """Write ``files`` (name -> content) plus a manifest as the directory ``final``.
 
-    An existing ``final`` is replaced: the new directory is complete and fsynced before the
-    old one is moved aside and removed.
+    An existing ``final`` is replaced in one atomic step where the system allows (Linux:
+    the complete, fsynced new directory and the old one swap names), so a reader or a crash
+    sees the old directory or the new one, never none; elsewhere the old one is moved aside
+    first. Leftovers of a killed writer are removed (``remove_stale_siblings``).
     """
     final = Path(final)
     final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp"))
+    remove_stale_siblings(final)
+    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.{os.getpid()}.", suffix=".tmp"))
     try:
         os.chmod(tmp, DIR_MODE)
         entries: dict[str, dict[str, Any]] = {}
@@ -44,10 +77,14 @@ def write_dir_atomic(final: Path, files: dict[str, bytes]) -> Path:
         (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
         fsync_tree(tmp)
         old = None
-        if final.exists():
-            old = final.parent / f".{final.name}.old-{os.getpid()}"
+        if final.exists() and _exchange(tmp, final):
+            old = tmp  # the swap left the old directory under the temporary name
+        elif final.exists():
+            old = final.parent / f".{final.name}.{os.getpid()}.old"
             os.replace(final, old)
-        os.replace(tmp, final)
+            os.replace(tmp, final)
+        else:
+            os.replace(tmp, final)
         fsync_dir(final.parent)
         if old is not None:
             shutil.rmtree(old)

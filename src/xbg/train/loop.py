@@ -252,6 +252,9 @@ def setup_run(config: TrainConfig, *, resume: bool, overwrite: bool = False) -> 
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     state = resumable_state(run_dir, config) if resume else None  # before the data: fail fast
+    if resume and state is None and any(run_dir.glob("epoch_*")):
+        raise TrainingError(f"{run_dir} holds epochs but no last/ to resume from: starting again would rewrite them. "
+                            "--overwrite starts the run again, or choose another --out")  # fmt: skip
     data = load_data(config, rank=rank)
 
     random.seed(config.seed)
