@@ -27,6 +27,7 @@ from xbg.dataset import Episode, EpisodeWriter, create_dataset
 from xbg.dataset.schema import RELABEL_AT_FIELD, relabel_target_field
 from xbg.spec.behaviours import BEHAVIOURS
 from xbg.spec.errors import DataError
+from xbg.spec.process import die_with_parent
 from xbg.spec.robot import ICUB_SIM
 from xbg.spec.timing import TIMING
 
@@ -224,7 +225,7 @@ def relabel(config: RelabelConfig) -> list[dict[str, Any]]:
                 results.append(_worker(a))
                 bar.update(1)
         else:
-            with multiprocessing.get_context("spawn").Pool(config.workers) as pool:
+            with multiprocessing.get_context("spawn").Pool(config.workers, initializer=die_with_parent) as pool:
                 for r in pool.imap_unordered(_worker, args):
                     results.append(r)
                     bar.update(1)

@@ -21,6 +21,7 @@ from xbg.evaluate.rollout import EvalConfig, PolicyFactory, Simulation, run_tria
 from xbg.evaluate.trial import TrialResult
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.errors import XbgError
+from xbg.spec.process import die_with_parent
 
 POLL_S = 1.0
 """How often the parent, waiting for a result, checks that its workers are alive [s]."""
@@ -33,6 +34,7 @@ class WorkerError(XbgError):
 def _work(worker: int, make_sim: Callable[[], Simulation], make_policy: PolicyFactory, gate: GateConfig,
           config: EvalConfig, threads: int | None, tasks: Any, results: Any) -> None:
     """A worker's life: build, then run trials until the ``None`` that ends its share."""
+    die_with_parent()
     try:
         if threads is not None:
             import torch

@@ -26,6 +26,7 @@ from xbg.ingest.sync import SyncConfig, Synced, check_increasing, segments, sync
 from xbg.spec.behaviours import behaviour_id
 from xbg.spec.current_filter import CausalLowpass
 from xbg.spec.errors import DataError
+from xbg.spec.process import die_with_parent
 from xbg.spec.robot import RobotSpec
 
 CHUNK_FRAMES = 50
@@ -187,7 +188,8 @@ def _frames(rec: Recording, frames: np.ndarray, size: int, workers: int) -> Iter
             done = [load(k) for k in ks]
             yield np.stack([o[0] for o in done]), np.stack([o[1] for o in done])
         return
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),
+                             initializer=die_with_parent) as pool:  # fmt: skip
         pending = [pool.submit(load, k) for k in chunks[0]]
         for i in range(len(chunks)):
             done = [f.result() for f in pending]

@@ -24,6 +24,7 @@ from xbg.dataset import Episode, EpisodeWriter, FrameField, create_dataset
 from xbg.spec.behaviours import BEHAVIOURS
 from xbg.spec.errors import DataError
 from xbg.spec.limits import VEL_FRACTION, WALK_SLEW_PER_CYCLE
+from xbg.spec.process import die_with_parent
 from xbg.spec.robot import ICUB_SIM
 from xbg.spec.timing import TIMING
 
@@ -251,7 +252,7 @@ def generate(config: GenerateConfig) -> list[dict[str, Any]]:
             bar.update(1)
     else:
         ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(config.workers) as pool:
+        with ctx.Pool(config.workers, initializer=die_with_parent) as pool:
             for r in pool.imap_unordered(_worker, args):
                 results.append(r)
                 bar.update(1)
