@@ -22,6 +22,7 @@ from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
+from xbg.spec.process import die_with_parent
 from xbg.train.config import TrainConfig
 
 POLL_S = 2.0
@@ -30,6 +31,7 @@ POLL_S = 2.0
 
 def _train_on(config: TrainConfig, threads: int, overwrite: bool, errors: Connection) -> None:
     """A training process: train, or send the traceback and exit with code 1."""
+    die_with_parent()
     try:
         import torch
 
