@@ -43,27 +43,73 @@ def test_empty_session_leaves_nothing(tmp_path: Path) -> None:
 
 
 def test_disk_errors_while_recording_never_stop_the_loop(tmp_path: Path) -> None:
-    """FI-33 (disk full) in-process: append and finalise both fail; the loop runs on and holds."""
+    """FI-33 (disk full) in-process: the disk fills after 10 frames; the loop runs on, the
+    recording stops with one error, the 10 frames before it are finalised and readable."""
     from rt_fakes import FakeRobot, ScriptedPolicy, target
     from rt_helpers import home_rad
     from xbg.runtime.clock import FakeClock
     from xbg.runtime.gate import SafetyGate
     from xbg.runtime.loop import LoopConfig, run_loop
 
-    class FullDisk(SessionRecorder):
-        def add(self, tick: int, frame: RunnerFrame, prepared: object) -> None:  # type: ignore[override]
-            raise OSError(28, "No space left on device")
+    class Prepares(ScriptedPolicy):  # frames prepared as a network's runner prepares them
+        runner = PolicyRunner(tiny_model(variant="depth"), tiny_stats(), SPEC)
 
-        def close(self, **meta: object) -> Path | None:
-            raise OSError(28, "No space left on device")
+        def preprocess(self, frame: RunnerFrame) -> object:  # type: ignore[override]
+            return self.runner.preprocess(frame)
 
     clock = FakeClock(0.0)
     robot = FakeRobot(clock)
-    policy = ScriptedPolicy(clock, lambda k: target(home_rad(), (0.9, 0, 0)))
+    policy = Prepares(clock, lambda k: target(home_rad(), (0.9, 0, 0)))
     policy.robot = robot
-    rec = FullDisk(tmp_path / "ds", "ep", spec=SPEC, image_size=TINY_IMAGE)
-    report = run_loop(robot, policy, SafetyGate(SPEC), clock=clock, config=LoopConfig(max_ticks=30), recorder=rec,
+    rec = SessionRecorder(tmp_path / "ds", "ep", spec=SPEC, image_size=TINY_IMAGE)
+    append = rec.writer.append
+    calls = []
+
+    def fills_up(**row: object) -> None:
+        calls.append(1)
+        if len(calls) > 10:
+            raise OSError(28, "No space left on device")
+        append(**row)
+
+    rec.writer.append = fills_up  # type: ignore[method-assign]
+    report = run_loop(robot, policy, SafetyGate(SPEC), clock=clock, config=LoopConfig(max_ticks=60), recorder=rec,
                       status=lambda s: None)
-    assert report.ticks == 30 and report.modes.get("ACTIVE", 0) >= 25
-    assert report.counters["recording_frame_failures"] == 30 and report.counters["recording_failed"] == 1
+    assert report.ticks == 60 and report.modes.get("ACTIVE", 0) >= 50
+    assert report.counters["recording_failed"] == 1 and "No space left on device" in (report.recording_error or "")
+    assert len(calls) == 11, "after the first failure the writer stops trying"
     assert np.all(robot.sent[-1][2] == 0), "the stop command must still go out"
+    ep = Dataset(tmp_path / "ds").episode("ep")
+    assert ep.n_frames == 10 and ep.meta["recording_error"].startswith("OSError") and ep.meta["frames_dropped"] >= 40
+
+
+def test_a_slow_disk_drops_frames_instead_of_holding_the_loop(tmp_path: Path) -> None:
+    """The writer falls behind: ``add`` never waits; frames that find the queue full are dropped
+    and the next stored one starts a new segment."""
+    import threading
+    import time
+
+    runner = PolicyRunner(tiny_model(variant="depth"), tiny_stats(), SPEC)
+    rec = SessionRecorder(tmp_path / "ds", "ep", spec=SPEC, image_size=TINY_IMAGE, max_pending_frames=2)
+    gate = threading.Event()
+    append = rec.writer.append
+
+    def stuck(**row: object) -> None:
+        gate.wait(10)  # the disk answers only when released
+        append(**row)
+
+    rec.writer.append = stuck  # type: ignore[method-assign]
+    for tick in range(8):
+        f = _frame(tick / 30.0)
+        rec.add(tick, f, runner.preprocess(f))  # returns at once although nothing is written
+    assert rec.dropped >= 5
+    gate.set()
+    while rec.frames < 8 - rec.dropped:  # the disk catches up
+        time.sleep(0.01)
+    for tick in (8, 9):
+        f = _frame(tick / 30.0)
+        rec.add(tick, f, runner.preprocess(f))
+    rec.close()
+    ep = Dataset(tmp_path / "ds").episode("ep")
+    assert ep.n_frames == 10 - rec.dropped and ep.meta["frames_dropped"] == rec.dropped
+    segments = ep.load("segment")
+    assert segments[0] == 0 and list(segments[-2:]) == [1, 1]  # the dropped frames split the recording

@@ -78,4 +78,8 @@ def run(args: argparse.Namespace) -> int:
     summary = {"ticks": report.ticks, "stop_reason": report.stop_reason, "commands": report.commands,
                "modes": report.modes, "interventions": report.counters, "timing": report.timing, "episode": report.episode}  # fmt: skip
     print(json.dumps(summary), flush=True)
+    if report.recording_error is not None:  # the session ran; its recording did not all make it
+        kept = f"the frames before it are kept in {report.episode}" if report.episode else "nothing was kept"
+        print(f"xbg run: the recording failed ({report.recording_error}); {kept}", file=sys.stderr)
+        return 1
     return 0

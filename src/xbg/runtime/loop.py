@@ -79,6 +79,8 @@ class LoopReport:
     commands: int = 0
     counters_extra: dict[str, int] = field(default_factory=dict)
     """Loop-level events that are not gate interventions (recording failures)."""
+    recording_error: str | None = None
+    """Why the recording stopped or could not be finalised (the session itself went on)."""
 
 
 def run_loop(
@@ -137,13 +139,18 @@ def run_loop(
             if final is not None:
                 _write(backend, gate, final, report, guard)
             if recorder is not None:
-                if recorder.failures:
-                    report.counters_extra["recording_frame_failures"] = recorder.failures
                 try:
                     path = recorder.close(stop_reason=report.stop_reason or "exception")
                     report.episode = None if path is None else str(path)
-                except Exception:  # e.g. disk full: the episode is lost, the robot is already held
+                except Exception as exc:  # e.g. disk full: the episode is lost, the robot is already held
                     log.exception("could not finalise the recording")
+                    report.recording_error = f"could not finalise the recording: {type(exc).__name__}: {exc}"
+                report.recording_error = report.recording_error or recorder.error
+                if recorder.failures:
+                    report.counters_extra["recording_frame_failures"] = recorder.failures
+                if recorder.dropped:
+                    report.counters_extra["recording_frames_dropped"] = recorder.dropped
+                if report.recording_error is not None:
                     report.counters_extra["recording_failed"] = 1
             if guard.fired:
                 report.counters_extra["deadline_guard_holds"] = guard.fired

@@ -10,6 +10,9 @@ segment, so windows built from a recording never cross a fault. Repeated camera 
 
 from __future__ import annotations
 
+import logging
+import queue
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -20,9 +23,19 @@ from xbg.runtime.runner import PreparedFrame, RunnerFrame
 from xbg.spec.behaviours import behaviour_id
 from xbg.spec.robot import RobotSpec
 
+log = logging.getLogger(__name__)
+
 
 class SessionRecorder:
-    """One episode per session; ``close`` makes it visible atomically, ``abort`` discards it."""
+    """One episode per session; ``close`` makes it visible atomically, ``abort`` discards it.
+
+    Frames are written off the control thread: ``add`` only queues a copy (at most
+    ``max_pending_frames``), a writer thread appends them, so a slow or failing disk never costs
+    the loop a deadline. A frame that finds the queue full is dropped (``dropped``) and the next
+    one starts a new segment. The first write error stops the recording (``error``); the frames
+    written before it are kept and finalised by ``close``, which records the error and the drops
+    in the episode's metadata.
+    """
 
     def __init__(
         self,
@@ -33,6 +46,7 @@ class SessionRecorder:
         image_size: int,
         behaviour: str | None = None,
         meta: dict[str, Any] | None = None,
+        max_pending_frames: int = 90,
     ) -> None:
         create_dataset(Path(root), spec, image_size=image_size)
         self.behaviour_id = behaviour_id(behaviour)
@@ -44,32 +58,62 @@ class SessionRecorder:
         self._last_tick: int | None = None
         self._last_time_s: float | None = None
         self.frames = 0
+        """Frames written (by the writer thread)."""
+        self.dropped = 0
+        """Frames not stored: the writer fell ``max_pending_frames`` behind, or had stopped."""
+        self.error: str | None = None
+        """The write error that stopped the recording, None while it records."""
         self.failures = 0
-        """Frames the loop could not store (counted by the loop; the session goes on)."""
+        """Frames whose ``add`` raised (counted by the loop; the session goes on)."""
+        self._pending: queue.Queue[dict[str, Any] | None] = queue.Queue(maxsize=max_pending_frames)
+        self._thread = threading.Thread(target=self._drain, name="xbg-recorder", daemon=True)
+        self._thread.start()
 
     def add(self, tick: int, frame: RunnerFrame, prepared: PreparedFrame) -> None:
-        """Store the frame the policy consumed on loop tick ``tick``."""
+        """Queue the frame the policy consumed on loop tick ``tick`` (never blocks)."""
         if self._last_time_s is not None and prepared.time_s <= self._last_time_s:
             return
-        if self._last_tick is not None and tick != self._last_tick + 1:
-            self.segment += 1
-        self.writer.append(
-            timestamp_s=prepared.time_s,
-            rgb=prepared.rgb_u8,
-            depth_mm=prepared.depth_mm,
-            joint_pos_rad=np.asarray(frame.joint_pos_rad, np.float32),
-            motor_current=np.asarray(frame.motor_current, np.float32),
-            walk_goal=np.asarray(frame.walk_goal, np.float32),
-            behaviour_id=self.behaviour_id,
-            segment=self.segment,
-        )
+        if self.error is not None:
+            self.dropped += 1
+            return
+        segment = self.segment + int(self._last_tick is not None and tick != self._last_tick + 1)
+        row = {
+            "timestamp_s": prepared.time_s, "rgb": np.array(prepared.rgb_u8), "depth_mm": np.array(prepared.depth_mm),
+            "joint_pos_rad": np.array(frame.joint_pos_rad, np.float32),
+            "motor_current": np.array(frame.motor_current, np.float32),
+            "walk_goal": np.array(frame.walk_goal, np.float32), "behaviour_id": self.behaviour_id, "segment": segment,
+        }  # fmt: skip
+        try:
+            self._pending.put_nowait(row)
+        except queue.Full:  # the disk is slower than the camera: drop; the next stored frame starts a segment
+            self.dropped += 1
+            return
+        self.segment = segment
         self._last_tick = tick
         self._last_time_s = prepared.time_s
-        self.frames += 1
+
+    def _drain(self) -> None:
+        while (row := self._pending.get()) is not None:
+            if self.error is not None:
+                self.dropped += 1
+                continue
+            try:
+                self.writer.append(**row)
+                self.frames += 1
+            except Exception as exc:  # disk full, I/O error: stop recording, keep what is written
+                self.error = f"{type(exc).__name__}: {exc}"
+                self.dropped += 1
+                log.error("recording stopped after %d frames (%s); the session goes on", self.frames, self.error)
 
     def close(self, **meta: Any) -> Path | None:
-        """Finalise; an empty session leaves nothing behind and returns None."""
+        """Write the queued frames and finalise; an empty recording leaves nothing behind and
+        returns None. After a write error the frames before it are finalised, with
+        ``recording_error`` and ``frames_dropped`` in the metadata."""
+        self._pending.put(None)
+        self._thread.join()
         if self.frames == 0:
             self.writer.abort()
             return None
+        if self.error is not None or self.dropped:
+            meta = {**meta, "recording_error": self.error, "frames_dropped": self.dropped}
         return self.writer.close(**meta)
