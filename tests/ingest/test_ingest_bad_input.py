@@ -205,3 +205,25 @@ def test_a_log_without_walking_goal_is_kept_only_when_asked_and_then_stands_stil
     result = ingest(bad.parent, tmp_path / "ds", spec=ERGOCUB, image_size=32, config=IngestConfig(allow_no_walk_goal=True))
     assert sorted(result.written) == [GOOD, BAD] and not result.rejected
     assert not Dataset(tmp_path / "ds").episode(BAD).load("walk_goal").any()
+
+
+def test_a_disk_error_on_one_recording_rejects_it_by_name_and_the_run_goes_on(small_log, tmp_path: Path, monkeypatch) -> None:
+    import errno
+
+    from xbg.dataset.writer import EpisodeWriter
+
+    _two_logs(small_log)
+    real_append = EpisodeWriter.append_many
+
+    def full_for_bad(self, frames):  # type: ignore[no-untyped-def]
+        if self.final_path.name == BAD:
+            raise OSError(errno.ENOSPC, "No space left on device", str(self.tmp_path))
+        return real_append(self, frames)
+
+    monkeypatch.setattr(EpisodeWriter, "append_many", full_for_bad)
+    result = ingest(tmp_path / "logs", tmp_path / "ds", spec=ERGOCUB, image_size=32)
+    assert list(result.written) == [GOOD] and "No space left on device (nothing of it written)" in result.rejected[BAD]
+    report = json.loads((tmp_path / "ds" / "ingest_report.json").read_text())
+    assert list(report["written"]) == [GOOD] and list(report["rejected"]) == [BAD]
+    ds = Dataset(tmp_path / "ds")
+    assert [e.episode_id for e in ds.episodes] == [GOOD] and not ds.unfinished()

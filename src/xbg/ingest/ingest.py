@@ -47,7 +47,8 @@ def ingest(
     """Ingest ``selections`` (default: every recording under ``log_dir``, whole, labelled
     ``behaviour``) into ``out_root``.
 
-    A bad selection never stops the others: it is recorded in ``rejected`` with the reason.
+    A bad selection never stops the others: it is recorded in ``rejected`` with the reason, as
+    is an operating-system error while writing it (a full disk: the writer leaves nothing).
     An episode already in ``out_root`` is kept when it was ingested from this very recording
     (its ``.mat`` file unchanged), selection and label, so a rerun resumes; one of the same id
     from anything else is rejected. ``ingest_report.json`` in ``out_root`` lists all three.
@@ -72,6 +73,10 @@ def ingest(
         except DataError as exc:
             result.rejected[sel.episode_id] = str(exc)
             status = f"REJECTED: {exc}"
+        except OSError as exc:  # a full disk, a read-only destination: this episode is lost, not the run
+            where = f"{exc.filename}: " if exc.filename else ""
+            result.rejected[sel.episode_id] = f"{where}{exc.strerror or exc} (nothing of it written)"
+            status = f"REJECTED: {result.rejected[sel.episode_id]}"
         if on_episode:
             on_episode(sel.episode_id, status)
     write_json_atomic(
