@@ -19,7 +19,6 @@ which branch labels need not: every branch starts from a state the policy itself
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 
 import numpy as np
@@ -50,7 +49,7 @@ def operator_label(env: SimEnv, standing_by: Expert, *, steps: int, stride: int)
     if steps < 1 or stride < 1:
         raise ValueError(f"need steps >= 1 and stride >= 1, got {steps}, {stride}")
     world = env.branch()
-    operator = copy.deepcopy(standing_by)
+    operator = standing_by.branch()
     assert world.data is not None
     operator.take_over(world.data.qpos[world.q_adr], world.walking.applied_goal, world.data.qvel[world.dof_adr])
     label = np.empty((steps, env.spec.n_joints + 3), np.float32)

@@ -16,6 +16,7 @@ It reads the env's model and data (privileged), never writes them: IK runs on it
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import mujoco
@@ -236,6 +237,13 @@ class Expert:
         self._gaze = q[[self.j["neck_pitch"], self.j["neck_yaw"], self.j["camera_tilt"]]].copy()
         self._arm_mode = "taken over"  # not a mode: the next ``act`` begins a move from q
         self._taken_over = (q.copy(), qd.copy())
+
+    def branch(self) -> Expert:
+        """A copy that carries on on its own (``xbg.sim.branch``). The IK scratch data is
+        shared, not copied: every solve overwrites it first, and copying it copied the whole
+        model (0.11 s, against 0.8 ms for the rest)."""
+        shared = {} if self._ik_data is None else {id(self._ik_data): self._ik_data}
+        return copy.deepcopy(self, shared)
 
     def observe(self, env: SimEnv) -> None:
         """Watch the scene without acting, as an operator standing by while a policy drives:
