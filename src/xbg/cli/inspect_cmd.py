@@ -14,6 +14,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--plot", type=Path, metavar="OUT.png", help="plot one episode's signals and frames")
     p.add_argument("--episode", help="episode id to plot (default: the first)")
+    p.add_argument("--verify", action="store_true",
+                   help="check every episode's stored files against its integrity record, checksums included "
+                        "(opening an episode checks their presence and sizes only); exit 2 if any differs")
     p.set_defaults(func=run)
 
 
@@ -25,6 +28,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         ds = Dataset(args.dataset)
+        if args.verify:
+            return _verify(ds)
         summary = dataset_summary(ds)
         print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
         if args.plot:
@@ -36,3 +41,22 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     return 0
+
+
+def _verify(dataset: object) -> int:
+    """Print one line per episode (ok, its problems, or no record) and return 0 or 2."""
+    bad = unrecorded = 0
+    episodes = dataset.episodes  # type: ignore[attr-defined]
+    for ep in episodes:
+        problems = ep.verify(checksums=True)
+        if ep.integrity is None:
+            unrecorded += 1
+            print(f"{ep.episode_id}: no integrity record (written by an older xbg): not verifiable")
+        elif problems:
+            bad += 1
+            for line in problems:
+                print(f"{ep.episode_id}: {line}", file=sys.stderr)
+        else:
+            print(f"{ep.episode_id}: ok")
+    print(f"{len(episodes) - bad - unrecorded} of {len(episodes)} episodes verified, {bad} damaged, {unrecorded} without a record")
+    return 2 if bad else 0

@@ -11,7 +11,8 @@ from typing import Any
 import numpy as np
 import zarr
 
-from xbg.dataset.schema import EPISODES_DIR, RELABEL_AT_FIELD, SCHEMA_VERSION, TMP_PREFIX
+from xbg.dataset.atomic import sha256_file
+from xbg.dataset.schema import EPISODES_DIR, INTEGRITY_FILE, RELABEL_AT_FIELD, SCHEMA_VERSION, TMP_PREFIX
 from xbg.spec.errors import DataError
 from xbg.spec.robot import RobotSpec, robot_spec
 
@@ -41,7 +42,44 @@ class Episode:
         return int(self.meta["n_frames"])
 
     @cached_property
+    def integrity(self) -> dict[str, Any] | None:
+        """The integrity record written with the episode (``INTEGRITY_FILE``); None for an
+        episode an older xbg wrote."""
+        path = self.path / INTEGRITY_FILE
+        if not path.exists():
+            return None
+        try:
+            record: dict[str, Any] = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise DataError(f"unreadable {INTEGRITY_FILE} ({exc})", source=str(self.path)) from None
+        return record
+
+    def verify(self, *, checksums: bool = False) -> list[str]:
+        """What is wrong with the stored files against the integrity record: every file of
+        ``frames.zarr`` it lists present with its size (and, with ``checksums``, its sha256).
+        Returns the problems, one line each; [] when all is well or there is no record."""
+        record = self.integrity
+        if record is None:
+            return []
+        store = self.path / "frames.zarr"
+        problems = []
+        for rel, (size, digest) in record["files"].items():
+            file = store / rel
+            if not file.is_file():
+                problems.append(f"{rel}: missing (field {rel.split('/')[0]!r})")
+            elif file.stat().st_size != size:
+                problems.append(f"{rel}: {file.stat().st_size} bytes, written {size} (field {rel.split('/')[0]!r})")
+            elif checksums and sha256_file(file) != digest:
+                problems.append(f"{rel}: contents changed since written (sha256; field {rel.split('/')[0]!r})")
+        return problems
+
+    @cached_property
     def _group(self) -> zarr.Group:
+        # The cheap check, once per opening: a deleted or truncated chunk reads as zeros otherwise.
+        problems = self.verify()
+        if problems:
+            raise DataError(f"stored files do not match the episode's integrity record: {'; '.join(problems[:3])}"
+                            + (f" (and {len(problems) - 3} more)" if len(problems) > 3 else ""), source=str(self.path))  # fmt: skip
         return zarr.open_group(self.path / "frames.zarr", mode="r")
 
     def __getitem__(self, name: str) -> zarr.Array:
@@ -50,6 +88,8 @@ class Episode:
         except KeyError:
             raise DataError(f"episode has no field {name!r}", source=str(self.path)) from None
         assert isinstance(arr, zarr.Array)
+        if arr.shape[0] != self.n_frames:
+            raise DataError(f"has {arr.shape[0]} frames, the episode {self.n_frames}", source=str(self.path), field=name)
         return arr
 
     def fields(self) -> list[str]:

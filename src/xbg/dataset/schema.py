@@ -33,6 +33,11 @@ training window spans 46 frames, so a chunk per frame made every read slow
 (``benchmarks/window_loader.py``: streamed windows 3.2x, whole-episode loads 1.8x faster)."""
 EPISODES_DIR = "episodes"
 TMP_PREFIX = ".tmp-"
+INTEGRITY_FILE = "integrity.json"
+INTEGRITY_FORMAT = "xbg-integrity-1"
+"""An episode's integrity record, written with it: the frame count of every array and the
+size and sha256 of every file of ``frames.zarr`` (``EpisodeWriter.close``); readers check the
+counts and sizes on opening, ``Episode.verify`` the checksums too."""
 
 
 @dataclass(frozen=True, kw_only=True)

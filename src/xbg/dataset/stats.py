@@ -104,8 +104,16 @@ class NormStats:
 
 
 def state_array(episode: Episode) -> np.ndarray:
-    """The episode's raw state vectors, shape (T, state_dim), float64."""
-    return np.concatenate([episode.load(name).astype(np.float64) for name in STATE_FIELDS], axis=1)
+    """The episode's raw state vectors, shape (T, state_dim), float64. A non-finite value (the
+    writer refuses them, so the file was changed since) is an error naming its frame and field."""
+    parts = []
+    for name in STATE_FIELDS:
+        values = episode.load(name).astype(np.float64)
+        bad = ~np.isfinite(values.reshape(len(values), -1)).all(axis=1)
+        if bad.any():
+            raise DataError("non-finite value", source=str(episode.path), frame=int(np.argmax(bad)), field=name)
+        parts.append(values)
+    return np.concatenate(parts, axis=1)
 
 
 def compute_stats(episodes: Iterable[Episode], spec: RobotSpec) -> NormStats:

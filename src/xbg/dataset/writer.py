@@ -20,10 +20,12 @@ import zarr
 from zarr.codecs import BloscCodec
 
 from xbg import __version__
-from xbg.dataset.atomic import fsync_dir, fsync_tree, pid_alive, write_json_atomic
+from xbg.dataset.atomic import fsync_dir, fsync_tree, pid_alive, sha256_file, write_json_atomic
 from xbg.dataset.schema import (
     EPISODES_DIR,
     IMAGE_CHUNK_FRAMES,
+    INTEGRITY_FILE,
+    INTEGRITY_FORMAT,
     SCHEMA_VERSION,
     SHARD_FRAMES,
     TMP_PREFIX,
@@ -98,6 +100,13 @@ def link_episodes(source: Path, target: Path) -> Path:
             raise DataError(f"episode {episode.name} is already there and is not a link to {episode}", source=str(target))
         link.symlink_to(episode.resolve(), target_is_directory=True)
     return target
+
+
+def integrity_record(episode_dir: Path, lengths: dict[str, int]) -> dict[str, Any]:
+    """``{"format", "lengths": {array: frames}, "files": {path under frames.zarr: [size, sha256]}}``."""
+    store = Path(episode_dir) / "frames.zarr"
+    files = {str(p.relative_to(store)): [p.stat().st_size, sha256_file(p)] for p in sorted(store.rglob("*")) if p.is_file()}
+    return {"format": INTEGRITY_FORMAT, "lengths": dict(lengths), "files": files}
 
 
 def remove_stale_temps(root: Path) -> list[Path]:
@@ -248,6 +257,7 @@ class EpisodeWriter:
             **extra_meta,
         }
         write_json_atomic(self.tmp_path / "meta.json", meta)
+        write_json_atomic(self.tmp_path / INTEGRITY_FILE, integrity_record(self.tmp_path, {n: a.shape[0] for n, a in self._arrays.items()}))
         fsync_tree(self.tmp_path)
         os.rename(self.tmp_path, self.final_path)
         fsync_dir(self.final_path.parent)
