@@ -80,6 +80,14 @@ def test_resume_after_2_steps_equals_4_uninterrupted(
     for key in a:
         assert torch.allclose(a[key], b[key], atol=1e-6, rtol=0), key
     assert load_train_state(resumed / "last").position.global_step == 4
+    # The epoch the resume split logs the loss of all its steps, as the uninterrupted run does.
+    def epoch_0_loss(run: Path) -> float:
+        rows = (run / "metrics.csv").read_text().splitlines()
+        header = rows[0].split(",")
+        return float(next(r for r in rows[1:] if r.startswith("0,")).split(",")[header.index("train_loss")])
+
+    if batch_size == 24:  # 3 steps an epoch: epoch 0 ends inside the resumed part
+        assert epoch_0_loss(resumed) == pytest.approx(epoch_0_loss(straight), abs=1e-6)
 
 
 def test_resume_with_another_config_is_refused(dataset: Path, tmp_path: Path) -> None:

@@ -325,7 +325,9 @@ def train(config: TrainConfig, *, resume: bool = False, overwrite: bool = False)
         bar = tqdm(loader, total=n_steps, initial=step_in_epoch, desc=f"epoch {epoch}", unit="batch",
                    disable=not config.progress or run.rank != 0, dynamic_ncols=True)
         run.model.train()
-        loss_sum, n_windows, t_start = 0.0, 0, time.perf_counter()
+        resumed = epoch == run.position.epoch  # the steps a resumed epoch already took count in its loss
+        loss_sum, n_windows = (run.position.loss_sum, run.position.windows) if resumed else (0.0, 0)
+        timed_windows, t_start = 0, time.perf_counter()
         for batch in bar:
             if config.max_steps is not None and global_step >= config.max_steps:
                 break
@@ -342,17 +344,18 @@ def train(config: TrainConfig, *, resume: bool = False, overwrite: bool = False)
             step_in_epoch += 1
             loss_sum += loss.item() * len(out.pred)
             n_windows += len(out.pred)
-            rate = n_windows * run.world / (time.perf_counter() - t_start)
+            timed_windows += len(out.pred)
+            rate = timed_windows * run.world / (time.perf_counter() - t_start)
             bar.set_postfix(loss=f"{loss.item():.4f}", windows_s=f"{rate:.2f}")
             if run.rank == 0:
                 run.metrics.step(global_step, loss=loss.item(), samples_per_s=rate)
         bar.close()
         if step_in_epoch < n_steps:  # stopped by max_steps: save where we are and leave
-            run.save_last(Position(epoch=epoch, step_in_epoch=step_in_epoch, global_step=global_step),
-                          {**run.summary, "stopped_at_step": global_step})
+            run.save_last(Position(epoch=epoch, step_in_epoch=step_in_epoch, global_step=global_step, loss_sum=loss_sum,
+                                   windows=n_windows), {**run.summary, "stopped_at_step": global_step})  # fmt: skip
             break
         run.end_epoch(epoch, {"epoch": epoch, "global_step": global_step, "train_loss": loss_sum / max(n_windows, 1),
-                              "windows_per_s": n_windows * run.world / (time.perf_counter() - t_start),
+                              "windows_per_s": timed_windows * run.world / (time.perf_counter() - t_start),
                               "lr": run.optimizer.param_groups[0]["lr"]})
     run.metrics.close()
     return run.dir

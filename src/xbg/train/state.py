@@ -8,6 +8,7 @@ epoch, global step, numpy / python RNG states, metric history, resolved config).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import random
 from dataclasses import dataclass
@@ -27,11 +28,15 @@ STATE_JSON = "train_state.json"
 
 @dataclass(frozen=True, kw_only=True)
 class Position:
-    """Where training stands: the next step is batch ``step_in_epoch`` of ``epoch``."""
+    """Where training stands: the next step is batch ``step_in_epoch`` of ``epoch``; the
+    epoch's steps so far summed ``loss_sum`` (loss x windows) over ``windows`` windows, so a
+    resumed epoch's ``train_loss`` is that of all its steps."""
 
     epoch: int
     step_in_epoch: int
     global_step: int
+    loss_sum: float = 0.0
+    windows: int = 0
 
 
 def _optimizer_to_flat(optimizer: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
@@ -78,8 +83,7 @@ def save_train_state(
         tensors["rng.cuda"] = torch.cuda.get_rng_state()
     np_state = np.random.get_state()
     meta = {
-        "position": {"epoch": position.epoch, "step_in_epoch": position.step_in_epoch,
-                     "global_step": position.global_step},
+        "position": dataclasses.asdict(position),
         "optimizer": optim_meta,
         "rng_numpy": [np_state[0], np_state[1].tolist(), *np_state[2:]],
         "rng_python": json.loads(json.dumps(random.getstate())),
