@@ -193,3 +193,12 @@ def test_a_linked_dataset_shows_the_sources_episodes_beside_its_own_and_leaves_t
     make_episode(tmp_path / "small", "x", 2, size=8)
     with pytest.raises(DataError, match="image_size"):
         link_episodes(tmp_path / "small", view)
+
+
+def test_inspect_shows_the_frame_rate_of_an_episode_without_a_sync_report(tmp_path: Path, make_episode, capsys) -> None:
+    from xbg.cli.main import main
+
+    make_episode(tmp_path, "sim-like", 31)  # frames() stamps 30 Hz; no sync report, as simulated episodes
+    assert main(["inspect", str(tmp_path)]) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("sim-like"))
+    assert row.split()[3] == "30.00"

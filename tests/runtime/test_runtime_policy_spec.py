@@ -61,7 +61,7 @@ def test_a_checkpoint_changed_since_is_refused_naming_it(tmp_path: Path) -> None
     with pytest.raises(CheckpointError, match=r"walking_checkpoint .*run_walking/epoch_0.*changed since"):
         load_policy(tmp_path / "policy.json")
     shutil.rmtree(tmp_path / "run")
-    with pytest.raises(CheckpointError, match=r"checkpoint: .*no manifest.json"):
+    with pytest.raises(CheckpointError, match=r"checkpoint: .*no such checkpoint directory"):
         load_policy(tmp_path / "policy.json")
 
 

@@ -192,3 +192,11 @@ def test_resume_of_epochs_without_last_is_refused_not_restarted(dataset: Path, t
         train(tiny_config(dataset, tmp_path / "run", epochs=2, batch_size=16), resume=True)
     assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
     assert train(tiny_config(dataset, tmp_path / "fresh", epochs=1, batch_size=16), resume=True).exists()  # nothing to resume: a start
+
+
+def test_training_says_when_nothing_is_held_out_and_when_images_are_resized(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    one = make_dataset(tmp_path / "one", n_episodes=1, size=16)  # one episode: nothing to hold out; 16 px for a 64 px net
+    train(tiny_config(one, tmp_path / "run", max_steps=1))
+    out = capsys.readouterr().out
+    assert "[train] no validation episodes: no behaviour has 2 episodes to hold one out (1 in all" in out
+    assert "[train] the dataset's 16 px images are resized to the network's 64 px" in out

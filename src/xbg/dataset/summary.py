@@ -73,9 +73,12 @@ def format_summary(s: dict[str, Any]) -> str:
         skew = r.get("state_skew_ms", {})
         skew_txt = f"{skew.get('mean', 0):.1f}/{skew.get('max', 0):.1f}" if skew else "-"
         dropped = r.get("frames_dropped", 0)
+        # An episode without a sync report (simulated, recorded by xbg run) was written at its own
+        # frame rate: its rate is its frames over its duration, not 0.
+        rate_hz = r.get("camera_rate_hz") or ((e["n_frames"] - 1) / e["duration_s"] if e["duration_s"] > 0 else 0.0)
         lines.append(
             f"{e['episode_id'][:48]:<48} {e['n_frames']:>6} {e['duration_s']:>7.1f} "
-            f"{r.get('camera_rate_hz', 0):>7.2f} {skew_txt:>13} {len(r.get('camera_gaps', [])):>4} "
+            f"{rate_hz:>7.2f} {skew_txt:>13} {len(r.get('camera_gaps', [])):>4} "
             f"{dropped:>4}  {e['behaviour']}"
         )
     if s["episodes"]:

@@ -103,6 +103,8 @@ def verify_manifest(root: Path, *, required: tuple[str, ...] = ()) -> dict[str, 
     """
     root = Path(root)
     path = root / MANIFEST
+    if not root.exists():
+        raise CheckpointError(f"{root}: no such checkpoint or artefact directory")
     if not path.is_file():
         raise CheckpointError(f"{root}: no {MANIFEST}; not an xbg artefact directory (or it is incomplete)")
     try:

@@ -34,6 +34,8 @@ POLICY_FILE = "policy.json"
 def checkpoint_sha256(checkpoint: Path) -> str:
     """The sha256 of ``checkpoint/manifest.json``: it lists every file's sha256, so it pins them all."""
     manifest = Path(checkpoint) / MANIFEST
+    if not Path(checkpoint).exists():
+        raise CheckpointError(f"{checkpoint}: no such checkpoint directory")
     if not manifest.is_file():
         raise CheckpointError(f"{checkpoint}: not a checkpoint directory (no {MANIFEST})")
     return sha256_file(manifest)

@@ -150,6 +150,12 @@ def load_data(config: TrainConfig, *, rank: int) -> TrainData:
         raise DataError("no training windows (episodes shorter than one window + lookahead?)", source=str(dataset.root))
     if config.model.state_dim != spec.state_dim or config.model.target_dim != spec.target_dim:
         raise TrainingError(f"model dims {config.model.state_dim}/{config.model.target_dim} != robot {spec.state_dim}/{spec.target_dim}")
+    if rank == 0 and val_set is None and config.val_fraction > 0:
+        print(f"[train] no validation episodes: no behaviour has 2 episodes to hold one out ({len(train_ids)} in all; "
+              "val_loss is not reported)", flush=True)  # fmt: skip
+    if rank == 0 and dataset.image_size != config.model.image_size:
+        print(f"[train] the dataset's {dataset.image_size} px images are resized to the network's "
+              f"{config.model.image_size} px", flush=True)  # fmt: skip
     return TrainData(dataset=dataset, train_set=train_set, val_set=val_set, skipped=skipped, in_memory=in_memory)
 
 
