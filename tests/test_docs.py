@@ -200,6 +200,6 @@ def test_every_command_answers_help(command: str) -> None:
 
 
 def test_every_command_module_is_registered() -> None:
-    modules = {p.stem for p in (ROOT / "src/xbg/cli").glob("*.py")} - {"__init__", "main", "numbers"}  # numbers: argument types
+    modules = {p.stem for p in (ROOT / "src/xbg/cli").glob("*.py")} - {"__init__", "main", "arguments"}  # argument types, no command
     registered = {m.__name__.rsplit(".", 1)[1] for m in COMMANDS}
     assert modules == registered

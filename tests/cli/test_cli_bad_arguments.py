@@ -11,7 +11,7 @@ import io
 import pytest
 
 from xbg.cli.main import build_parser, main
-from xbg.cli.numbers import IMAGE_SIZE_PX, real, whole
+from xbg.cli.arguments import IMAGE_SIZE_PX, device, real, whole
 
 NOT_NUMBERS = ("abc", "", "1,5", "0x10", "nan", "inf", "-inf", "1e999", "1_0_x")
 
@@ -42,6 +42,8 @@ def _bad_values(kind: object) -> list[str]:
         return ["-1", "1.5", "-1000000", *(["0"] if lo == 1 else []), *NOT_NUMBERS]
     if name == "number":
         return ["-1", "-0.5", "1e300", *NOT_NUMBERS]
+    if name == "device":
+        return ["gpu", "cuda:x", "cuda", "cuda:99", "", "CPU"]
     return []
 
 
@@ -100,6 +102,17 @@ def test_numbers_name_the_range_they_refuse() -> None:
         real(0.0, above=True)("-1")
     with pytest.raises(argparse.ArgumentTypeError, match="outside"):
         real(0.0, 1.0)("nan")
+
+
+def test_a_cuda_device_on_a_cpu_build_is_refused_before_anything_runs() -> None:
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has a CUDA device")
+    with pytest.raises(argparse.ArgumentTypeError, match="cuda: a CPU build of torch on this machine; use --device cpu"
+                       if torch.version.cuda is None else "no CUDA device visible"):  # fmt: skip
+        device("cuda")
+    assert device("cpu") == "cpu" and device("auto") == "auto"
 
 
 def test_xbg_run_refuses_a_negative_duration_in_one_line(capsys: pytest.CaptureFixture[str]) -> None:

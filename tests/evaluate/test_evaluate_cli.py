@@ -36,7 +36,7 @@ def test_xbg_policy_writes_a_file_that_eval_and_run_read(tmp_path: Path, capsys:
     (["eval", "--policy", "p.json", "--walk-deadband-on", "value"], "the policy file holds its schedule"),
     (["eval", "--ablation"], "needs at least one of --rgb, --depth, --rgbd"),
     (["policy", "--out", "p.json"], "needs --checkpoint DIR and --out FILE"),
-    (["policy", "--checkpoint", "nowhere", "--out", "p.json"], "not a checkpoint directory"),
+    (["policy", "--checkpoint", "nowhere", "--out", "p.json"], "nowhere: no such checkpoint directory"),
     (["policy", "--checkpoint", "nowhere", "--walk-start-agree", "0.2", "--out", "p.json"], "needs a walking checkpoint"),
 ])  # fmt: skip
 def test_mistakes_get_one_line_and_exit_2(argv: list[str], message: str, tmp_path: Path,

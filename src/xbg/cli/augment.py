@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from xbg.cli.numbers import COUNT, FRACTION, NONNEGATIVE
+from xbg.cli.arguments import COUNT, FRACTION, NONNEGATIVE
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from xbg.cli.numbers import COUNT, FRACTION, NONNEGATIVE
+from xbg.cli.arguments import COUNT, FRACTION, NONNEGATIVE
 from xbg.cli.sim import add_operator_argument, operator_config
 
 if TYPE_CHECKING:

@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from xbg.cli.numbers import COUNT, NONNEGATIVE
+from xbg.cli.arguments import COUNT, NONNEGATIVE, device
 from xbg.evaluate.policy import BASELINES
 from xbg.runtime.gate_config import WALK_DEADBAND_ON, GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.robot import ROBOTS
 from xbg.spec.timing import SCHEDULES
 
 
@@ -66,8 +67,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "their recordings: per-tick CSV and when the rollout first left the recording")  # fmt: skip
     p.add_argument("--episodes", nargs="+", default=None, help="episode ids for --offline or --trace")
     p.add_argument("--seed-base", type=NONNEGATIVE, default=None, help="first evaluation scene seed (default: far above training seeds)")
-    p.add_argument("--robot", default="icub_sim", help="robot spec name")
-    p.add_argument("--device", default="cpu", help="torch device for the network")
+    p.add_argument("--robot", default="icub_sim", choices=ROBOTS, help="robot spec name")
+    p.add_argument("--device", default="cpu", type=device, help="torch device for the network (cpu, cuda, cuda:N)")
     add_runner_args(p)
     p.add_argument("--threads", type=COUNT, default=None,
                    help="torch CPU threads, per worker with --workers (batch-1 ticks of a small net run best on 1 "

@@ -19,7 +19,7 @@ from xbg import __version__
 from xbg.spec.errors import XbgError
 from xbg.cli import (augment, demo, eval_cmd, eval_runs, ingest, inspect_cmd, model_cmd, policy_cmd, run, sim, train,
                      weights)
-from xbg.cli.numbers import OneLineParser
+from xbg.cli.arguments import OneLineParser
 
 EXIT_CODES = {0: "done", 1: "an operating-system error (a missing or unwritable file, a full disk)",
               2: "refused: bad arguments, data, checkpoints or policy files", 130: "interrupted (Ctrl-C)",

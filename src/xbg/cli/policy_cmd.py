@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from xbg.cli.numbers import FRACTION
+from xbg.cli.arguments import FRACTION
 from xbg.runtime.gate_config import WALK_DEADBAND_ON, GateConfig
 from xbg.spec.timing import SCHEDULES
 

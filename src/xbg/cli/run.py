@@ -7,8 +7,9 @@ import json
 import sys
 from pathlib import Path
 
-from xbg.cli.numbers import COUNT, NONNEGATIVE, POSITIVE
+from xbg.cli.arguments import COUNT, NONNEGATIVE, POSITIVE, device
 from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.robot import ROBOTS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -17,7 +18,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="policy file (policy.json, written by xbg train / xbg demo / xbg policy), or a directory "
                         "holding one: the networks, schedule and gate settings that xbg eval --policy measured")  # fmt: skip
     p.add_argument("--backend", choices=("sim", "yarp"), default="sim")
-    p.add_argument("--robot", default=None, help="robot spec (default: icub_sim for sim, ergocub for yarp)")
+    p.add_argument("--robot", default=None, choices=ROBOTS, help="robot spec (default: icub_sim for sim, ergocub for yarp)")
     p.add_argument("--behaviour", choices=BEHAVIOURS + ("sequence",), default="handwave", help="sim scene")
     p.add_argument("--seed", type=NONNEGATIVE, default=0, help="sim scene seed")
     p.add_argument("--appearance", choices=("train", "heldout"), default="train", help="sim appearance pool")
@@ -25,7 +26,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--episode-id", default=None, help="episode name when recording")
     p.add_argument("--duration-s", type=POSITIVE, default=None,
                    help="stop after this many seconds, simulated time on the sim backend (default: until signalled)")
-    p.add_argument("--device", default="cpu", help="torch device for the network")
+    p.add_argument("--device", default="cpu", type=device, help="torch device for the network (cpu, cuda, cuda:N)")
     p.add_argument("--threads", type=COUNT, default=1, help="torch intra-op threads (0: torch's default)")
     p.add_argument("--status-every-s", type=POSITIVE, default=1.0, help="console status period")
     p.add_argument("--yarp-prefix", default="/xbg", help="local YARP port prefix")

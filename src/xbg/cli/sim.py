@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING, Any
 
-from xbg.cli.numbers import COUNT, IMAGE_SIZE, NONNEGATIVE
+from xbg.cli.arguments import COUNT, IMAGE_SIZE, NONNEGATIVE
 from xbg.spec.timing import TIMING
 
 if TYPE_CHECKING:

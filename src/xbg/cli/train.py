@@ -15,7 +15,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from xbg.cli.numbers import COUNT, FRACTION, NONNEGATIVE, POSITIVE
+from xbg.cli.arguments import COUNT, FRACTION, NONNEGATIVE, POSITIVE, device
 
 
 
@@ -41,7 +41,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--backbone-bn", choices=["eval", "train"], help="'train' reproduces the reference's BN drift")
     p.add_argument("--augment", choices=["off", "frame", "window"], help="RGB augmentation, one draw per frame or window")
     p.add_argument("--precision", choices=["auto", "fp32", "bf16"])
-    p.add_argument("--device", help="auto, cpu or cuda")
+    p.add_argument("--device", type=device, help="auto, cpu, cuda or cuda:N")
     p.add_argument("--compile", action="store_true", default=None, help="torch.compile the model")
     p.add_argument("--no-feature-cache", action="store_true", help="recompute frozen backbone features every step")
     p.add_argument("--feature-cache-dir", help="save/load frozen-backbone features here, shared between runs")

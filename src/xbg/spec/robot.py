@@ -189,6 +189,8 @@ ICUB_SIM = RobotSpec(
 )
 
 _SPECS = {spec.name: spec for spec in (ERGOCUB, ICUB_SIM)}
+ROBOTS = tuple(sorted(_SPECS))
+"""The names ``robot_spec`` knows."""
 
 
 def robot_spec(name: str) -> RobotSpec:

@@ -1,7 +1,8 @@
-"""Numeric command-line arguments, validated in one place: argparse ``type=`` callables that
+"""Command-line argument types, validated in one place: argparse ``type=`` callables that
 refuse a value outside its range in argparse's own one-line error (exit 2), before a command
 runs. A wrong number must never reach a loop or an allocation (an image size of 0 divided by
-zero; one of 100000 made an ingest worker allocate about 11 GB)."""
+zero; one of 100000 made an ingest worker allocate about 11 GB), nor a device the torch build
+lacks reach the first ``.to(device)`` (a CUDA device on a CPU build ended in a traceback)."""
 
 from __future__ import annotations
 
@@ -57,6 +58,24 @@ POSITIVE = real(0.0, above=True)
 """Greater than zero: durations, rates, learning rates, weights."""
 
 
+def device(text: str) -> str:
+    """A torch device this machine has: "cpu", "cuda" or "cuda:N" ("auto" where a command
+    takes it: the GPU if there is one)."""
+    if text == "auto" or text == "cpu":
+        return text
+    kind, _, index = text.partition(":")
+    if kind != "cuda" or (index and not index.isdigit()):
+        raise argparse.ArgumentTypeError(f"expected cpu, cuda or cuda:N, got {text!r}")
+    import torch
+
+    if not torch.cuda.is_available():
+        build = "a CPU build of torch" if torch.version.cuda is None else "no CUDA device visible"
+        raise argparse.ArgumentTypeError(f"{text}: {build} on this machine; use --device cpu")
+    if index and int(index) >= torch.cuda.device_count():
+        raise argparse.ArgumentTypeError(f"{text}: only {torch.cuda.device_count()} CUDA device(s)")
+    return text
+
+
 class OneLineParser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose refusals are one line on stderr (exit 2), naming the
     command's ``--help`` instead of printing the whole usage."""
@@ -65,4 +84,5 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-__all__ = ["COUNT", "FRACTION", "IMAGE_SIZE", "IMAGE_SIZE_PX", "NONNEGATIVE", "OneLineParser", "POSITIVE", "real", "whole"]
+__all__ = ["COUNT", "FRACTION", "IMAGE_SIZE", "IMAGE_SIZE_PX", "NONNEGATIVE", "OneLineParser", "POSITIVE", "device", "real",
+           "whole"]
