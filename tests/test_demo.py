@@ -213,9 +213,14 @@ def test_the_demo_flags() -> None:
         parsed("--ablation", "--relabel-rounds", "1")
 
 
-def test_paper_commands_name_registered_subcommands() -> None:
+def test_paper_commands_name_registered_subcommands(monkeypatch: pytest.MonkeyPatch) -> None:
+    import torch
+
     from xbg.cli.main import build_parser
 
+    # They are a GPU machine's commands: --device cuda is checked against the machine at parse time.
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)
     parser = build_parser()
     for line in PAPER_COMMANDS.splitlines():
         if line.startswith("xbg "):
