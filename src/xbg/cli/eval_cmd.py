@@ -21,7 +21,7 @@ def add_runner_args(p: argparse.ArgumentParser) -> None:
                         "at once (now, the authors')")  # fmt: skip
     p.add_argument("--walk-deadband-on", choices=WALK_DEADBAND_ON, default=None,
                    help="with --checkpoint: the walking dead-band zeroes the command while all three values are "
-                        f"under it (command, the default) or each value under it (value, the paper)")  # fmt: skip
+                        "under it (command, the default) or each value under it (value, the paper)")  # fmt: skip
 
 
 def schedule(args: argparse.Namespace) -> str:
