@@ -42,6 +42,8 @@ def _bad_values(kind: object) -> list[str]:
         return ["-1", "1.5", "-1000000", *(["0"] if lo == 1 else []), *NOT_NUMBERS]
     if name == "number":
         return ["-1", "-0.5", "1e300", *NOT_NUMBERS]
+    if name == "name list":
+        return ["foo", "handwave,foo", ",", "Handwave"]
     if name == "device":
         return ["gpu", "cuda:x", "cuda", "cuda:99", "", "CPU"]
     return []

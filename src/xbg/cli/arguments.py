@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 IMAGE_SIZE_PX = (16, 1024)
 """The image sizes a camera stream, a dataset or a network may have [px]."""
@@ -58,6 +58,23 @@ POSITIVE = real(0.0, above=True)
 """Greater than zero: durations, rates, learning rates, weights."""
 
 
+def name_list(known: Sequence[str]) -> Callable[[str], tuple[str, ...]]:
+    """A comma list of names from ``known``, or "all" (every one of them)."""
+
+    def parse(text: str) -> tuple[str, ...]:
+        if text == "all":
+            return tuple(known)
+        names = tuple(n.strip() for n in text.split(",") if n.strip())
+        unknown = [n for n in names if n not in known]
+        if unknown or not names:
+            raise argparse.ArgumentTypeError(f"unknown {', '.join(map(repr, unknown)) or 'empty list'}; "
+                                             f"known: all, {', '.join(known)}")  # fmt: skip
+        return names
+
+    parse.__name__ = "name list"
+    return parse
+
+
 def device(text: str) -> str:
     """A torch device this machine has: "cpu", "cuda" or "cuda:N" ("auto" where a command
     takes it: the GPU if there is one)."""
@@ -84,5 +101,5 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-__all__ = ["COUNT", "FRACTION", "IMAGE_SIZE", "IMAGE_SIZE_PX", "NONNEGATIVE", "OneLineParser", "POSITIVE", "device", "real",
-           "whole"]
+__all__ = ["COUNT", "FRACTION", "IMAGE_SIZE", "IMAGE_SIZE_PX", "NONNEGATIVE", "OneLineParser", "POSITIVE", "device",
+           "name_list", "real", "whole"]

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING, Any
 
-from xbg.cli.arguments import COUNT, IMAGE_SIZE, NONNEGATIVE
+from xbg.cli.arguments import COUNT, IMAGE_SIZE, NONNEGATIVE, name_list
+from xbg.spec.behaviours import BEHAVIOURS
 from xbg.spec.timing import TIMING
 
 if TYPE_CHECKING:
@@ -65,7 +66,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     cmds = p.add_subparsers(dest="sim_command", required=True, metavar="SIM_COMMAND")
     g = cmds.add_parser("generate", help="write expert demonstrations as a dataset (or robot-logger recordings)")
     g.add_argument("out", metavar="OUT_DATASET", help="dataset directory (created or extended)")
-    g.add_argument("--behaviours", default="all", help="'all' or a comma list of behaviour names")
+    g.add_argument("--behaviours", type=name_list(BEHAVIOURS), default="all", help="'all' or a comma list of behaviour names")
     g.add_argument("--episodes", type=COUNT, default=1, help="episodes per behaviour (sequence scenes with --scene sequence)")
     g.add_argument("--seed", type=NONNEGATIVE, default=0)
     g.add_argument("--workers", type=COUNT, default=1, help="worker processes")
@@ -88,7 +89,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                                          "from each state (on-policy relabelling, DAgger)")  # fmt: skip
     r.add_argument("out", metavar="DATASET", help="dataset the relabelled episodes join (usually the policy's demonstrations)")
     r.add_argument("--policy", required=True, help="policy file (xbg policy / xbg train) or a directory holding policy.json")
-    r.add_argument("--scenes", default="all", help="'all' (every behaviour and 'sequence') or a comma list")
+    r.add_argument("--scenes", type=name_list((*BEHAVIOURS, "sequence")), default="all",
+                   help="'all' (every behaviour and 'sequence') or a comma list")
     r.add_argument("--episodes", type=COUNT, default=1, help="episodes per scene type")
     r.add_argument("--round", type=NONNEGATIVE, default=0, help="names the episodes and draws their scenes: a new round, new scenes")
     r.add_argument("--seed", type=NONNEGATIVE, default=0)
@@ -98,7 +100,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     add_operator_argument(r)
     r.set_defaults(func=run_relabel)
     c = cmds.add_parser("check-expert", help="success rate of the scripted teleoperator per behaviour (no rendering)")
-    c.add_argument("--behaviours", default="all", help="'all' (every behaviour and 'sequence') or a comma list")
+    c.add_argument("--behaviours", type=name_list((*BEHAVIOURS, "sequence")), default="all",
+                   help="'all' (every behaviour and 'sequence') or a comma list")
     c.add_argument("--seeds", type=COUNT, default=10, help="scenes per behaviour")
     c.add_argument("--first-seed", type=NONNEGATIVE, default=0)
     c.add_argument("--appearance", choices=("train", "heldout"), default="train")
@@ -110,11 +113,9 @@ def run_generate(args: argparse.Namespace) -> int:
     import time
 
     from xbg.sim.generate import GenerateConfig, generate
-    from xbg.spec.behaviours import BEHAVIOURS
 
-    names = BEHAVIOURS if args.behaviours == "all" else tuple(b.strip() for b in args.behaviours.split(",") if b.strip())
     config = GenerateConfig(
-        out=args.out, behaviours=names, episodes=args.episodes, seed=args.seed, workers=args.workers, image_size=args.image_size,
+        out=args.out, behaviours=args.behaviours, episodes=args.episodes, seed=args.seed, workers=args.workers, image_size=args.image_size,
         appearance=args.appearance, scene=args.scene, format=args.format, operator=operator_config(args.operator),
     )  # fmt: skip
     start = time.perf_counter()
@@ -134,9 +135,9 @@ def run_relabel(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from xbg.evaluate.relabel import SCENES, RelabelConfig, relabel, relabel_summary
+    from xbg.evaluate.relabel import RelabelConfig, relabel, relabel_summary
 
-    names = SCENES if args.scenes == "all" else tuple(b.strip() for b in args.scenes.split(",") if b.strip())
+    names = args.scenes
     config = RelabelConfig(policy=Path(args.policy), out=Path(args.out), scenes=names, episodes=args.episodes, seed=args.seed,
                            round=args.round, every_frames=args.every_frames, workers=args.workers,
                            operator=operator_config(args.operator))  # fmt: skip
@@ -168,9 +169,8 @@ def run_check_expert(args: argparse.Namespace) -> int:
     import json
 
     from xbg.sim.expert_check import ExpertCheckConfig, check_expert
-    from xbg.spec.behaviours import BEHAVIOURS
 
-    names = (*BEHAVIOURS, "sequence") if args.behaviours == "all" else tuple(b.strip() for b in args.behaviours.split(","))
+    names = args.behaviours
     report = check_expert(ExpertCheckConfig(behaviours=names, seeds=args.seeds, first_seed=args.first_seed,
                                             appearance=args.appearance, operator=operator_config(args.operator)))  # fmt: skip
     for name in names:
