@@ -13,6 +13,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
 from PIL import Image
 
 from xbg.cli.main import main
@@ -90,3 +91,11 @@ def test_ingest_then_inspect_json_on_a_foreign_log(tmp_path: Path, capsys) -> No
 def test_inspect_refuses_a_non_dataset(tmp_path: Path, capsys) -> None:
     assert main(["inspect", str(tmp_path)]) == 2
     assert "not an xbg dataset" in capsys.readouterr().err
+
+
+def test_a_misspelt_behaviour_is_one_line_whether_a_flag_or_in_a_record(tmp_path: Path, capsys) -> None:
+    with pytest.raises(SystemExit) as done:
+        main(["ingest", str(tmp_path), str(tmp_path / "ds"), "--behaviour", "handwav"])
+    assert done.value.code == 2 and "invalid choice: 'handwav'" in capsys.readouterr().err
+    assert main(["ingest", str(tmp_path), str(tmp_path / "ds"), "--record", "rec@1@2:handwav"]) == 2
+    assert "record 'rec@1@2': unknown behaviour 'handwav'" in capsys.readouterr().err

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from xbg.cli.arguments import COUNT, IMAGE_SIZE
+from xbg.spec.behaviours import BEHAVIOURS
 from xbg.spec.robot import ROBOTS
 from xbg.spec.timing import TIMING
 
@@ -23,7 +24,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--record", action="append", default=[], metavar="NAME@START@END[:BEHAVIOUR]",
                    help="record selection in seconds (repeatable); default: every recording, whole")
     p.add_argument("--records", type=Path, help="YAML list of {record: NAME@START@END, behaviour: ...}")
-    p.add_argument("--behaviour", help="behaviour label for selections that do not name one")
+    p.add_argument("--behaviour", choices=BEHAVIOURS, help="behaviour label for selections that do not name one")
     p.add_argument("--robot", default="ergocub", choices=ROBOTS, help="robot spec (default ergocub)")
     p.add_argument("--image-size", type=IMAGE_SIZE, default=TIMING.image_size, help="stored image size in px (default %(default)s)")
     p.add_argument("--state-sampling", choices=["interpolate", "latest"], default="interpolate",

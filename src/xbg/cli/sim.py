@@ -79,7 +79,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     g.set_defaults(func=run_generate)
     v = cmds.add_parser("view", help="render head camera + third-person view of the expert in one scene")
     v.add_argument("out", metavar="OUT_VIDEO", help=".gif (pillow), .mp4 (needs PyAV), or .png: head-camera frames of every behaviour")
-    v.add_argument("--behaviour", default="handwave", help="a behaviour name or 'sequence'")
+    v.add_argument("--behaviour", choices=(*BEHAVIOURS, "sequence"), default="handwave", help="a behaviour name or 'sequence'")
     v.add_argument("--seed", type=NONNEGATIVE, default=0)
     v.add_argument("--appearance", choices=("train", "heldout"), default="train")
     v.add_argument("--image-size", type=IMAGE_SIZE, default=TIMING.image_size, help="head-camera image size in px")

@@ -43,7 +43,10 @@ class RecordSelection:
         if start is not None and end is not None and end <= start:
             raise DataError(f"record {text!r}: end must be after start")
         if behaviour is not None:
-            behaviour_id(behaviour)  # validates the name
+            try:
+                behaviour_id(behaviour)  # validates the name
+            except ValueError as exc:
+                raise DataError(f"record {text!r}: {exc}") from None
         return cls(name=parts[0], start_s=start, end_s=end, behaviour=behaviour)
 
 
