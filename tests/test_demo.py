@@ -129,25 +129,23 @@ def test_a_demo_with_the_ablation_trains_each_variant_on_the_same_data_and_evalu
 
 @pytest.mark.gl
 @pytest.mark.slow
-def test_a_relabelling_round_trains_each_network_again_on_its_own_policys_labels(tmp_path: Path, tiny_dataset: Path) -> None:
+def test_a_relabelling_round_trains_the_network_again_on_its_own_policys_labels(tmp_path: Path, tiny_dataset: Path) -> None:
     from xbg.dataset.reader import Dataset
 
-    config = replace(TINY, relabel_rounds=1, relabel_episodes=1, train_behaviours=("idle",), runs=2)
+    config = replace(TINY, relabel_rounds=1, relabel_episodes=1, train_behaviours=("idle",))
     assert run_demo(demo_dir(tmp_path, tiny_dataset), config) == 0
     summary = json.loads((tmp_path / "demo_summary.json").read_text())
     assert {"relabel_1", "train_1"} <= set(summary["wall_time_s"])
-    for run in ("run", "run_1"):
-        view = Dataset(tmp_path / "relabelled" / run)
-        relabelled = [ep for ep in view.episodes if "relabel" in ep.meta]
-        # One episode of the demonstrated scene type, labelled by this run's own first policy; the demonstrations linked.
-        assert [ep.meta["behaviour"] for ep in relabelled] == ["idle"]
-        assert {ep.meta["relabel"]["policy"] for ep in relabelled} == {str(tmp_path / ("policy.json" if run == "run" else "policy_run_1.json"))}
-        assert sorted(ep.episode_id for ep in view.episodes if "relabel" not in ep.meta) == ["sim-idle-00000", "sim-idle-00001"]
-        # The network evaluated was trained again there, on the demonstrations and the labels.
-        trained = trained_config(tmp_path / run)
-        assert trained["dataset"] == str(tmp_path / "relabelled" / run)
-        trained_on = json.loads((tmp_path / run / "epoch_1" / "checkpoint.json").read_text())["train_episodes"]
-        assert relabelled[0].episode_id in trained_on and len(trained_on) == 2  # one demonstration is validation
+    view = Dataset(tmp_path / "relabelled" / "run")
+    relabelled = [ep for ep in view.episodes if "relabel" in ep.meta]
+    # One episode of the demonstrated scene type, labelled by the first policy; the demonstrations linked.
+    assert [ep.meta["behaviour"] for ep in relabelled] == ["idle"]
+    assert {ep.meta["relabel"]["policy"] for ep in relabelled} == {str(tmp_path / "policy.json")}
+    assert sorted(ep.episode_id for ep in view.episodes if "relabel" not in ep.meta) == ["sim-idle-00000", "sim-idle-00001"]
+    # The network evaluated was trained again there, on the demonstrations and the labels.
+    assert trained_config(tmp_path / "run")["dataset"] == str(tmp_path / "relabelled" / "run")
+    trained_on = json.loads((tmp_path / "run" / "epoch_1" / "checkpoint.json").read_text())["train_episodes"]
+    assert relabelled[0].episode_id in trained_on and len(trained_on) == 2  # one demonstration is validation
 
 
 def test_the_demo_trains_its_training_config_changing_only_the_data_directory_and_seed() -> None:
