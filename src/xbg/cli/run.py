@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from xbg.cli.arguments import COUNT, NONNEGATIVE, POSITIVE, device
-from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.behaviours import SCENE_TYPES
 from xbg.spec.robot import ROBOTS
 
 
@@ -19,7 +19,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "holding one: the networks, schedule and gate settings that xbg eval --policy measured")  # fmt: skip
     p.add_argument("--backend", choices=("sim", "yarp"), default="sim")
     p.add_argument("--robot", default=None, choices=ROBOTS, help="robot spec (default: icub_sim for sim, ergocub for yarp)")
-    p.add_argument("--behaviour", choices=BEHAVIOURS + ("sequence",), default="handwave", help="sim scene")
+    p.add_argument("--behaviour", choices=SCENE_TYPES, default="handwave", help="sim scene")
     p.add_argument("--seed", type=NONNEGATIVE, default=0, help="sim scene seed")
     p.add_argument("--appearance", choices=("train", "heldout"), default="train", help="sim appearance pool")
     p.add_argument("--record", type=Path, default=None, metavar="DATASET", help="record the session into this dataset")

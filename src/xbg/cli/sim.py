@@ -6,7 +6,7 @@ import argparse
 from typing import TYPE_CHECKING, Any
 
 from xbg.cli.arguments import COUNT, IMAGE_SIZE, NONNEGATIVE, name_list
-from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.behaviours import BEHAVIOURS, SCENE_TYPES
 from xbg.spec.timing import TIMING
 
 if TYPE_CHECKING:
@@ -79,7 +79,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     g.set_defaults(func=run_generate)
     v = cmds.add_parser("view", help="render head camera + third-person view of the expert in one scene")
     v.add_argument("out", metavar="OUT_VIDEO", help=".gif (pillow), .mp4 (needs PyAV), or .png: head-camera frames of every behaviour")
-    v.add_argument("--behaviour", choices=(*BEHAVIOURS, "sequence"), default="handwave", help="a behaviour name or 'sequence'")
+    v.add_argument("--behaviour", choices=SCENE_TYPES, default="handwave", help="a behaviour name or 'sequence'")
     v.add_argument("--seed", type=NONNEGATIVE, default=0)
     v.add_argument("--appearance", choices=("train", "heldout"), default="train")
     v.add_argument("--image-size", type=IMAGE_SIZE, default=TIMING.image_size, help="head-camera image size in px")
@@ -89,7 +89,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                                          "from each state (on-policy relabelling, DAgger)")  # fmt: skip
     r.add_argument("out", metavar="DATASET", help="dataset the relabelled episodes join (usually the policy's demonstrations)")
     r.add_argument("--policy", required=True, help="policy file (xbg policy / xbg train) or a directory holding policy.json")
-    r.add_argument("--scenes", type=name_list((*BEHAVIOURS, "sequence")), default="all",
+    r.add_argument("--scenes", type=name_list(SCENE_TYPES), default="all",
                    help="'all' (every behaviour and 'sequence') or a comma list")
     r.add_argument("--episodes", type=COUNT, default=1, help="episodes per scene type")
     r.add_argument("--round", type=NONNEGATIVE, default=0, help="names the episodes and draws their scenes: a new round, new scenes")
@@ -100,7 +100,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     add_operator_argument(r)
     r.set_defaults(func=run_relabel)
     c = cmds.add_parser("check-expert", help="success rate of the scripted teleoperator per behaviour (no rendering)")
-    c.add_argument("--behaviours", type=name_list((*BEHAVIOURS, "sequence")), default="all",
+    c.add_argument("--behaviours", type=name_list(SCENE_TYPES), default="all",
                    help="'all' (every behaviour and 'sequence') or a comma list")
     c.add_argument("--seeds", type=COUNT, default=10, help="scenes per behaviour")
     c.add_argument("--first-seed", type=NONNEGATIVE, default=0)

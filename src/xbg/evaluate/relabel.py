@@ -19,20 +19,19 @@ import multiprocessing
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from xbg.dataset import Episode, EpisodeWriter, create_dataset
 from xbg.dataset.schema import RELABEL_AT_FIELD, relabel_target_field
-from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.behaviours import BEHAVIOURS, SCENE_TYPES
 from xbg.spec.errors import DataError
 from xbg.spec.process import die_with_parent
 from xbg.spec.robot import ICUB_SIM
 from xbg.spec.timing import TIMING
-
-SCENES = (*BEHAVIOURS, "sequence")
-"""What a relabelled episode can be: one behaviour's scene, or a chained one."""
+if TYPE_CHECKING:
+    from xbg.sim.generate import EpisodeJob
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -61,30 +60,19 @@ class RelabelConfig:
     operator: Any = None  # ExpertConfig | None
 
     def __post_init__(self) -> None:
-        unknown = set(self.scenes) - set(SCENES)
+        unknown = set(self.scenes) - set(SCENE_TYPES)
         if unknown:
-            raise ValueError(f"unknown scenes {sorted(unknown)}; known: {', '.join(SCENES)}")
+            raise ValueError(f"unknown scenes {sorted(unknown)}; known: {', '.join(SCENE_TYPES)}")
         if self.episodes < 1 or self.workers < 1 or self.every_frames < 1 or self.round < 0:
             raise ValueError("episodes, workers and every_frames must be >= 1, round >= 0")
 
 
-@dataclass(frozen=True, kw_only=True)
-class RelabelJob:
-    episode_id: str
-    scene: str  # a BEHAVIOURS name or "sequence"
-    scene_seed: int
+def relabel_jobs(config: RelabelConfig) -> list[EpisodeJob]:
+    """The round's episodes, scenes seeded by ``episode_seed(..., relabel_round=config.round)``."""
+    from xbg.sim.generate import EpisodeJob, episode_seed
 
-
-def relabel_seed(seed: int, scene: str, index: int, round_: int) -> int:
-    """The scene seed of relabelled episode ``index`` of ``scene`` in round ``round_``: its
-    own stream, never a demonstration's (``generate.episode_seed`` draws from 3 numbers)."""
-    tag = SCENES.index(scene)
-    return int(np.random.SeedSequence([int(seed), tag, int(index), 1000 + int(round_)]).generate_state(1)[0])
-
-
-def relabel_jobs(config: RelabelConfig) -> list[RelabelJob]:
-    return [RelabelJob(episode_id=f"relabel-r{config.round}-{name}-{i:05d}", scene=name,
-                       scene_seed=relabel_seed(config.seed, name, i, config.round))
+    return [EpisodeJob(episode_id=f"relabel-r{config.round}-{name}-{i:05d}", behaviour=name,
+                       scene_seed=episode_seed(config.seed, name, i, relabel_round=config.round))
             for name in config.scenes for i in range(config.episodes)]  # fmt: skip
 
 
@@ -111,7 +99,7 @@ def label_gap(states: np.ndarray, at: np.ndarray, labels: np.ndarray, *, stride:
             "walk_forward": round(float(np.abs(gap[:, ICUB_SIM.n_joints]).mean()), 4)}  # fmt: skip
 
 
-def relabel_episode(root: Path, job: RelabelJob, config: RelabelConfig) -> dict[str, Any]:
+def relabel_episode(root: Path, job: EpisodeJob, config: RelabelConfig) -> dict[str, Any]:
     """Drive ``job``'s scene with the policy, label it, write the episode; returns a summary
     (frames, labelled frames, the policy's outcome in the scene, its ``label_gap``)."""
     import torch
@@ -130,7 +118,7 @@ def relabel_episode(root: Path, job: RelabelJob, config: RelabelConfig) -> dict[
     sim = SimAdapter(ICUB_SIM, image_size=image_size_of(loaded.spec.checkpoint))
     policy = network_policy(loaded.spec, config.device, ICUB_SIM.name)
     steps, stride = policy.window.lookahead_steps, policy.window.stride  # type: ignore[attr-defined]
-    scene = Scene.sample(job.scene, job.scene_seed, config.appearance)  # type: ignore[arg-type]
+    scene = Scene.sample(job.behaviour, job.scene_seed, config.appearance)  # type: ignore[arg-type]
     operator = Expert(scene, config=labelling_operator(config.operator))
     label_field = relabel_target_field(steps, ICUB_SIM.n_joints + ICUB_SIM.n_walk)
     last_labelled = n_steps(sim, scene) - steps * stride  # the loop reads frames 0 ... n_steps; a label stays inside
@@ -164,7 +152,7 @@ def relabel_episode(root: Path, job: RelabelJob, config: RelabelConfig) -> dict[
         gap = label_gap(np.stack(states), np.array(ats), np.stack(labels), stride=stride)
         assert writer is not None
         writer.close(
-            source="sim", behaviour=job.scene, seed=job.scene_seed, appearance=config.appearance, scene=scene.to_json(),
+            source="sim", behaviour=job.behaviour, seed=job.scene_seed, appearance=config.appearance, scene=scene.to_json(),
             relabel={"policy": str(config.policy), "policy_sha256": loaded.sha256, "round": config.round,
                      "stride": stride, "steps": steps, "every_frames": config.every_frames,
                      "operator": operator_settings(labelling_operator(config.operator)),
@@ -182,7 +170,7 @@ def relabel_episode(root: Path, job: RelabelJob, config: RelabelConfig) -> dict[
             "policy_success": outcome.success, "policy_reason": outcome.reason, "label_gap": gap}  # fmt: skip
 
 
-def check_kept(path: Path, job: RelabelJob, config: RelabelConfig, policy_sha256: str) -> None:
+def check_kept(path: Path, job: EpisodeJob, config: RelabelConfig, policy_sha256: str) -> None:
     """Refuse to keep a relabelled episode ``path`` of another scene seed or policy."""
     meta = Episode(path).meta
     recorded = meta.get("relabel") or {}
@@ -194,7 +182,7 @@ def check_kept(path: Path, job: RelabelJob, config: RelabelConfig, policy_sha256
                         source=str(path))  # fmt: skip
 
 
-def _worker(args: tuple[str, RelabelJob, RelabelConfig]) -> dict[str, Any]:
+def _worker(args: tuple[str, EpisodeJob, RelabelConfig]) -> dict[str, Any]:
     root, job, config = args
     return relabel_episode(Path(root), job, config)
 
@@ -244,4 +232,4 @@ def relabel_summary(results: Sequence[dict[str, Any]]) -> str:
     return f"relabelled {len(results)} episodes: {frames} frames, {labels} branch labels; the policy succeeded in {ok}/{len(results)}{gap}"
 
 
-__all__ = ["RelabelConfig", "RelabelJob", "relabel", "relabel_episode", "relabel_jobs", "relabel_seed", "relabel_summary"]
+__all__ = ["RelabelConfig", "relabel", "relabel_episode", "relabel_jobs", "relabel_summary"]

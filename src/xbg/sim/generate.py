@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from xbg.dataset import Episode, EpisodeWriter, FrameField, create_dataset
-from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.behaviours import BEHAVIOURS, SCENE_TYPES
 from xbg.spec.errors import DataError
 from xbg.spec.limits import VEL_FRACTION, WALK_SLEW_PER_CYCLE
 from xbg.spec.process import die_with_parent
@@ -87,10 +87,14 @@ class EpisodeJob:
     operator: ExpertConfig | None = None  # None: ExpertConfig()
 
 
-def episode_seed(seed: int, behaviour: str, index: int) -> int:
-    """The scene seed of episode ``index`` of ``behaviour`` in a dataset generated with ``seed``."""
-    tag = (BEHAVIOURS + ("sequence",)).index(behaviour)
-    return int(np.random.SeedSequence([int(seed), tag, int(index)]).generate_state(1)[0])
+def episode_seed(seed: int, behaviour: str, index: int, *, relabel_round: int | None = None) -> int:
+    """The scene seed of episode ``index`` of ``behaviour`` (a ``SCENE_TYPES`` name) in a dataset
+    generated with ``seed``; with ``relabel_round``, of that relabelling round's episode instead
+    (a stream of its own: never a demonstration's scene, nor another round's)."""
+    entropy = [int(seed), SCENE_TYPES.index(behaviour), int(index)]
+    if relabel_round is not None:
+        entropy.append(1000 + int(relabel_round))
+    return int(np.random.SeedSequence(entropy).generate_state(1)[0])
 
 
 def jobs(config: GenerateConfig) -> list[EpisodeJob]:

@@ -29,6 +29,10 @@ def behaviour_id(name: str | None) -> int:
         raise ValueError(f"unknown behaviour {name!r}; known: {', '.join(BEHAVIOURS)}") from None
 
 
+SCENE_TYPES: tuple[str, ...] = (*BEHAVIOURS, "sequence")
+"""What a simulated scene can be: one behaviour's, or "sequence" (several chained)."""
+
+
 def behaviour_name(index: int) -> str:
     return "unknown" if index == UNKNOWN_ID else BEHAVIOURS[index]
 
