@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from xbg.sim.predicates import RESPONSE_DEADLINE_S, arm_raised, palm_lateral_m
+from xbg.sim.predicates import arm_raised, raised_palm_paths
 from xbg.sim.scene import Scene
 from xbg.sim.trial_log import TrialLog
 from xbg.spec.robot import ICUB_SIM
@@ -29,14 +29,10 @@ SHOULDER_PITCH = (ICUB_SIM.joint_names.index("l_shoulder_pitch"), ICUB_SIM.joint
 def palm_swing_m(log: TrialLog, *, from_s: float, to_s: float) -> float:
     """Peak-to-peak lateral swing (m) of the more swinging raised palm within 3 s of its first
     raise in ``[from_s, to_s)``; 0.0 when no palm was raised there."""
-    raised = arm_raised(log)
-    up = raised.any(axis=1) & log.window(from_s, to_s)
+    up = arm_raised(log).any(axis=1) & log.window(from_s, to_s)
     if not up.any():
         return 0.0
-    first_s = float(log.time_s[int(np.argmax(up))])
-    span = log.window(first_s, first_s + RESPONSE_DEADLINE_S)
-    swings = [np.ptp(palm_lateral_m(log, side)[span & raised[:, side]]) for side in (0, 1) if (span & raised[:, side]).any()]
-    return float(max(swings))
+    return max(float(np.ptp(lateral)) for lateral in raised_palm_paths(log, int(np.argmax(up))) if len(lateral))
 
 
 def farthest_follow_m(scene: Scene, log: TrialLog) -> float | None:

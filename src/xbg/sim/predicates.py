@@ -110,6 +110,14 @@ def _oscillates(y: np.ndarray) -> bool:
     return int(np.sum(np.diff(np.sign(v)) != 0)) >= 2
 
 
+def raised_palm_paths(log: TrialLog, first: int) -> list[np.ndarray]:
+    """Per side, the raised palm's lateral positions (m, robot frame) in the 3 s after frame
+    ``first``, the first frame a palm was raised: what a wave is judged on."""
+    raised = arm_raised(log)
+    span = log.window(log.time_s[first], log.time_s[first] + RESPONSE_DEADLINE_S)
+    return [palm_lateral_m(log, side)[span & raised[:, side]] for side in (0, 1)]
+
+
 def score_handwave(seg: Segment, log: TrialLog) -> Outcome:
     if (wrong := _walking_in(seg, log)) is not None:
         return wrong
@@ -127,10 +135,8 @@ def score_handwave(seg: Segment, log: TrialLog) -> Outcome:
     response = float(log.time_s[first] - seg.cue_s)
     if response > RESPONSE_DEADLINE_S:
         return _late(response, "arm raised")
-    span = log.window(log.time_s[first], log.time_s[first] + RESPONSE_DEADLINE_S)
     swing_m = 0.0
-    for side in (0, 1):
-        lateral = palm_lateral_m(log, side)[span & raised[:, side]]
+    for lateral in raised_palm_paths(log, first):
         if len(lateral) and _oscillates(lateral):
             return _ok(response)
         swing_m = max(swing_m, float(np.ptp(lateral)) if len(lateral) else 0.0)
