@@ -79,11 +79,10 @@ def write_dir_atomic(final: Path, files: dict[str, bytes]) -> Path:
         old = None
         if final.exists() and _exchange(tmp, final):
             old = tmp  # the swap left the old directory under the temporary name
-        elif final.exists():
-            old = final.parent / f".{final.name}.{os.getpid()}.old"
-            os.replace(final, old)
-            os.replace(tmp, final)
         else:
+            if final.exists():  # no atomic swap here: the old directory steps aside first
+                old = final.parent / f".{final.name}.{os.getpid()}.old"
+                os.replace(final, old)
             os.replace(tmp, final)
         fsync_dir(final.parent)
         if old is not None:
