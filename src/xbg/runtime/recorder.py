@@ -59,8 +59,10 @@ class SessionRecorder:
         self._last_time_s: float | None = None
         self.frames = 0
         """Frames written (by the writer thread)."""
-        self.dropped = 0
-        """Frames not stored: the writer fell ``max_pending_frames`` behind, or had stopped."""
+        # Frames not stored, counted apart by each thread (a shared ``+=`` could lose a count):
+        # refused by ``add`` (queue full, or the writer stopped) and discarded by the writer.
+        self._refused = 0
+        self._discarded = 0
         self.error: str | None = None
         """The write error that stopped the recording, None while it records."""
         self.failures = 0
@@ -74,7 +76,7 @@ class SessionRecorder:
         if self._last_time_s is not None and prepared.time_s <= self._last_time_s:
             return
         if self.error is not None:
-            self.dropped += 1
+            self._refused += 1
             return
         segment = self.segment + int(self._last_tick is not None and tick != self._last_tick + 1)
         row = {
@@ -86,23 +88,28 @@ class SessionRecorder:
         try:
             self._pending.put_nowait(row)
         except queue.Full:  # the disk is slower than the camera: drop; the next stored frame starts a segment
-            self.dropped += 1
+            self._refused += 1
             return
         self.segment = segment
         self._last_tick = tick
         self._last_time_s = prepared.time_s
 
+    @property
+    def dropped(self) -> int:
+        """Frames not stored: the writer fell ``max_pending_frames`` behind, or had stopped."""
+        return self._refused + self._discarded
+
     def _drain(self) -> None:
         while (row := self._pending.get()) is not None:
             if self.error is not None:
-                self.dropped += 1
+                self._discarded += 1
                 continue
             try:
                 self.writer.append(**row)
                 self.frames += 1
             except Exception as exc:  # disk full, I/O error: stop recording, keep what is written
                 self.error = f"{type(exc).__name__}: {exc}"
-                self.dropped += 1
+                self._discarded += 1
                 log.error("recording stopped after %d frames (%s); the session goes on", self.frames, self.error)
 
     def close(self, **meta: Any) -> Path | None:
