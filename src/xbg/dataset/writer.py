@@ -57,19 +57,23 @@ def create_dataset(root: Path, spec: RobotSpec, *, image_size: int = TIMING.imag
         },
         "created_by": f"xbg {__version__}",
     }
+    _open_with_header(root, header, wanted_by="writer")
+    return root
+
+
+def _open_with_header(root: Path, header: dict[str, Any], *, wanted_by: str) -> None:
+    """Make ``root`` a dataset with ``header``: created, or reopened if its own header agrees
+    on the schema, robot, joints and image size (a DataError naming the first that differs)."""
     (root / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
     path = root / "dataset.json"
-    if path.exists():
-        existing = json.loads(path.read_text())
-        for key in ("schema_version", "robot", "joint_names", "image_size"):
-            if existing.get(key) != header[key]:
-                raise DataError(
-                    f"existing dataset has {key}={existing.get(key)!r}, writer wants {header[key]!r}",
-                    source=str(path),
-                )
-    else:
+    if not path.exists():
         write_json_atomic(path, header)
-    return root
+        return
+    existing = json.loads(path.read_text())
+    for key in ("schema_version", "robot", "joint_names", "image_size"):
+        if existing.get(key) != header.get(key):
+            raise DataError(f"existing dataset has {key}={existing.get(key)!r}, {wanted_by} wants {header.get(key)!r}",
+                            source=str(path))  # fmt: skip
 
 
 def link_episodes(source: Path, target: Path) -> Path:
@@ -82,14 +86,7 @@ def link_episodes(source: Path, target: Path) -> Path:
         header = json.loads((source / "dataset.json").read_text())
     except (OSError, ValueError) as exc:
         raise DataError(f"not a readable xbg dataset ({exc})", source=str(source)) from None
-    (target / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
-    if (target / "dataset.json").exists():
-        existing = json.loads((target / "dataset.json").read_text())
-        for key in ("schema_version", "robot", "joint_names", "image_size"):
-            if existing.get(key) != header.get(key):
-                raise DataError(f"has {key}={existing.get(key)!r}, the linked dataset {header.get(key)!r}", source=str(target))
-    else:
-        write_json_atomic(target / "dataset.json", header)
+    _open_with_header(target, header, wanted_by="the linked dataset")
     for episode in sorted((source / EPISODES_DIR).iterdir()):
         if not episode.is_dir() or episode.name.startswith(TMP_PREFIX):
             continue
