@@ -25,14 +25,16 @@ ALLOWED: dict[str, frozenset[str]] = {
     "windows": frozenset({"spec", "dataset"}),
     "model": frozenset({"spec", "dataset"}),
     "sim": frozenset({"spec", "dataset", "ingest"}),
+    "lerobot": frozenset({"spec", "dataset", "ingest"}),
     "train": frozenset({"spec", "dataset", "windows", "model"}),
     "runtime": frozenset({"spec", "dataset", "windows", "model", "sim"}),
     "evaluate": frozenset({"spec", "dataset", "runtime", "sim"}),
     "demo": frozenset({"spec", "dataset", "model", "sim", "train", "runtime", "evaluate"}),
-    "cli": frozenset({"spec", "dataset", "ingest", "windows", "model", "sim", "train", "runtime", "evaluate", "demo"}),
+    "cli": frozenset({"spec", "dataset", "ingest", "lerobot", "windows", "model", "sim", "train", "runtime", "evaluate", "demo"}),
 }
 """Package -> the packages it may import: the edges the code has, no more. Beyond the design's
-layering (spec <- dataset <- {ingest, sim, windows}; spec <- model; {windows, model, dataset}
+layering (spec <- dataset <- {ingest, sim, windows}; ingest <- lerobot (a LeRobot import reports
+as an ingest does); spec <- model; {windows, model, dataset}
 <- train; {model, spec, dataset} <- runtime; {runtime, sim, ...} <- evaluate; cli and demo on
 top) it holds three sideways edges, none closing a cycle: model -> dataset (normalisation
 statistics and atomic file writes), sim -> ingest (``sim.blf_export`` writes robot-logger

@@ -1,4 +1,4 @@
-"""``xbg ingest LOG_DIR OUT_DATASET``: robot-logger recordings -> episodes."""
+"""``xbg ingest LOG_DIR OUT_DATASET``: robot-logger recordings (or a LeRobot v3.0 dataset) -> episodes."""
 
 from __future__ import annotations
 
@@ -15,17 +15,23 @@ from xbg.spec.timing import TIMING
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser(
         "ingest",
-        help="ingest bipedal-locomotion-framework robot-logger recordings into an episode dataset",
-        description="Each selection becomes one episode; a bad one is rejected by name and the "
-        "others are still written. Exit status 1 if any selection was rejected.",
+        help="ingest bipedal-locomotion-framework robot-logger recordings (or a LeRobot v3.0 dataset) into an episode dataset",
+        description="Each selection (each LeRobot episode) becomes one episode; a bad one is rejected by name and the "
+        "others are still written. Exit status 1 if any was rejected.",
     )
-    p.add_argument("log_dir", type=Path, help="folder of <rec>/<rec>.mat recordings (or one recording)")
+    p.add_argument("log_dir", type=Path, help="folder of <rec>/<rec>.mat recordings (or one recording); "
+                   "with --format lerobot, the LeRobot dataset directory")
+    p.add_argument("--format", choices=["robot-logger", "lerobot"], default="robot-logger",
+                   help="what LOG_DIR holds (default %(default)s); lerobot needs pip install 'xbg[lerobot]'")
+    p.add_argument("--mapping", type=Path, help="lerobot: JSON or YAML file saying where xbg's state values, cameras and "
+                   "clock are (xbg.lerobot.layout.Mapping); default: xbg's own export layout")
     p.add_argument("out", type=Path, help="output dataset directory (created or appended to)")
     p.add_argument("--record", action="append", default=[], metavar="NAME@START@END[:BEHAVIOUR]",
                    help="record selection in seconds (repeatable); default: every recording, whole")
     p.add_argument("--records", type=Path, help="YAML list of {record: NAME@START@END, behaviour: ...}")
     p.add_argument("--behaviour", choices=BEHAVIOURS, help="behaviour label for selections that do not name one")
-    p.add_argument("--robot", default="ergocub", choices=ROBOTS, help="robot spec (default ergocub)")
+    p.add_argument("--robot", choices=ROBOTS, help="robot spec (default ergocub; with --format lerobot, the dataset's "
+                   "robot_type where it is one of these)")
     p.add_argument("--image-size", type=IMAGE_SIZE, default=TIMING.image_size, help="stored image size in px (default %(default)s)")
     p.add_argument("--state-sampling", choices=["interpolate", "latest"], default="interpolate",
                    help="joint state at each frame time: linear interpolation or latest sample")
@@ -48,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
     from xbg.spec.errors import XbgError
     from xbg.spec.robot import robot_spec
 
+    if args.format == "lerobot":
+        return _run_lerobot(args)
     try:
         selections = [RecordSelection.parse(r, behaviour=args.behaviour) for r in args.record]
         if args.records:
@@ -58,13 +66,31 @@ def run(args: argparse.Namespace) -> int:
             workers=args.workers, allow_no_walk_goal=args.allow_no_walk_goal,
         )
         result = ingest(
-            args.log_dir, args.out, spec=robot_spec(args.robot), selections=selections or None,
+            args.log_dir, args.out, spec=robot_spec(args.robot or "ergocub"), selections=selections or None,
             image_size=args.image_size, config=config, behaviour=args.behaviour,
             on_episode=lambda ep, status: print(f"{ep}: {status}", flush=True),
         )  # fmt: skip
     except XbgError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    kept = f", {len(result.kept)} kept from an earlier run" if result.kept else ""
+    print(f"{len(result.written)} episode(s) written to {args.out}{kept}, {len(result.rejected)} rejected")
+    for ep, reason in result.rejected.items():
+        print(f"rejected {ep}: {reason}", file=sys.stderr)
+    return 0 if result.ok else 1
+
+
+def _run_lerobot(args: argparse.Namespace) -> int:
+    from xbg.lerobot.layout import INFO_PATH, default_mapping, load_mapping, read_json, require_extra
+    from xbg.lerobot.load import import_lerobot
+    from xbg.spec.robot import robot_spec
+
+    require_extra()
+    robot_type = read_json(args.log_dir, INFO_PATH).get("robot_type")
+    spec = robot_spec(args.robot or (robot_type if robot_type in ROBOTS else "ergocub"))
+    mapping = load_mapping(args.mapping, spec) if args.mapping else default_mapping(spec)
+    result = import_lerobot(args.log_dir, args.out, spec=spec, mapping=mapping, image_size=args.image_size,
+                            on_episode=lambda ep, status: print(f"{ep}: {status}", flush=True))  # fmt: skip
     kept = f", {len(result.kept)} kept from an earlier run" if result.kept else ""
     print(f"{len(result.written)} episode(s) written to {args.out}{kept}, {len(result.rejected)} rejected")
     for ep, reason in result.rejected.items():

@@ -16,7 +16,7 @@ import os
 import shutil
 import struct
 import zlib
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -69,6 +69,13 @@ def png16(depth_mm: np.ndarray) -> bytes:
 
     header = struct.pack(">IIBBBBB", w, h, 16, 0, 0, 0, 0)  # 16-bit greyscale, no interlace
     return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(raw.tobytes(), 1)) + chunk(b"IEND", b"")
+
+
+def image_sample(n_frames: int) -> np.ndarray:
+    """Frame indices of an episode that its image statistics count, as LeRobot samples them:
+    all of up to 100 frames, else ``max(100, min(n ** 0.75, 10000))`` evenly spaced ones."""
+    count = n_frames if n_frames < 100 else max(100, min(int(n_frames**0.75), 10_000))
+    return np.unique(np.round(np.linspace(0, n_frames - 1, count)).astype(np.int64))
 
 
 def frame_features(spec: RobotSpec, image_size: int, fps: int) -> dict[str, dict[str, Any]]:
@@ -139,6 +146,7 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
     stream.codec_context.thread_count = 1  # x264's threads cost 3x at 96 px (one run); blocks run in parallel
     stream.options = {"crf": str(block.crf), "bf": "0", "preset": "ultrafast"}
     writer: pq.ParquetWriter | None = None
+    png_thread = ThreadPoolExecutor(1)
     results, video_frames, index = [], 0, block.first_index
     try:
         for k, episode_id in enumerate(block.episode_ids):
@@ -154,6 +162,7 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
                 "index": np.arange(index, index + n, dtype=np.int64),
                 "task_index": np.array([block.task_index[int(b)] for b in behaviour], np.int64),
             })  # fmt: skip
+            depth_png = png_thread.submit(lambda d: [png16(x) for x in d], depth)  # zlib and x264 release the GIL
             for t, frame in enumerate(rgb):
                 picture = av.VideoFrame.from_ndarray(frame, format="rgb24")
                 picture.pts = video_frames + t
@@ -161,17 +170,18 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
             table = pa.table({
                 L.STATE: pa.FixedSizeListArray.from_arrays(pa.array(columns[L.STATE].ravel()), spec.state_dim),
                 L.ACTION: pa.FixedSizeListArray.from_arrays(pa.array(columns[L.ACTION].ravel()), spec.target_dim),
-                L.DEPTH: pa.StructArray.from_arrays([pa.array([png16(d) for d in depth], pa.binary()),
+                L.DEPTH: pa.StructArray.from_arrays([pa.array(depth_png.result(), pa.binary()),
                                                      pa.nulls(n, pa.string())], names=["bytes", "path"]),
                 **{name: pa.array(columns[name]) for name in (L.TIMESTAMP_S, L.SEGMENT, *L.DEFAULT_FEATURES)},
             })  # fmt: skip
             if writer is None:
                 writer = pq.ParquetWriter(data_path, table.schema, compression="snappy")
             writer.write_table(table, row_group_size=n)
-            hist = {L.RGB: value_histogram(rgb, 256), L.DEPTH: value_histogram(depth, 65536)}
+            sampled = image_sample(n)
+            hist = {L.RGB: value_histogram(rgb[sampled], 256), L.DEPTH: value_histogram(depth[sampled], 65536)}
             stats = {name: vector_stats(values) for name, values in columns.items()}
-            stats[L.RGB] = histogram_stats(hist[L.RGB], n_frames=n, scale=1 / 255)
-            stats[L.DEPTH] = histogram_stats(hist[L.DEPTH], n_frames=n, scale=1.0)
+            stats[L.RGB] = histogram_stats(hist[L.RGB], n_frames=len(sampled), scale=1 / 255)
+            stats[L.DEPTH] = histogram_stats(hist[L.DEPTH], n_frames=len(sampled), scale=1.0)
             meta = {key: value for key, value in ep.meta.items() if key not in WRITER_META_KEYS}
             seen = list(dict.fromkeys(columns["task_index"].tolist()))
             row = {
@@ -193,6 +203,7 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
             index += n
         container.mux(stream.encode(None))
     finally:
+        png_thread.shutdown()
         container.close()
         if writer is not None:
             writer.close()
@@ -235,9 +246,9 @@ def export_lerobot(dataset_root: Path, out: Path, *, config: ExportConfig | None
             written = [r for block in blocks for r in _write_block(block)]
         columns = {name: np.concatenate([w["columns"][name] for w in written]) for name in written[0]["columns"]}
         stats = {name: vector_stats(values) for name, values in columns.items()}
-        n_frames = len(columns["index"])
-        stats[L.RGB] = histogram_stats(sum(w["hist"][L.RGB] for w in written), n_frames=n_frames, scale=1 / 255)
-        stats[L.DEPTH] = histogram_stats(sum(w["hist"][L.DEPTH] for w in written), n_frames=n_frames, scale=1.0)
+        n_frames, n_sampled = len(columns["index"]), sum(len(image_sample(w["row"]["length"])) for w in written)
+        stats[L.RGB] = histogram_stats(sum(w["hist"][L.RGB] for w in written), n_frames=n_sampled, scale=1 / 255)
+        stats[L.DEPTH] = histogram_stats(sum(w["hist"][L.DEPTH] for w in written), n_frames=n_sampled, scale=1.0)
         episodes_path = tmp / L.EPISODES_PATH.format(chunk_index=0, file_index=0)
         episodes_path.parent.mkdir(parents=True)
         pq.write_table(pa.Table.from_pylist([w["row"] for w in written]), episodes_path, compression="snappy")

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from xbg.spec.errors import DataError
+from xbg.spec.errors import DataError, XbgError
 from xbg.spec.robot import RobotSpec
 
 CODEBASE_VERSION = "v3.0"
@@ -182,6 +182,15 @@ def load_mapping(path: Path, spec: RobotSpec) -> Mapping:
     settings = {k: raw[k] for k in ("rgb", "depth", "timestamp_s", "segment") if k in raw}
     return replace(base, values=values, tasks=dict(raw.get("tasks") or {}),
                    depth_scale_mm=float(raw.get("depth_scale_mm", 1.0)), **settings)
+
+
+def require_extra() -> None:
+    """Raise a clear error where pyarrow or PyAV, which the format needs, is not installed."""
+    import importlib.util
+
+    missing = [name for name in ("pyarrow", "av") if importlib.util.find_spec(name) is None]
+    if missing:
+        raise XbgError(f"LeRobot datasets need {' and '.join(missing)}: pip install 'xbg[lerobot]'")
 
 
 def read_json(root: Path, rel: str) -> Any:

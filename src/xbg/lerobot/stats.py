@@ -2,8 +2,9 @@
 
 LeRobot's layout: a vector feature has one value per dimension (shape ``[D]``, ``[1]`` for a
 scalar column); a camera one per channel (shape ``(C, 1, 1)``), RGB divided by 255, depth in
-its stored unit; ``count`` is the number of frames. Unlike LeRobot, which estimates quantiles
-from 5000-bin histograms of sampled frames, these are exact over every frame: vectors with
+its stored unit; ``count`` is the number of frames counted. Cameras count the frames LeRobot
+samples (``export.image_sample``), vectors every frame. Unlike LeRobot, which estimates
+quantiles from 5000-bin histograms, these are exact over what they count: vectors with
 ``np.quantile``, images from per-value histograms (their values are integers), so the
 statistics of many episodes are their histograms summed.
 """
