@@ -26,11 +26,12 @@ ALLOWED: dict[str, frozenset[str]] = {
     "model": frozenset({"spec", "dataset"}),
     "sim": frozenset({"spec", "dataset", "ingest"}),
     "lerobot": frozenset({"spec", "dataset", "ingest"}),
+    "remote": frozenset({"spec"}),
     "train": frozenset({"spec", "dataset", "windows", "model"}),
     "runtime": frozenset({"spec", "dataset", "windows", "model", "sim"}),
-    "evaluate": frozenset({"spec", "dataset", "runtime", "sim"}),
+    "evaluate": frozenset({"spec", "dataset", "runtime", "sim", "remote"}),
     "demo": frozenset({"spec", "dataset", "model", "sim", "train", "runtime", "evaluate"}),
-    "cli": frozenset({"spec", "dataset", "ingest", "lerobot", "windows", "model", "sim", "train", "runtime", "evaluate", "demo"}),
+    "cli": frozenset({"spec", "dataset", "ingest", "lerobot", "remote", "windows", "model", "sim", "train", "runtime", "evaluate", "demo"}),
 }
 """Package -> the packages it may import: the edges the code has, no more. Beyond the design's
 layering (spec <- dataset <- {ingest, sim, windows}; ingest <- lerobot (a LeRobot import reports
