@@ -137,3 +137,21 @@ def test_frames_round_trip_and_malformed_ones_are_named() -> None:
     assert protocol.parse_address("localhost:5555") == ("localhost", 5555)
     with pytest.raises(ValueError, match="HOST:PORT"):
         protocol.parse_address("5555")
+
+
+def test_xbg_eval_scores_a_served_policy_as_its_in_process_twin(tmp_path: Path) -> None:
+    sys.path.insert(0, str(HERE.parent / "evaluate"))
+    from evaluate_toy_sim import ToySim
+
+    from xbg.evaluate.experiment import ExperimentConfig, run_experiment
+    from xbg.evaluate.rollout import EvalConfig, evaluate_policy
+
+    evaluation = EvalConfig(behaviours=("handwave", "idle"), trials=2, thumbnails=0)
+    local = evaluate_policy(ToySim(), TinyPolicy(), evaluation, gate=GateConfig(), progress=False)
+    with tiny_server() as (address, _):
+        report = run_experiment(ExperimentConfig(policy_server=address, server_timeout_s=5.0, evaluation=evaluation,
+                                                 out_dir=tmp_path, progress=False), sim=ToySim())  # fmt: skip
+    assert report["policy"] == f"server {address} (tiny)"
+    served = report["trials"]
+    assert [(t["behaviour"], t["seed"], t["success"], t["reason"], t["response_time_s"]) for t in served] == \
+        [(t.behaviour, t.seed, t.success, t.reason, t.response_time_s) for t in local]

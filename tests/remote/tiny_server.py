@@ -41,7 +41,7 @@ class TinyPolicy:
         joints = np.asarray(frame.joint_pos_rad, np.float64).copy()
         joints[14] -= 0.002 * self.ticks
         walk = np.array([float(np.mean(frame.rgb)) / 255.0 - 0.5, 0.0, float(np.mean(frame.depth_mm)) / 1e5])
-        return np.concatenate([joints, walk]).astype(np.float32).astype(np.float64)
+        return np.concatenate([joints, walk])
 
 
 class FaultyHandler(PolicyHandler):
@@ -57,7 +57,7 @@ class FaultyHandler(PolicyHandler):
             time.sleep(self.args.stall_s)
         action = super().act(observation, time_s)
         if self.requests == self.args.nan_at and action is not None:
-            action[:] = np.nan
+            action = np.full_like(action, np.nan)
         if self.requests == self.args.garbage_at:
             return np.zeros(5, np.float32)
         return action

@@ -75,6 +75,17 @@ def name_list(known: Sequence[str]) -> Callable[[str], tuple[str, ...]]:
     return parse
 
 
+def address(text: str) -> str:
+    """``HOST:PORT`` with a port in 1-65535."""
+    from xbg.remote.protocol import parse_address
+
+    try:
+        parse_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
 def device(text: str) -> str:
     """A torch device this machine has: "cpu", "cuda" or "cuda:N" ("auto" where a command
     takes it: the GPU if there is one)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from xbg.cli.arguments import COUNT, NONNEGATIVE, add_depth_model_argument, device
+from xbg.cli.arguments import COUNT, NONNEGATIVE, POSITIVE, add_depth_model_argument, address, device
 from xbg.evaluate.policy import BASELINES
 from xbg.runtime.gate_config import WALK_DEADBAND_ON, GateConfig
 from xbg.spec.behaviours import BEHAVIOURS
@@ -45,10 +45,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     what.add_argument("--baseline", choices=BASELINES, default=None,
                       help="a reference policy that needs no training: the scripted operator (oracle), a robot that "
                            "holds still (frozen), one that waves at every cue (always_wave)")  # fmt: skip
+    what.add_argument("--policy-server", metavar="HOST:PORT", type=address, default=None,
+                      help="a policy served over the xbg-policy-1 protocol (xbg serve, examples/lerobot_policy_server.py): "
+                           "every tick's observation goes to it, its answer goes through the safety gate")  # fmt: skip
     what.add_argument("--ablation", action="store_true",
                       help="evaluate --rgb, --depth and --rgbd checkpoints and print the paper's Table I beside them")  # fmt: skip
     for variant in ("rgb", "depth", "rgbd"):
         what.add_argument(f"--{variant}", type=Path, help=f"{variant} checkpoint for --ablation")
+    p.add_argument("--server-timeout-s", type=POSITIVE, default=1 / 30,
+                   help="with --policy-server: how long a tick waits for the answer before the gate HOLDs (default one "
+                        "30 Hz period)")  # fmt: skip
     p.add_argument("--trials", type=COUNT, default=30, help="trials per behaviour (paper: 10 ablation, 30 RGB-D)")
     p.add_argument("--appearance", choices=("heldout", "train"), default="heldout",
                    help="pool the humans and rooms are drawn from (heldout: never seen in training)")  # fmt: skip
@@ -106,10 +112,12 @@ def run(args: argparse.Namespace) -> int:
         print("xbg eval --ablation needs at least one of --rgb, --depth, --rgbd CHECKPOINT")
         return 2
     chosen = [flag for flag, given in (("--policy", args.policy is not None), ("--checkpoint", bool(args.checkpoint)),
-                                       ("--baseline", args.baseline is not None), ("--ablation", args.ablation))
+                                       ("--baseline", args.baseline is not None), ("--ablation", args.ablation),
+                                       ("--policy-server", args.policy_server is not None))
               if given]  # fmt: skip
     if len(chosen) != 1:
-        print("xbg eval needs exactly one of --policy FILE, --checkpoint DIR, --baseline NAME or --ablation"
+        print("xbg eval needs exactly one of --policy FILE, --checkpoint DIR, --baseline NAME, --policy-server HOST:PORT "
+              "or --ablation"
               + (f" (got {' and '.join(chosen)})" if chosen else ""))
         return 2
     evaluation = EvalConfig(
@@ -124,6 +132,8 @@ def run(args: argparse.Namespace) -> int:
         checkpoints=tuple(args.checkpoint),
         ablation=ablation if args.ablation else (),
         baseline=args.baseline,
+        policy_server=args.policy_server,
+        server_timeout_s=args.server_timeout_s,
         evaluation=evaluation,
         select_trials=args.select_trials,
         blending=args.blending,

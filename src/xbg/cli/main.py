@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 from xbg import __version__
 from xbg.spec.errors import XbgError
-from xbg.cli import (augment, backbone, demo, eval_cmd, eval_runs, export, ingest, inspect_cmd, model_cmd, policy_cmd, run, sim,
+from xbg.cli import (augment, backbone, demo, eval_cmd, eval_runs, export, ingest, inspect_cmd, model_cmd, policy_cmd, run, serve, sim,
                      train, weights)
 from xbg.cli.arguments import OneLineParser
 
@@ -27,7 +27,7 @@ EXIT_CODES = {0: "done", 1: "an operating-system error (a missing or unwritable 
 """What ``xbg`` exits with (a command that finds rejected inputs but keeps the good ones, such
 as ``xbg ingest``, says so with 1 too)."""
 
-COMMANDS = [ingest, export, inspect_cmd, sim, train, backbone, model_cmd, weights, augment, policy_cmd, eval_cmd, eval_runs, run, demo]
+COMMANDS = [ingest, export, inspect_cmd, sim, train, backbone, model_cmd, weights, augment, policy_cmd, eval_cmd, eval_runs, run, serve, demo]
 
 
 def build_parser() -> argparse.ArgumentParser:

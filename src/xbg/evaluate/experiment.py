@@ -21,7 +21,7 @@ from xbg.evaluate.trial import TrialResult
 from xbg.runtime.gate_config import GateConfig
 from xbg.runtime.policy_spec import PolicySpec, build_runner, load_policy
 from xbg.spec.control import Policy
-from xbg.spec.errors import CheckpointError
+from xbg.spec.errors import CheckpointError, XbgError
 from xbg.spec.robot import robot_spec
 from xbg.spec.timing import TIMING
 
@@ -34,7 +34,7 @@ reported trials' seeds, so choosing an epoch does not inflate the reported rate.
 @dataclass(frozen=True, kw_only=True)
 class ExperimentConfig:
     """Everything ``xbg eval`` was asked to do; exactly one of ``policy``, ``checkpoints``,
-    ``ablation`` and ``baseline`` says what is evaluated.
+    ``ablation``, ``baseline`` and ``policy_server`` says what is evaluated.
 
     ``policy`` is a policy file (its own schedule and gate). ``checkpoints`` are candidate
     checkpoint directories (or run directories whose sub-directories are checkpoints, one per
@@ -48,6 +48,10 @@ class ExperimentConfig:
     checkpoints: tuple[Path, ...] = ()
     ablation: tuple[tuple[str, Path], ...] = ()
     baseline: BaselineKind | None = None
+    policy_server: str | None = None
+    """"HOST:PORT" of a policy served over ``xbg-policy-1`` (``xbg.remote``), run behind ``gate``."""
+    server_timeout_s: float = 1 / 30
+    """How long a tick waits for the server's answer before the gate HOLDs."""
     evaluation: EvalConfig = field(default_factory=EvalConfig)
     select_trials: int = 0
     blending: int = 0
@@ -72,10 +76,11 @@ class ExperimentConfig:
 
         depth_sensor(self.depth_model)  # a known name, else ValueError
         chosen = [name for name, given in (("policy", self.policy is not None), ("checkpoints", self.checkpoints),
-                                           ("ablation", self.ablation), ("baseline", self.baseline is not None))
+                                           ("ablation", self.ablation), ("baseline", self.baseline is not None),
+                                           ("policy_server", self.policy_server is not None))
                   if given]  # fmt: skip
         if len(chosen) != 1:
-            raise ValueError(f"evaluate exactly one of a policy file, checkpoints, the ablation or a baseline; got "
+            raise ValueError(f"evaluate exactly one of a policy file, checkpoints, the ablation, a baseline or a policy server; got "
                              f"{chosen or 'none'}")
         if self.baseline is not None and self.baseline not in BASELINES:
             raise ValueError(f"baseline must be one of {', '.join(BASELINES)}, got {self.baseline!r}")
@@ -189,6 +194,27 @@ def _evaluate_candidates(
     return per_candidate[selection["selected"]], by_name[selection["selected"]], selection
 
 
+def remote_policy(address: str, robot: str, timeout_s: float, sim: Simulation | None = None) -> Policy:
+    """A policy served at ``address`` (``sim`` is ignored: it sees only its observations).
+    Module level so that worker processes can unpickle it; each worker dials its own connection."""
+    from xbg.remote.client import RemotePolicy
+
+    return RemotePolicy(address, robot_spec(robot), timeout_s=timeout_s)
+
+
+def _server_hello(address: str, robot: str) -> dict[str, Any]:
+    """The server's hello, before any trial: a server that is not there is refused at once."""
+    from xbg.remote.client import RemotePolicy, ServerUnavailable
+
+    probe = RemotePolicy(address, robot_spec(robot))
+    try:
+        return probe.connect()
+    except ServerUnavailable as exc:
+        raise XbgError(str(exc)) from None
+    finally:
+        probe.close()
+
+
 def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -> dict[str, Any]:
     """Run the evaluation and write the report; returns the report dict."""
     from xbg.evaluate.paper import ablation_table, format_table
@@ -208,6 +234,9 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
     # reference policies do not look, and render at the paper's size.
     first = candidates[0].checkpoint if candidates else (config.ablation[0][1] if config.ablation else None)
     size = TIMING.image_size if first is None else image_size_of(expand_checkpoints((first,))[0])
+    server = None if config.policy_server is None else _server_hello(config.policy_server, config.robot)
+    if server is not None:  # a served policy says what it looks at
+        size = int(server.get("image_size") or TIMING.image_size)
     make_sim: Callable[[], Simulation] | None = None
     if sim is None:
         from xbg.evaluate.sim_adapter import SimAdapter
@@ -247,6 +276,10 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         trials, chosen, selection = _evaluate_candidates(trials_of, config, candidates)
         checkpoints = [str(c.checkpoint) for c in candidates]
         label = chosen.label if loaded is None else f"{chosen.label} [policy {loaded.sha256[:12]}]"
+    elif config.policy_server is not None:
+        make_remote = partial(remote_policy, config.policy_server, config.robot, config.server_timeout_s)
+        trials = trials_of(make_remote, config.gate, ev)
+        label = f"server {config.policy_server}" + (f" ({server['name']})" if server and server.get("name") else "")
     else:
         assert config.baseline is not None
         trials = trials_of(partial(baseline_policy, config.baseline, config.robot), config.gate, ev)
@@ -258,6 +291,8 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         assert sim is not None
         if chosen is not None:
             policy, gate = network_policy(chosen, config.device, config.robot), chosen.gate
+        elif config.policy_server is not None:
+            policy, gate = remote_policy(config.policy_server, config.robot, config.server_timeout_s), config.gate
         else:
             policy, gate = baseline_policy(str(config.baseline), config.robot, sim), config.gate
         blending = run_blending(sim, policy, gate=gate, n_interactions=config.blending, seed=ev.seed_base,

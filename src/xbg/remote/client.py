@@ -166,12 +166,10 @@ class RemotePolicy:
     def infer(self, frame: RunnerFrame) -> np.ndarray | None:
         """The server's (24,) proposal for ``frame``, None while it has none; raises (so the gate
         HOLDs) when it is late, gone or sends a reply of another shape."""
-        arrays = {
-            "rgb": frame.rgb, "depth_mm": frame.depth_mm,
-            "joint_pos_rad": np.asarray(frame.joint_pos_rad, np.float32),
-            "motor_current": np.asarray(frame.motor_current, np.float32),
-            "walk_goal": np.asarray(frame.walk_goal, np.float32),
-        }  # fmt: skip
+        # the vectors go as the loop holds them (float64): a served network then computes on
+        # exactly the inputs an in-process one would, and the evaluation is the same trial for trial
+        arrays = {"rgb": frame.rgb, "depth_mm": frame.depth_mm, "joint_pos_rad": frame.joint_pos_rad,
+                  "motor_current": frame.motor_current, "walk_goal": frame.walk_goal}  # fmt: skip
         _, reply = self._request({"type": "observe", "time_s": float(frame.time_s)}, arrays, self.timeout_s)
         if "action" not in reply:
             return None

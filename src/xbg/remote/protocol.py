@@ -15,10 +15,10 @@ Messages (client = ``xbg eval --policy-server``, server = the policy):
   the camera rendered at (square, px).
 - ``reset`` -> ``ok``: a new trial; forget everything seen.
 - ``observe`` (``seq``, ``time_s``; arrays ``rgb`` uint8 (H, W, 3) RGB, ``depth_mm`` uint16
-  (H, W), ``joint_pos_rad`` float32 (21,), ``motor_current`` float32 (8,), ``walk_goal``
-  float32 (3,): the goal sent on the previous tick) -> ``action`` (the same ``seq``; array
-  ``action`` float32 (24,) = ``[joint_pos_rad 21, walk_goal 3]``, or no array: nothing to
-  propose yet).
+  (H, W), ``joint_pos_rad`` float64 (21,) rad, ``motor_current`` float64 (8,) low-passed,
+  ``walk_goal`` float64 (3,): the goal sent on the previous tick) -> ``action`` (the same
+  ``seq``; array ``action`` float32 or float64 (24,) = ``[joint_pos_rad 21, walk_goal 3]``, or
+  no array: nothing to propose yet).
 - any request -> ``error`` (``message``): the server could not answer it.
 
 A reply that is late is never used: the client waits one deadline, then goes on without it
@@ -59,7 +59,7 @@ def encode(header: dict[str, Any], arrays: dict[str, np.ndarray] | None = None) 
     return _LENGTHS.pack(len(head), len(payload)) + head + payload
 
 
-def decode(head: bytes, payload: bytes) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def decode(head: bytes | bytearray, payload: bytes | bytearray) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """The header and arrays of one frame's two parts."""
     try:
         header = json.loads(head)
@@ -96,7 +96,8 @@ def receive(sock: socket.socket) -> tuple[dict[str, Any], dict[str, np.ndarray]]
     return decode(_read_exactly(sock, head_len), _read_exactly(sock, payload_len))
 
 
-def _read_exactly(sock: socket.socket, n: int) -> bytes:
+def _read_exactly(sock: socket.socket, n: int) -> bytearray:
+    """``n`` bytes; a bytearray, so the arrays decoded from it are writable (torch warns on others)."""
     buffer = bytearray(n)
     view, got = memoryview(buffer), 0
     while got < n:
@@ -104,7 +105,7 @@ def _read_exactly(sock: socket.socket, n: int) -> bytes:
         if k == 0:
             raise ConnectionError("the peer closed the connection")
         got += k
-    return bytes(buffer)
+    return buffer
 
 
 def parse_address(text: str) -> tuple[str, int]:

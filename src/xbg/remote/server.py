@@ -48,11 +48,10 @@ class PolicyHandler:
 
     def act(self, observation: dict[str, np.ndarray], time_s: float) -> np.ndarray | None:
         frame = RunnerFrame(time_s=time_s, rgb=observation["rgb"], depth_mm=observation["depth_mm"],
-                            motor_current=observation["motor_current"].astype(np.float64),
-                            joint_pos_rad=observation["joint_pos_rad"].astype(np.float64),
-                            walk_goal=observation["walk_goal"].astype(np.float64))  # fmt: skip
+                            motor_current=observation["motor_current"], joint_pos_rad=observation["joint_pos_rad"],
+                            walk_goal=observation["walk_goal"])  # fmt: skip
         out = self.policy.infer(self.policy.preprocess(frame))
-        return None if out is None else np.asarray(out, np.float32)
+        return None if out is None else np.asarray(out)
 
 
 def serve(make_handler: Callable[[], Handler], host: str = "127.0.0.1", port: int = 0, *,
@@ -94,7 +93,7 @@ def _serve_connection(conn: socket.socket, peer: Any, make_handler: Callable[[],
                     action = handler.act(arrays, float(header["time_s"]))
                     reply["type"] = "action"
                     if action is not None:
-                        out["action"] = np.asarray(action, np.float32)
+                        out["action"] = np.asarray(action)
                 else:
                     reply.update({"type": "error", "message": f"unknown request {kind!r}"})
             except Exception as exc:  # the policy failed on this request: say so, keep serving
