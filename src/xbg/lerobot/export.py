@@ -113,15 +113,18 @@ class _Block:
     crf: int
 
 
-def _episode_columns(ep: Episode, spec: RobotSpec) -> dict[str, np.ndarray]:
+def _load(dataset: Dataset, episode_id: str) -> tuple[Episode, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """An episode's images (T, H, W, 3), (T, H, W), behaviour ids (T,) and its numeric columns."""
+    ep = dataset.episode(episode_id)
     joints, walk = ep.load("joint_pos_rad"), ep.load("walk_goal")
     target = np.concatenate([joints, walk], axis=1)
-    return {
+    columns = {
         L.STATE: np.concatenate([ep.load("motor_current"), joints, walk], axis=1).astype(np.float32),
         L.ACTION: np.concatenate([target[1:], target[-1:]]).astype(np.float32),
         L.TIMESTAMP_S: ep.load("timestamp_s").astype(np.float64),
         L.SEGMENT: ep.load("segment").astype(np.int32),
     }
+    return ep, ep.load("rgb"), ep.load("depth_mm"), ep.load("behaviour_id").astype(np.int64), columns
 
 
 def _write_block(block: _Block) -> list[dict[str, Any]]:
@@ -146,15 +149,17 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
     stream.codec_context.thread_count = 1  # x264's threads cost 3x at 96 px (one run); blocks run in parallel
     stream.options = {"crf": str(block.crf), "bf": "0", "preset": "ultrafast"}
     writer: pq.ParquetWriter | None = None
-    png_thread = ThreadPoolExecutor(1)
+    # one thread reads the next episode, one deflates depth PNGs, this one runs x264: zarr's
+    # decompression, zlib and x264 all release the GIL
+    helpers = ThreadPoolExecutor(2)
     results, video_frames, index = [], 0, block.first_index
     try:
+        loading = helpers.submit(_load, dataset, block.episode_ids[0])
         for k, episode_id in enumerate(block.episode_ids):
-            ep = dataset.episode(episode_id)
+            ep, rgb, depth, behaviour, columns = loading.result()
+            if k + 1 < len(block.episode_ids):  # read the next episode while this one is encoded
+                loading = helpers.submit(_load, dataset, block.episode_ids[k + 1])
             n = ep.n_frames
-            rgb, depth = ep.load("rgb"), ep.load("depth_mm")
-            columns = _episode_columns(ep, spec)
-            behaviour = ep.load("behaviour_id").astype(np.int64)
             columns.update({
                 "timestamp": (np.arange(n) / fps).astype(np.float32),
                 "frame_index": np.arange(n, dtype=np.int64),
@@ -162,7 +167,7 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
                 "index": np.arange(index, index + n, dtype=np.int64),
                 "task_index": np.array([block.task_index[int(b)] for b in behaviour], np.int64),
             })  # fmt: skip
-            depth_png = png_thread.submit(lambda d: [png16(x) for x in d], depth)  # zlib and x264 release the GIL
+            depth_png = helpers.submit(lambda d: [png16(x) for x in d], depth)
             for t, frame in enumerate(rgb):
                 picture = av.VideoFrame.from_ndarray(frame, format="rgb24")
                 picture.pts = video_frames + t
@@ -203,7 +208,7 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
             index += n
         container.mux(stream.encode(None))
     finally:
-        png_thread.shutdown()
+        helpers.shutdown(cancel_futures=True)
         container.close()
         if writer is not None:
             writer.close()
