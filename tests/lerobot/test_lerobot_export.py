@@ -12,7 +12,7 @@ for _module in ("pyarrow", "av", "pandas"):  # the lerobot extra, and pandas for
     pytest.importorskip(_module)
 
 import pyarrow.parquet as pq  # noqa: E402
-from conftest import LENGTHS  # noqa: E402
+from lerobot_data import LENGTHS  # noqa: E402
 from PIL import Image  # noqa: E402
 from v3_reader import read_v3  # noqa: E402
 

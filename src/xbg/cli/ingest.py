@@ -5,11 +5,15 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from xbg.cli.arguments import COUNT, IMAGE_SIZE
 from xbg.spec.behaviours import BEHAVIOURS
 from xbg.spec.robot import ROBOTS
 from xbg.spec.timing import TIMING
+
+if TYPE_CHECKING:
+    from xbg.ingest.ingest import IngestResult
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -55,6 +59,9 @@ def run(args: argparse.Namespace) -> int:
     from xbg.spec.robot import robot_spec
 
     if args.format == "lerobot":
+        from xbg.lerobot.layout import require_extra
+
+        require_extra()
         return _run_lerobot(args)
     try:
         selections = [RecordSelection.parse(r, behaviour=args.behaviour) for r in args.record]
@@ -73,26 +80,26 @@ def run(args: argparse.Namespace) -> int:
     except XbgError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    kept = f", {len(result.kept)} kept from an earlier run" if result.kept else ""
-    print(f"{len(result.written)} episode(s) written to {args.out}{kept}, {len(result.rejected)} rejected")
-    for ep, reason in result.rejected.items():
-        print(f"rejected {ep}: {reason}", file=sys.stderr)
-    return 0 if result.ok else 1
+    return _summary(result, args.out)
 
 
 def _run_lerobot(args: argparse.Namespace) -> int:
-    from xbg.lerobot.layout import INFO_PATH, default_mapping, load_mapping, read_json, require_extra
+    from xbg.lerobot.layout import INFO_PATH, default_mapping, load_mapping, read_json
     from xbg.lerobot.load import import_lerobot
     from xbg.spec.robot import robot_spec
 
-    require_extra()
     robot_type = read_json(args.log_dir, INFO_PATH).get("robot_type")
     spec = robot_spec(args.robot or (robot_type if robot_type in ROBOTS else "ergocub"))
     mapping = load_mapping(args.mapping, spec) if args.mapping else default_mapping(spec)
     result = import_lerobot(args.log_dir, args.out, spec=spec, mapping=mapping, image_size=args.image_size,
                             on_episode=lambda ep, status: print(f"{ep}: {status}", flush=True))  # fmt: skip
+    return _summary(result, args.out)
+
+
+def _summary(result: IngestResult, out: Path) -> int:
+    """Print what was written, kept and rejected; the exit code (1 if anything was rejected)."""
     kept = f", {len(result.kept)} kept from an earlier run" if result.kept else ""
-    print(f"{len(result.written)} episode(s) written to {args.out}{kept}, {len(result.rejected)} rejected")
+    print(f"{len(result.written)} episode(s) written to {out}{kept}, {len(result.rejected)} rejected")
     for ep, reason in result.rejected.items():
         print(f"rejected {ep}: {reason}", file=sys.stderr)
     return 0 if result.ok else 1
