@@ -149,17 +149,15 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
     stream.codec_context.thread_count = 1  # x264's threads cost 3x at 96 px (one run); blocks run in parallel
     stream.options = {"crf": str(block.crf), "bf": "0", "preset": "ultrafast"}
     writer: pq.ParquetWriter | None = None
-    # one thread reads the next episode, one deflates depth PNGs, this one runs x264: zarr's
-    # decompression, zlib and x264 all release the GIL
-    helpers = ThreadPoolExecutor(2)
+    # depth PNGs deflate on a thread while x264 encodes the RGB frames: 25.7 against 30.0 s for the
+    # demo's 112 episodes (one process, AMD EPYC); reading the next episode there too gained nothing
+    png_thread = ThreadPoolExecutor(1)
     results, video_frames, index = [], 0, block.first_index
     try:
-        loading = helpers.submit(_load, dataset, block.episode_ids[0])
         for k, episode_id in enumerate(block.episode_ids):
-            ep, rgb, depth, behaviour, columns = loading.result()
-            if k + 1 < len(block.episode_ids):  # read the next episode while this one is encoded
-                loading = helpers.submit(_load, dataset, block.episode_ids[k + 1])
+            ep, rgb, depth, behaviour, columns = _load(dataset, episode_id)
             n = ep.n_frames
+            depth_png = png_thread.submit(lambda d: [png16(x) for x in d], depth)
             columns.update({
                 "timestamp": (np.arange(n) / fps).astype(np.float32),
                 "frame_index": np.arange(n, dtype=np.int64),
@@ -167,7 +165,6 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
                 "index": np.arange(index, index + n, dtype=np.int64),
                 "task_index": np.array([block.task_index[int(b)] for b in behaviour], np.int64),
             })  # fmt: skip
-            depth_png = helpers.submit(lambda d: [png16(x) for x in d], depth)
             for t, frame in enumerate(rgb):
                 picture = av.VideoFrame.from_ndarray(frame, format="rgb24")
                 picture.pts = video_frames + t
@@ -208,7 +205,7 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
             index += n
         container.mux(stream.encode(None))
     finally:
-        helpers.shutdown(cancel_futures=True)
+        png_thread.shutdown(cancel_futures=True)
         container.close()
         if writer is not None:
             writer.close()
