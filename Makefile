@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 TORCH_SPEC ?= torch==2.13.0
 export MUJOCO_GL ?= egl
 
-.PHONY: venv demo test bench clean
+.PHONY: venv demo test test-yarp bench clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,12 @@ demo: venv
 
 test: venv
 	$(PY) -m pytest -q -p no:cacheprovider
+
+# The YARP backend against real YARP ports; builds the bindings once into YARP_CACHE.
+YARP_CACHE ?= $(HOME)/.cache/xbg/yarp
+test-yarp: venv
+	scripts/install-yarp-bindings.sh $(PY) $(YARP_CACHE)
+	$(PY) -m pytest -q -p no:cacheprovider -m yarp tests/runtime
 
 bench: venv
 	for b in benchmarks/[!_]*.py; do $(PY) $$b || exit 1; done
