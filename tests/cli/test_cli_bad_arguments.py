@@ -46,6 +46,8 @@ def _bad_values(kind: object) -> list[str]:
         return ["foo", "handwave,foo", ",", "Handwave"]
     if name == "device":
         return ["gpu", "cuda:x", "cuda", "cuda:99", "", "CPU"]
+    if name == "address":
+        return ["localhost", "localhost:", ":5555", "localhost:0", "localhost:65536", "localhost:http"]
     return []
 
 
@@ -80,8 +82,8 @@ CORPUS = corpus()
 
 def test_the_corpus_covers_every_subcommand_and_is_large() -> None:
     commands = {case[0] for case in CORPUS}
-    assert commands == {"ingest", "inspect", "sim", "train", "backbone", "model", "weights", "augment-preview", "policy", "eval", "eval-runs",
-                        "run", "demo"}  # fmt: skip
+    assert commands == {"ingest", "export", "inspect", "sim", "train", "backbone", "model", "weights", "augment-preview", "policy",
+                        "eval", "eval-runs", "run", "serve", "demo"}  # fmt: skip
     assert len(CORPUS) >= 500
 
 

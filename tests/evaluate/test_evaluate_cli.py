@@ -30,7 +30,7 @@ def test_xbg_policy_writes_a_file_that_eval_and_run_read(tmp_path: Path, capsys:
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["eval"], "exactly one of --policy FILE, --checkpoint DIR, --baseline NAME or --ablation"),
+    (["eval"], "exactly one of --policy FILE, --checkpoint DIR, --baseline NAME, --policy-server HOST:PORT or --ablation"),
     (["eval", "--baseline", "frozen", "--checkpoint", "x"], "(got --checkpoint and --baseline)"),
     (["eval", "--policy", "p.json", "--schedule", "now"], "the policy file holds its schedule and gate settings"),
     (["eval", "--policy", "p.json", "--walk-deadband-on", "value"], "the policy file holds its schedule"),
