@@ -67,9 +67,9 @@ def test_an_existing_output_is_refused_and_a_failed_export_leaves_nothing(
         export_lerobot(tiny_dataset, exported)
     calls = []
 
-    def disk_full_in_the_second_file(depth: np.ndarray) -> bytes:
+    def disk_full_in_the_second_file(depth: np.ndarray) -> list[bytes]:
         calls.append(1)
-        if len(calls) > LENGTHS["ep-a"] + LENGTHS["ep-b"]:
+        if len(calls) > 2:  # ep-c, the first episode of the second file
             raise OSError(28, "No space left on device")
         return png16(depth)
 
@@ -79,12 +79,15 @@ def test_an_existing_output_is_refused_and_a_failed_export_leaves_nothing(
     assert list(tmp_path.iterdir()) == []  # neither OUT nor its hidden temporary
 
 
-def test_png16_is_a_lossless_16_bit_png() -> None:
-    depth = np.random.default_rng(0).integers(0, 65536, (7, 12), dtype=np.uint16)
-    depth[0, 0], depth[1, 1] = 0, 65535
-    image = Image.open(io.BytesIO(png16(depth)))
-    assert image.mode == "I;16" and image.size == (12, 7)
-    np.testing.assert_array_equal(np.asarray(image), depth)
+def test_png16_is_a_lossless_16_bit_png_per_frame() -> None:
+    depth = np.random.default_rng(0).integers(0, 65536, (3, 7, 12), dtype=np.uint16)
+    depth[0, 0, 0], depth[1, 1, 1] = 0, 65535
+    pngs = png16(depth)
+    assert len(pngs) == 3
+    for png, frame in zip(pngs, depth, strict=True):
+        image = Image.open(io.BytesIO(png))
+        assert image.mode == "I;16" and image.size == (12, 7)
+        np.testing.assert_array_equal(np.asarray(image), frame)
 
 
 def test_histogram_stats_equal_numpy_on_the_values() -> None:

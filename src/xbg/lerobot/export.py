@@ -51,24 +51,26 @@ class ExportConfig:
             raise ValueError(f"invalid export settings {self}")
 
 
-def png16(depth_mm: np.ndarray) -> bytes:
-    """uint16 (H, W) -> a 16-bit greyscale PNG: every row "Up"-filtered, deflate level 1.
+def png16(depth_mm: np.ndarray) -> list[bytes]:
+    """uint16 (T, H, W) -> one 16-bit greyscale PNG per frame: every row "Up"-filtered (over
+    the whole episode at once), deflate level 1.
 
     Written by hand because Pillow's 16-bit encoder (no filter choice) took 0.85 ms per 96 px
-    frame and made files 1.8x larger; this takes 0.23 ms (one run, AMD EPYC). Any PNG decoder
-    reads it (tests: Pillow and PyAV)."""
-    h, w = depth_mm.shape
-    rows = np.ascontiguousarray(depth_mm, dtype=">u2").view(np.uint8).reshape(h, 2 * w)
-    raw = np.empty((h, 2 * w + 1), np.uint8)
-    raw[:, 0] = 2  # Up: each byte minus the byte above (the first row's "above" is zeros)
-    raw[0, 1:] = rows[0]
-    raw[1:, 1:] = rows[1:] - rows[:-1]
+    frame and made files 1.8x larger; this takes about 0.2 ms (AMD EPYC). Any PNG decoder reads
+    it (tests: Pillow)."""
+    t, h, w = depth_mm.shape
+    rows = np.ascontiguousarray(depth_mm, dtype=">u2").view(np.uint8).reshape(t, h, 2 * w)
+    raw = np.empty((t, h, 2 * w + 1), np.uint8)
+    raw[:, :, 0] = 2  # Up: each byte minus the byte above (the first row's "above" is zeros)
+    raw[:, 0, 1:] = rows[:, 0]
+    np.subtract(rows[:, 1:], rows[:, :-1], out=raw[:, 1:, 1:])
 
     def chunk(kind: bytes, body: bytes) -> bytes:
         return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
 
-    header = struct.pack(">IIBBBBB", w, h, 16, 0, 0, 0, 0)  # 16-bit greyscale, no interlace
-    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(raw.tobytes(), 1)) + chunk(b"IEND", b"")
+    head = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 16, 0, 0, 0, 0))  # 16-bit grey
+    tail = chunk(b"IEND", b"")
+    return [head + chunk(b"IDAT", zlib.compress(frame, 1)) + tail for frame in raw]
 
 
 def image_sample(n_frames: int) -> np.ndarray:
@@ -157,7 +159,7 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
         for k, episode_id in enumerate(block.episode_ids):
             ep, rgb, depth, behaviour, columns = _load(dataset, episode_id)
             n = ep.n_frames
-            depth_png = png_thread.submit(lambda d: [png16(x) for x in d], depth)
+            depth_png = png_thread.submit(png16, depth)
             columns.update({
                 "timestamp": (np.arange(n) / fps).astype(np.float32),
                 "frame_index": np.arange(n, dtype=np.int64),
