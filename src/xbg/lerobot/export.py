@@ -93,7 +93,7 @@ def frame_features(spec: RobotSpec, image_size: int, fps: int) -> dict[str, dict
         L.DEPTH: {"dtype": "image", "shape": [s, s, 1], "names": ["height", "width", "channels"],
                   "info": {"is_depth_map": True, "unit": "mm", "encoding": "png, 16-bit greyscale", "no_data": 0}},
         L.TIMESTAMP_S: {"dtype": "float64", **scalar},
-        L.SEGMENT: {"dtype": "int32", **scalar},
+        L.SEGMENT: {"dtype": "int64", **scalar},  # as LeRobot's own index columns
         "timestamp": {"dtype": "float32", **scalar},
         **{name: {"dtype": "int64", **scalar} for name in L.DEFAULT_FEATURES[1:]},
     }  # fmt: skip
@@ -124,7 +124,7 @@ def _load(dataset: Dataset, episode_id: str) -> tuple[Episode, np.ndarray, np.nd
         L.STATE: np.concatenate([ep.load("motor_current"), joints, walk], axis=1).astype(np.float32),
         L.ACTION: np.concatenate([target[1:], target[-1:]]).astype(np.float32),
         L.TIMESTAMP_S: ep.load("timestamp_s").astype(np.float64),
-        L.SEGMENT: ep.load("segment").astype(np.int32),
+        L.SEGMENT: ep.load("segment").astype(np.int64),
     }
     return ep, ep.load("rgb"), ep.load("depth_mm"), ep.load("behaviour_id").astype(np.int64), columns
 

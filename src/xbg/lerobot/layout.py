@@ -18,7 +18,7 @@ xbg's frames map onto it as follows (``frame_features``):
   frame repeats its own), the one-frame-ahead form of the targets xbg trains on;
 - ``observation.images.head_rgb``: H.264 video, yuv420p; ``observation.images.head_depth``:
   16-bit greyscale PNG per frame in millimetres (an ``image`` feature: exact);
-- ``xbg.timestamp_s`` (float64, the recording clock) and ``xbg.segment`` (int32): the two
+- ``xbg.timestamp_s`` (float64, the recording clock) and ``xbg.segment`` (int64): the two
   per-frame fields LeRobot has no place for, so a re-import is exact;
 - tasks are behaviour names (``xbg.spec.behaviours``), ``unknown`` for unlabelled frames.
 """
