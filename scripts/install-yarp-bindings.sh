@@ -4,7 +4,7 @@
 #
 #   scripts/install-yarp-bindings.sh PYTHON CACHE_DIR        (make test-yarp runs it)
 #
-# Needs Debian's swig and libace-dev (installed here when run as root); the build takes
+# Needs Debian's swig and libace-dev (the script installs them when run as root); the build takes
 # 10-30 minutes on 2 cores, once per cache. The wheel links no YARP device plugin into its
 # Python module: ports and bottles work, `remotecontrolboardremapper` does not (docs/runtime.md).
 set -euo pipefail
