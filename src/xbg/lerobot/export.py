@@ -129,9 +129,10 @@ def _load(dataset: Dataset, episode_id: str) -> tuple[Episode, np.ndarray, np.nd
     return ep, ep.load("rgb"), ep.load("depth_mm"), ep.load("behaviour_id").astype(np.int64), columns
 
 
-def _write_block(block: _Block) -> list[dict[str, Any]]:
-    """Write one block; returns per episode its row of ``meta/episodes`` (without the file
-    indices of that file), its numeric columns and its image histograms for the global stats."""
+def _write_block(block: _Block) -> dict[str, Any]:
+    """Write one block; returns per episode its row of ``meta/episodes`` and its numeric columns
+    (``episodes``), and for the global stats the block's image histograms summed (``hist``)
+    over its ``sampled`` frames."""
     import av
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -155,6 +156,8 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
     # demo's 112 episodes (one process, AMD EPYC); reading the next episode there too gained nothing
     png_thread = ThreadPoolExecutor(1)
     results, video_frames, index = [], 0, block.first_index
+    block_hist = {L.RGB: np.zeros((3, 256), np.int64), L.DEPTH: np.zeros((1, 65536), np.int64)}
+    block_sampled = 0
     try:
         for k, episode_id in enumerate(block.episode_ids):
             ep, rgb, depth, behaviour, columns = _load(dataset, episode_id)
@@ -186,6 +189,9 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
             stats = {name: vector_stats(values) for name, values in columns.items()}
             stats[L.RGB] = histogram_stats(hist[L.RGB], n_frames=len(sampled), scale=1 / 255)
             stats[L.DEPTH] = histogram_stats(hist[L.DEPTH], n_frames=len(sampled), scale=1.0)
+            for key, counts in hist.items():
+                block_hist[key] += counts
+            block_sampled += len(sampled)
             meta = {key: value for key, value in ep.meta.items() if key not in WRITER_META_KEYS}
             seen = list(dict.fromkeys(columns["task_index"].tolist()))
             row = {
@@ -202,7 +208,7 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
                 L.EPISODE_ID_COLUMN: episode_id,
                 L.META_COLUMN: json.dumps(meta),
             }  # fmt: skip
-            results.append({"row": row, "columns": columns, "hist": hist})
+            results.append({"row": row, "columns": columns})
             video_frames += n
             index += n
         container.mux(stream.encode(None))
@@ -211,7 +217,7 @@ def _write_block(block: _Block) -> list[dict[str, Any]]:
         container.close()
         if writer is not None:
             writer.close()
-    return results
+    return {"episodes": results, "hist": block_hist, "sampled": block_sampled}
 
 
 def export_lerobot(dataset_root: Path, out: Path, *, config: ExportConfig | None = None) -> dict[str, Any]:
@@ -245,14 +251,15 @@ def export_lerobot(dataset_root: Path, out: Path, *, config: ExportConfig | None
     try:
         if config.workers > 1 and len(blocks) > 1:
             with ProcessPoolExecutor(min(config.workers, len(blocks)), mp_context=get_context("spawn")) as pool:
-                written = [r for block in pool.map(_write_block, blocks) for r in block]
+                parts = list(pool.map(_write_block, blocks))
         else:
-            written = [r for block in blocks for r in _write_block(block)]
+            parts = [_write_block(block) for block in blocks]
+        written = [episode for part in parts for episode in part["episodes"]]
         columns = {name: np.concatenate([w["columns"][name] for w in written]) for name in written[0]["columns"]}
         stats = {name: vector_stats(values) for name, values in columns.items()}
-        n_frames, n_sampled = len(columns["index"]), sum(len(image_sample(w["row"]["length"])) for w in written)
-        stats[L.RGB] = histogram_stats(sum(w["hist"][L.RGB] for w in written), n_frames=n_sampled, scale=1 / 255)
-        stats[L.DEPTH] = histogram_stats(sum(w["hist"][L.DEPTH] for w in written), n_frames=n_sampled, scale=1.0)
+        n_frames, n_sampled = len(columns["index"]), sum(part["sampled"] for part in parts)
+        for key, scale in ((L.RGB, 1 / 255), (L.DEPTH, 1.0)):
+            stats[key] = histogram_stats(sum(part["hist"][key] for part in parts), n_frames=n_sampled, scale=scale)
         episodes_path = tmp / L.EPISODES_PATH.format(chunk_index=0, file_index=0)
         episodes_path.parent.mkdir(parents=True)
         pq.write_table(pa.Table.from_pylist([w["row"] for w in written]), episodes_path, compression="snappy")

@@ -57,7 +57,6 @@ EPISODE_ID_COLUMN = "xbg/episode_id"
 META_COLUMN = "xbg/meta"
 """Episode-row columns of an xbg export: the episode's id and its ``meta.json`` (provenance,
 scene, sync report) as a JSON string."""
-STAT_NAMES = ("min", "max", "mean", "std", "count", "q01", "q10", "q50", "q90", "q99")
 QUANTILES = {"q01": 0.01, "q10": 0.10, "q50": 0.50, "q90": 0.90, "q99": 0.99}
 
 
@@ -98,14 +97,14 @@ def modality(spec: RobotSpec) -> dict[str, Any]:
     ``action`` by body part, each with its value names (ami-iit's ergoCub loader reads them).
     XBG's 21 joints have no fingers, so there is no hand slice; the wrists are in the arms."""
 
-    def slices(names: list[str], offset: int, parts: list[str]) -> dict[str, dict[str, Any]]:
+    def slices(names: list[str], parts: list[str]) -> dict[str, dict[str, Any]]:
         out: dict[str, dict[str, Any]] = {}
-        for i, part in enumerate(parts):
-            if part in out and out[part]["end"] != offset + i:
+        for i, (name, part) in enumerate(zip(names, parts, strict=True)):
+            if part in out and out[part]["end"] != i:
                 raise ValueError(f"{spec.name}: the {part} values are not contiguous")
-            entry = out.setdefault(part, {"start": offset + i, "end": offset + i, "names": []})
-            entry["end"] = offset + i + 1
-            entry["names"].append(names[offset + i])
+            entry = out.setdefault(part, {"start": i, "end": i, "names": []})
+            entry["end"] = i + 1
+            entry["names"].append(name)
         return out
 
     joint_parts = [body_part(j) for j in spec.joint_names]
@@ -113,8 +112,8 @@ def modality(spec: RobotSpec) -> dict[str, Any]:
     state_parts = ["arm_currents"] * spec.n_currents + joint_parts + ["walking"] * spec.n_walk
     action_parts = joint_parts + ["walking"] * spec.n_walk
     return {
-        "state": slices(state_names, 0, state_parts),
-        "action": slices(action_names, 0, action_parts),
+        "state": slices(state_names, state_parts),
+        "action": slices(action_names, action_parts),
         "video": {"head_rgb": {"original_key": RGB}},
     }
 
