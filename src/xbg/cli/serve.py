@@ -26,7 +26,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def run(args: argparse.Namespace) -> int:
-    from xbg.evaluate.experiment import image_size_of, network_policy
+    from xbg.evaluate.experiment import check_loadable, image_size_of, network_policy
     from xbg.remote.server import PolicyHandler, serve
     from xbg.runtime.policy_spec import load_policy
 
@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads)
     loaded = load_policy(args.policy)
     size = image_size_of(loaded.spec.checkpoint)
-    network_policy(loaded.spec, args.device, args.robot)  # every checkpoint loads before the first client
+    check_loadable([loaded.spec], robot=args.robot)  # every checkpoint loads before the first client
 
     def handler() -> PolicyHandler:
         return PolicyHandler(network_policy(loaded.spec, args.device, args.robot), image_size=size)

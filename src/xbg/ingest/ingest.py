@@ -74,8 +74,7 @@ def ingest(
             result.rejected[sel.episode_id] = str(exc)
             status = f"REJECTED: {exc}"
         except OSError as exc:  # a full disk, a read-only destination: this episode is lost, not the run
-            where = f"{exc.filename}: " if exc.filename else ""
-            result.rejected[sel.episode_id] = f"{where}{exc.strerror or exc} (nothing of it written)"
+            result.rejected[sel.episode_id] = nothing_written(exc)
             status = f"REJECTED: {result.rejected[sel.episode_id]}"
         if on_episode:
             on_episode(sel.episode_id, status)
@@ -84,6 +83,13 @@ def ingest(
         {"log_dir": str(log_dir.resolve()), "written": result.written, "kept": result.kept, "rejected": result.rejected},
     )
     return result
+
+
+def nothing_written(exc: OSError) -> str:
+    """Why an episode was rejected on an operating-system error while writing it (the writer
+    leaves nothing of it): the file, if known, and the error."""
+    where = f"{exc.filename}: " if exc.filename else ""
+    return f"{where}{exc.strerror or exc} (nothing of it written)"
 
 
 def _kept_report(path: Path, sel: RecordSelection, log_dir: Path) -> dict[str, object]:

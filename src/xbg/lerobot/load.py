@@ -27,7 +27,7 @@ from xbg.dataset.image import resize_crop_depth, resize_crop_rgb
 from xbg.dataset.reader import Episode
 from xbg.dataset.schema import EPISODES_DIR
 from xbg.dataset.writer import EpisodeWriter, create_dataset
-from xbg.ingest.ingest import IngestResult
+from xbg.ingest.ingest import IngestResult, nothing_written
 from xbg.lerobot import layout as L
 from xbg.lerobot.export import WRITER_META_KEYS
 from xbg.spec.behaviours import BEHAVIOURS, behaviour_id
@@ -75,6 +75,15 @@ class LeRobotSource:
             raise DataError(f"task_index is not 0..{len(by_index) - 1}", source=str(path))
         return [by_index[i] for i in range(len(by_index))]
 
+    def state_plan(self, spec: RobotSpec, mapping: L.Mapping) -> list[tuple[str, int] | None]:
+        """Per ``spec.state_names`` entry, the (feature, position) it is read from, or None where
+        the mapping leaves it absent; a DataError for a name the dataset does not have."""
+        plan: list[tuple[str, int] | None] = []
+        for name in spec.state_names:
+            ref = mapping.value_ref(name)
+            plan.append(None if ref is None else (ref[0], self.value_index(*ref)))
+        return plan
+
     def value_index(self, feature: str, value: str) -> int:
         """Position of ``value`` (a name in ``info.json``, or an index) in ``feature``."""
         spec = self.features.get(feature)
@@ -97,8 +106,9 @@ class LeRobotSource:
             raise DataError(f"info.json has no {template_key}", source=str(self.root / L.INFO_PATH))
         return self.root / template.format(chunk_index=row[f"{prefix}/chunk_index"], file_index=row[f"{prefix}/file_index"], **extra)
 
-    def rows(self, row: dict[str, Any]) -> Any:
-        """The episode's rows of its data file (a pyarrow Table), checked against its episode row."""
+    def rows(self, row: dict[str, Any]) -> tuple[Any, Path]:
+        """The episode's rows of its data file (a pyarrow Table), checked against its episode
+        row, and the file."""
         import pyarrow.parquet as pq
 
         path = self.file("data_path", row, "data")
@@ -110,7 +120,7 @@ class LeRobotSource:
             order = np.asarray(table.column("frame_index"))
             if not np.array_equal(order, np.arange(len(order))):
                 raise DataError(f"episode {index}'s frame_index is not 0..{len(order) - 1} in order", source=str(path))
-        return table
+        return table, path
 
     def video(self, key: str, row: dict[str, Any]) -> tuple[np.ndarray, Path]:
         """Frames (T, H, W, 3) uint8 of ``key`` whose times lie in the episode's
@@ -194,20 +204,18 @@ def _behaviours(task_index: np.ndarray, tasks: list[str], mapping: L.Mapping) ->
 
 
 def _episode_arrays(source: LeRobotSource, row: dict[str, Any], spec: RobotSpec, mapping: L.Mapping,
-                    image_size: int) -> tuple[dict[str, np.ndarray], list[str], dict[str, str]]:  # fmt: skip
-    """The episode's xbg fields, the state values the mapping leaves absent, and its files."""
-    table = source.rows(row)
-    data_path = source.file("data_path", row, "data")
+                    plan: list[tuple[str, int] | None], image_size: int
+                    ) -> tuple[dict[str, np.ndarray], list[str], dict[str, str]]:  # fmt: skip
+    """The episode's xbg fields (the state read as ``plan`` says), the state values the mapping
+    leaves absent, and its files."""
+    table, data_path = source.rows(row)
     n = table.num_rows
+    features = {ref[0]: _column(table, ref[0], data_path).reshape(n, -1) for ref in plan if ref is not None}
     state = np.zeros((n, spec.state_dim), np.float32)
-    absent = []
-    for i, name in enumerate(spec.state_names):
-        ref = mapping.value_ref(name)
-        if ref is None:
-            absent.append(name)
-            continue
-        feature, value = ref
-        state[:, i] = _column(table, feature, data_path).reshape(n, -1)[:, source.value_index(feature, value)]
+    for i, ref in enumerate(plan):
+        if ref is not None:
+            state[:, i] = features[ref[0]][:, ref[1]]
+    absent = [name for name, ref in zip(spec.state_names, plan, strict=True) if ref is None]
     nc, nj = spec.n_currents, spec.n_joints
     rgb, video_path = source.video(mapping.rgb, row)
     clock = mapping.timestamp_s if mapping.timestamp_s in table.column_names else "timestamp"
@@ -240,10 +248,7 @@ def import_lerobot(
     if abs(source.fps - TIMING.camera_hz) > 1e-6:
         raise DataError(f"fps {source.fps:g}, but xbg's windows are {TIMING.camera_hz:g} Hz camera frames: resample first",
                         source=str(source.root / L.INFO_PATH))  # fmt: skip
-    for name in spec.state_names:  # every mapped name exists, before anything is written
-        ref = mapping.value_ref(name)
-        if ref is not None:
-            source.value_index(*ref)
+    plan = source.state_plan(spec, mapping)  # every mapped name exists, before anything is written
     for key in (mapping.rgb, mapping.depth):
         if key not in source.features:
             raise DataError(f"no camera feature {key!r}; features: {', '.join(source.features)}", source=str(source.root / L.INFO_PATH))
@@ -267,7 +272,7 @@ def import_lerobot(
                 result.kept[episode_id] = imported_from
                 status = "kept (already imported from this dataset)"
             else:
-                arrays, absent, files = _episode_arrays(source, row, spec, mapping, image_size)
+                arrays, absent, files = _episode_arrays(source, row, spec, mapping, plan, image_size)
                 meta = json.loads(row[L.META_COLUMN]) if row.get(L.META_COLUMN) else {"source": "lerobot"}
                 meta = {k: v for k, v in meta.items() if k not in WRITER_META_KEYS}
                 names = sorted({BEHAVIOURS[b] for b in arrays["behaviour_id"] if b >= 0})
@@ -280,9 +285,8 @@ def import_lerobot(
         except DataError as exc:
             result.rejected[episode_id] = str(exc)
             status = f"REJECTED: {exc}"
-        except OSError as exc:
-            where = f"{exc.filename}: " if exc.filename else ""
-            result.rejected[episode_id] = f"{where}{exc.strerror or exc} (nothing of it written)"
+        except OSError as exc:  # a full disk: this episode is lost, not the run
+            result.rejected[episode_id] = nothing_written(exc)
             status = f"REJECTED: {result.rejected[episode_id]}"
         if on_episode:
             on_episode(episode_id, status)

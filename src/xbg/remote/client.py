@@ -24,6 +24,7 @@ import numpy as np
 from xbg.remote import protocol
 from xbg.spec.control import RunnerFrame
 from xbg.spec.robot import RobotSpec
+from xbg.spec.timing import TIMING
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +63,7 @@ class RemotePolicy:
             protocol.send(sock, {"type": "hello", "protocol": protocol.PROTOCOL, "robot": self.spec.name,
                                  "joint_names": list(self.spec.joint_names), "current_joints": list(self.spec.current_joints),
                                  "walk_names": list(self.spec.walk_names), "state_names": list(self.spec.state_names),
-                                 "action_names": list(self.spec.target_names), "camera_hz": 30.0})  # fmt: skip
+                                 "action_names": list(self.spec.target_names), "camera_hz": TIMING.camera_hz})  # fmt: skip
             hello, _ = protocol.receive(sock)
         except (OSError, protocol.ProtocolError) as exc:
             raise ServerUnavailable(f"no policy server at {self.address} ({exc})") from None
