@@ -93,6 +93,13 @@ class ExpertConfig:
     # may average into a smaller swing; False is a candidate not yet measured against it at
     # the network level (docs/journal.md, 2026-12-23).
     lapse_restarts_move: bool = True
+    # The wave's swing of the right shoulder yaw (a sine around WAVE.pose_deg). The default,
+    # WAVE's 25 deg at 0.6 Hz, asks 94 deg/s of a joint the step cap holds to 60 deg/s, so the
+    # demonstrations run at the cap and a gated policy that lags cannot catch up; 20.5 deg at
+    # 0.37 Hz peaks at 48 deg/s (80 % of the cap) and swings the palm 0.101 m, twice the
+    # predicate's 0.05 m (10 scenes, without lapse restarts; docs/journal.md, 2026-12-24).
+    wave_yaw_amplitude_deg: float = WAVE.yaw_amplitude_deg
+    wave_frequency_hz: float = WAVE.frequency_hz
     # A pause in following: in this fraction of walks the operator lets go of the stick once,
     # from 1 s into the person's walk to 3 s before they stop, while the person walks on (arms
     # and gaze carry on), and catches up once they are ``catch_up_from_m`` away (or stop).
@@ -113,6 +120,9 @@ class ExpertConfig:
     def __post_init__(self) -> None:
         if not 0 <= self.catch_up_fraction <= 1:
             raise ValueError(f"catch_up_fraction must be in [0, 1], got {self.catch_up_fraction}")
+        if self.wave_yaw_amplitude_deg <= 0 or self.wave_frequency_hz <= 0:
+            raise ValueError(f"the wave's amplitude and frequency must be positive, got "
+                             f"{self.wave_yaw_amplitude_deg} deg at {self.wave_frequency_hz} Hz")
         if not 0 <= self.joypad_deadzone < 1:
             raise ValueError(f"joypad_deadzone must be in [0, 1), got {self.joypad_deadzone}")
 
@@ -192,9 +202,9 @@ class Expert:
         if mode == "wave":
             q = self._wave_pose()
             swing_s = elapsed_s + self._swing_lead_s
-            phase = 2 * np.pi * WAVE.frequency_hz * max(swing_s - SWING_FROM_S, 0.0) + self._swing_phase_rad
+            phase = 2 * np.pi * self.config.wave_frequency_hz * max(swing_s - SWING_FROM_S, 0.0) + self._swing_phase_rad
             ramp = min_jerk((swing_s - SWING_RAMP_FROM_S) / SWING_RAMP_S)
-            q[self.j["r_shoulder_yaw"]] += np.deg2rad(WAVE.yaw_amplitude_deg) * np.sin(phase) * ramp
+            q[self.j["r_shoulder_yaw"]] += np.deg2rad(self.config.wave_yaw_amplitude_deg) * np.sin(phase) * ramp
             return q
         if mode == "receive":
             return self._arm_pose(self.rest, ("l", "r"), RECEIVE_POSE_DEG)
@@ -263,12 +273,12 @@ class Expert:
         self._blend_s = TAKEOVER_BLEND_S
         if mode == "wave":  # the swing at full amplitude, in the phase of the robot's own
             yaw = self.j["r_shoulder_yaw"]
-            omega = 2 * np.pi * WAVE.frequency_hz
+            omega = 2 * np.pi * self.config.wave_frequency_hz
             offset = q[yaw] - self._wave_pose()[yaw]
             self._swing_lead_s = SWING_RAMP_FROM_S + SWING_RAMP_S
             # offset = A sin(phase), on the rising or falling side as the arm moves: the
             # velocity's size says little, the step cap clips the swing's middle.
-            rising = np.arcsin(np.clip(offset / np.deg2rad(WAVE.yaw_amplitude_deg), -1.0, 1.0))
+            rising = np.arcsin(np.clip(offset / np.deg2rad(self.config.wave_yaw_amplitude_deg), -1.0, 1.0))
             now = float(rising if qd[yaw] >= 0 else np.pi - rising)
             self._swing_phase_rad = now - omega * (self._swing_lead_s - SWING_FROM_S)
 
