@@ -236,6 +236,41 @@ def test_the_wave_keeps_most_of_its_swing_under_the_step_cap() -> None:
     assert np.ptp(sent) >= 1.5 * np.deg2rad(WAVE.yaw_amplitude_deg)
 
 
+def test_a_wave_set_under_the_cap_leaves_headroom_and_still_swings_twice_the_predicate() -> None:
+    # The default wave runs at the step cap (94 deg/s asked, 60 allowed); at 20.5 deg and
+    # 0.37 Hz it peaks at 80 % of the cap, so a gated policy that lags can catch up, and
+    # the palm still swings twice the predicate's 0.05 m.
+    from xbg.sim.measures import palm_swing_m
+    from xbg.spec.limits import step_cap_rad
+    from xbg.spec.robot import ICUB_SIM
+
+    yaw = ICUB_SIM.joint_names.index("r_shoulder_yaw")
+    cap = step_cap_rad(ICUB_SIM.vel_max_rad_s)[yaw]
+    scene = Scene.sample("handwave", 100)
+    steps = {}
+    for name, config in (("default", ExpertConfig()),
+                         ("under the cap", ExpertConfig(wave_yaw_amplitude_deg=20.5, wave_frequency_hz=0.37,
+                                                        lapse_restarts_move=False))):  # fmt: skip
+        env = SimEnv(render=False)
+        env.reset(scene)
+        expert = Expert(scene, config=config)
+        sent = []
+        for _ in range(scene.n_frames - 1):
+            q, walk = expert.act(env)
+            sent.append(q[yaw])
+            env.step(q, walk)
+        # the full swing: from the end of its amplitude's ramp, 0.9 s into the move (the ramp
+        # itself, over which the raise and the swing add, peaks at 91 % of the cap)
+        swing_from = round((scene.segments[0].cue_s + expert.delay_s + 0.9) * 30)
+        steps[name] = float(np.abs(np.diff(sent[swing_from:])).max())
+        log = env.trial_log()
+        assert score(scene, log).success, name
+    seg = scene.segments[0]
+    assert steps["default"] >= cap - 1e-9  # at the cap
+    assert steps["under the cap"] <= 0.81 * cap
+    assert palm_swing_m(log, from_s=seg.cue_s, to_s=seg.end_s) >= 0.1
+
+
 def test_an_expert_taking_over_steps_from_the_robot_and_still_answers_in_time() -> None:
     from xbg.runtime.gate import GateConfig
     from xbg.spec.robot import ICUB_SIM
