@@ -97,8 +97,8 @@ class ExpertConfig:
     # WAVE's 25 deg at 0.6 Hz, asks 94 deg/s of a joint the step cap holds to 60 deg/s, so the
     # demonstrations run at the cap and a gated policy that lags cannot catch up; 20.5 deg at
     # 0.37 Hz peaks at 48 deg/s (80 % of the cap; 91 % while its amplitude ramps in as the arm
-    # rises) and swings the palm 0.101 m, twice the
-    # predicate's 0.05 m (10 scenes, without lapse restarts; docs/journal.md, 2026-12-24).
+    # rises) and swings the palm 0.101 m, twice the predicate's 0.05 m (10 scenes, without
+    # lapse restarts; docs/journal.md, 2026-12-24).
     wave_yaw_amplitude_deg: float = WAVE.yaw_amplitude_deg
     wave_frequency_hz: float = WAVE.frequency_hz
     # A pause in following: in this fraction of walks the operator lets go of the stick once,
