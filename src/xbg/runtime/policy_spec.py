@@ -19,13 +19,16 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from xbg.dataset.atomic import sha256_file, write_bytes_atomic
 from xbg.model.manifest import MANIFEST
 from xbg.runtime.gate_config import PROTECTIONS, GateConfig
 from xbg.spec.errors import CheckpointError
 from xbg.spec.timing import SCHEDULES
+
+if TYPE_CHECKING:
+    from xbg.model.int8 import Ranges
 
 POLICY_FORMAT = "xbg-policy-1"
 POLICY_FILE = "policy.json"
@@ -54,6 +57,10 @@ class PolicySpec:
             from zero (full-scale fraction); None: whenever the walking network asks.
         schedule: "due" (each output sent when the time it predicts comes) or "now".
         bf16: the convolutions in bf16 (``RunnerConfig.bf16``): changes the outputs slightly.
+        depth_int8: the depth CNNs in int8 on the CPU (``xbg.model.int8``): the activation
+            ranges of the checkpoint's and of the walking checkpoint's (None without one),
+            calibrated on recorded frames (``xbg policy --depth-int8``); None: fp32. Changes
+            the outputs by the error ``xbg policy`` prints.
         gate: the safety gate's settings.
     """
 
@@ -62,11 +69,17 @@ class PolicySpec:
     walk_start_agree: float | None = None
     schedule: str = "due"
     bf16: bool = False
+    depth_int8: tuple[Ranges, Ranges | None] | None = None
     gate: GateConfig = field(default_factory=GateConfig)
 
     def __post_init__(self) -> None:
         if self.schedule not in SCHEDULES:
             raise ValueError(f"schedule must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}")
+        if self.depth_int8 is not None:
+            if self.bf16:
+                raise ValueError("depth_int8 and bf16 exclude each other: the int8 depth CNN runs beside fp32 parts")
+            if (self.depth_int8[1] is None) != (self.walking_checkpoint is None):
+                raise ValueError("depth_int8 needs the walking checkpoint's ranges exactly when there is a walking checkpoint")
         if self.walk_start_agree is not None:
             if self.walking_checkpoint is None:
                 raise ValueError("walk_start_agree needs a walking checkpoint")
@@ -95,7 +108,7 @@ class PolicySpec:
         gate = dataclasses.asdict(self.gate)
         gate["protections"] = sorted(self.gate.protections)
         walking = self.walking_checkpoint
-        return {
+        obj = {
             "format": POLICY_FORMAT,
             "checkpoint": {"path": where(self.checkpoint), "sha256": checkpoint_sha256(self.checkpoint)},
             "walking_checkpoint": None if walking is None else {"path": where(walking),
@@ -105,6 +118,11 @@ class PolicySpec:
             "bf16": self.bf16,
             "gate": gate,
         }  # fmt: skip
+        if self.depth_int8 is not None:  # written only when set: fp32 policy files keep their bytes
+            joints, walking_ranges = self.depth_int8
+            obj["depth_int8"] = {"checkpoint": [list(r) for r in joints],
+                                 "walking_checkpoint": None if walking_ranges is None else [list(r) for r in walking_ranges]}
+        return obj
 
     @classmethod
     def from_json(cls, obj: dict[str, Any], *, base: Path, source: str) -> PolicySpec:
@@ -117,8 +135,21 @@ class PolicySpec:
             got = obj.get("format") if isinstance(obj, dict) else type(obj).__name__
             raise fail(f"format {got!r}, expected {POLICY_FORMAT!r} (written by xbg train or xbg demo)")
         expected = {"format", "checkpoint", "walking_checkpoint", "walk_start_agree", "schedule", "bf16", "gate"}
-        if set(obj) != expected:
-            raise fail(f"fields {sorted(set(obj))}, expected {sorted(expected)}")
+        if not expected <= set(obj) <= expected | {"depth_int8"}:
+            raise fail(f"fields {sorted(set(obj))}, expected {sorted(expected)} and optionally 'depth_int8'")
+
+        def ranges(entry: Any, name: str) -> Ranges:
+            if (not isinstance(entry, list) or not entry
+                    or not all(isinstance(r, list) and len(r) == 2 and all(isinstance(v, (int, float)) for v in r) for r in entry)):
+                raise fail(f"depth_int8.{name} must be a list of [min, max] pairs, got {entry!r}")
+            return tuple((float(lo), float(hi)) for lo, hi in entry)
+
+        int8 = obj.get("depth_int8")
+        if int8 is not None:
+            if not isinstance(int8, dict) or set(int8) != {"checkpoint", "walking_checkpoint"}:
+                raise fail(f"depth_int8 must be {{\"checkpoint\": ..., \"walking_checkpoint\": ...}}, got {int8!r}")
+            int8 = (ranges(int8["checkpoint"], "checkpoint"),
+                    None if int8["walking_checkpoint"] is None else ranges(int8["walking_checkpoint"], "walking_checkpoint"))
 
         def checkpoint(entry: Any, name: str) -> Path:
             if not isinstance(entry, dict) or set(entry) != {"path", "sha256"}:
@@ -147,7 +178,7 @@ class PolicySpec:
                 walking_checkpoint=None if obj["walking_checkpoint"] is None
                 else checkpoint(obj["walking_checkpoint"], "walking_checkpoint"),
                 walk_start_agree=obj["walk_start_agree"], schedule=obj["schedule"], bf16=bool(obj["bf16"]),
-                gate=GateConfig(**{**gate, "protections": frozenset(protections)}),
+                depth_int8=int8, gate=GateConfig(**{**gate, "protections": frozenset(protections)}),
             )  # fmt: skip
         except (TypeError, ValueError) as exc:
             raise fail(str(exc)) from None
@@ -195,9 +226,11 @@ def build_runner(spec: PolicySpec, *, device: str = "cpu", robot: Any = None) ->
     from xbg.runtime.runner import PolicyRunner, RunnerConfig
     from xbg.runtime.walking_split import SplitRunner
 
-    config = RunnerConfig(device=device, bf16=spec.bf16, schedule=spec.schedule)
+    int8 = spec.depth_int8 or (None, None)
+    config = RunnerConfig(device=device, bf16=spec.bf16, schedule=spec.schedule, depth_int8=int8[0])
     joints = PolicyRunner.from_checkpoint(spec.checkpoint, spec=robot, config=config)
     if spec.walking_checkpoint is None:
         return joints
-    walking = PolicyRunner.from_checkpoint(spec.walking_checkpoint, spec=robot, config=config)
+    walking = PolicyRunner.from_checkpoint(spec.walking_checkpoint, spec=robot,
+                                           config=dataclasses.replace(config, depth_int8=int8[1]))
     return SplitRunner(joints, walking, walk_start_agree=spec.walk_start_agree)

@@ -49,6 +49,7 @@ import torch
 
 from xbg.dataset.image import depth_unit, resize_crop_depth, resize_crop_rgb
 from xbg.dataset.stats import NormStats
+from xbg.model.int8 import Ranges, int8_depth_cnn
 from xbg.model.precision import native_bf16
 from xbg.spec.control import RunnerFrame
 from xbg.spec.errors import CheckpointError
@@ -75,10 +76,15 @@ class RunnerConfig:
     device: str = "cpu"
     schedule: str = "due"
     """"due": send each output when its time comes; "now": as soon as it exists (the authors')."""
+    depth_int8: Ranges | None = None
+    """Run the depth CNN in int8 with these activation ranges (``xbg.model.int8``; CPU, fp32
+    otherwise); None: fp32."""
 
     def __post_init__(self) -> None:
         if self.schedule not in SCHEDULES:
             raise ValueError(f"schedule must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}")
+        if self.depth_int8 is not None and (self.bf16 or self.device != "cpu"):
+            raise ValueError(f"the int8 depth CNN runs in fp32 on the CPU only, not with bf16={self.bf16} on {self.device!r}")
 
 
 def compute_path(config: RunnerConfig) -> str:
@@ -86,6 +92,8 @@ def compute_path(config: RunnerConfig) -> str:
     a warning where the policy's bf16 is emulated (the policy file decides the precision, so
     it is kept: a robot runs what was evaluated)."""
     precision = "bf16 convolutions" if config.bf16 else "fp32"
+    if config.depth_int8 is not None:
+        precision += " with an int8 depth CNN"
     layout = "channels-last" if config.channels_last else "NCHW"
     line = f"{precision}, {layout}, {torch.get_num_threads()} torch thread(s) on {config.device}"
     if config.device == "cpu":
@@ -293,11 +301,15 @@ def _prepare_model(model: XBGNet, config: RunnerConfig) -> XBGNet:
 
     A copy is made when the layout or precision changes, so the caller's model is untouched.
     """
-    if config.bf16 or config.channels_last:
+    if config.bf16 or config.channels_last or config.depth_int8 is not None:
         model = copy.deepcopy(model)
     model = model.to(config.device).eval()
     if config.channels_last:
         model = model.to(memory_format=torch.channels_last)
+    if config.depth_int8 is not None:
+        if model.depth_cnn is None:
+            raise CheckpointError("an int8 depth CNN was asked of a network without a depth branch")
+        model.depth_cnn = int8_depth_cnn(model.depth_cnn, config.depth_int8, image_size=model.config.image_size)
     if config.bf16:
         for name in ("backbone", "depth_cnn", "fusion"):
             part = getattr(model, name, None)

@@ -60,9 +60,11 @@ class SplitRunner:
     def __init__(self, joints: PolicyRunner, walking: PolicyRunner, *, walk_start_agree: float | None = None) -> None:
         if walk_start_agree is not None and not 0.0 < walk_start_agree <= 1.0:
             raise ValueError(f"walk_start_agree must be in (0, 1], got {walk_start_agree}")
-        # Same robot, image size, window, chunk and schedule: both emit on the same ticks.
-        mine = (joints.spec.name, joints.image_size, joints.window, joints.config, joints.model.config.chunk_steps)
-        theirs = (walking.spec.name, walking.image_size, walking.window, walking.config,
+        # Same robot, image size, window, chunk and schedule: both emit on the same ticks (the
+        # int8 depth CNNs' ranges are each network's own).
+        mine = (joints.spec.name, joints.image_size, joints.window, replace(joints.config, depth_int8=None),
+                joints.model.config.chunk_steps)  # fmt: skip
+        theirs = (walking.spec.name, walking.image_size, walking.window, replace(walking.config, depth_int8=None),
                   walking.model.config.chunk_steps)  # fmt: skip
         if mine != theirs:
             raise CheckpointError(f"the walking network differs from the joint network in robot, image size, window, "
