@@ -9,6 +9,10 @@ Measured in one run on the same machine:
 * ``recompute``: the reference's loop (the authors' deployment) with the same numerics: every
   tick a full forward over all 16 frames of the window (features recomputed for 15 frames
   it already saw); plus the reference exactly (fp32, NCHW, recompute, the fusion a convolution) once.
+* ``int8``: the cached fp32 tick with the depth CNN in int8 (``xbg.model.int8``), its
+  activation ranges calibrated on 30 of the benchmark's frames and its error against the
+  fp32 depth CNN measured on the other 30 (``depth_int8_error``); ``int8_speedup_p50`` is
+  fp32's p50 over int8's.
 * ``fp32_fusion_as_convolution``: the cached fp32 tick with the 7x7 fusion computed as a
   convolution, as it was before ``MapFusion`` (the baseline of ``fusion_speedup_p50``).
 
@@ -34,6 +38,7 @@ import torch
 from _baselines import fusion_as_convolution
 from xbg.dataset.stats import NormStats
 from xbg.model.config import model_preset
+from xbg.model.int8 import calibrate_depth_ranges, int8_error
 from xbg.model.xbg_net import XBGNet
 from xbg.runtime.runner import PolicyRunner, RunnerConfig
 from xbg.spec.control import RunnerFrame
@@ -142,8 +147,9 @@ def main() -> None:
     parser.add_argument("--no-channels-last", action="store_true", help="keep NCHW layout (for comparison)")
     parser.add_argument("--threads", type=int, default=1,
                         help="torch CPU threads (default 1, as xbg run; 0: torch's choice)")  # fmt: skip
-    parser.add_argument("--precisions", default="fp32,bf16",
-                        help="comma-separated; bf16 is several times slower than fp32 on a CPU without AVX512-BF16/AMX")  # fmt: skip
+    parser.add_argument("--precisions", default="fp32,bf16,int8",
+                        help="comma-separated fp32, bf16, int8 (the depth CNN; CPU only); bf16 is several times "
+                             "slower than fp32 on a CPU without AVX512-BF16/AMX")  # fmt: skip
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -165,6 +171,18 @@ def main() -> None:
                          "meets_p99_33ms": cached["p99_ms"] <= 33.0}  # fmt: skip
         print(f"{name}: cached p50 {cached['p50_ms']:.1f} ms p99 {cached['p99_ms']:.1f} ms | recompute p50 "
               f"{recompute['p50_ms']:.1f} ms | x{recompute['p50_ms'] / cached['p50_ms']:.1f}", flush=True)  # fmt: skip
+    if "int8" in args.precisions.split(","):
+        fp32_runner = _runner(model, bf16=False, device=args.device, channels_last=cl)
+        depth = torch.cat([fp32_runner.preprocess(f).depth.float() for f in frames])
+        ranges = calibrate_depth_ranges(model.depth_cnn, depth[:30].split(10))
+        runner = PolicyRunner(model, _stats(), ERGOCUB, config=RunnerConfig(device=args.device, channels_last=cl,
+                                                                            schedule="now", depth_int8=ranges))  # fmt: skip
+        cached = bench_cached(runner, frames, ticks=args.ticks, device=args.device)
+        results["int8"] = {"cached": cached, "meets_p99_33ms": cached["p99_ms"] <= 33.0,
+                           "depth_int8_error": int8_error(model.depth_cnn, runner.model.depth_cnn, depth[30:].split(10))}  # fmt: skip
+        if "fp32" in results:
+            results["int8_speedup_p50"] = results["fp32"]["cached"]["p50_ms"] / cached["p50_ms"]  # type: ignore[index]
+        print(f"int8 depth CNN: cached p50 {cached['p50_ms']:.1f} ms p99 {cached['p99_ms']:.1f} ms", flush=True)
     if "fp32" in results:
         with fusion_as_convolution():
             before = bench_cached(_runner(model, bf16=False, device=args.device, channels_last=cl), frames,
@@ -175,7 +193,7 @@ def main() -> None:
     with fusion_as_convolution():
         reference = bench_recompute(_runner(model, bf16=False, device=args.device, channels_last=False), frames,
                                     ticks=max(2, args.recompute_ticks // 2), device=args.device)  # fmt: skip
-    best = min(results[p]["cached"]["p50_ms"] for p in ("fp32", "bf16") if p in results)  # type: ignore[index]
+    best = min(results[p]["cached"]["p50_ms"] for p in ("fp32", "bf16", "int8") if p in results)  # type: ignore[index]
     results["reference_fp32_nchw_recompute"] = {**reference, "speedup_p50_vs_best_cached": reference["p50_ms"] / best}
     runner = _runner(model, bf16=False, device=args.device, channels_last=False)
     p = runner.preprocess(frames[0])
