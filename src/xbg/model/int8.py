@@ -40,7 +40,9 @@ def _prepared(depth_cnn: nn.Module, example: torch.Tensor) -> tuple[nn.Module, l
     from torch.ao.quantization import MinMaxObserver
     from torch.ao.quantization.quantize_fx import prepare_fx
 
-    torch.backends.quantized.engine = "x86"
+    if torch.backends.quantized.engine != "x86":  # torch's default on x86-64; the ranges assume its kernels
+        raise RuntimeError(f"the int8 depth CNN needs PyTorch's x86 quantisation engine, this process uses "
+                           f"{torch.backends.quantized.engine!r}")  # fmt: skip
     model = copy.deepcopy(depth_cnn).cpu().eval().to(memory_format=torch.contiguous_format)
     with warnings.catch_warnings():  # the FX flow's deprecation notice, once per call
         warnings.simplefilter("ignore")
