@@ -90,15 +90,18 @@ class ExpertConfig:
     # After a lapse the arms restart their move from the frozen pose, the wave's oscillation
     # from phase 0 (True), or carry on from where they stopped (False). A restart puts a phase
     # reset inside the 1 s horizon of hand-wave windows, which a predictor cannot foresee and
-    # may average into a smaller swing; False is a candidate not yet measured against it at
-    # the network level (docs/journal.md, 2026-12-23).
+    # may average into a smaller swing; False was measured at the network level only together
+    # with the slower wave below (docs/journal.md, 2026-12-24).
     lapse_restarts_move: bool = True
     # The wave's swing of the right shoulder yaw (a sine around WAVE.pose_deg). The default,
     # WAVE's 25 deg at 0.6 Hz, asks 94 deg/s of a joint the step cap holds to 60 deg/s, so the
     # demonstrations run at the cap and a gated policy that lags cannot catch up; 20.5 deg at
     # 0.37 Hz peaks at 48 deg/s (80 % of the cap; 91 % while its amplitude ramps in as the arm
     # rises) and swings the palm 0.101 m, twice the predicate's 0.05 m (10 scenes, without
-    # lapse restarts; docs/journal.md, 2026-12-24).
+    # lapse restarts). Four networks trained on such demonstrations swung the palm 0.080
+    # against 0.052 m (resolved) and were no more successful (-2.5 points, not resolved):
+    # their waves then failed on the predicate's 2 reversals within 3 s, which the 2.7 s period
+    # leaves little room for (docs/journal.md, 2026-12-24). The defaults stay.
     wave_yaw_amplitude_deg: float = WAVE.yaw_amplitude_deg
     wave_frequency_hz: float = WAVE.frequency_hz
     # A pause in following: in this fraction of walks the operator lets go of the stick once,
