@@ -1,9 +1,10 @@
 """The depth CNN in int8 for the CPU tick: post-training static quantisation.
 
 The depth branch is most of the paper network's CPU tick (two 32-channel convolutions at
-224^2). PyTorch's FX quantisation flow (x86 engine: fbgemm's int8 kernels) runs it about 2x
-faster on an AVX2 CPU (``benchmarks/tick_latency.py --precisions fp32 int8``), at a cost in
-accuracy that ``int8_error`` states on recorded frames.
+224^2). PyTorch's FX quantisation flow (x86 engine: fbgemm's int8 kernels) ran it 2.0x faster
+on an AVX2 CPU, and the whole tick 1.28x (``benchmarks/tick_latency.py --precisions
+fp32,int8``; docs/journal.md, 2026-12-24), at a cost in accuracy that ``int8_error`` states on
+recorded frames.
 
 Weights are quantised per output channel, symmetric, from the weights alone; each activation
 by one (min, max) range seen on calibration frames (``calibrate_depth_ranges``). Those ranges,
