@@ -17,11 +17,10 @@ import torch
 
 from xbg.dataset.image import depth_unit, resize_crop_depth
 from xbg.dataset.reader import Dataset
-from xbg.model.checkpoint import load_checkpoint
 from xbg.model.int8 import Ranges, calibrate_depth_ranges, int8_depth_cnn, int8_error
 from xbg.runtime.policy_spec import PolicySpec
+from xbg.runtime.runner import PolicyRunner
 from xbg.spec.errors import DataError
-from xbg.windows.dataset import WindowConfig
 
 BATCH = 32  # frames per calibration forward
 
@@ -45,27 +44,36 @@ def depth_frames(dataset: Path, *, count: int, image_size: int, clamp_mm: float)
     return torch.from_numpy(np.stack(out)[:, None].astype(np.float32))
 
 
-def _calibrate(checkpoint: Path, dataset: Path, frames: int) -> tuple[Ranges, dict[str, float]]:
-    ckpt = load_checkpoint(checkpoint)
-    depth_cnn = ckpt.model.depth_cnn
+def _calibrate(runner: PolicyRunner, depth: torch.Tensor, name: Path) -> tuple[Ranges, dict[str, float]]:
+    """The ranges of ``runner``'s depth CNN from the even frames of ``depth`` and its int8 error
+    on the odd ones."""
+    depth_cnn = runner.model.depth_cnn
     if depth_cnn is None:
-        raise DataError(f"{checkpoint}: an RGB-only network has no depth CNN to run in int8")
-    window = WindowConfig(**ckpt.info["window"]) if ckpt.info.get("window") else WindowConfig()
-    depth = depth_frames(dataset, count=2 * frames, image_size=ckpt.model.config.image_size, clamp_mm=window.depth_clamp_mm)
+        raise DataError(f"{name}: an RGB-only network has no depth CNN to run in int8")
     calibration, held_out = depth[0::2], depth[1::2]
     ranges = calibrate_depth_ranges(depth_cnn, calibration.split(BATCH))
-    int8 = int8_depth_cnn(depth_cnn, ranges, image_size=ckpt.model.config.image_size)
+    int8 = int8_depth_cnn(depth_cnn, ranges, image_size=runner.image_size)
     return ranges, int8_error(depth_cnn, int8, held_out.split(BATCH))
 
 
 def with_depth_int8(spec: PolicySpec, dataset: Path, *, frames: int = 256) -> tuple[PolicySpec, dict[str, Any]]:
     """``spec`` with its depth CNNs in int8, calibrated on ``frames`` frames of ``dataset`` and
-    measured on as many others; the error per network (``int8_error``'s ``max_rel``, ``rms_rel``)."""
+    measured on as many others; the error per network (``int8_error``'s ``max_rel``, ``rms_rel``).
+    The networks are read as the runtime reads them; the frames once per image size and clamp."""
     if frames < 1:
         raise ValueError(f"frames must be at least 1, got {frames}")
-    joints, joints_error = _calibrate(spec.checkpoint, dataset, frames)
+    read: dict[tuple[int, float], torch.Tensor] = {}
+
+    def calibrated(checkpoint: Path) -> tuple[Ranges, dict[str, float]]:
+        runner = PolicyRunner.from_checkpoint(checkpoint)
+        key = (runner.image_size, runner.window.depth_clamp_mm)
+        if key not in read:
+            read[key] = depth_frames(dataset, count=2 * frames, image_size=key[0], clamp_mm=key[1])
+        return _calibrate(runner, read[key], checkpoint)
+
+    joints, joints_error = calibrated(spec.checkpoint)
     errors: dict[str, Any] = {"checkpoint": joints_error, "walking_checkpoint": None}
     walking = None
     if spec.walking_checkpoint is not None:
-        walking, errors["walking_checkpoint"] = _calibrate(spec.walking_checkpoint, dataset, frames)
+        walking, errors["walking_checkpoint"] = calibrated(spec.walking_checkpoint)
     return dataclasses.replace(spec, depth_int8=(joints, walking)), errors
