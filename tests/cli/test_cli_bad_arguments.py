@@ -83,7 +83,7 @@ CORPUS = corpus()
 def test_the_corpus_covers_every_subcommand_and_is_large() -> None:
     commands = {case[0] for case in CORPUS}
     assert commands == {"ingest", "export", "inspect", "sim", "train", "backbone", "model", "weights", "augment-preview", "policy",
-                        "eval", "eval-runs", "run", "serve", "demo"}  # fmt: skip
+                        "eval", "eval-runs", "view", "run", "serve", "demo"}  # fmt: skip
     assert len(CORPUS) >= 500
 
 

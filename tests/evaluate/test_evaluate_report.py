@@ -68,7 +68,11 @@ def test_report_writes_and_renders(tmp_path: Path, trials: list[TrialResult]) ->
     assert page.count('src="data:image/png;base64,') == 3
     assert "2 of 3 chained interactions" in page and "RGB-D (paper)" in page
     assert "<td>walk</td><td>no_response</td><td>4.2</td><td>0.85</td><td>0 %</td><td>never walked forward" in page
-    assert "<td>within 5 cm for 0.4 s at most (needs 1 s)</td></tr>" in page  # the trial's why, in its row
+    assert "<td>within 5 cm for 0.4 s at most (needs 1 s)</td><td>-</td></tr>" in page  # the trial's why, in its row
+    # A trial recorded for Rerun is linked from its row, relative to the page.
+    write_report(tmp_path, {**report, "recordings": {"3": "trial_3.rrd"}}, trials)
+    assert ('<td>within 5 cm for 0.4 s at most (needs 1 s)</td><td><a href="trial_3.rrd">trial_3.rrd</a></td></tr>'
+            in html_path.read_text())
     assert json.loads(json_path.read_text())["trials"][3]["detail"] == "within 5 cm for 0.4 s at most (needs 1 s)"
     # Offline: nothing is fetched from anywhere.
     assert not re.search(r'(src|href)="(https?:)?//', page)

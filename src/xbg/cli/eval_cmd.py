@@ -84,11 +84,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="processes running trials at once, each with its own simulator and network; the results "
                         "are one process's (e.g. 2 on a 2-core CPU with --threads 1)")  # fmt: skip
     p.add_argument("--no-frames", action="store_true", help="do not keep head-camera thumbnails for the report")
+    p.add_argument("--record-failures", action="store_true",
+                   help="run every failed trial again into a Rerun recording beside the report (trial_N.rrd), linked "
+                        "from its page (needs rerun-sdk; xbg view --trial N does one trial)")  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("eval_out"), help="report directory")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    import importlib.util
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; before mujoco loads
@@ -120,6 +124,12 @@ def run(args: argparse.Namespace) -> int:
               "or --ablation"
               + (f" (got {' and '.join(chosen)})" if chosen else ""))
         return 2
+    if args.record_failures and (args.ablation or args.policy_server is not None):
+        print("xbg eval --record-failures runs a trial again from its report: not with --ablation or --policy-server")
+        return 2
+    if args.record_failures and importlib.util.find_spec("rerun") is None:
+        print("xbg eval --record-failures needs rerun-sdk: pip install 'xbg[view]'")
+        return 2
     evaluation = EvalConfig(
         behaviours=tuple(args.behaviours),
         trials=args.trials,
@@ -145,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         worker_threads=args.threads or 1,
         depth_model=args.depth_model,
+        record_failures=args.record_failures,
     )
     run_experiment(config)
     return 0

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from xbg import __version__
 from xbg.spec.errors import XbgError
 from xbg.cli import (augment, backbone, demo, eval_cmd, eval_runs, export, ingest, inspect_cmd, model_cmd, policy_cmd, run, serve, sim,
-                     train, weights)
+                     train, view, weights)
 from xbg.cli.arguments import OneLineParser
 
 EXIT_CODES = {0: "done", 1: "an operating-system error (a missing or unwritable file, a full disk)",
@@ -27,7 +27,7 @@ EXIT_CODES = {0: "done", 1: "an operating-system error (a missing or unwritable 
 """What ``xbg`` exits with (a command that finds rejected inputs but keeps the good ones, such
 as ``xbg ingest``, says so with 1 too)."""
 
-COMMANDS = [ingest, export, inspect_cmd, sim, train, backbone, model_cmd, weights, augment, policy_cmd, eval_cmd, eval_runs, run, serve, demo]
+COMMANDS = [ingest, export, inspect_cmd, sim, train, backbone, model_cmd, weights, augment, policy_cmd, eval_cmd, eval_runs, view, run, serve, demo]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,9 +41,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # Headless rendering unless the user chose a GL backend. mujoco reads it once, when imported,
+    # which building the parser already does (the depth models' names come from xbg.sim); an
+    # empty value counts as unset (mujoco would take GLFW, which needs a display).
+    if not os.environ.get("MUJOCO_GL"):
+        os.environ["MUJOCO_GL"] = "egl"
     args = build_parser().parse_args(argv)
-    # Headless rendering unless the user chose a GL backend (read when mujoco is imported).
-    os.environ.setdefault("MUJOCO_GL", "egl")
     try:
         return int(args.func(args))
     except (XbgError, OSError, KeyboardInterrupt) as exc:

@@ -69,6 +69,9 @@ class ExperimentConfig:
     """torch threads in each worker (when ``workers`` > 1)."""
     depth_model: str = "exact"
     """The head camera's depth (``xbg.sim.depth_model``): as the demonstrations had it."""
+    record_failures: bool = False
+    """Run every failed trial again into a Rerun recording beside the report, linked from its
+    page (``xbg.evaluate.rerun_view``; not with the ablation or a policy server)."""
     progress: bool = True
 
     def __post_init__(self) -> None:
@@ -84,6 +87,8 @@ class ExperimentConfig:
                              f"{chosen or 'none'}")
         if self.baseline is not None and self.baseline not in BASELINES:
             raise ValueError(f"baseline must be one of {', '.join(BASELINES)}, got {self.baseline!r}")
+        if self.record_failures and (self.ablation or self.policy_server is not None):
+            raise ValueError("record_failures runs a trial again from its report: not with the ablation or a policy server")
         if self.workers < 1 or self.worker_threads < 1:
             raise ValueError(f"workers and worker_threads must be >= 1, got {self.workers}, {self.worker_threads}")
 
@@ -303,6 +308,10 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
         run_config["policy_spec"] = loaded.spec.to_json()
     report = build_report(trials, policy=label, checkpoints=checkpoints, config=run_config,
                           selection=selection, blending=blending, ablation=ablation)  # fmt: skip
+    if config.record_failures:
+        from xbg.evaluate.rerun_view import record_failures
+
+        report["recordings"] = record_failures(report, config.out_dir, device=config.device)
     json_path, html_path = write_report(config.out_dir, report, trials)
     print(summary_text(report))
     print(f"report: {json_path}\n        {html_path}")

@@ -152,15 +152,19 @@ def _read_as(t: TrialResult) -> str:
     return f"{_e(read)} ({t.belief['mean'][read]:.2f})"
 
 
-def _trial_rows(trials: Sequence[TrialResult]) -> str:
+def _trial_rows(trials: Sequence[TrialResult], recordings: dict[str, str]) -> str:
+    """One row per trial; ``recordings``: {trial index: its Rerun recording's file name}."""
     rows = ["<tr><th>#</th><th>behaviour</th><th>seed</th><th>result</th><th>response (s)</th><th>duration (s)</th>"
-            "<th>policy</th><th>read as (mean p)</th><th>why it failed</th></tr>"]  # fmt: skip
+            "<th>policy</th><th>read as (mean p)</th><th>why it failed</th><th>recording</th></tr>"]  # fmt: skip
     for i, t in enumerate(trials):
         css = "ok" if t.success else "bad"
         rt = "-" if t.response_time_s is None else f"{t.response_time_s:.2f}"
+        name = recordings.get(str(i))
+        link = "-" if name is None else f'<a href="{_e(name)}">{_e(name)}</a>'
         rows.append(
             f'<tr><td>{i}</td><td>{_e(t.behaviour)}</td><td>{t.seed}</td><td class="{css}">{_e(t.reason)}</td>'
-            f"<td>{rt}</td><td>{t.duration_s:.1f}</td><td>{_e(t.policy)}</td><td>{_read_as(t)}</td><td>{_e(t.detail)}</td></tr>"
+            f"<td>{rt}</td><td>{t.duration_s:.1f}</td><td>{_e(t.policy)}</td><td>{_read_as(t)}</td><td>{_e(t.detail)}</td>"
+            f"<td>{link}</td></tr>"
         )
     return "<table>" + "".join(rows) + "</table>"
 
@@ -230,7 +234,10 @@ def render_html(report: dict[str, Any], trials: Sequence[TrialResult]) -> str:
         "<h2>Head camera: one success and one failure per behaviour</h2>",
         _strips(trials),
         "<h2>Trials</h2>",
-        _trial_rows(trials),
+        "<p>Any trial runs again into a Rerun recording (camera, joints measured, proposed and sent, walking goal, "
+        "gate, the behaviour head, the scene): <code>xbg view eval_report.json --trial N</code>, N from the # "
+        "column; <code>xbg eval --record-failures</code> writes those of the failed trials, linked below.</p>",
+        _trial_rows(trials, report.get("recordings") or {}),
         "<h2>Configuration</h2>",
         f"<pre>{_e(json.dumps(report['config'], indent=2, default=str))}</pre>",
     ]
