@@ -86,3 +86,18 @@ def test_eval_refuses_a_corrupt_candidate_before_any_trial(tmp_path: Path, capsy
     assert cli.main(["eval", "--checkpoint", str(tmp_path / "run"), "--trials", "1", "--out", str(tmp_path / "e")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"xbg eval: {weights}") and not (tmp_path / "e").exists()
+
+
+@pytest.mark.parametrize("value", [None, ""])
+def test_rendering_is_headless_unless_a_backend_is_chosen(value: str | None, tmp_path: Path) -> None:
+    """Building the parser imports mujoco, which picks its GL backend then: ``main`` must have
+    set EGL before, where MUJOCO_GL is unset or empty (GLFW needs a display)."""
+    import os
+
+    pytest.importorskip("mujoco")
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"} | ({} if value is None else {"MUJOCO_GL": value})
+    code = ("import sys, xbg.cli.main as m\n"
+            f"m.main(['inspect', {str(tmp_path / 'none')!r}])\n"
+            "import mujoco\nprint(mujoco.GLContext.__module__)\n")  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT, env=env)
+    assert done.stdout.strip().splitlines()[-1] == "mujoco.egl", done.stderr
