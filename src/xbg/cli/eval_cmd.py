@@ -93,9 +93,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 def run(args: argparse.Namespace) -> int:
     import importlib.util
-    import os
 
-    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; before mujoco loads
     from xbg.evaluate.experiment import ExperimentConfig, run_experiment
     from xbg.evaluate.rollout import EVAL_SEED_BASE, EvalConfig
 
