@@ -196,7 +196,9 @@ def test_the_loop_streams_goals_every_tick_and_holds_when_the_camera_stops(robot
     robot.drain()
     backend.close()
     times = np.array([t for t, _ in robot.goals])
-    assert len(robot.goals) >= 85 and np.max(np.diff(times)) < 0.25, (len(robot.goals), np.max(np.diff(times)))
+    # Half the coordinator's 1 s: a loaded 2-core machine stalls the loop's thread now and then
+    # (0.27 s measured beside a two-process training), a backend that skips HOLD ticks leaves > 1 s.
+    assert len(robot.goals) >= 85 and np.max(np.diff(times)) < 0.5, (len(robot.goals), np.max(np.diff(times)))
     walking = [g for t, g in robot.goals if t < camera_stopped_s[0]]
     assert max(g[0] for g in walking) > 0.1  # it walked while it saw
     after = [g for t, g in robot.goals if t > camera_stopped_s[0] + 0.3]
