@@ -84,6 +84,36 @@ def test_an_episode_recording_holds_every_stored_frame_and_value(dataset: Datase
     assert any(e.startswith("segment 1 starts") for e in events)
 
 
+def test_a_recorded_sessions_proposals_and_commands_are_in_its_recording(tmp_path: Path) -> None:
+    """An ``xbg run --record`` episode also stores what each tick proposed and sent."""
+    from xbg.runtime.recorder import command_fields
+
+    root = create_dataset(tmp_path / "ds", ICUB_SIM, image_size=SIZE)
+    rng = np.random.default_rng(1)
+    n, k = 6, np.arange(6)
+    with EpisodeWriter(root, "run", spec=ICUB_SIM, extra_fields=command_fields(ICUB_SIM)) as writer:
+        writer.append_many({
+            "timestamp_s": k / 30.0, "rgb": np.zeros((n, SIZE, SIZE, 3), np.uint8),
+            "depth_mm": np.zeros((n, SIZE, SIZE), np.uint16),
+            "joint_pos_rad": np.zeros((n, ICUB_SIM.n_joints), np.float32),
+            "motor_current": np.zeros((n, ICUB_SIM.n_currents), np.float32),
+            "walk_goal": np.zeros((n, ICUB_SIM.n_walk), np.float32),
+            "proposed": k >= 2, "proposal": rng.standard_normal((n, ICUB_SIM.target_dim)).astype(np.float32),
+            "sent_joint_ref_rad": rng.standard_normal((n, ICUB_SIM.n_joints)).astype(np.float32),
+            "sent_walk_goal": rng.uniform(-1, 1, (n, ICUB_SIM.n_walk)).astype(np.float32),
+            "gate_mode": np.int8([1, 1, 2, 2, 2, 1]),
+        })  # fmt: skip
+    episode = Dataset(root).episode("run")
+    write_rrd(tmp_path / "run.rrd", "run", lambda rec: log_episode(rec, episode, ICUB_SIM))
+    got = read_back(tmp_path / "run.rrd")
+    name = ICUB_SIM.joint_names[4]
+    proposed = [v[0] for v in got[f"/joints/{name}/proposed"]["Scalars:scalars"]]
+    np.testing.assert_array_equal(proposed, episode.load("proposal")[2:, 4].astype(np.float64))  # warm-up left out
+    sent = [v[0] for v in got[f"/joints/{name}/sent"]["Scalars:scalars"]]
+    np.testing.assert_array_equal(sent, episode.load("sent_joint_ref_rad")[:, 4].astype(np.float64))
+    assert [v[0] for v in got["/gate/mode"]["Scalars:scalars"]] == [1, 1, 2, 2, 2, 1]
+
+
 def test_the_view_command_writes_an_episode_and_refuses_an_unclear_request(dataset: Dataset, tmp_path: Path,
                                                                           capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
     out = tmp_path / "v.rrd"

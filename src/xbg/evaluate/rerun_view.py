@@ -9,11 +9,12 @@ A recording has one timeline, ``time`` (seconds from the first frame), and these
     currents/<joint>                 episodes: the low-passed arm currents
     events                           text: behaviour labels and segments (episodes); the cue,
                                      the response, the outcome and gate mode changes (trials)
-  trials only:
+  trials and recorded ``xbg run`` sessions:
     joints/<joint>/proposed          the policy's proposal before the gate (none while it holds)
     joints/<joint>/sent              what the gate sent
     walk/<value>/proposed, /sent     the walking goal, likewise
     gate/mode                        0 DISARMED, 1 HOLD, 2 ACTIVE
+  trials only:
     gate/intervention/<protection>   1 on the frames where that protection acted
     belief/<behaviour>               the behaviour head's probabilities
     world/robot, world/human, world/box, world/robot_palm, world/human_palm
@@ -35,9 +36,10 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 
 from xbg.evaluate.rollout import drive
-from xbg.runtime.gate import ACTIVE, DISARMED, HOLD
+from xbg.runtime.gate import ACTIVE, DISARMED
 from xbg.runtime.gate_config import GateConfig
 from xbg.runtime.loop import Tick
+from xbg.runtime.recorder import GATE_MODE_CODES as MODE_CODES
 from xbg.spec.behaviours import BEHAVIOURS
 from xbg.spec.control import Policy
 from xbg.spec.robot import RobotSpec
@@ -49,7 +51,6 @@ if TYPE_CHECKING:
     from xbg.evaluate.sim_adapter import SimAdapter, TrialOutcome
 
 TIMELINE = "time"
-MODE_CODES = {DISARMED: 0, HOLD: 1, ACTIVE: 2}
 APPLICATION_ID = "xbg"
 
 T = TypeVar("T")
@@ -120,6 +121,8 @@ def log_episode(rec: rr.RecordingStream, episode: Episode, spec: RobotSpec) -> i
         log_series(rec, f"currents/{name}", time_s, currents[:, j])
     for w, name in enumerate(spec.walk_names):
         log_series(rec, f"walk/{name}/goal", time_s, walk[:, w])
+    if "proposal" in episode.fields():  # an ``xbg run --record`` session: what each tick proposed and sent
+        _log_commands(rec, episode, spec, time_s)
     log_event(rec, 0.0, f"episode {episode.episode_id}: {episode.meta.get('source', 'unknown source')}, "
                         f"behaviour {episode.meta.get('behaviour', 'unknown')}")  # fmt: skip
     labels, segments = episode.load("behaviour_id"), episode.load("segment")
@@ -129,6 +132,19 @@ def log_episode(rec: rr.RecordingStream, episode: Episode, spec: RobotSpec) -> i
         if k > 0 and segments[k] != segments[k - 1]:
             log_event(rec, time_s[k], f"segment {int(segments[k])} starts (a gap in the recording)", level="WARN")
     return len(time_s)
+
+
+def _log_commands(rec: rr.RecordingStream, episode: Episode, spec: RobotSpec, time_s: np.ndarray) -> None:
+    """A recorded session's ``xbg.runtime.recorder.command_fields``, as a trial's series."""
+    proposal = np.where(episode.load("proposed")[:, None], episode.load("proposal"), np.nan)
+    sent, walk_sent = episode.load("sent_joint_ref_rad"), episode.load("sent_walk_goal")
+    for j, name in enumerate(spec.joint_names):
+        log_series(rec, f"joints/{name}/proposed", time_s, proposal[:, j])
+        log_series(rec, f"joints/{name}/sent", time_s, sent[:, j])
+    for w, name in enumerate(spec.walk_names):
+        log_series(rec, f"walk/{name}/proposed", time_s, proposal[:, spec.n_joints + w])
+        log_series(rec, f"walk/{name}/sent", time_s, walk_sent[:, w])
+    log_series(rec, "gate/mode", time_s, episode.load("gate_mode"))
 
 
 @dataclass(frozen=True, kw_only=True)

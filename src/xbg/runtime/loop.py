@@ -24,6 +24,7 @@ import logging
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -186,14 +187,20 @@ def _tick(
         except Exception as exc:  # e.g. NaN joints with input validation switched off
             log.warning("cannot arm at tick %d: %s", report.ticks, exc)
             faults.append("arm_failed")
-    proposal = None
+    proposal = consumed = None
     if obs is not None and not faults and gate.armed:
-        proposal, policy_faults = _infer(policy, obs, walk_sent, pacer, recorder, report.ticks)
+        proposal, consumed, policy_faults = _infer(policy, obs, walk_sent, pacer, report.ticks)
         faults += policy_faults
     with pacer.stage("gate"):
         cmd = gate.step(now_s=clock.now_s(), proposal=proposal, faults=faults, inference_s=pacer.elapsed_s())
     with pacer.stage("write"):
         _write(backend, gate, cmd, report, guard)
+    if recorder is not None and consumed is not None:  # after the write: the robot never waits on it
+        try:
+            recorder.add(report.ticks, *consumed, proposal=proposal, command=cmd)
+        except Exception:  # a recorder problem (disk full, I/O error) must not stop the robot
+            log.exception("recording failed at tick %d", report.ticks)
+            recorder.failures += 1
     belief = getattr(policy, "latest_belief", None)  # runners have it; scripted policies not
     return Tick(index=report.ticks, obs=obs, proposal=proposal, command=cmd, belief=belief), ever_armed
 
@@ -213,8 +220,10 @@ def _read(backend: Backend, pacer: Pacer) -> tuple[Observation | None, list[str]
 
 
 def _infer(
-    policy: Policy, obs: Observation, walk_sent: np.ndarray, pacer: Pacer, recorder: SessionRecorder | None, tick: int
-) -> tuple[np.ndarray | None, list[str]]:
+    policy: Policy, obs: Observation, walk_sent: np.ndarray, pacer: Pacer, tick: int
+) -> tuple[np.ndarray | None, tuple[RunnerFrame, Any] | None, list[str]]:
+    """The policy's proposal, the frame it consumed (raw and prepared: what a recording
+    stores; None when it raised) and the faults."""
     frame_time_s = obs.camera_stamp_s if obs.frame_time_s is None else obs.frame_time_s
     frame = RunnerFrame(
         time_s=frame_time_s, rgb=obs.rgb, depth_mm=obs.depth_mm, motor_current=obs.motor_current,
@@ -227,14 +236,8 @@ def _infer(
             proposal = policy.infer(prepared)
     except Exception:
         log.exception("inference failed at tick %d", tick)
-        return None, ["inference_exception"]
-    if recorder is not None:
-        try:
-            recorder.add(tick, frame, prepared)
-        except Exception:  # a recorder problem (disk full, I/O error) must not stop the robot
-            log.exception("recording failed at tick %d", tick)
-            recorder.failures += 1
-    return proposal, []
+        return None, None, ["inference_exception"]
+    return proposal, (frame, prepared), []
 
 
 def _write(backend: Backend, gate: SafetyGate, cmd: Command | None, report: LoopReport, guard: DeadlineGuard) -> None:

@@ -3,6 +3,8 @@
 Frames are stored as the policy saw them: the model-size crops, millimetre depth, the
 currents and joints read, and the walking goal fed back (the goal sent on the previous tick,
 i.e. the command applied at that frame, the same meaning as in teleoperation recordings).
+Beside them, in ``COMMAND_FIELDS``, what came of the frame on its tick: the policy's proposal
+before the safety gate, what the gate sent, and the gate's mode (``xbg view`` shows them).
 Ticks on which the policy did not run are not stored; the next stored frame starts a new
 segment, so windows built from a recording never cross a fault. Repeated camera frames
 (same stamp) are skipped: stored timestamps are strictly increasing.
@@ -18,12 +20,35 @@ from typing import Any
 
 import numpy as np
 
+from xbg.dataset.schema import FrameField
 from xbg.dataset.writer import EpisodeWriter, create_dataset
+from xbg.runtime.gate import ACTIVE, DISARMED, HOLD
 from xbg.runtime.runner import PreparedFrame, RunnerFrame
 from xbg.spec.behaviours import behaviour_id
+from xbg.spec.control import Command
 from xbg.spec.robot import RobotSpec
 
 log = logging.getLogger(__name__)
+
+GATE_MODE_CODES = {DISARMED: 0, HOLD: 1, ACTIVE: 2}
+"""``gate_mode`` values."""
+
+
+def command_fields(spec: RobotSpec) -> dict[str, FrameField]:
+    """The per-frame fields of a recorded session beyond the episode schema: what the tick that
+    consumed the frame proposed and sent."""
+    fields = [
+        FrameField(name="proposed", dtype="bool", shape=(), unit="1",
+                   doc="the policy proposed on this tick (False: warm-up, nothing to propose yet)"),
+        FrameField(name="proposal", dtype="float32", shape=(spec.target_dim,), unit="as joint_pos_rad, walk_goal",
+                   doc="the policy's [joints, walking goal] before the safety gate; zeros where proposed is False"),
+        FrameField(name="sent_joint_ref_rad", dtype="float32", shape=(spec.n_joints,), unit="rad",
+                   doc="the joint references the gate sent on this tick"),
+        FrameField(name="sent_walk_goal", dtype="float32", shape=(spec.n_walk,), unit="1 (in [-1, 1])",
+                   doc="the walking goal the gate sent on this tick"),
+        FrameField(name="gate_mode", dtype="int8", shape=(), unit="id", doc="0 DISARMED, 1 HOLD, 2 ACTIVE"),
+    ]  # fmt: skip
+    return {f.name: f for f in fields}
 
 
 class SessionRecorder:
@@ -50,8 +75,9 @@ class SessionRecorder:
     ) -> None:
         create_dataset(Path(root), spec, image_size=image_size)
         self.behaviour_id = behaviour_id(behaviour)
+        self.spec = spec
         self.writer = EpisodeWriter(
-            Path(root), episode_id, spec=spec,
+            Path(root), episode_id, spec=spec, extra_fields=command_fields(spec),
             meta={"source": "xbg run", "behaviour": behaviour or "unknown", **(meta or {})},
         )  # fmt: skip
         self.segment = 0
@@ -71,8 +97,11 @@ class SessionRecorder:
         self._thread = threading.Thread(target=self._drain, name="xbg-recorder", daemon=True)
         self._thread.start()
 
-    def add(self, tick: int, frame: RunnerFrame, prepared: PreparedFrame) -> None:
-        """Queue the frame the policy consumed on loop tick ``tick`` (never blocks)."""
+    def add(self, tick: int, frame: RunnerFrame, prepared: PreparedFrame, *, proposal: np.ndarray | None,
+            command: Command | None) -> None:  # fmt: skip
+        """Queue the frame the policy consumed on loop tick ``tick``, with that tick's
+        ``proposal`` ((target_dim,) or None) and the gate's ``command`` (None: nothing sent);
+        never blocks."""
         if self._last_time_s is not None and prepared.time_s <= self._last_time_s:
             return
         if self.error is not None:
@@ -84,6 +113,13 @@ class SessionRecorder:
             "joint_pos_rad": np.array(frame.joint_pos_rad, np.float32),
             "motor_current": np.array(frame.motor_current, np.float32),
             "walk_goal": np.array(frame.walk_goal, np.float32), "behaviour_id": self.behaviour_id, "segment": segment,
+            "proposed": proposal is not None,
+            "proposal": np.zeros(self.spec.target_dim, np.float32) if proposal is None else np.array(proposal, np.float32),
+            "sent_joint_ref_rad": (np.zeros(self.spec.n_joints, np.float32) if command is None
+                                   else np.array(command.joint_ref_rad, np.float32)),
+            "sent_walk_goal": (np.zeros(self.spec.n_walk, np.float32) if command is None
+                               else np.array(command.walk_goal, np.float32)),
+            "gate_mode": GATE_MODE_CODES[DISARMED if command is None else command.mode],
         }  # fmt: skip
         try:
             self._pending.put_nowait(row)
