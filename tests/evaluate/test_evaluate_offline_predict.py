@@ -43,7 +43,7 @@ def _dataset(root: Path) -> Dataset:
 
 
 @pytest.fixture
-def setup(tmp_path: Path, one_torch_thread: None) -> tuple[Dataset, Path]:
+def setup(tmp_path: Path, one_torch_thread: None) -> tuple[Dataset, Path]:  # noqa: F811 (the fixture imported above)
     ds = _dataset(tmp_path / "ds")
     torch.manual_seed(0)
     model = XBGNet(ModelConfig(preset="custom", image_size=32, hidden=16, depth_channels=(4, 4, 4, 4, 4, 4, 8)))

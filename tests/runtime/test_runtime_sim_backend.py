@@ -71,6 +71,7 @@ def test_runner_drives_the_sim_after_warmup(backend_factory) -> None:  # type: i
     modes: list[str] = []
     report = run_loop(b, runner, SafetyGate(ICUB_SIM), clock=clock, config=LoopConfig(max_ticks=90),
                       status=lambda s: None, on_tick=lambda t: t.command is None or modes.append(t.command.mode))
+    assert report.ticks == 90 and len(modes) == 90
     # frames 0..45 (46 frames = 16 steps 3 apart) exist first at tick 45; that output is for
     # 30 frames later, and is sent then
     assert all(m != "ACTIVE" for m in modes[:75]), "commands before the first output was due"
