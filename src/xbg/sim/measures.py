@@ -7,6 +7,8 @@ same ``TrialLog`` the predicates score, for the scene's first segment of its kin
 - ``palm_swing_m`` (hand wave): the larger side-to-side swing (peak to peak, m) of a raised
   palm in the 3 s after it was first raised (the predicate asks 0.05 m and 2 reversals); 0
   when no palm was raised.
+- ``palm_reversals`` (hand wave): the most changes of direction of a raised palm in those 3 s
+  (the predicate asks 2; a wide but slow wave shows 1 here).
 - ``farthest_follow_m`` (walks): the farthest the person got from the robot while walking
   (the predicate allows 2.5 m).
 - ``carry_shoulder_pitch_deg`` (payload scenes): the higher of the two shoulder pitches,
@@ -18,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from xbg.sim.predicates import arm_raised, raised_palm_paths
+from xbg.sim.predicates import arm_raised, raised_palm_paths, reversals
 from xbg.sim.scene import Scene
 from xbg.sim.trial_log import TrialLog
 from xbg.spec.robot import ICUB_SIM
@@ -33,6 +35,15 @@ def palm_swing_m(log: TrialLog, *, from_s: float, to_s: float) -> float:
     if not up.any():
         return 0.0
     return max(float(np.ptp(lateral)) for lateral in raised_palm_paths(log, int(np.argmax(up))) if len(lateral))
+
+
+def palm_reversals(log: TrialLog, *, from_s: float, to_s: float) -> int:
+    """The most changes of direction of a raised palm within 3 s of its first raise in
+    ``[from_s, to_s)`` (as the predicate counts them); 0 when no palm was raised there."""
+    up = arm_raised(log).any(axis=1) & log.window(from_s, to_s)
+    if not up.any():
+        return 0
+    return max(reversals(lateral) if len(lateral) > 1 else 0 for lateral in raised_palm_paths(log, int(np.argmax(up))))
 
 
 def farthest_follow_m(scene: Scene, log: TrialLog) -> float | None:
@@ -52,6 +63,7 @@ def trial_measures(scene: Scene, log: TrialLog) -> dict[str, float]:
     for seg in scene.segments:
         if seg.behaviour == "handwave" and "palm_swing_m" not in out:
             out["palm_swing_m"] = round(palm_swing_m(log, from_s=seg.cue_s, to_s=seg.end_s), 4)
+            out["palm_reversals"] = float(palm_reversals(log, from_s=seg.cue_s, to_s=seg.end_s))
         if seg.uses_payload and seg.release_s > 0 and "carry_shoulder_pitch_deg" not in out:
             carried = log.window(seg.release_s + 1.0, seg.takeback_s if seg.takeback_s > 0 else seg.end_s)
             if carried.any():
@@ -62,4 +74,4 @@ def trial_measures(scene: Scene, log: TrialLog) -> dict[str, float]:
     return out
 
 
-__all__ = ["farthest_follow_m", "palm_swing_m", "trial_measures"]
+__all__ = ["farthest_follow_m", "palm_reversals", "palm_swing_m", "trial_measures"]

@@ -101,13 +101,18 @@ def palm_lateral_m(log: TrialLog, side: int) -> np.ndarray:
     return -np.sin(yaw) * rel[:, 0] + np.cos(yaw) * rel[:, 1]
 
 
+def reversals(y: np.ndarray) -> int:
+    """Changes of direction of a path ``y`` (T,) [m], ignoring steps under 1 mm (noise)."""
+    v = np.diff(y)
+    v = v[np.abs(v) > 1e-3]
+    return int(np.sum(np.diff(np.sign(v)) != 0))
+
+
 def _oscillates(y: np.ndarray) -> bool:
     """At least 2 reversals of direction and 5 cm peak to peak."""
     if len(y) < 5 or np.ptp(y) < 0.05:
         return False
-    v = np.diff(y)
-    v = v[np.abs(v) > 1e-3]
-    return int(np.sum(np.diff(np.sign(v)) != 0)) >= 2
+    return reversals(y) >= 2
 
 
 def raised_palm_paths(log: TrialLog, first: int) -> list[np.ndarray]:
