@@ -101,7 +101,10 @@ class ExpertConfig:
     # lapse restarts). Four networks trained on such demonstrations swung the palm 0.080
     # against 0.052 m (resolved) and were no more successful (-2.5 points, not resolved):
     # their waves then failed on the predicate's 2 reversals within 3 s, which the 2.7 s period
-    # leaves little room for (docs/journal.md, 2026-12-24). The defaults stay.
+    # leaves little room for. 15 deg at 0.5 Hz (the palm 0.074 m): +1.0 point, not resolved,
+    # and the networks' swing back at 0.052 m, under the predicate: they reproduce less of a
+    # faster swing (79 % at 0.37 Hz, 70 % at 0.5 Hz; docs/journal.md, 2026-12-24). The
+    # defaults stay.
     wave_yaw_amplitude_deg: float = WAVE.yaw_amplitude_deg
     wave_frequency_hz: float = WAVE.frequency_hz
     # A pause in following: in this fraction of walks the operator lets go of the stick once,
