@@ -3,7 +3,7 @@
 Frames are stored as the policy saw them: the model-size crops, millimetre depth, the
 currents and joints read, and the walking goal fed back (the goal sent on the previous tick,
 i.e. the command applied at that frame, the same meaning as in teleoperation recordings).
-Beside them, in ``COMMAND_FIELDS``, what came of the frame on its tick: the policy's proposal
+Beside them, in ``command_fields``, what came of the frame on its tick: the policy's proposal
 before the safety gate, what the gate sent, and the gate's mode (``xbg view`` shows them).
 Ticks on which the policy did not run are not stored; the next stored frame starts a new
 segment, so windows built from a recording never cross a fault. Repeated camera frames
