@@ -164,8 +164,7 @@ def test_a_recorded_trial_is_the_evaluation_trial(tmp_path: Path) -> None:
 
 
 def report(config: dict[str, Any], **extra: Any) -> dict[str, Any]:
-    gate = GateConfig()
-    base = {"gate": {**vars(gate), "protections": sorted(gate.protections)}, "schedule": "now", "robot": "icub_sim",
+    base = {"gate": GateConfig().to_json(), "schedule": "now", "robot": "icub_sim",
             "evaluation": {"appearance": "heldout"}, "worker_threads": 1}  # fmt: skip
     trials = [{"behaviour": "walk", "seed": 903000004, "success": False, "reason": "lost", "appearance": "train"}]
     return {"trials": trials, "config": {**base, **config}, **extra}

@@ -98,7 +98,7 @@ class ExperimentConfig:
         out["checkpoints"] = [str(p) for p in self.checkpoints]
         out["ablation"] = {k: str(v) for k, v in self.ablation}
         out["out_dir"] = str(self.out_dir)
-        out["gate"]["protections"] = sorted(self.gate.protections)
+        out["gate"] = self.gate.to_json()
         return out
 
 

@@ -290,7 +290,7 @@ def report_trial(report: dict[str, Any], index: int, *, source: str) -> ReportTr
         what = "a served policy" if config.get("policy_server") else "an ablation"
         raise DataError(f"the trials were run by {what}, which the report cannot start again", source=source)
     try:
-        gate = GateConfig(**{**config["gate"], "protections": frozenset(config["gate"]["protections"])})
+        gate = GateConfig.from_json(config["gate"])
     except (KeyError, TypeError, ValueError) as exc:
         raise DataError(f"config.gate is not a gate's settings ({exc})", source=source) from None
     policy: Any

@@ -7,7 +7,7 @@ by a test that would notice its absence.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
 
 from xbg.spec.limits import VEL_FRACTION, WALK_DEADBAND, WALK_SLEW_PER_CYCLE
 from xbg.spec.timing import TIMING
@@ -94,6 +94,20 @@ class GateConfig:
             raise ValueError(f"walk_deadband_on must be one of {', '.join(WALK_DEADBAND_ON)}, got {self.walk_deadband_on!r}")
         if self.frozen_cycles < 1 or self.resume_cycles < 1:
             raise ValueError("frozen_cycles and resume_cycles must be >= 1")
+
+    def to_json(self) -> dict[str, object]:
+        """Every setting; ``protections`` as a sorted list (policy files, evaluation reports)."""
+        return {**asdict(self), "protections": sorted(self.protections)}
+
+    @classmethod
+    def from_json(cls, obj: dict[str, object]) -> GateConfig:
+        """The settings ``to_json`` wrote (``protections`` absent: all on); ValueError names a
+        setting this gate does not have."""
+        known = {f.name for f in fields(cls)}
+        unknown = set(obj) - known
+        if unknown:
+            raise ValueError(f"unknown gate settings {sorted(unknown)}; known: {', '.join(sorted(known))}")
+        return cls(**{**obj, "protections": frozenset(obj.get("protections", PROTECTIONS))})  # type: ignore[arg-type]
 
     def on(self, protection: str) -> bool:
         return protection in self.protections

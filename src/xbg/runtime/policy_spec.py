@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from xbg.dataset.atomic import sha256_file, write_bytes_atomic
 from xbg.model.manifest import MANIFEST
-from xbg.runtime.gate_config import PROTECTIONS, GateConfig
+from xbg.runtime.gate_config import GateConfig
 from xbg.spec.errors import CheckpointError
 from xbg.spec.timing import SCHEDULES
 
@@ -105,8 +105,6 @@ class PolicySpec:
         def where(p: Path) -> str:
             return str(p) if relative_to is None else os.path.relpath(Path(p).absolute(), Path(relative_to).absolute())
 
-        gate = dataclasses.asdict(self.gate)
-        gate["protections"] = sorted(self.gate.protections)
         walking = self.walking_checkpoint
         obj = {
             "format": POLICY_FORMAT,
@@ -116,7 +114,7 @@ class PolicySpec:
             "walk_start_agree": self.walk_start_agree,
             "schedule": self.schedule,
             "bf16": self.bf16,
-            "gate": gate,
+            "gate": self.gate.to_json(),
         }  # fmt: skip
         if self.depth_int8 is not None:  # written only when set: fp32 policy files keep their bytes
             joints, walking_ranges = self.depth_int8
@@ -167,18 +165,17 @@ class PolicySpec:
         gate = obj["gate"]
         if not isinstance(gate, dict):
             raise fail(f"gate must be an object, got {gate!r}")
-        known = {f.name for f in dataclasses.fields(GateConfig)}
-        unknown = set(gate) - known
-        if unknown:
-            raise fail(f"unknown gate settings {sorted(unknown)}; known: {', '.join(sorted(known))}")
-        protections = gate.get("protections", list(PROTECTIONS))
+        try:
+            gate_config = GateConfig.from_json(gate)
+        except (TypeError, ValueError) as exc:
+            raise fail(str(exc)) from None
         try:
             return cls(
                 checkpoint=checkpoint(obj["checkpoint"], "checkpoint"),
                 walking_checkpoint=None if obj["walking_checkpoint"] is None
                 else checkpoint(obj["walking_checkpoint"], "walking_checkpoint"),
                 walk_start_agree=obj["walk_start_agree"], schedule=obj["schedule"], bf16=bool(obj["bf16"]),
-                depth_int8=int8, gate=GateConfig(**{**gate, "protections": frozenset(protections)}),
+                depth_int8=int8, gate=gate_config,
             )  # fmt: skip
         except (TypeError, ValueError) as exc:
             raise fail(str(exc)) from None
