@@ -24,7 +24,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def run(args: argparse.Namespace) -> int:
-    from xbg.evaluate.rerun_view import log_episode, view_trial, write_rrd
+    from xbg.evaluate.rerun_view import log_episode, reproduced, view_trial, write_rrd
     from xbg.spec.errors import DataError
 
     if importlib.util.find_spec("rerun") is None:
@@ -49,9 +49,9 @@ def run(args: argparse.Namespace) -> int:
             raise DataError(f"not JSON ({exc})", source=str(report_path)) from None
         out = args.out or report_path.parent / f"trial_{args.trial}.rrd"
         trial, outcome = view_trial(report, args.trial, out, source=str(report_path), device=args.device)
-        same = outcome.reason == trial.expected["reason"]
         print(f"trial {args.trial}: {trial.behaviour} seed {trial.seed}: {outcome.reason}"
-              + (" (as in the report)" if same else f" (the report has {trial.expected['reason']}: not reproduced)"))
+              + (" (as in the report)" if reproduced(trial.expected, outcome)
+                 else f" (the report has {trial.expected['reason']}: not reproduced)"))
     print(f"recording: {out}\nopen it with: rerun {out}")
     return 0
 

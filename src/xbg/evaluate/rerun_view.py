@@ -28,7 +28,8 @@ written beside the one the report holds, so a replay that did not reproduce says
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
@@ -122,7 +123,9 @@ def log_episode(rec: rr.RecordingStream, episode: Episode, spec: RobotSpec) -> i
     for w, name in enumerate(spec.walk_names):
         log_series(rec, f"walk/{name}/goal", time_s, walk[:, w])
     if "proposal" in episode.fields():  # an ``xbg run --record`` session: what each tick proposed and sent
-        _log_commands(rec, episode, spec, time_s)
+        log_commands(rec, spec, time_s, proposal=np.where(episode.load("proposed")[:, None], episode.load("proposal"), np.nan),
+                     sent_rad=episode.load("sent_joint_ref_rad"), walk_sent=episode.load("sent_walk_goal"),
+                     mode=episode.load("gate_mode"))  # fmt: skip
     log_event(rec, 0.0, f"episode {episode.episode_id}: {episode.meta.get('source', 'unknown source')}, "
                         f"behaviour {episode.meta.get('behaviour', 'unknown')}")  # fmt: skip
     labels, segments = episode.load("behaviour_id"), episode.load("segment")
@@ -134,17 +137,17 @@ def log_episode(rec: rr.RecordingStream, episode: Episode, spec: RobotSpec) -> i
     return len(time_s)
 
 
-def _log_commands(rec: rr.RecordingStream, episode: Episode, spec: RobotSpec, time_s: np.ndarray) -> None:
-    """A recorded session's ``xbg.runtime.recorder.command_fields``, as a trial's series."""
-    proposal = np.where(episode.load("proposed")[:, None], episode.load("proposal"), np.nan)
-    sent, walk_sent = episode.load("sent_joint_ref_rad"), episode.load("sent_walk_goal")
+def log_commands(rec: rr.RecordingStream, spec: RobotSpec, time_s: np.ndarray, *, proposal: np.ndarray,
+                 sent_rad: np.ndarray, walk_sent: np.ndarray, mode: np.ndarray) -> None:  # fmt: skip
+    """What each tick proposed ((T, J + W), NaN where nothing) and sent ((T, J), (T, W)), and
+    the gate's mode ((T,) ``MODE_CODES``)."""
     for j, name in enumerate(spec.joint_names):
         log_series(rec, f"joints/{name}/proposed", time_s, proposal[:, j])
-        log_series(rec, f"joints/{name}/sent", time_s, sent[:, j])
+        log_series(rec, f"joints/{name}/sent", time_s, sent_rad[:, j])
     for w, name in enumerate(spec.walk_names):
         log_series(rec, f"walk/{name}/proposed", time_s, proposal[:, spec.n_joints + w])
         log_series(rec, f"walk/{name}/sent", time_s, walk_sent[:, w])
-    log_series(rec, "gate/mode", time_s, episode.load("gate_mode"))
+    log_series(rec, "gate/mode", time_s, mode)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -198,15 +201,11 @@ def run_recorded_trial(sim: SimAdapter, policy: Policy, scene: Any, *, gate: Gat
 
 def log_trial_record(rec: rr.RecordingStream, record: TrialRecord, spec: RobotSpec) -> None:
     """The series of a trial: joints measured / proposed / sent, walking goal, gate, belief."""
-    t, n = record.time_s, spec.n_joints
+    t = record.time_s
     for j, name in enumerate(spec.joint_names):
         log_series(rec, f"joints/{name}/measured", t, record.measured_rad[:, j])
-        log_series(rec, f"joints/{name}/proposed", t, record.proposal[:, j])
-        log_series(rec, f"joints/{name}/sent", t, record.sent_rad[:, j])
-    for w, name in enumerate(spec.walk_names):
-        log_series(rec, f"walk/{name}/proposed", t, record.proposal[:, n + w])
-        log_series(rec, f"walk/{name}/sent", t, record.walk_sent[:, w])
-    log_series(rec, "gate/mode", t, record.mode)
+    log_commands(rec, spec, t, proposal=record.proposal, sent_rad=record.sent_rad, walk_sent=record.walk_sent,
+                 mode=record.mode)  # fmt: skip
     for reason in sorted({r for rs in record.reasons for r in rs}):
         log_series(rec, f"gate/intervention/{reason}", t, [float(reason in rs) for rs in record.reasons])
     for b, name in enumerate(BEHAVIOURS):
@@ -236,6 +235,11 @@ def log_world(rec: rr.RecordingStream, sim: SimAdapter) -> None:
         rec.log("world/box", rr.Points3D(log.box_pos[k : k + 1], radii=0.08))
 
 
+def reproduced(expected: dict[str, Any], outcome: TrialOutcome) -> bool:
+    """The run's outcome is the report's entry of the trial (``success`` and ``reason``)."""
+    return bool(expected["success"]) == outcome.success and expected["reason"] == outcome.reason
+
+
 def record_trial(rec: rr.RecordingStream, sim: SimAdapter, policy: Policy, *, behaviour: str, seed: int,
                  appearance: str, gate: GateConfig, expected: dict[str, Any] | None = None) -> TrialOutcome:  # fmt: skip
     """Run one evaluation trial and log all of it into ``rec``; ``expected`` is the report's
@@ -250,8 +254,8 @@ def record_trial(rec: rr.RecordingStream, sim: SimAdapter, policy: Policy, *, be
         log_event(rec, cue_s + outcome.response_time_s, f"response, {outcome.response_time_s:.2f} s after the cue")
     text = f"outcome: {outcome.reason}" + (f" ({outcome.detail})" if outcome.detail else "")
     if expected is not None:
-        same = bool(expected["success"]) == outcome.success and expected["reason"] == outcome.reason
-        text += "; as in the report" if same else f"; the report has {expected['reason']}: this run did not reproduce it"
+        text += ("; as in the report" if reproduced(expected, outcome)
+                 else f"; the report has {expected['reason']}: this run did not reproduce it")
     log_event(rec, float(record.time_s[-1]), text, level="INFO" if outcome.success else "WARN")
     return outcome
 
@@ -311,10 +315,10 @@ def report_trial(report: dict[str, Any], index: int, *, source: str) -> ReportTr
                        expected=trial)  # fmt: skip
 
 
-def view_trial(report: dict[str, Any], index: int, out: Path, *, source: str,
-               device: str = "cpu") -> tuple[ReportTrial, TrialOutcome]:  # fmt: skip
-    """Run trial ``index`` of ``report`` again (``report_trial``) and write its recording to
-    ``out``; the network runs on as many torch threads as the evaluation's workers did."""
+@contextmanager
+def _trial_world(trial: ReportTrial, device: str) -> Iterator[tuple[SimAdapter, Policy]]:
+    """The simulator and the policy that ran ``trial``'s report, the network on as many torch
+    threads as the evaluation's workers had; the simulator is closed on leaving."""
     import torch
 
     from xbg.evaluate.experiment import baseline_policy, image_size_of
@@ -323,7 +327,6 @@ def view_trial(report: dict[str, Any], index: int, out: Path, *, source: str,
     from xbg.spec.robot import robot_spec
     from xbg.spec.timing import TIMING
 
-    trial = report_trial(report, index, source=source)
     spec = robot_spec(trial.robot)
     baseline = isinstance(trial.policy, str)  # a reference policy that needs no checkpoint
     size = TIMING.image_size if baseline else image_size_of(trial.policy.checkpoint)
@@ -331,24 +334,37 @@ def view_trial(report: dict[str, Any], index: int, out: Path, *, source: str,
     threads = torch.get_num_threads()
     try:
         torch.set_num_threads(trial.torch_threads)
-        policy = (baseline_policy(trial.policy, trial.robot, sim) if baseline
-                  else build_runner(trial.policy, device=device, robot=spec))
-        outcome = write_rrd(out, f"trial_{index}", lambda rec: record_trial(
-            rec, sim, policy, behaviour=trial.behaviour, seed=trial.seed, appearance=trial.appearance,
-            gate=trial.gate, expected=trial.expected))  # fmt: skip
+        yield sim, (baseline_policy(trial.policy, trial.robot, sim) if baseline
+                    else build_runner(trial.policy, device=device, robot=spec))
     finally:
         torch.set_num_threads(threads)
         sim.close()
-    return trial, outcome
+
+
+def _write_trial(trial: ReportTrial, sim: SimAdapter, policy: Policy, out: Path) -> TrialOutcome:
+    return write_rrd(out, f"trial_{trial.index}", lambda rec: record_trial(
+        rec, sim, policy, behaviour=trial.behaviour, seed=trial.seed, appearance=trial.appearance, gate=trial.gate,
+        expected=trial.expected))  # fmt: skip
+
+
+def view_trial(report: dict[str, Any], index: int, out: Path, *, source: str,
+               device: str = "cpu") -> tuple[ReportTrial, TrialOutcome]:  # fmt: skip
+    """Run trial ``index`` of ``report`` again (``report_trial``) and write its recording to
+    ``out``."""
+    trial = report_trial(report, index, source=source)
+    with _trial_world(trial, device) as (sim, policy):
+        return trial, _write_trial(trial, sim, policy, out)
 
 
 def record_failures(report: dict[str, Any], out_dir: Path, *, device: str = "cpu") -> dict[str, str]:
-    """Every failed trial of ``report`` run again into ``out_dir/trial_<index>.rrd``; returns
-    {index: file name} (the report's ``recordings``, which its page links)."""
-    recordings = {}
-    for index, trial in enumerate(report["trials"]):
-        if not trial["success"]:
-            name = f"trial_{index}.rrd"
-            view_trial(report, index, Path(out_dir) / name, source=f"{out_dir}: the report being written", device=device)
-            recordings[str(index)] = name
-    return recordings
+    """Every failed trial of ``report`` run again into ``out_dir/trial_<index>.rrd``, one after
+    the other on one simulator and policy (as an evaluation runs them); returns {index: file
+    name} (the report's ``recordings``, which its page links)."""
+    source = f"{out_dir}: the report being written"
+    failed = [report_trial(report, i, source=source) for i, t in enumerate(report["trials"]) if not t["success"]]
+    if not failed:
+        return {}
+    with _trial_world(failed[0], device) as (sim, policy):
+        for trial in failed:
+            _write_trial(trial, sim, policy, Path(out_dir) / f"trial_{trial.index}.rrd")
+    return {str(trial.index): f"trial_{trial.index}.rrd" for trial in failed}
