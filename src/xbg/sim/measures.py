@@ -28,22 +28,25 @@ from xbg.spec.robot import ICUB_SIM
 SHOULDER_PITCH = (ICUB_SIM.joint_names.index("l_shoulder_pitch"), ICUB_SIM.joint_names.index("r_shoulder_pitch"))
 
 
+def _first_raise_paths(log: TrialLog, from_s: float, to_s: float) -> list[np.ndarray]:
+    """Per side, the raised palm's lateral path in the 3 s after the first raise in
+    ``[from_s, to_s)`` (``raised_palm_paths``); no path when no palm was raised there."""
+    up = arm_raised(log).any(axis=1) & log.window(from_s, to_s)
+    return raised_palm_paths(log, int(np.argmax(up))) if up.any() else []
+
+
 def palm_swing_m(log: TrialLog, *, from_s: float, to_s: float) -> float:
     """Peak-to-peak lateral swing (m) of the more swinging raised palm within 3 s of its first
     raise in ``[from_s, to_s)``; 0.0 when no palm was raised there."""
-    up = arm_raised(log).any(axis=1) & log.window(from_s, to_s)
-    if not up.any():
-        return 0.0
-    return max(float(np.ptp(lateral)) for lateral in raised_palm_paths(log, int(np.argmax(up))) if len(lateral))
+    return max((float(np.ptp(lateral)) for lateral in _first_raise_paths(log, from_s, to_s) if len(lateral)),
+               default=0.0)  # fmt: skip
 
 
 def palm_reversals(log: TrialLog, *, from_s: float, to_s: float) -> int:
     """The most changes of direction of a raised palm within 3 s of its first raise in
     ``[from_s, to_s)`` (as the predicate counts them); 0 when no palm was raised there."""
-    up = arm_raised(log).any(axis=1) & log.window(from_s, to_s)
-    if not up.any():
-        return 0
-    return max(reversals(lateral) if len(lateral) > 1 else 0 for lateral in raised_palm_paths(log, int(np.argmax(up))))
+    return max((reversals(lateral) for lateral in _first_raise_paths(log, from_s, to_s) if len(lateral) > 1),
+               default=0)  # fmt: skip
 
 
 def farthest_follow_m(scene: Scene, log: TrialLog) -> float | None:
