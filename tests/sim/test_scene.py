@@ -86,6 +86,28 @@ def test_train_and_heldout_pools_share_nothing() -> None:
     assert look.shirt_rgb in ap._HELDOUT_CLOTHES and look.skin_rgb in ap._HELDOUT_SKIN
 
 
+def test_randomised_pool_keeps_its_margin_from_every_heldout_colour() -> None:
+    from xbg.cli.sim import APPEARANCE_POOLS
+
+    assert APPEARANCE_POOLS == ap.POOL_NAMES
+    looks = [Scene.sample("handwave", seed, appearance="randomised").appearance for seed in range(200)]
+    slots = {"shirt_rgb": ap._HELDOUT_CLOTHES, "trousers_rgb": ap._HELDOUT_CLOTHES, "shoes_rgb": ap._HELDOUT_CLOTHES,
+             "skin_rgb": ap._HELDOUT_SKIN, "wall_rgb": ap._HELDOUT_ROOM}
+    for slot, heldout in slots.items():
+        colours = np.array([getattr(look, slot) for look in looks])
+        nearest = np.min(np.linalg.norm(colours[:, None, :] - np.array(heldout)[None], axis=-1), axis=1)
+        assert nearest.min() >= ap.HELDOUT_MARGIN_RGB
+        # Wide, not a palette: every channel spans most of [0, 1], and some colour lies near each held-out one.
+        assert np.all(colours.min(axis=0) < 0.1) and np.all(colours.max(axis=0) > 0.9)
+        assert len({tuple(c) for c in colours}) == len(looks)
+        to_heldout = np.linalg.norm(np.array(heldout)[:, None, :] - colours[None], axis=-1)
+        assert np.all(to_heldout.min(axis=1) < 2 * ap.HELDOUT_MARGIN_RGB)
+    scales = {look.human_scale for look in looks}
+    assert ap._HELDOUT_SCALES[0] not in scales and min(scales) == 0.9 and max(scales) == 1.15 and len(scales) == 10
+    assert all(look.pool == "randomised" for look in looks)
+    assert Scene.sample("walk", 7, appearance="randomised") == Scene.sample("walk", 7, appearance="randomised")
+
+
 def test_unknown_names_are_refused() -> None:
     with pytest.raises(ValueError, match="unknown behaviour"):
         Scene.sample("dance", 0)

@@ -13,6 +13,9 @@ from xbg.spec.timing import TIMING
 if TYPE_CHECKING:
     from xbg.sim.expert import ExpertConfig
 
+# xbg.sim.appearance.POOL_NAMES, spelled out so that building the parser imports no simulator.
+APPEARANCE_POOLS = ("train", "heldout", "randomised")
+
 
 def add_operator_argument(p: argparse.ArgumentParser) -> None:
     """``--operator KEY=VALUE`` (repeatable): the scripted operator's settings."""
@@ -73,7 +76,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     g.add_argument("--workers", type=COUNT, default=1, help="worker processes")
     g.add_argument("--image-size", type=IMAGE_SIZE, default=TIMING.image_size,
                    help=f"head-camera image size in px ({TIMING.image_size}; 96 for the small demo)")
-    g.add_argument("--appearance", choices=("train", "heldout"), default="train", help="pool of humans and rooms")
+    g.add_argument("--appearance", choices=APPEARANCE_POOLS, default="train",
+                   help="pool of humans and rooms (randomised: domain randomisation, for xbg backbone pretrain)")
     g.add_argument("--scene", choices=("single", "sequence"), default="single", help="one behaviour per episode, or a chain")
     g.add_argument("--format", choices=("zarr", "blf"), default="zarr", help="episode dataset, or robot-logger .mat + PNG")
     add_depth_model_argument(g)
@@ -83,7 +87,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     v.add_argument("out", metavar="OUT_VIDEO", help=".gif (pillow), .mp4 (needs PyAV), or .png: head-camera frames of every behaviour")
     v.add_argument("--behaviour", choices=SCENE_TYPES, default="handwave", help="a behaviour name or 'sequence'")
     v.add_argument("--seed", type=NONNEGATIVE, default=0)
-    v.add_argument("--appearance", choices=("train", "heldout"), default="train")
+    v.add_argument("--appearance", choices=APPEARANCE_POOLS, default="train")
     v.add_argument("--image-size", type=IMAGE_SIZE, default=TIMING.image_size, help="head-camera image size in px")
     v.add_argument("--every", type=COUNT, default=2, help="keep every n-th 30 Hz frame")
     v.set_defaults(func=run_view)
@@ -111,7 +115,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="'all' (every behaviour and 'sequence') or a comma list")
     c.add_argument("--seeds", type=COUNT, default=10, help="scenes per behaviour")
     c.add_argument("--first-seed", type=NONNEGATIVE, default=0)
-    c.add_argument("--appearance", choices=("train", "heldout"), default="train")
+    c.add_argument("--appearance", choices=APPEARANCE_POOLS, default="train")
     add_operator_argument(c)
     c.set_defaults(func=run_check_expert)
 

@@ -2,7 +2,10 @@
 
 ``train`` and ``heldout`` share no clothing palette, skin tone, body height or room colour,
 so an evaluation with ``appearance="heldout"`` shows the policy people and rooms it never
-saw in training.
+saw in training. ``randomised`` is domain randomisation for pretraining the visual encoder
+(``xbg backbone pretrain``): every colour uniform in RGB but at least ``HELDOUT_MARGIN_RGB``
+from each held-out colour of its slot, heights on a grid that skips the held-out one, a wider
+range of light, so that held-out people and rooms lie among what it shows without being drawn.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ from typing import Literal
 
 import numpy as np
 
-AppearancePool = Literal["train", "heldout"]
+AppearancePool = Literal["train", "heldout", "randomised"]
 RGB = tuple[float, float, float]
 
 _TRAIN_CLOTHES: tuple[RGB, ...] = (
@@ -32,6 +35,20 @@ _POOLS = {
     "train": (_TRAIN_CLOTHES, _TRAIN_SKIN, _TRAIN_SCALES, _TRAIN_ROOM),
     "heldout": (_HELDOUT_CLOTHES, _HELDOUT_SKIN, _HELDOUT_SCALES, _HELDOUT_ROOM),
 }
+POOL_NAMES: tuple[str, ...] = (*_POOLS, "randomised")
+HELDOUT_MARGIN_RGB = 0.15  # Euclidean distance in RGB [0, 1]^3: each held-out colour excludes 1.4 % of the cube
+# A grid, not a continuum: each height compiles a world of its own, cached per simulator.
+_RANDOMISED_SCALES: tuple[float, ...] = tuple(
+    round(0.9 + 0.025 * i, 3) for i in range(11) if abs(0.9 + 0.025 * i - _HELDOUT_SCALES[0]) > 0.01
+)
+
+
+def _colour_away_from(rng: np.random.Generator, avoid: tuple[RGB, ...]) -> RGB:
+    """A uniform RGB colour at least ``HELDOUT_MARGIN_RGB`` from every colour in ``avoid``."""
+    while True:
+        c = rng.random(3)
+        if min(float(np.linalg.norm(c - np.asarray(a))) for a in avoid) >= HELDOUT_MARGIN_RGB:
+            return (float(c[0]), float(c[1]), float(c[2]))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -54,8 +71,10 @@ class Appearance:
 
     @staticmethod
     def sample(rng: np.random.Generator, pool: str = "train", *, n_clutter: int = 6) -> Appearance:
-        if pool not in _POOLS:
-            raise ValueError(f"unknown appearance pool {pool!r}; known: {sorted(_POOLS)}")
+        if pool not in POOL_NAMES:
+            raise ValueError(f"unknown appearance pool {pool!r}; known: {sorted(POOL_NAMES)}")
+        if pool == "randomised":
+            return Appearance._randomised(rng, n_clutter=n_clutter)
         clothes, skins, scales, rooms = _POOLS[pool]
 
         def pick(options: tuple[RGB, ...]) -> RGB:
@@ -79,6 +98,30 @@ class Appearance:
             wall_rgb=pick(rooms),
             floor_rgb=(floor[0], floor[1], floor[2]),
             light_intensity=float(rng.uniform(0.5, 1.0)),
+            light_azimuth_rad=float(rng.uniform(-np.pi, np.pi)),
+            clutter_xy_m=tuple(clutter_xy),
+            clutter_size_m=tuple(tuple(float(v) for v in rng.uniform([0.15, 0.15, 0.2], [0.5, 0.5, 0.9])) for _ in range(n_clutter)),  # type: ignore[misc]
+            clutter_rgb=tuple(tuple(float(v) for v in rng.random(3)) for _ in range(n_clutter)),  # type: ignore[misc]
+        )
+
+    @staticmethod
+    def _randomised(rng: np.random.Generator, *, n_clutter: int) -> Appearance:
+        scale = _RANDOMISED_SCALES[int(rng.integers(len(_RANDOMISED_SCALES)))]
+        clutter_xy = []
+        for _ in range(n_clutter):
+            angle, radius = rng.uniform(-np.pi, np.pi), rng.uniform(3.5, 5.5)
+            clutter_xy.append((float(radius * np.cos(angle)), float(radius * np.sin(angle))))
+        floor = tuple(float(c) for c in 0.1 + 0.8 * rng.random(3))
+        return Appearance(
+            pool="randomised",
+            human_scale=scale,
+            skin_rgb=_colour_away_from(rng, _HELDOUT_SKIN),
+            shirt_rgb=_colour_away_from(rng, _HELDOUT_CLOTHES),
+            trousers_rgb=_colour_away_from(rng, _HELDOUT_CLOTHES),
+            shoes_rgb=_colour_away_from(rng, _HELDOUT_CLOTHES),
+            wall_rgb=_colour_away_from(rng, _HELDOUT_ROOM),
+            floor_rgb=(floor[0], floor[1], floor[2]),
+            light_intensity=float(rng.uniform(0.3, 1.2)),
             light_azimuth_rad=float(rng.uniform(-np.pi, np.pi)),
             clutter_xy_m=tuple(clutter_xy),
             clutter_size_m=tuple(tuple(float(v) for v in rng.uniform([0.15, 0.15, 0.2], [0.5, 0.5, 0.9])) for _ in range(n_clutter)),  # type: ignore[misc]
