@@ -188,6 +188,34 @@ def test_runs_are_single_networks_and_the_ablation_has_no_walking_network() -> N
     assert DemoConfig().walking_network and DemoConfig(runs=2).walking_network  # the default
 
 
+@pytest.mark.gl
+@pytest.mark.slow
+def test_a_demo_with_a_pretrained_backbone_trains_its_networks_on_it_frozen(tmp_path: Path, tiny_dataset: Path) -> None:
+    import torch
+    from safetensors.torch import load_file
+
+    from xbg.dataset.reader import Dataset
+    from xbg.model.checkpoint import load_checkpoint
+
+    config = replace(TINY, pretrain_backbone=True, pretrain_episodes=1)
+    assert run_demo(demo_dir(tmp_path, tiny_dataset), config) == 0
+    summary = json.loads((tmp_path / "demo_summary.json").read_text())
+    assert "pretrain" in summary["wall_time_s"]
+    weights = tmp_path / "backbone.safetensors"
+    assert summary["config"]["backbone_weights"] == str(weights)
+    randomised = Dataset(tmp_path / "randomised")
+    assert [ep.meta["appearance"] for ep in randomised.episodes] == ["randomised"]
+    # Both datasets were labelled and both trained the backbone; no demonstration seed was reused.
+    report = json.loads((tmp_path / "backbone.safetensors.json").read_text())
+    assert report["config"]["train"] == [str(tmp_path / "randomised"), str(tmp_path / "dataset")]
+    assert {ep.meta["seed"] for ep in randomised.episodes}.isdisjoint(ep.meta["seed"] for ep in Dataset(tmp_path / "dataset").episodes)
+    assert trained_config(tmp_path / "run")["model"]["backbone"]["weights"] == str(weights)  # type: ignore[index]
+    # The evaluated network carries the pretrained backbone unchanged: loaded, then frozen.
+    model = load_checkpoint(tmp_path / "run" / "epoch_1").model
+    pretrained = load_file(str(weights))
+    assert all(torch.equal(model.backbone.state_dict()[k], v) for k, v in pretrained.items())
+
+
 def test_the_demo_flags() -> None:
     from xbg.cli.demo import demo_config
     from xbg.cli.main import build_parser
@@ -209,6 +237,11 @@ def test_the_demo_flags() -> None:
     assert (rounds.relabel_rounds, rounds.relabel_episodes) == (2, 3) and parsed().relabel_rounds == 0
     with pytest.raises(ValueError, match="no relabelling with the ablation"):
         parsed("--ablation", "--relabel-rounds", "1")
+    assert parsed("--backbone-weights", "b.safetensors").backbone_weights == Path("b.safetensors")
+    pretrain = parsed("--pretrain-backbone", "--pretrain-episodes", "5")
+    assert pretrain.pretrain_backbone and pretrain.pretrain_episodes == 5 and not parsed().pretrain_backbone
+    with pytest.raises(SystemExit):  # one backbone or the other
+        parsed("--pretrain-backbone", "--backbone-weights", "b.safetensors")
 
 
 def test_paper_commands_name_registered_subcommands(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -11,6 +11,10 @@ Stages (each a library call, each with a progress bar):
    ``heldout`` pool, idle/passer-by scenes included, in ``workers`` processes, and write the
    report.
 
+With ``pretrain_backbone``, between 1 and 2 the YOLOv8n backbone is pretrained on the
+simulator's privileged labels over randomised scenes and the demonstrations
+(``pretrain_stage``), and every network trains on it, frozen, instead of on a random one.
+
 With ``relabel_rounds``, between 2 and 3 each network's policy drives fresh training scenes
 and the scripted operator labels what it would have done (``xbg.evaluate.relabel``); the
 networks are trained again, from scratch, on the demonstrations and every round's
@@ -28,7 +32,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -61,6 +65,11 @@ ONE_NETWORK = ("one network: no interval over networks can be claimed; networks 
 
 SMALL_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "small.yaml"
 """The demo's training config (``DemoConfig.training``), in the repository's ``configs/``."""
+
+PRETRAIN_SEED_OFFSET = 300
+"""The randomised scenes of ``pretrain_stage`` are generated with seed ``DemoConfig.seed`` + this."""
+PRETRAIN_EPOCHS, PRETRAIN_EVERY_FRAMES = 2, 4
+"""``xbg backbone pretrain``'s settings in the demo (docs/training.md, "Domain randomisation")."""
 
 WALKING_NETWORK: dict[str, Any] = {"walk_weight": 4.0}
 """What a walking network changes in the training config (``DemoConfig.walking_network``):
@@ -107,6 +116,11 @@ class DemoConfig:
             run; its networks then train again there (``xbg.evaluate.relabel``).
         relabel_episodes: relabelled episodes per scene type (each behaviour and a chained
             scene) per round and network.
+        backbone_weights: a YOLOv8n backbone file (``xbg weights import``, ``xbg backbone
+            pretrain``) every network trains on, frozen (None: the training config's).
+        pretrain_backbone: pretrain one first (``pretrain_stage``) and train on it (the demo
+            sets ``backbone_weights`` to its file); adds about 12 min on 2 cores.
+        pretrain_episodes: randomised episodes per demonstrated behaviour for it.
         max_steps: cap on each training's optimiser steps (tests).
         progress: progress bars.
     """
@@ -127,6 +141,9 @@ class DemoConfig:
     walk_start_agree: float | None = 0.2
     relabel_rounds: int = 0
     relabel_episodes: int = 4
+    backbone_weights: Path | None = None
+    pretrain_backbone: bool = False
+    pretrain_episodes: int = 24
     max_steps: int | None = None
     progress: bool = True
 
@@ -138,6 +155,8 @@ class DemoConfig:
             raise ValueError("the ablation compares single networks: set walking_network=False (--no-walking-network)")
         if self.relabel_rounds < 0 or self.relabel_episodes < 1 or (self.relabel_rounds and self.ablation):
             raise ValueError("relabel_rounds must be >= 0 and relabel_episodes >= 1; no relabelling with the ablation")
+        if self.pretrain_episodes < 1:
+            raise ValueError(f"pretrain_episodes must be >= 1 (got {self.pretrain_episodes})")
 
 
 def _stage(name: str, times: dict[str, float], t0: float) -> None:
@@ -150,14 +169,15 @@ def train_config(dataset: Path, out: Path, config: DemoConfig, *, run: int = 0, 
     """A training of the demo: ``config.training`` with ``config.train_overrides``, on ``dataset``.
     Run k > 0 trains with seed ``config.seed + k`` into ``out/run_k``; its ``walking`` network
     (``WALKING_NETWORK``) with the same seed into ``out/run_k_walking``; ``variant`` replaces
-    the model's input variant (the ablation)."""
+    the model's input variant (the ablation); ``config.backbone_weights`` the backbone file."""
     from xbg.train.config import load_config
 
     name = ("run" if run == 0 else f"run_{run}") + ("_walking" if walking else "")
     demo = {"dataset": str(dataset), "out": str(out / name), "seed": config.seed + run, "max_steps": config.max_steps,
             "progress": config.progress, "tensorboard": False, "num_workers": 0}  # fmt: skip
+    backbone = {"model": {"backbone": {"weights": str(config.backbone_weights)}}} if config.backbone_weights else {}
     return load_config(config.training, config.train_overrides, demo, WALKING_NETWORK if walking else {},
-                       {"model": {"variant": variant}} if variant else {})
+                       {"model": {"variant": variant}} if variant else {}, backbone)
 
 
 def generate_config(out: Path, config: DemoConfig) -> GenerateConfig:
@@ -182,6 +202,27 @@ def generate_stage(out: Path, config: DemoConfig) -> Path:
 
     generate(generate_config(out, config))
     return out / "dataset"
+
+
+def pretrain_stage(dataset: Path, out: Path, config: DemoConfig) -> Path:
+    """``out/backbone.safetensors``: the YOLOv8n backbone pretrained on the privileged labels
+    of ``config.pretrain_episodes`` randomised scenes per behaviour (``out/randomised``) and of
+    the demonstrations in ``dataset``, both labelled here (``xbg sim label``)."""
+    from xbg.sim.generate import GenerateConfig, generate
+    from xbg.sim.labels import label_dataset
+    from xbg.train.pretrain import PretrainConfig, pretrain
+
+    randomised = out / "randomised"
+    generate(GenerateConfig(out=randomised, behaviours=config.train_behaviours, episodes=config.pretrain_episodes,
+                            seed=config.seed + PRETRAIN_SEED_OFFSET, workers=config.workers,
+                            image_size=network_image_size(config), appearance="randomised", progress=config.progress,
+                            operator=config.operator))  # fmt: skip
+    for labelled in (randomised, dataset):
+        label_dataset(labelled)
+    weights = out / "backbone.safetensors"
+    pretrain(PretrainConfig(train=(randomised, dataset), out=weights, epochs=PRETRAIN_EPOCHS,
+                            every_frames=PRETRAIN_EVERY_FRAMES, seed=config.seed))  # fmt: skip
+    return weights
 
 
 def evaluated_checkpoints(run_dirs: list[Path]) -> tuple[Path, ...]:
@@ -345,6 +386,12 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     print(f"[demo] 1/3 generating {config.episodes_per_behaviour} episodes x {len(config.train_behaviours)} behaviours", flush=True)
     dataset = generate_stage(out, config)
     _stage("generate", times, t0)
+    if config.pretrain_backbone:
+        t0 = time.perf_counter()
+        print(f"[demo] 1b/3 pretraining the backbone on {config.pretrain_episodes} randomised scenes per behaviour "
+              "and the demonstrations", flush=True)  # fmt: skip
+        config = replace(config, backbone_weights=pretrain_stage(dataset, out, config))
+        _stage("pretrain", times, t0)
     t0 = time.perf_counter()
     several = config.runs > 1
     networks = f"{config.runs} networks" if several else "the network"

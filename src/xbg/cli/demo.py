@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from xbg.cli.arguments import COUNT, FRACTION, NONNEGATIVE
@@ -35,6 +36,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "scenes, the scripted operator labels them, the networks train again (default 0)")
     p.add_argument("--relabel-episodes", type=COUNT, default=None,
                    help=f"relabelled episodes per scene type, round and network (default {d.relabel_episodes})")
+    backbone = p.add_mutually_exclusive_group()
+    backbone.add_argument("--backbone-weights", type=Path, default=None, metavar="B.safetensors",
+                          help="train every network on this frozen YOLOv8n backbone (xbg weights import, xbg backbone "
+                               "pretrain) instead of a random one")  # fmt: skip
+    backbone.add_argument("--pretrain-backbone", action="store_true",
+                          help="first pretrain the backbone on randomised scenes and the demonstrations (about 12 min "
+                               "more), then train every network on it")  # fmt: skip
+    p.add_argument("--pretrain-episodes", type=COUNT, default=None,
+                   help=f"randomised scenes per behaviour for --pretrain-backbone (default {d.pretrain_episodes})")
     add_operator_argument(p)
     p.add_argument("--walk-start-agree", type=FRACTION, default=None, metavar="F",
                    help="with the walking network: start a walk from standing only when the network's own walking "
@@ -59,7 +69,8 @@ def demo_config(args: argparse.Namespace) -> DemoConfig:
     changes = {"episodes_per_behaviour": args.episodes, "trials": args.trials, "runs": args.runs,
                "max_steps": args.max_steps, "ablation": args.ablation or None, "walking_network": walking,
                "relabel_rounds": args.relabel_rounds, "relabel_episodes": args.relabel_episodes,
-               "operator": operator_config(args.operator)}
+               "backbone_weights": args.backbone_weights, "pretrain_backbone": args.pretrain_backbone or None,
+               "pretrain_episodes": args.pretrain_episodes, "operator": operator_config(args.operator)}
     config = replace(DemoConfig(), **{k: v for k, v in changes.items() if v is not None})
     if args.epochs is not None:
         config = replace(config, train_overrides={**config.train_overrides, "epochs": args.epochs})
