@@ -81,52 +81,50 @@ class Appearance:
             return options[int(rng.integers(len(options)))]
 
         shirt, trousers = (clothes[int(i)] for i in rng.choice(len(clothes), size=2, replace=False))
-        # Clutter stands along the walls, beyond 3 m, so it is background and never in the way.
-        clutter_xy = []
-        for _ in range(n_clutter):
-            angle = rng.uniform(-np.pi, np.pi)
-            radius = rng.uniform(3.5, 5.5)
-            clutter_xy.append((float(radius * np.cos(angle)), float(radius * np.sin(angle))))
+        clutter_xy = _clutter_xy_m(rng, n_clutter)
         floor = tuple(float(c) for c in 0.35 + 0.3 * rng.random(3))
+        scale = float(scales[int(rng.integers(len(scales)))])
+        skin, shoes, wall = pick(skins), pick(((0.1, 0.1, 0.1), (0.9, 0.9, 0.9), (0.4, 0.25, 0.15))), pick(rooms)
+        light, azimuth = float(rng.uniform(0.5, 1.0)), float(rng.uniform(-np.pi, np.pi))
+        sizes, colours = _clutter_shapes(rng, n_clutter)
         return Appearance(
-            pool=pool,
-            human_scale=float(scales[int(rng.integers(len(scales)))]),
-            skin_rgb=pick(skins),
-            shirt_rgb=shirt,
-            trousers_rgb=trousers,
-            shoes_rgb=pick(((0.1, 0.1, 0.1), (0.9, 0.9, 0.9), (0.4, 0.25, 0.15))),
-            wall_rgb=pick(rooms),
-            floor_rgb=(floor[0], floor[1], floor[2]),
-            light_intensity=float(rng.uniform(0.5, 1.0)),
-            light_azimuth_rad=float(rng.uniform(-np.pi, np.pi)),
-            clutter_xy_m=tuple(clutter_xy),
-            clutter_size_m=tuple(tuple(float(v) for v in rng.uniform([0.15, 0.15, 0.2], [0.5, 0.5, 0.9])) for _ in range(n_clutter)),  # type: ignore[misc]
-            clutter_rgb=tuple(tuple(float(v) for v in rng.random(3)) for _ in range(n_clutter)),  # type: ignore[misc]
-        )
+            pool=pool, human_scale=scale, skin_rgb=skin, shirt_rgb=shirt, trousers_rgb=trousers, shoes_rgb=shoes,
+            wall_rgb=wall, floor_rgb=(floor[0], floor[1], floor[2]), light_intensity=light, light_azimuth_rad=azimuth,
+            clutter_xy_m=clutter_xy, clutter_size_m=sizes, clutter_rgb=colours,
+        )  # fmt: skip
 
     @staticmethod
     def _randomised(rng: np.random.Generator, *, n_clutter: int) -> Appearance:
         scale = _RANDOMISED_SCALES[int(rng.integers(len(_RANDOMISED_SCALES)))]
-        clutter_xy = []
-        for _ in range(n_clutter):
-            angle, radius = rng.uniform(-np.pi, np.pi), rng.uniform(3.5, 5.5)
-            clutter_xy.append((float(radius * np.cos(angle)), float(radius * np.sin(angle))))
+        clutter_xy = _clutter_xy_m(rng, n_clutter)
         floor = tuple(float(c) for c in 0.1 + 0.8 * rng.random(3))
+        skin, shirt, trousers = (_colour_away_from(rng, heldout) for heldout in (_HELDOUT_SKIN, _HELDOUT_CLOTHES, _HELDOUT_CLOTHES))
+        shoes, wall = _colour_away_from(rng, _HELDOUT_CLOTHES), _colour_away_from(rng, _HELDOUT_ROOM)
+        light, azimuth = float(rng.uniform(0.3, 1.2)), float(rng.uniform(-np.pi, np.pi))
+        sizes, colours = _clutter_shapes(rng, n_clutter)
         return Appearance(
-            pool="randomised",
-            human_scale=scale,
-            skin_rgb=_colour_away_from(rng, _HELDOUT_SKIN),
-            shirt_rgb=_colour_away_from(rng, _HELDOUT_CLOTHES),
-            trousers_rgb=_colour_away_from(rng, _HELDOUT_CLOTHES),
-            shoes_rgb=_colour_away_from(rng, _HELDOUT_CLOTHES),
-            wall_rgb=_colour_away_from(rng, _HELDOUT_ROOM),
-            floor_rgb=(floor[0], floor[1], floor[2]),
-            light_intensity=float(rng.uniform(0.3, 1.2)),
-            light_azimuth_rad=float(rng.uniform(-np.pi, np.pi)),
-            clutter_xy_m=tuple(clutter_xy),
-            clutter_size_m=tuple(tuple(float(v) for v in rng.uniform([0.15, 0.15, 0.2], [0.5, 0.5, 0.9])) for _ in range(n_clutter)),  # type: ignore[misc]
-            clutter_rgb=tuple(tuple(float(v) for v in rng.random(3)) for _ in range(n_clutter)),  # type: ignore[misc]
-        )
+            pool="randomised", human_scale=scale, skin_rgb=skin, shirt_rgb=shirt, trousers_rgb=trousers,
+            shoes_rgb=shoes, wall_rgb=wall, floor_rgb=(floor[0], floor[1], floor[2]), light_intensity=light,
+            light_azimuth_rad=azimuth, clutter_xy_m=clutter_xy, clutter_size_m=sizes, clutter_rgb=colours,
+        )  # fmt: skip
+
+
+def _clutter_xy_m(rng: np.random.Generator, n: int) -> tuple[tuple[float, float], ...]:
+    """Where the ``n`` clutter boxes stand: along the walls, beyond 3 m, so they are background
+    and never in the way."""
+    xy = []
+    for _ in range(n):
+        angle = rng.uniform(-np.pi, np.pi)
+        radius = rng.uniform(3.5, 5.5)
+        xy.append((float(radius * np.cos(angle)), float(radius * np.sin(angle))))
+    return tuple(xy)
+
+
+def _clutter_shapes(rng: np.random.Generator, n: int) -> tuple[tuple[tuple[float, float, float], ...], tuple[RGB, ...]]:
+    """The ``n`` clutter boxes' sizes [m] and colours."""
+    sizes = tuple(tuple(float(v) for v in rng.uniform([0.15, 0.15, 0.2], [0.5, 0.5, 0.9])) for _ in range(n))
+    colours = tuple(tuple(float(v) for v in rng.random(3)) for _ in range(n))
+    return sizes, colours  # type: ignore[return-value]
 
 
 def body_part(human_body_name: str) -> str:
