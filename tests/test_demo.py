@@ -208,7 +208,9 @@ def test_a_demo_with_a_pretrained_backbone_trains_its_networks_on_it_frozen(tmp_
     # Both datasets were labelled and both trained the backbone; no demonstration seed was reused.
     report = json.loads((tmp_path / "backbone.safetensors.json").read_text())
     assert report["config"]["train"] == [str(tmp_path / "randomised"), str(tmp_path / "dataset")]
-    assert {ep.meta["seed"] for ep in randomised.episodes}.isdisjoint(ep.meta["seed"] for ep in Dataset(tmp_path / "dataset").episodes)
+    demonstrations = Dataset(tmp_path / "dataset")
+    assert all(ep.sim_labels() is not None for ep in (*randomised.episodes, *demonstrations.episodes))
+    assert {ep.meta["seed"] for ep in randomised.episodes}.isdisjoint(ep.meta["seed"] for ep in demonstrations.episodes)
     assert trained_config(tmp_path / "run")["model"]["backbone"]["weights"] == str(weights)  # type: ignore[index]
     # The evaluated network carries the pretrained backbone unchanged: loaded, then frozen.
     model = load_checkpoint(tmp_path / "run" / "epoch_1").model
