@@ -177,3 +177,38 @@ def test_eval_runs_against_prints_the_comparison(tmp_path: Path, capsys: pytest.
     assert "+50.0 points of mean success (87.5 vs 37.5 %, 2 vs 2 networks)" in out
     saved = json.loads((tmp_path / "s.json").read_text())
     assert saved["comparison"]["mean_rate"]["diff"] == pytest.approx(0.5) and saved["comparison"]["n"] == [2, 2]
+
+
+def test_the_network_level_ablation_pools_each_variant_and_judges_the_papers_ordering() -> None:
+    import numpy as np
+
+    from xbg.evaluate.runs import ablation_runs, format_ablation_runs
+
+    rng = np.random.default_rng(3)
+    groups = {
+        "rgb": {f"rgb{i}": _network({b: 0.6 for b in INTERACTIVE}, 10, rng) for i in range(4)},
+        "depth": {f"d{i}": _network({b: 0.6 for b in INTERACTIVE}, 10, rng) for i in range(4)},  # ties RGB
+        "rgbd": {f"x{i}": _network({b: 1.0 for b in INTERACTIVE}, 10, rng) for i in range(4)},
+    }
+    result = ablation_runs(groups, resamples=2000)
+    rows = {row["label"]: row for row in result["table"]["rows"]}
+    pooled = result["variants"]["rgbd"]["pooled"]["handwave"]
+    assert pooled["trials"] == 40 and rows["RGB-D (sim, 4 networks x 10 trials)"]["rates"]["handwave"] == pooled["rate"] == 1.0
+    assert rows["Depth (paper, 10 trials)"]["rates"]["walk"] == 0.0  # the paper's rows stay beside the measured ones
+    verdicts = {(p["higher"], p["lower"]): p["verdict"] for p in result["ordering"]}
+    assert verdicts[("rgbd", "rgb")] == "as the paper"
+    assert verdicts[("rgb", "depth")] == "not resolved"  # equal recipes: the strict > is not shown
+    swapped = ablation_runs({"rgb": groups["rgbd"], "rgbd": groups["rgb"]}, resamples=2000)
+    assert [p["verdict"] for p in swapped["ordering"]] == ["reversed"]  # only the pair with both variants
+    text = format_ablation_runs(result)
+    assert "RGB-D >= RGB:" in text and "RGB > Depth:" in text and "over 4 networks" in text
+
+
+def test_eval_runs_ablation_groups_exclude_plain_reports(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for name, k in {"r1": 1, "r2": 2, "x1": 4, "x2": 3}.items():
+        _write(tmp_path / name[0] / name, _trials({b: k for b in INTERACTIVE}), f"run_{name}/epoch_4")
+    assert main(["eval-runs", "--rgb", str(tmp_path / "r"), "--rgbd", str(tmp_path / "x"), "--out", str(tmp_path / "t.json")]) == 0
+    assert "RGB-D >= RGB: +50.0 points" in capsys.readouterr().out
+    assert json.loads((tmp_path / "t.json").read_text())["ordering"][0]["higher"] == "rgbd"
+    assert main(["eval-runs", str(tmp_path / "r"), "--rgbd", str(tmp_path / "x")]) == 2
+    assert main(["eval-runs"]) == 2

@@ -1,7 +1,9 @@
 """``xbg eval-runs REPORT_OR_DIR ... [--against REPORT_OR_DIR ...]``: several training runs'
 evaluations side by side, with the mean over runs, the spread between them and a 95 %
 t-interval; with ``--against``, a second group compared with the first at the network level
-(``xbg.evaluate.runs.compare_groups``)."""
+(``xbg.evaluate.runs.compare_groups``). ``xbg eval-runs --rgb ... --depth ... --rgbd ...``:
+the paper's Table I from several networks per input variant, with the paper's ordering
+tested pair by pair (``xbg.evaluate.runs.ablation_runs``)."""
 
 from __future__ import annotations
 
@@ -10,11 +12,14 @@ import argparse
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("eval-runs", help="summarise eval reports of several training runs: mean, SD, t-interval")
-    p.add_argument("reports", nargs="+", help="eval_report.json files or directories holding them; "
+    p.add_argument("reports", nargs="*", help="eval_report.json files or directories holding them; "
                                               "reports of one checkpoint are pooled")  # fmt: skip
     p.add_argument("--against", nargs="+", default=None, metavar="REPORT_OR_DIR",
                    help="a second group of runs (e.g. a changed recipe), compared with the first network by network: "
                         "difference of means with a Welch t-interval and a nested bootstrap, resolved or not")  # fmt: skip
+    for variant in ("rgb", "depth", "rgbd"):
+        p.add_argument(f"--{variant}", nargs="+", default=None, metavar="REPORT_OR_DIR",
+                       help=f"instead of REPORTS: the {variant} networks' reports, for the network-level Table I")  # fmt: skip
     p.add_argument("--out", default=None, help="also write the summary as JSON here")
     p.set_defaults(func=run)
 
@@ -24,9 +29,26 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from xbg.dataset.atomic import write_json_atomic
-    from xbg.evaluate.runs import compare_groups, format_comparison, format_runs, load_runs, summarise_runs
+    from xbg.evaluate.runs import (ablation_runs, compare_groups, format_ablation_runs, format_comparison, format_runs,
+                                   load_runs, summarise_runs)
     from xbg.spec.errors import XbgError
 
+    variants = {v: getattr(args, v) for v in ("rgb", "depth", "rgbd") if getattr(args, v)}
+    if bool(variants) == bool(args.reports) or (variants and args.against):
+        print("xbg eval-runs takes REPORTS [--against ...], or the ablation's --rgb/--depth/--rgbd groups, not both",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    if variants:
+        try:
+            result = ablation_runs({v: load_runs([Path(p) for p in paths]) for v, paths in variants.items()})
+        except XbgError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        print(format_ablation_runs(result))
+        if args.out:
+            write_json_atomic(Path(args.out), result)
+            print(f"summary: {args.out}")
+        return 0
     try:
         runs = load_runs([Path(p) for p in args.reports])
         summary = summarise_runs(runs)

@@ -29,6 +29,7 @@ import numpy as np
 from scipy import stats
 
 from xbg.evaluate.belief import read_as_counts
+from xbg.evaluate.paper import VARIANT_LABELS, ablation_table, format_table
 from xbg.evaluate.report import REPORT_SCHEMA, build_report
 from xbg.evaluate.stats import Rate
 from xbg.evaluate.trial import TrialResult
@@ -241,5 +242,54 @@ def format_comparison(comparison: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["compare_groups", "format_comparison", "format_runs", "load_runs", "nested_bootstrap", "report_files", "run_of",
+PAPER_ORDERING = (("rgbd", "rgb", False), ("rgb", "depth", True))
+"""The paper's Table I ordering, RGB-D >= RGB > Depth, as (higher, lower, strict) pairs."""
+
+
+def ablation_runs(groups: Mapping[str, Mapping[str, Sequence[TrialResult]]], *, resamples: int = 10_000) -> dict[str, Any]:
+    """Table I at the network level: several networks per input variant.
+
+    ``groups`` maps a variant (``rgb``, ``depth``, ``rgbd``) to its runs (``load_runs``).
+    Returns ``{"table": ablation_table of the rates pooled over each variant's networks,
+    "variants": {variant: summarise_runs' "across"}, "ordering": [{"higher", "lower",
+    "strict", "comparison": compare_groups(lower, higher)["mean_rate"], "verdict"}]}``.
+    A pair's verdict is ``"as the paper"`` for a resolved positive difference (higher minus
+    lower), ``"reversed"`` for a resolved negative one, else ``"not resolved"``; ``strict`` only
+    records the paper's sign.
+    """
+    unknown = sorted(set(groups) - set(VARIANT_LABELS))
+    if unknown or not groups:
+        raise ValueError(f"variants are {sorted(VARIANT_LABELS)}, got {sorted(groups)}")
+    summaries = {v: summarise_runs(runs) for v, runs in groups.items()}
+    trials = {n for s in summaries.values() for row in s["runs"] for b, (_, n) in row["behaviours"].items() if b in INTERACTIVE}
+    networks = {s["across"]["n_runs"] for s in summaries.values()}
+    table = ablation_table({v: s["across"]["pooled"] for v, s in summaries.items()}, trials=min(trials), networks=min(networks))
+    ordering = []
+    for higher, lower, strict in PAPER_ORDERING:
+        if higher not in groups or lower not in groups:
+            continue
+        m = compare_groups(groups[lower], groups[higher], resamples=resamples)["mean_rate"]
+        verdict = ("as the paper" if m["diff"] > 0 else "reversed") if m["resolved"] else "not resolved"
+        ordering.append({"higher": higher, "lower": lower, "strict": strict, "comparison": m, "verdict": verdict})
+    return {"table": table, "variants": {v: s["across"] for v, s in summaries.items()}, "ordering": ordering}
+
+
+def format_ablation_runs(result: Mapping[str, Any]) -> str:
+    """Plain text: Table I with the measured rows, each variant's network-level mean and
+    interval, then each pair of the paper's ordering with its verdict."""
+    lines = [format_table(result["table"]), ""]
+    for variant, a in result["variants"].items():
+        spread = (f", SD {100 * a['sd']:.1f} points, 95 % t-interval {100 * a['t95'][0]:.1f}-{100 * a['t95'][1]:.1f} %"
+                  if a["sd"] is not None else " (one network: no spread)")  # fmt: skip
+        lines.append(f"{VARIANT_LABELS[variant]}: mean {100 * a['mean']:.1f} % over {a['n_runs']} networks{spread}")
+    for pair in result["ordering"]:
+        m = pair["comparison"]
+        sign = ">" if pair["strict"] else ">="
+        lines.append(f"{VARIANT_LABELS[pair['higher']]} {sign} {VARIANT_LABELS[pair['lower']]}: {100 * m['diff']:+.1f} points, "
+                     f"Welch {100 * m['t95'][0]:+.1f} to {100 * m['t95'][1]:+.1f}, bootstrap {100 * m['bootstrap95'][0]:+.1f} "
+                     f"to {100 * m['bootstrap95'][1]:+.1f}: {pair['verdict']}")  # fmt: skip
+    return "\n".join(lines)
+
+
+__all__ = ["ablation_runs", "compare_groups", "format_ablation_runs", "format_comparison", "format_runs", "load_runs", "nested_bootstrap", "report_files", "run_of",
            "summarise_runs", "welch_interval"]
