@@ -110,21 +110,31 @@ def test_a_demo_with_a_walking_network_sends_its_walking_values(tmp_path: Path, 
 
 @pytest.mark.gl
 @pytest.mark.slow
-def test_a_demo_with_the_ablation_trains_each_variant_on_the_same_data_and_evaluates_all_three(tmp_path: Path, tiny_dataset: Path) -> None:
-    # Hand wave only: Table I has no idle row.
-    config = replace(TINY, ablation=True, eval_behaviours=("handwave",))
+def test_a_demo_with_the_ablation_trains_each_variant_on_the_same_data_and_seeds_and_tests_the_ordering(tmp_path: Path, tiny_dataset: Path) -> None:
+    # Hand wave only: Table I has no idle row. Two networks per variant: the ordering is tested.
+    config = replace(TINY, ablation=True, runs=2, eval_behaviours=("handwave",))
     assert run_demo(demo_dir(tmp_path, tiny_dataset), config) == 0
-    for variant, run in (("rgbd", "run"), ("rgb", "rgb/run"), ("depth", "depth/run")):
-        trained = trained_config(tmp_path / run)
-        assert trained["model"]["variant"] == variant and trained["seed"] == TINY.seed  # type: ignore[index]
-        assert trained["dataset"] == str(tmp_path / "dataset")
-    report = json.loads((tmp_path / "eval" / "eval_report.json").read_text())
-    assert report["config"]["ablation"] == {v: str(tmp_path / run / "epoch_1") for v, run in
-                                            (("rgb", "rgb/run"), ("depth", "depth/run"), ("rgbd", "run"))}
-    measured = {r["variant"]: r["rates"] for r in report["ablation"]["rows"] if r["source"] == "measured"}
-    assert set(measured) == {"rgb", "depth", "rgbd"} and all(set(r) == {"handwave"} for r in measured.values())
+    reports = {}
+    for variant, where in (("rgbd", ""), ("rgb", "rgb/"), ("depth", "depth/")):
+        for k, run in enumerate(("run", "run_1")):
+            trained = trained_config(tmp_path / where / run)
+            assert trained["model"]["variant"] == variant and trained["seed"] == TINY.seed + k  # type: ignore[index]
+            assert trained["dataset"] == str(tmp_path / "dataset")
+            report = json.loads((tmp_path / "eval" / where / run / "eval_report.json").read_text())
+            assert report["checkpoints"] == [str((tmp_path / where / run / "epoch_1").resolve())]
+            reports[(variant, k)] = report
+    seeds = {key: [t["seed"] for t in r["trials"]] for key, r in reports.items()}
+    assert len(set(map(tuple, seeds.values()))) == 1  # every network on the same trial
     summary = json.loads((tmp_path / "demo_summary.json").read_text())
-    assert "ablation" in summary["wall_time_s"] and summary["ablation"] == report["ablation"]
+    saved = json.loads((tmp_path / "eval" / "ablation_summary.json").read_text())
+    assert "ablation" in summary["wall_time_s"] and summary["ablation"] == saved
+    measured = {r["variant"]: r["rates"] for r in saved["table"]["rows"] if r["source"] == "measured"}
+    assert set(measured) == {"rgb", "depth", "rgbd"} and all(set(r) == {"handwave"} for r in measured.values())
+    for variant, rates in measured.items():  # pooled over the variant's two networks
+        successes = sum(reports[(variant, k)]["behaviours"]["handwave"]["successes"] for k in (0, 1))
+        assert rates["handwave"] == successes / 2
+    assert [(p["higher"], p["lower"]) for p in saved["ordering"]] == [("rgbd", "rgb"), ("rgb", "depth")]
+    assert all(p["comparison"] is not None and p["verdict"] in ("as the paper", "reversed", "not resolved") for p in saved["ordering"])
 
 
 @pytest.mark.gl
@@ -178,11 +188,11 @@ def test_demonstrations_are_rendered_at_the_networks_input_size_with_the_demo_se
     assert generate_config(tmp_path, replace(TINY, operator=pausing)).operator == pausing
 
 
-def test_runs_are_single_networks_and_the_ablation_has_no_walking_network() -> None:
+def test_runs_are_single_networks_and_the_ablation_has_no_walking_network_and_an_interactive_behaviour() -> None:
     with pytest.raises(ValueError, match="runs"):
         DemoConfig(runs=0)
-    with pytest.raises(ValueError, match="runs"):
-        DemoConfig(runs=2, ablation=True, walking_network=False)
+    with pytest.raises(ValueError, match="interactive behaviour"):
+        DemoConfig(ablation=True, walking_network=False, eval_behaviours=("idle",))
     with pytest.raises(ValueError, match="walking_network=False"):
         DemoConfig(ablation=True)
     assert DemoConfig().walking_network and DemoConfig(runs=2).walking_network  # the default

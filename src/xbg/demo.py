@@ -5,8 +5,8 @@ Stages (each a library call, each with a progress bar):
    from the ``train`` appearance pool, images at the network's input size);
 2. train the network of ``configs/small.yaml`` (the ``small`` preset, NOT the paper's network:
    96 px images, narrower layers) and, beside it, its walking network (``walking_network``),
-   ``workers`` trainings at a time (with ``runs``: consecutive seeds; with ``ablation``: once
-   per input variant);
+   ``workers`` trainings at a time (with ``runs``: consecutive seeds; with ``ablation``: the
+   RGB-only and depth-only variants too, as many of each);
 3. evaluate the final checkpoints closed loop on fresh seeded scenes with humans from the
    ``heldout`` pool, idle/passer-by scenes included, in ``workers`` processes, and write the
    report.
@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from xbg.spec.behaviours import BEHAVIOURS
+from xbg.spec.behaviours import BEHAVIOURS, INTERACTIVE
 
 if TYPE_CHECKING:
     from xbg.sim.expert import ExpertConfig
@@ -99,9 +99,11 @@ class DemoConfig:
             as ``xbg eval-runs`` does (``eval/runs_summary.json``). A run's success moves more
             with its training than with any setting measured, so settings are compared across
             runs (docs/journal.md).
-        ablation: also train the RGB-only and depth-only variants on the same data and seed
-            (``out/rgb``, ``out/depth``) and evaluate all three on the same trials: the paper's
-            Table I in the simulator. Triples the training time.
+        ablation: also train the RGB-only and depth-only variants on the same data and seeds
+            (``out/rgb/run``, ``out/depth/run_k``; ``runs`` networks of each) and evaluate every
+            network on its own on the same trials: the paper's Table I in the simulator, over
+            networks, with the paper's ordering tested from 2 runs on
+            (``out/eval/ablation_summary.json``). Triples the training time.
         walking_network: also train, per network, a walking network on the same data and
             seed (``WALKING_NETWORK``) and evaluate each network's joints with its walking
             network's walking values (docs/journal.md, 2026-12-21, "a walking network of its own").
@@ -148,13 +150,14 @@ class DemoConfig:
     progress: bool = True
 
     def __post_init__(self) -> None:
-        if self.runs < 1 or (self.runs > 1 and self.ablation):
-            raise ValueError(f"runs must be >= 1, and several runs are single networks evaluated apart: no ablation "
-                             f"with them (got runs={self.runs})")
+        if self.runs < 1:
+            raise ValueError(f"runs must be >= 1 (got {self.runs})")
         if self.walking_network and self.ablation:
             raise ValueError("the ablation compares single networks: set walking_network=False (--no-walking-network)")
         if self.relabel_rounds < 0 or self.relabel_episodes < 1 or (self.relabel_rounds and self.ablation):
             raise ValueError("relabel_rounds must be >= 0 and relabel_episodes >= 1; no relabelling with the ablation")
+        if self.ablation and not set(self.eval_behaviours) & set(INTERACTIVE):
+            raise ValueError(f"the ablation's Table I needs an interactive behaviour to evaluate, got {self.eval_behaviours}")
         if self.pretrain_episodes < 1:
             raise ValueError(f"pretrain_episodes must be >= 1 (got {self.pretrain_episodes})")
 
@@ -272,15 +275,14 @@ ABLATION_VARIANTS = ("rgb", "depth")
 """Trained beside the RGB-D network when ``DemoConfig.ablation`` is set."""
 
 
-def ablation_stage(dataset: Path, out: Path, config: DemoConfig) -> dict[str, Path]:
-    """The RGB-only and depth-only networks, same data, seed and settings, trained
-    ``config.workers`` at a time: variant -> run dir."""
+def ablation_stage(dataset: Path, out: Path, config: DemoConfig) -> dict[str, list[Path]]:
+    """The RGB-only and depth-only networks, ``config.runs`` of each with the RGB-D networks'
+    data, seeds and settings, trained ``config.workers`` at a time: variant -> run dirs."""
     from xbg.train.concurrent import train_concurrently
 
-    configs = [train_config(dataset, out / variant, config, variant=variant) for variant in ABLATION_VARIANTS]
-    return dict(zip(ABLATION_VARIANTS, train_concurrently(configs, workers=config.workers, progress=config.progress,
-                                                          overwrite=True),
-                    strict=True))  # fmt: skip
+    configs = [train_config(dataset, out / v, config, run=k, variant=v) for v in ABLATION_VARIANTS for k in range(config.runs)]
+    dirs = train_concurrently(configs, workers=config.workers, progress=config.progress, overwrite=True)
+    return {v: dirs[i * config.runs : (i + 1) * config.runs] for i, v in enumerate(ABLATION_VARIANTS)}
 
 
 def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
@@ -311,44 +313,53 @@ def write_policies(out: Path, run_dirs: list[Path], walking_dirs: list[Path], co
     return paths
 
 
-def eval_stage(policy: Path, out: Path, config: DemoConfig, *, ablation: dict[str, Path] | None = None,
-               rgbd: Path | None = None) -> dict[str, Any]:
-    """Closed-loop evaluation of the ``policy`` file or, given the ``ablation`` variants' run
-    directories, of each variant and the RGB-D network (``rgbd``'s newest epoch) on the same trials."""
+def eval_stage(policy: Path, out: Path, config: DemoConfig) -> dict[str, Any]:
+    """Closed-loop evaluation of the ``policy`` file into ``out/eval``."""
     # No selection: evaluating every epoch (the paper's selection) does not fit the demo's
     # budget. The report states what was evaluated.
-    check_eval_seeds_unseen(out / "dataset", config)
-    if ablation:
-        assert rgbd is not None
-        variants = (*zip(ablation, evaluated_checkpoints(list(ablation.values())), strict=True),
-                    ("rgbd", evaluated_checkpoints([rgbd])[0]))  # fmt: skip
-        return _evaluate(out / "eval", config, ablation=variants)
     return _evaluate(out / "eval", config, policy=policy)
 
 
-def runs_eval_stage(policies: list[Path], run_dirs: list[Path], out: Path, config: DemoConfig) -> dict[str, Any]:
-    """Each network's policy evaluated on its own on the same trials (``out/eval/<run>``), then
+def runs_eval_stage(policies: list[Path], run_dirs: list[Path], eval_dir: Path, config: DemoConfig) -> dict[str, Any]:
+    """Each network's policy evaluated on its own on the same trials (``eval_dir/<run>``), then
     the across-run summary (``xbg.evaluate.runs.summarise_runs``), written to
-    ``out/eval/runs_summary.json``."""
+    ``eval_dir/runs_summary.json``."""
     from xbg.dataset.atomic import write_json_atomic
     from xbg.evaluate.runs import format_runs, load_runs, summarise_runs
 
-    check_eval_seeds_unseen(out / "dataset", config)
     for policy, run_dir in zip(policies, run_dirs, strict=True):
-        _evaluate(out / "eval" / run_dir.name, config, policy=policy)
-    summary = summarise_runs(load_runs([out / "eval" / run_dir.name for run_dir in run_dirs]))
-    write_json_atomic(out / "eval" / "runs_summary.json", summary)
+        _evaluate(eval_dir / run_dir.name, config, policy=policy)
+    summary = summarise_runs(load_runs([eval_dir / run_dir.name for run_dir in run_dirs]))
+    write_json_atomic(eval_dir / "runs_summary.json", summary)
     print(format_runs(summary), flush=True)
     return summary
 
 
-def _evaluate(out_dir: Path, config: DemoConfig, *, policy: Path | None = None,
-              ablation: tuple[tuple[str, Path], ...] = ()) -> dict[str, Any]:
+def ablation_eval_stage(ablation: dict[str, list[Path]], rgbd_reports: list[Path], out: Path, config: DemoConfig) -> dict[str, Any]:
+    """Each variant's networks evaluated on their own on the RGB-D networks' trials
+    (``out/eval/<variant>/<run>``, from policy files ``out/<variant>/policy*.json``), then
+    Table I over networks with the paper's ordering tested (``xbg.evaluate.runs.ablation_runs``),
+    written to ``out/eval/ablation_summary.json``."""
+    from xbg.dataset.atomic import write_json_atomic
+    from xbg.evaluate.runs import ablation_runs, format_ablation_runs, load_runs
+
+    groups = {"rgbd": load_runs(rgbd_reports)}
+    for variant, run_dirs in ablation.items():
+        policies = write_policies(out / variant, run_dirs, [], config)
+        runs_eval_stage(policies, run_dirs, out / "eval" / variant, config)
+        groups[variant] = load_runs([out / "eval" / variant / run_dir.name for run_dir in run_dirs])
+    result = ablation_runs(groups)
+    write_json_atomic(out / "eval" / "ablation_summary.json", result)
+    print(format_ablation_runs(result), flush=True)
+    return result
+
+
+def _evaluate(out_dir: Path, config: DemoConfig, *, policy: Path) -> dict[str, Any]:
     from xbg.evaluate.experiment import ExperimentConfig, run_experiment
     from xbg.evaluate.rollout import EvalConfig
 
     experiment = ExperimentConfig(
-        policy=policy, ablation=ablation,
+        policy=policy,
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
         out_dir=out_dir, workers=config.workers, worker_threads=config.eval_threads,
         progress=config.progress,
@@ -425,19 +436,24 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     print(f"[demo] 3/3 evaluating closed loop: {config.trials} held-out trials per scene type{each}", flush=True)
     policies = write_policies(out, run_dirs, walking_dirs, config)
     summary: dict[str, Any] = {"wall_time_s": times, "config": asdict(config), "policy": str(policies[0])}
+    check_eval_seeds_unseen(out / "dataset", config)
     if config.runs > 1:
-        across = runs_eval_stage(policies, run_dirs, out, config)
+        across = runs_eval_stage(policies, run_dirs, out / "eval", config)
+        rgbd_reports = [out / "eval" / run_dir.name for run_dir in run_dirs]
         where = out / "eval" / "runs_summary.json"
         a = across["across"]
         claim = (f"over {a['n_runs']} networks: mean {100 * a['mean']:.1f} %, 95 % t-interval "
                  f"{100 * a['t95'][0]:.1f}-{100 * a['t95'][1]:.1f} %") if a["t95"] else "no interval: no spread measured"  # fmt: skip
         summary.update(mean_rate=a["mean"], runs=across, report=str(where), network_level=claim)
     else:
-        report = eval_stage(policies[0], out, config, ablation=ablation, rgbd=run_dirs[0])
+        report = eval_stage(policies[0], out, config)
+        rgbd_reports = [out / "eval" / "eval_report.json"]
         where = out / "eval" / "eval_report.html"
         summary.update(mean_rate=report["mean_rate"], false_trigger_rate=report["false_trigger_rate"]["rate"],
-                       rates={b: v["rate"] for b, v in report["behaviours"].items()}, ablation=report.get("ablation"),
+                       rates={b: v["rate"] for b, v in report["behaviours"].items()},
                        report=str(where), network_level=ONE_NETWORK)  # fmt: skip
+    if ablation:
+        summary["ablation"] = ablation_eval_stage(ablation, rgbd_reports, out, config)
     _stage("eval", times, t0)
     times["total"] = round(time.perf_counter() - t_all, 1)
     from xbg.dataset.atomic import write_json_atomic

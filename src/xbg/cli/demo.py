@@ -26,7 +26,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "then pooled: mean, SD and 95 %% t-interval across runs (default 1)")
     p.add_argument("--max-steps", type=COUNT, default=None, help="cap on training steps (default: none)")
     p.add_argument("--ablation", action="store_true",
-                   help="also train the RGB-only and depth-only variants and evaluate all three (the paper's Table I)")
+                   help="also train the RGB-only and depth-only variants (--runs of each) and evaluate every network on "
+                        "its own: the paper's Table I over networks, its ordering tested from --runs 2 on")  # fmt: skip
     p.add_argument("--walking-network", action=argparse.BooleanOptionalAction, default=None,
                    help="train a walking network beside each network (walking values weighing 4 joints) and send "
                         "its walking values (default: on, except with --ablation, which takes single networks)")

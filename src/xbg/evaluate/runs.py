@@ -252,21 +252,27 @@ def ablation_runs(groups: Mapping[str, Mapping[str, Sequence[TrialResult]]], *, 
     ``groups`` maps a variant (``rgb``, ``depth``, ``rgbd``) to its runs (``load_runs``).
     Returns ``{"table": ablation_table of the rates pooled over each variant's networks,
     "variants": {variant: summarise_runs' "across"}, "ordering": [{"higher", "lower",
-    "strict", "comparison": compare_groups(lower, higher)["mean_rate"], "verdict"}]}``.
+    "strict", "comparison": compare_groups(lower, higher)["mean_rate"] or None, "verdict"}]}``.
     A pair's verdict is ``"as the paper"`` for a resolved positive difference (higher minus
-    lower), ``"reversed"`` for a resolved negative one, else ``"not resolved"``; ``strict`` only
-    records the paper's sign.
+    lower), ``"reversed"`` for a resolved negative one, else ``"not resolved"``, and a pair with
+    a variant of one network is not tested; ``strict`` only records the paper's sign.
     """
     unknown = sorted(set(groups) - set(VARIANT_LABELS))
     if unknown or not groups:
         raise ValueError(f"variants are {sorted(VARIANT_LABELS)}, got {sorted(groups)}")
     summaries = {v: summarise_runs(runs) for v, runs in groups.items()}
     trials = {n for s in summaries.values() for row in s["runs"] for b, (_, n) in row["behaviours"].items() if b in INTERACTIVE}
+    if not trials:
+        raise DataError("the ablation's reports hold no interactive behaviour: Table I has nothing to show")
     networks = {s["across"]["n_runs"] for s in summaries.values()}
     table = ablation_table({v: s["across"]["pooled"] for v, s in summaries.items()}, trials=min(trials), networks=min(networks))
     ordering = []
     for higher, lower, strict in PAPER_ORDERING:
         if higher not in groups or lower not in groups:
+            continue
+        if min(len(groups[higher]), len(groups[lower])) < 2:
+            ordering.append({"higher": higher, "lower": lower, "strict": strict, "comparison": None,
+                             "verdict": "not tested: a variant has one network"})  # fmt: skip
             continue
         m = compare_groups(groups[lower], groups[higher], resamples=resamples)["mean_rate"]
         verdict = ("as the paper" if m["diff"] > 0 else "reversed") if m["resolved"] else "not resolved"
@@ -285,6 +291,9 @@ def format_ablation_runs(result: Mapping[str, Any]) -> str:
     for pair in result["ordering"]:
         m = pair["comparison"]
         sign = ">" if pair["strict"] else ">="
+        if m is None:
+            lines.append(f"{VARIANT_LABELS[pair['higher']]} {sign} {VARIANT_LABELS[pair['lower']]}: {pair['verdict']}")
+            continue
         lines.append(f"{VARIANT_LABELS[pair['higher']]} {sign} {VARIANT_LABELS[pair['lower']]}: {100 * m['diff']:+.1f} points, "
                      f"Welch {100 * m['t95'][0]:+.1f} to {100 * m['t95'][1]:+.1f}, bootstrap {100 * m['bootstrap95'][0]:+.1f} "
                      f"to {100 * m['bootstrap95'][1]:+.1f}: {pair['verdict']}")  # fmt: skip
