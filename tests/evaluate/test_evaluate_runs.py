@@ -113,13 +113,16 @@ def test_cli_prints_and_writes_the_summary(tmp_path: Path, capsys: pytest.Captur
     assert "nothing" in capsys.readouterr().err
 
 
-def _network(rates: dict[str, float], n: int, rng: object, *, swing_m: float = 0.0) -> list[TrialResult]:
-    """One network's trials: ``n`` per behaviour, each a success with the behaviour's rate."""
+def _network(rates: dict[str, float], n: int, rng: object, *, swing_m: float = 0.0,
+             response_s: float | None = None) -> list[TrialResult]:
+    """One network's trials: ``n`` per behaviour, each a success with the behaviour's rate;
+    with ``response_s``, successes respond after about that long."""
     out = []
     for b, p in rates.items():
         for i in range(n):
             ok = bool(rng.random() < p)  # type: ignore[attr-defined]
-            out.append(TrialResult(behaviour=b, seed=i, success=ok, reason="success" if ok else "late", response_time_s=None,
+            response = response_s + 0.01 * i if ok and response_s is not None else None
+            out.append(TrialResult(behaviour=b, seed=i, success=ok, reason="success" if ok else "late", response_time_s=response,
                                    duration_s=10.0, policy="p", measures={"palm_swing_m": swing_m + 0.01 * i}))  # fmt: skip
     return out
 
@@ -212,3 +215,20 @@ def test_eval_runs_ablation_groups_exclude_plain_reports(tmp_path: Path, capsys:
     assert json.loads((tmp_path / "t.json").read_text())["ordering"][0]["higher"] == "rgbd"
     assert main(["eval-runs", str(tmp_path / "r"), "--rgbd", str(tmp_path / "x")]) == 2
     assert main(["eval-runs"]) == 2
+
+
+def test_response_times_are_compared_per_behaviour_over_the_trials_that_responded() -> None:
+    import numpy as np
+
+    from xbg.evaluate.runs import compare_groups
+
+    rng = np.random.default_rng(4)
+    rates = {"handshake": 0.8, "walk": 0.8}
+    slow = {f"s{i}": _network(rates, 10, rng, response_s=2.0 + 0.05 * i) for i in range(4)}
+    quick = {f"q{i}": _network(rates, 10, rng, response_s=1.5 + 0.05 * i) for i in range(4)}
+    measures = compare_groups(slow, quick, resamples=500)["measures"]
+    for b in rates:
+        m = measures[f"response_time_s[{b}]"]
+        assert m["diff"] == pytest.approx(-0.5, abs=0.03) and m["resolved"]
+    silent = {f"n{i}": _network(rates, 10, rng) for i in range(2)}  # no response time: no such measure
+    assert not any(k.startswith("response_time_s") for k in compare_groups(slow, silent, resamples=500)["measures"])

@@ -158,6 +158,14 @@ def _interactive_counts(trials: Sequence[TrialResult]) -> dict[str, tuple[int, i
     return {b: (s, n) for b, (s, n) in counts.items()}
 
 
+def _measures(trial: TrialResult) -> dict[str, float]:
+    """A trial's continuous measures (``xbg.sim.measures``) and, when it responded, its
+    response time as ``response_time_s[<behaviour>]`` (behaviours respond at their own pace)."""
+    if trial.response_time_s is None:
+        return dict(trial.measures)
+    return {**trial.measures, f"response_time_s[{trial.behaviour}]": trial.response_time_s}
+
+
 def welch_interval(a: Sequence[float], b: Sequence[float], *, level: float = 0.95) -> dict[str, float]:
     """``mean(b) - mean(a)`` with its Welch t-interval: ``{"diff", "low", "high", "df"}``.
     Each sample needs at least 2 values; a zero spread in both gives a zero-width interval."""
@@ -200,8 +208,9 @@ def compare_groups(a: Mapping[str, Sequence[TrialResult]], b: Mapping[str, Seque
     Returns ``{"n": [N_a, N_b], "mean_rate": {"a", "b", "diff", "t95": [low, high], "df",
     "bootstrap95": [low, high], "resolved"}, "measures": {name: {"a", "b", "diff", "t95",
     "resolved"}}}``: the mean success over the interactive behaviours, then each continuous
-    measure (``xbg.sim.measures``) as a per-network mean over the trials that have it, for the
-    measures every network has. ``resolved``: the 95 % interval(s) exclude zero.
+    measure (``_measures``: ``xbg.sim.measures`` and the response time per behaviour) as a
+    per-network mean over the trials that have it, for the measures every network has.
+    ``resolved``: the 95 % interval(s) exclude zero.
     """
     counts = {side: [_interactive_counts(t) for t in group.values()] for side, group in (("a", a), ("b", b))}
     asked = {tuple(sorted(c)) for side in counts.values() for c in side}
@@ -217,10 +226,11 @@ def compare_groups(a: Mapping[str, Sequence[TrialResult]], b: Mapping[str, Seque
                       "resolved": bool(t["low"] > 0 or t["high"] < 0) and bool(boot[0] > 0 or boot[1] < 0)},
         "measures": {},
     }  # fmt: skip
-    names = set.intersection(*({m for trial in trials for m in trial.measures} for group in (a, b) for trials in group.values()))
+    measured = {side: [[_measures(trial) for trial in trials] for trials in group.values()] for side, group in (("a", a), ("b", b))}
+    names = set.intersection(*({m for trial in net for m in trial} for nets in measured.values() for net in nets))
     for name in sorted(names):
-        per_net = {side: [statistics.fmean(trial.measures[name] for trial in trials if name in trial.measures)
-                          for trials in group.values()] for side, group in (("a", a), ("b", b))}  # fmt: skip
+        per_net = {side: [statistics.fmean(trial[name] for trial in net if name in trial) for net in nets]
+                   for side, nets in measured.items()}  # fmt: skip
         m = welch_interval(per_net["a"], per_net["b"])
         out["measures"][name] = {"a": statistics.fmean(per_net["a"]), "b": statistics.fmean(per_net["b"]), "diff": m["diff"],
                                  "t95": [m["low"], m["high"]], "resolved": bool(m["low"] > 0 or m["high"] < 0)}  # fmt: skip
