@@ -132,9 +132,12 @@ def test_a_demo_with_the_ablation_trains_each_variant_on_the_same_data_and_seeds
     assert set(measured) == {"rgb", "depth", "rgbd"} and all(set(r) == {"handwave"} for r in measured.values())
     for variant, rates in measured.items():  # pooled over the variant's two networks
         successes = sum(reports[(variant, k)]["behaviours"]["handwave"]["successes"] for k in (0, 1))
-        assert rates["handwave"] == successes / 2
-    assert [(p["higher"], p["lower"]) for p in saved["ordering"]] == [("rgbd", "rgb"), ("rgb", "depth")]
-    assert all(p["comparison"] is not None and p["verdict"] in ("as the paper", "reversed", "not resolved") for p in saved["ordering"])
+        assert rates["handwave"] == successes / (2 * TINY.trials)
+    assert [(p["higher"], p["lower"]) for p in saved["ordering"]] == [("rgbd", "rgb"), ("rgb", "depth"), ("rgbd", "depth")]
+    for pair in saved["ordering"]:  # the difference of the two variants' network means, higher minus lower
+        mean = {v: sum(reports[(v, k)]["behaviours"]["handwave"]["rate"] for k in (0, 1)) / 2 for v in (pair["higher"], pair["lower"])}
+        assert pair["comparison"]["diff"] == pytest.approx(mean[pair["higher"]] - mean[pair["lower"]])
+    assert summary["report"] == str(tmp_path / "eval" / "ablation_summary.json")
 
 
 @pytest.mark.gl

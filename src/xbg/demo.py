@@ -153,7 +153,7 @@ class DemoConfig:
         if self.runs < 1:
             raise ValueError(f"runs must be >= 1 (got {self.runs})")
         if self.walking_network and self.ablation:
-            raise ValueError("the ablation compares single networks: set walking_network=False (--no-walking-network)")
+            raise ValueError("the ablation compares networks alone: set walking_network=False (--no-walking-network)")
         if self.relabel_rounds < 0 or self.relabel_episodes < 1 or (self.relabel_rounds and self.ablation):
             raise ValueError("relabel_rounds must be >= 0 and relabel_episodes >= 1; no relabelling with the ablation")
         if self.ablation and not set(self.eval_behaviours) & set(INTERACTIVE):
@@ -433,6 +433,7 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         _stage("ablation", times, t0)
     t0 = time.perf_counter()
     each = f", each of the {config.runs} networks on its own" if config.runs > 1 else ""
+    each += f", then the {config.runs} RGB-only and depth-only ones" if ablation else ""
     print(f"[demo] 3/3 evaluating closed loop: {config.trials} held-out trials per scene type{each}", flush=True)
     policies = write_policies(out, run_dirs, walking_dirs, config)
     summary: dict[str, Any] = {"wall_time_s": times, "config": asdict(config), "policy": str(policies[0])}
@@ -454,6 +455,8 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
                        report=str(where), network_level=ONE_NETWORK)  # fmt: skip
     if ablation:
         summary["ablation"] = ablation_eval_stage(ablation, rgbd_reports, out, config)
+        where = out / "eval" / "ablation_summary.json"
+        summary["report"] = str(where)
     _stage("eval", times, t0)
     times["total"] = round(time.perf_counter() - t_all, 1)
     from xbg.dataset.atomic import write_json_atomic

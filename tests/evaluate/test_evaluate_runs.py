@@ -199,12 +199,35 @@ def test_the_network_level_ablation_pools_each_variant_and_judges_the_papers_ord
     assert pooled["trials"] == 40 and rows["RGB-D (sim, 4 networks x 10 trials)"]["rates"]["handwave"] == pooled["rate"] == 1.0
     assert rows["Depth (paper, 10 trials)"]["rates"]["walk"] == 0.0  # the paper's rows stay beside the measured ones
     verdicts = {(p["higher"], p["lower"]): p["verdict"] for p in result["ordering"]}
-    assert verdicts[("rgbd", "rgb")] == "as the paper"
-    assert verdicts[("rgb", "depth")] == "not resolved"  # equal recipes: the strict > is not shown
+    assert verdicts == {("rgbd", "rgb"): "as the paper", ("rgbd", "depth"): "as the paper",
+                        ("rgb", "depth"): "not resolved"}  # equal recipes: the strict > is not shown  # fmt: skip
     swapped = ablation_runs({"rgb": groups["rgbd"], "rgbd": groups["rgb"]}, resamples=2000)
     assert [p["verdict"] for p in swapped["ordering"]] == ["reversed"]  # only the pair with both variants
     text = format_ablation_runs(result)
     assert "RGB-D >= RGB:" in text and "RGB > Depth:" in text and "over 4 networks" in text
+    # Groups of other sizes: each row says its own; one network leaves its pairs untested.
+    uneven = ablation_runs({"rgbd": groups["rgbd"], "depth": {"d0": groups["depth"]["d0"]}}, resamples=2000)
+    labels = [row["label"] for row in uneven["table"]["rows"] if row["source"] == "measured"]
+    assert labels == ["Depth (sim, 10 trials)", "RGB-D (sim, 4 networks x 10 trials)"]
+    assert uneven["ordering"][0]["comparison"] is None and uneven["ordering"][0]["verdict"].startswith("not tested")
+    assert "RGB-D > Depth: not tested" in format_ablation_runs(uneven) and "(one network: no spread)" in format_ablation_runs(uneven)
+
+
+def test_the_network_level_ablation_refuses_what_it_cannot_compare() -> None:
+    import numpy as np
+
+    from xbg.evaluate.runs import ablation_runs
+
+    rng = np.random.default_rng(5)
+    nets = {f"x{i}": _network({b: 0.5 for b in INTERACTIVE}, 10, rng) for i in range(2)}
+    with pytest.raises(DataError, match="walking network"):
+        ablation_runs({"rgbd": {"x + walking w/epoch_4": nets["x0"], "x1": nets["x1"]}})
+    with pytest.raises(DataError, match="in both the rgb and the rgbd group"):
+        ablation_runs({"rgb": nets, "rgbd": nets})
+    with pytest.raises(DataError, match="no interactive behaviour"):
+        ablation_runs({"rgbd": nets, "rgb": {"i": _network({"idle": 0.5}, 10, rng)}})
+    with pytest.raises(DataError, match=r"\[5, 10\] trials per behaviour"):
+        ablation_runs({"rgbd": nets, "rgb": {"r": _network({b: 0.5 for b in INTERACTIVE}, 5, rng)}})
 
 
 def test_eval_runs_ablation_groups_exclude_plain_reports(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -214,7 +237,9 @@ def test_eval_runs_ablation_groups_exclude_plain_reports(tmp_path: Path, capsys:
     assert "RGB-D >= RGB: +50.0 points" in capsys.readouterr().out
     assert json.loads((tmp_path / "t.json").read_text())["ordering"][0]["higher"] == "rgbd"
     assert main(["eval-runs", str(tmp_path / "r"), "--rgbd", str(tmp_path / "x")]) == 2
+    assert main(["eval-runs", "--against", str(tmp_path / "r"), "--rgbd", str(tmp_path / "x")]) == 2
     assert main(["eval-runs"]) == 2
+    assert "needs REPORTS" in capsys.readouterr().err
 
 
 def test_response_times_are_compared_per_behaviour_over_the_trials_that_responded() -> None:

@@ -30,7 +30,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "its own: the paper's Table I over networks, its ordering tested from --runs 2 on")  # fmt: skip
     p.add_argument("--walking-network", action=argparse.BooleanOptionalAction, default=None,
                    help="train a walking network beside each network (walking values weighing 4 joints) and send "
-                        "its walking values (default: on, except with --ablation, which takes single networks)")
+                        "its walking values (default: on, except with --ablation, which takes networks alone)")
     p.add_argument("--trials", type=COUNT, default=None, help=f"evaluation trials per scene type (default {d.trials})")
     p.add_argument("--relabel-rounds", type=NONNEGATIVE, default=None,
                    help="rounds of on-policy relabelling after the first training: each network's policy drives fresh "
@@ -57,7 +57,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 def demo_config(args: argparse.Namespace) -> DemoConfig:
     """The demo's config from its flags: a walking network unless asked for none, or for the
-    ablation, which takes single networks."""
+    ablation, which takes networks alone."""
     from dataclasses import replace
 
     from xbg.demo import DemoConfig
@@ -66,7 +66,7 @@ def demo_config(args: argparse.Namespace) -> DemoConfig:
     if walking is None:
         walking = not args.ablation
         if not walking:
-            print("[demo] no walking network: --ablation takes single networks")
+            print("[demo] no walking network: --ablation takes networks alone")
     changes = {"episodes_per_behaviour": args.episodes, "trials": args.trials, "runs": args.runs,
                "max_steps": args.max_steps, "ablation": args.ablation or None, "walking_network": walking,
                "relabel_rounds": args.relabel_rounds, "relabel_episodes": args.relabel_episodes,

@@ -34,8 +34,12 @@ def run(args: argparse.Namespace) -> int:
     from xbg.spec.errors import XbgError
 
     variants = {v: getattr(args, v) for v in ("rgb", "depth", "rgbd") if getattr(args, v)}
-    if bool(variants) == bool(args.reports) or (variants and args.against):
-        print("xbg eval-runs takes REPORTS [--against ...], or the ablation's --rgb/--depth/--rgbd groups, not both",
+    if variants and (args.reports or args.against):
+        print("xbg eval-runs takes REPORTS [--against ...] or the ablation's --rgb/--depth/--rgbd groups, not both",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    if not variants and not args.reports:
+        print("xbg eval-runs needs REPORTS (eval_report.json files or directories) or --rgb/--depth/--rgbd groups",
               file=sys.stderr)  # fmt: skip
         return 2
     if variants:

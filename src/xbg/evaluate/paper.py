@@ -32,19 +32,21 @@ _HEADERS = {
 }  # fmt: skip
 
 
-def ablation_table(measured: Mapping[str, Mapping[str, Any]], *, trials: int, networks: int = 1) -> dict[str, Any]:
+def ablation_table(measured: Mapping[str, Mapping[str, Any]], *, trials: int,
+                   networks: Mapping[str, int] | None = None) -> dict[str, Any]:
     """Rows of Table I: for each variant, the measured rates then the paper's.
 
     ``measured`` maps a variant (``rgb``, ``depth``, ``rgbd``) to its report's
-    ``behaviours`` dict (or the rates pooled over ``networks`` networks of that variant,
-    ``trials`` per behaviour each). Returns ``{"behaviours", "trials", "rows": [{"label",
-    "variant", "source", "rates"}]}``, which ``xbg.evaluate.html`` renders.
+    ``behaviours`` dict, or to the rates pooled over ``networks[variant]`` networks of that
+    variant, ``trials`` per behaviour each. Returns ``{"behaviours", "trials", "rows":
+    [{"label", "variant", "source", "rates"}]}``, which ``xbg.evaluate.html`` renders.
     """
     rows: list[dict[str, Any]] = []
-    where = f"sim, {trials} trials" if networks == 1 else f"sim, {networks} networks x {trials} trials"
     for variant in ("rgb", "depth", "rgbd"):
         label = VARIANT_LABELS[variant]
         if variant in measured:
+            n = (networks or {}).get(variant, 1)
+            where = f"sim, {trials} trials" if n == 1 else f"sim, {n} networks x {trials} trials"
             rates = {b: measured[variant][b]["rate"] for b in INTERACTIVE if b in measured[variant]}
             rows.append({"label": f"{label} ({where})", "variant": variant, "source": "measured", "rates": rates})
         rows.append({"label": f"{label} (paper, 10 trials)", "variant": variant, "source": "paper", "rates": PAPER_ABLATION_10[variant]})

@@ -252,41 +252,54 @@ def format_comparison(comparison: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-PAPER_ORDERING = (("rgbd", "rgb", False), ("rgb", "depth", True))
+PAPER_ORDERING = (("rgbd", "rgb", False), ("rgb", "depth", True), ("rgbd", "depth", True))
 """The paper's Table I ordering, RGB-D >= RGB > Depth, as (higher, lower, strict) pairs."""
 
 
 def ablation_runs(groups: Mapping[str, Mapping[str, Sequence[TrialResult]]], *, resamples: int = 10_000) -> dict[str, Any]:
     """Table I at the network level: several networks per input variant.
 
-    ``groups`` maps a variant (``rgb``, ``depth``, ``rgbd``) to its runs (``load_runs``).
-    Returns ``{"table": ablation_table of the rates pooled over each variant's networks,
-    "variants": {variant: summarise_runs' "across"}, "ordering": [{"higher", "lower",
-    "strict", "comparison": compare_groups(lower, higher)["mean_rate"] or None, "verdict"}]}``.
-    A pair's verdict is ``"as the paper"`` for a resolved positive difference (higher minus
-    lower), ``"reversed"`` for a resolved negative one, else ``"not resolved"``, and a pair with
-    a variant of one network is not tested; ``strict`` only records the paper's sign.
+    ``groups`` maps a variant (``rgb``, ``depth``, ``rgbd``) to its runs (``load_runs``),
+    each a network evaluated alone (no walking network, which would carry another input) on
+    the same number of trials per behaviour. Returns ``{"table": ablation_table of the rates
+    pooled over each variant's networks, "variants": {variant: summarise_runs' "across"},
+    "ordering": [{"higher", "lower", "strict", "comparison": compare_groups(lower,
+    higher)["mean_rate"] or None, "verdict"}]}``. A pair's verdict is ``"as the paper"`` for a
+    resolved positive difference (higher minus lower), ``"reversed"`` for a resolved negative
+    one, else ``"not resolved"``; a pair with a variant of one network is not tested.
+    ``strict`` is the paper's sign (RGB-D >= RGB allows a tie).
     """
     unknown = sorted(set(groups) - set(VARIANT_LABELS))
     if unknown or not groups:
-        raise ValueError(f"variants are {sorted(VARIANT_LABELS)}, got {sorted(groups)}")
+        raise DataError(f"variants are {sorted(VARIANT_LABELS)}, got {sorted(groups)}")
+    owner: dict[str, str] = {}
+    for variant, runs in groups.items():
+        for run in runs:
+            if " + walking " in run:
+                raise DataError(f"{run} ({variant}) was evaluated with a walking network: the ablation takes networks alone")
+            if run in owner:
+                raise DataError(f"{run} is in both the {owner[run]} and the {variant} group")
+            owner[run] = variant
     summaries = {v: summarise_runs(runs) for v, runs in groups.items()}
+    for variant, summary in summaries.items():
+        if summary["across"]["mean"] is None:
+            raise DataError(f"the {variant} reports hold no interactive behaviour: Table I has nothing to show for them")
     trials = {n for s in summaries.values() for row in s["runs"] for b, (_, n) in row["behaviours"].items() if b in INTERACTIVE}
-    if not trials:
-        raise DataError("the ablation's reports hold no interactive behaviour: Table I has nothing to show")
-    networks = {s["across"]["n_runs"] for s in summaries.values()}
-    table = ablation_table({v: s["across"]["pooled"] for v, s in summaries.items()}, trials=min(trials), networks=min(networks))
+    if len(trials) != 1:
+        raise DataError(f"the networks were evaluated on {sorted(trials)} trials per behaviour: compare like with like")
+    table = ablation_table({v: s["across"]["pooled"] for v, s in summaries.items()}, trials=trials.pop(),
+                           networks={v: s["across"]["n_runs"] for v, s in summaries.items()})  # fmt: skip
     ordering = []
     for higher, lower, strict in PAPER_ORDERING:
         if higher not in groups or lower not in groups:
             continue
+        pair: dict[str, Any] = {"higher": higher, "lower": lower, "strict": strict}
         if min(len(groups[higher]), len(groups[lower])) < 2:
-            ordering.append({"higher": higher, "lower": lower, "strict": strict, "comparison": None,
-                             "verdict": "not tested: a variant has one network"})  # fmt: skip
+            ordering.append({**pair, "comparison": None, "verdict": "not tested: a variant has one network"})
             continue
         m = compare_groups(groups[lower], groups[higher], resamples=resamples)["mean_rate"]
         verdict = ("as the paper" if m["diff"] > 0 else "reversed") if m["resolved"] else "not resolved"
-        ordering.append({"higher": higher, "lower": lower, "strict": strict, "comparison": m, "verdict": verdict})
+        ordering.append({**pair, "comparison": m, "verdict": verdict})
     return {"table": table, "variants": {v: s["across"] for v, s in summaries.items()}, "ordering": ordering}
 
 
