@@ -42,31 +42,23 @@ def run(args: argparse.Namespace) -> int:
         print("xbg eval-runs needs REPORTS (eval_report.json files or directories) or --rgb/--depth/--rgbd groups",
               file=sys.stderr)  # fmt: skip
         return 2
-    if variants:
-        try:
-            result = ablation_runs({v: load_runs([Path(p) for p in paths]) for v, paths in variants.items()})
-        except XbgError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 1
-        print(format_ablation_runs(result))
-        if args.out:
-            write_json_atomic(Path(args.out), result)
-            print(f"summary: {args.out}")
-        return 0
     try:
-        runs = load_runs([Path(p) for p in args.reports])
-        summary = summarise_runs(runs)
-        if args.against:
-            against = load_runs([Path(p) for p in args.against])
-            summary = {"reports": summary, "against": summarise_runs(against), "comparison": compare_groups(runs, against)}
+        if variants:
+            summary = ablation_runs({v: load_runs([Path(p) for p in paths]) for v, paths in variants.items()})
+            text = format_ablation_runs(summary)
+        elif args.against:
+            runs, against = load_runs([Path(p) for p in args.reports]), load_runs([Path(p) for p in args.against])
+            summary = {"reports": summarise_runs(runs), "against": summarise_runs(against),
+                       "comparison": compare_groups(runs, against)}  # fmt: skip
+            text = ("reports:\n" + format_runs(summary["reports"]) + "\nagainst:\n" + format_runs(summary["against"])
+                    + "\n" + format_comparison(summary["comparison"]))  # fmt: skip
+        else:
+            summary = summarise_runs(load_runs([Path(p) for p in args.reports]))
+            text = format_runs(summary)
     except XbgError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    if args.against:
-        print("reports:\n" + format_runs(summary["reports"]) + "\nagainst:\n" + format_runs(summary["against"]))
-        print(format_comparison(summary["comparison"]))
-    else:
-        print(format_runs(summary))
+    print(text)
     if args.out:
         write_json_atomic(Path(args.out), summary)
         print(f"summary: {args.out}")

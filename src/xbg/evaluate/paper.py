@@ -22,6 +22,9 @@ PAPER_ABLATION_10: dict[str, dict[str, float]] = {
 PAPER_RGBD_30: dict[str, float] = dict(zip(INTERACTIVE, (1.00, 0.53, 1.00, 0.93, 0.90), strict=True))
 """RGB-D over 30 trials per behaviour (§IV-C text)."""
 
+PAPER_ORDERING = (("rgbd", "rgb", False), ("rgb", "depth", True), ("rgbd", "depth", True))
+"""Table I's ordering, RGB-D >= RGB > Depth, as (higher, lower, strict) pairs."""
+
 PAPER_BLENDING_30 = 0.70
 """Behaviour blending: completed fraction of 30 randomly chained interactions (§IV-D)."""
 

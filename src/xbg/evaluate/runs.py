@@ -29,7 +29,7 @@ import numpy as np
 from scipy import stats
 
 from xbg.evaluate.belief import read_as_counts
-from xbg.evaluate.paper import VARIANT_LABELS, ablation_table, format_table
+from xbg.evaluate.paper import PAPER_ORDERING, VARIANT_LABELS, ablation_table, format_table
 from xbg.evaluate.report import REPORT_SCHEMA, build_report
 from xbg.evaluate.stats import Rate
 from xbg.evaluate.trial import TrialResult
@@ -252,10 +252,6 @@ def format_comparison(comparison: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-PAPER_ORDERING = (("rgbd", "rgb", False), ("rgb", "depth", True), ("rgbd", "depth", True))
-"""The paper's Table I ordering, RGB-D >= RGB > Depth, as (higher, lower, strict) pairs."""
-
-
 def ablation_runs(groups: Mapping[str, Mapping[str, Sequence[TrialResult]]], *, resamples: int = 10_000) -> dict[str, Any]:
     """Table I at the network level: several networks per input variant.
 
@@ -313,13 +309,11 @@ def format_ablation_runs(result: Mapping[str, Any]) -> str:
         lines.append(f"{VARIANT_LABELS[variant]}: mean {100 * a['mean']:.1f} % over {a['n_runs']} networks{spread}")
     for pair in result["ordering"]:
         m = pair["comparison"]
-        sign = ">" if pair["strict"] else ">="
-        if m is None:
-            lines.append(f"{VARIANT_LABELS[pair['higher']]} {sign} {VARIANT_LABELS[pair['lower']]}: {pair['verdict']}")
-            continue
-        lines.append(f"{VARIANT_LABELS[pair['higher']]} {sign} {VARIANT_LABELS[pair['lower']]}: {100 * m['diff']:+.1f} points, "
-                     f"Welch {100 * m['t95'][0]:+.1f} to {100 * m['t95'][1]:+.1f}, bootstrap {100 * m['bootstrap95'][0]:+.1f} "
-                     f"to {100 * m['bootstrap95'][1]:+.1f}: {pair['verdict']}")  # fmt: skip
+        claim = f"{VARIANT_LABELS[pair['higher']]} {'>' if pair['strict'] else '>='} {VARIANT_LABELS[pair['lower']]}"
+        figures = ("" if m is None else
+                   f" {100 * m['diff']:+.1f} points, Welch {100 * m['t95'][0]:+.1f} to {100 * m['t95'][1]:+.1f}, "
+                   f"bootstrap {100 * m['bootstrap95'][0]:+.1f} to {100 * m['bootstrap95'][1]:+.1f}:")  # fmt: skip
+        lines.append(f"{claim}:{figures} {pair['verdict']}")
     return "\n".join(lines)
 
 
