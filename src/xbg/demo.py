@@ -123,6 +123,8 @@ class DemoConfig:
         pretrain_backbone: pretrain one first (``pretrain_stage``) and train on it (the demo
             sets ``backbone_weights`` to its file); adds about 12 min on 2 cores.
         pretrain_episodes: randomised episodes per demonstrated behaviour for it.
+        depth_model: the head camera's depth (``xbg.sim.depth_model.DEPTH_MODELS``) in every
+            scene the demo renders: demonstrations, randomised and relabelled scenes, trials.
         max_steps: cap on each training's optimiser steps (tests).
         progress: progress bars.
     """
@@ -146,6 +148,7 @@ class DemoConfig:
     backbone_weights: Path | None = None
     pretrain_backbone: bool = False
     pretrain_episodes: int = 24
+    depth_model: str = "exact"
     max_steps: int | None = None
     progress: bool = True
 
@@ -160,6 +163,9 @@ class DemoConfig:
             raise ValueError(f"the ablation's Table I needs an interactive behaviour to evaluate, got {self.eval_behaviours}")
         if self.pretrain_episodes < 1:
             raise ValueError(f"pretrain_episodes must be >= 1 (got {self.pretrain_episodes})")
+        from xbg.sim.depth_model import depth_sensor
+
+        depth_sensor(self.depth_model)  # a known name, else ValueError
 
 
 def _stage(name: str, times: dict[str, float], t0: float) -> None:
@@ -191,7 +197,7 @@ def generate_config(out: Path, config: DemoConfig) -> GenerateConfig:
     return GenerateConfig(
         out=out / "dataset", behaviours=config.train_behaviours, episodes=config.episodes_per_behaviour,
         seed=config.seed, workers=config.workers, image_size=network_image_size(config), appearance="train",
-        progress=config.progress, operator=config.operator,
+        progress=config.progress, operator=config.operator, depth_model=config.depth_model,
     )  # fmt: skip
 
 
@@ -219,7 +225,7 @@ def pretrain_stage(dataset: Path, out: Path, config: DemoConfig) -> Path:
     generate(GenerateConfig(out=randomised, behaviours=config.train_behaviours, episodes=config.pretrain_episodes,
                             seed=config.seed + PRETRAIN_SEED_OFFSET, workers=config.workers,
                             image_size=network_image_size(config), appearance="randomised", progress=config.progress,
-                            operator=config.operator))  # fmt: skip
+                            operator=config.operator, depth_model=config.depth_model))  # fmt: skip
     for labelled in (randomised, dataset):
         label_dataset(labelled)
     weights = out / "backbone.safetensors"
@@ -265,7 +271,8 @@ def relabel_stage(dataset: Path, policies: list[Path], run_dirs: list[Path], out
         link_episodes(dataset, target)
         results = relabel(RelabelConfig(policy=policy, out=target, scenes=(*config.train_behaviours, *chained), episodes=config.relabel_episodes,
                                         seed=config.seed + k, round=round_, workers=config.workers,
-                                        operator=config.operator, progress=config.progress))  # fmt: skip
+                                        operator=config.operator, depth_model=config.depth_model,
+                                        progress=config.progress))  # fmt: skip
         print(f"[demo] {run_dir.name}, round {round_}: {relabel_summary(results)}", flush=True)
         datasets.append(target)
     return datasets
@@ -362,7 +369,7 @@ def _evaluate(out_dir: Path, config: DemoConfig, *, policy: Path) -> dict[str, A
         policy=policy,
         evaluation=EvalConfig(behaviours=config.eval_behaviours, trials=config.trials, appearance="heldout"),
         out_dir=out_dir, workers=config.workers, worker_threads=config.eval_threads,
-        progress=config.progress,
+        depth_model=config.depth_model, progress=config.progress,
     )  # fmt: skip
     import torch
 

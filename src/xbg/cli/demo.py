@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from xbg.cli.arguments import COUNT, FRACTION, NONNEGATIVE
+from xbg.cli.arguments import COUNT, FRACTION, NONNEGATIVE, add_depth_model_argument
 from xbg.cli.sim import add_operator_argument, operator_config
 
 if TYPE_CHECKING:
@@ -47,6 +47,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--pretrain-episodes", type=COUNT, default=None,
                    help=f"randomised scenes per behaviour for --pretrain-backbone (default {d.pretrain_episodes})")
     add_operator_argument(p)
+    add_depth_model_argument(p)
     p.add_argument("--walk-start-agree", type=FRACTION, default=None, metavar="F",
                    help="with the walking network: start a walk from standing only when the network's own walking "
                         f"values ask for one too (some value >= F; default {d.walk_start_agree}, 0: whenever the walking "
@@ -71,7 +72,8 @@ def demo_config(args: argparse.Namespace) -> DemoConfig:
                "max_steps": args.max_steps, "ablation": args.ablation or None, "walking_network": walking,
                "relabel_rounds": args.relabel_rounds, "relabel_episodes": args.relabel_episodes,
                "backbone_weights": args.backbone_weights, "pretrain_backbone": args.pretrain_backbone or None,
-               "pretrain_episodes": args.pretrain_episodes, "operator": operator_config(args.operator)}
+               "pretrain_episodes": args.pretrain_episodes, "operator": operator_config(args.operator),
+               "depth_model": args.depth_model}
     config = replace(DemoConfig(), **{k: v for k, v in changes.items() if v is not None})
     if args.epochs is not None:
         config = replace(config, train_overrides={**config.train_overrides, "epochs": args.epochs})
