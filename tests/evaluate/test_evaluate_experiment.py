@@ -90,6 +90,27 @@ def test_a_policy_file_is_evaluated_and_named_by_its_hash(tmp_path: Path) -> Non
         ExperimentConfig()
 
 
+@pytest.mark.usefixtures("one_torch_thread")
+def test_the_scenes_have_the_depth_the_network_was_trained_on(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    sensed = tiny_checkpoint(tmp_path / "sensed" / "epoch_0", depth_models=["realsense"])
+    unrecorded = tiny_checkpoint(tmp_path / "old" / "epoch_0")
+    mixed = tiny_checkpoint(tmp_path / "mixed" / "epoch_0", depth_models=["exact", "realsense"])
+    evaluation = EvalConfig(behaviours=("handwave",), trials=1, thumbnails=0)
+
+    def depth_of(checkpoint: Path, depth_model: str | None = None) -> str:
+        config = ExperimentConfig(checkpoints=(checkpoint,), out_dir=tmp_path / "out", progress=False,
+                                  evaluation=evaluation, depth_model=depth_model)  # fmt: skip
+        return run_experiment(config, sim=ToySim())["config"]["depth_model"]
+
+    assert depth_of(sensed) == "realsense"
+    assert "[eval] depth model: realsense (as the network's demonstrations)" in capsys.readouterr().out
+    assert depth_of(sensed, "exact") == "exact"  # asked for: a network tried on another sensor
+    assert depth_of(unrecorded) == "exact" and depth_of(mixed) == "exact"
+    assert "(the network records none)" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="unknown depth model 'kinect'"):
+        ExperimentConfig(checkpoints=(sensed,), depth_model="kinect")
+
+
 def test_a_changed_checkpoint_is_refused_by_its_policy_file(tmp_path: Path) -> None:
     ck = tiny_checkpoint(tmp_path / "a" / "epoch_0")
     policy = tmp_path / "policy.json"

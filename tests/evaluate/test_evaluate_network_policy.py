@@ -27,11 +27,11 @@ from evaluate_torch_threads import one_torch_thread  # noqa: E402, F401
 pytestmark = [pytest.mark.gl, pytest.mark.usefixtures("one_torch_thread")]
 
 
-def _rendering_sim() -> SimAdapter:
+def _rendering_sim(depth_model: str = "exact") -> SimAdapter:
     """A rendering simulator, or skip without GL."""
     from xbg.runtime.clock import FakeClock
 
-    sim = SimAdapter(ICUB_SIM, image_size=32, render=True)
+    sim = SimAdapter(ICUB_SIM, image_size=32, render=True, depth_model=depth_model)
     try:
         sim.backend(sim.scene("idle", 0, "heldout"), clock=FakeClock())
     except Exception as exc:  # no EGL/OSMesa context on this machine
@@ -88,14 +88,15 @@ def test_an_evaluation_trial_sends_what_xbg_run_sends_on_the_same_scene(tmp_path
     """The property that makes a success rate a measurement of the robot: same policy file,
     same scene seed -> the same commands from ``xbg eval`` (a trial) and ``xbg run --backend
     sim`` (a session), tick by tick. A network with a walking network and the walk-start
-    agreement, so every part of the policy file is exercised."""
-    joints = tiny_checkpoint(tmp_path / "run" / "epoch_0", rest_rad=rest_pose_rad(ICUB_SIM))
+    agreement, so every part of the policy file is exercised, trained on RealSense-like depth,
+    which both the trial and the session render."""
+    joints = tiny_checkpoint(tmp_path / "run" / "epoch_0", rest_rad=rest_pose_rad(ICUB_SIM), depth_models=["realsense"])
     walking = tiny_checkpoint(tmp_path / "run_walking" / "epoch_0", rest_rad=rest_pose_rad(ICUB_SIM), seed=1)
     policy_file = tmp_path / "policy.json"
     spec = PolicySpec(checkpoint=joints, walking_checkpoint=walking, walk_start_agree=0.2)
     spec.write(policy_file)
     behaviour, seed, appearance = "walk", 77, "heldout"
-    sim = _rendering_sim()
+    sim = _rendering_sim("realsense")
     scene = sim.scene(behaviour, seed, appearance)
     from xbg.runtime.policy_spec import load_policy
 
@@ -109,6 +110,7 @@ def test_an_evaluation_trial_sends_what_xbg_run_sends_on_the_same_scene(tmp_path
     lines: list[str] = []
     run = run_session(session, status=lines.append, on_tick=lambda t: deployed.append((_mode(t), _command(t))))
     assert any(line.startswith("network: fp32, channels-last") for line in lines)  # says what it computes with
+    assert "simulated depth: realsense" in lines
     assert report.ticks == run.ticks == 150 and [m for m, _ in evaluated] == [m for m, _ in deployed]  # tick by tick
     assert report.modes.get("ACTIVE", 0) > 50
     # Equal to float rounding: run alone, and on the demo's own policy over 1,668 ticks, the two

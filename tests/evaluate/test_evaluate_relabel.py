@@ -32,7 +32,9 @@ EVERY = 15
 
 @pytest.fixture
 def relabelled(tmp_path: Path) -> tuple[RelabelConfig, list[dict[str, object]], Path]:
-    spec = PolicySpec(checkpoint=tiny_checkpoint(tmp_path / "run" / "ck", rest_rad=rest_pose_rad(ICUB_SIM)))
+    # Trained on RealSense-like depth: relabelling renders the scenes with it unless told otherwise.
+    spec = PolicySpec(checkpoint=tiny_checkpoint(tmp_path / "run" / "ck", rest_rad=rest_pose_rad(ICUB_SIM),
+                                                 depth_models=["realsense"]))  # fmt: skip
     policy_file = tmp_path / "run" / "policy.json"
     spec.write(policy_file)
     config = RelabelConfig(policy=policy_file, out=tmp_path / "ds", scenes=("handwave",), every_frames=EVERY, progress=False)
@@ -54,9 +56,10 @@ def test_a_relabelled_episode_holds_the_policys_own_closed_loop_frames_and_a_lab
     scene = Scene.sample("handwave", job.scene_seed, "train")
     frames = n_steps(SimAdapter(ICUB_SIM, render=False), scene) + 1  # the loop's ticks: the reset frame, then one a step
     assert episode.n_frames == frames and episode.meta["relabel"]["stride"] == 3
+    assert episode.meta["simulator"]["depth_model"] == "realsense"  # the network's own
 
     # The branches left the world alone: the frames are what the policy meets without them.
-    sim = SimAdapter(ICUB_SIM, image_size=32)
+    sim = SimAdapter(ICUB_SIM, image_size=32, depth_model="realsense")
     plain: list[np.ndarray] = []
     policy = network_policy(PolicySpec(checkpoint=tmp_path / "run" / "ck"), "cpu", "icub_sim")
     drive(sim, policy, scene, gate=PolicySpec(checkpoint=tmp_path / "run" / "ck").gate,

@@ -14,10 +14,11 @@ import torch
 from safetensors.torch import load_file
 
 from train_tiny_data import make_dataset, tiny_config
-from xbg.model.checkpoint import load_checkpoint
+from xbg.model.checkpoint import load_checkpoint, trained_depth_model
 from xbg.model.manifest import write_dir_atomic
 from xbg.train.augment import AugmentConfig
-from xbg.train.loop import TrainingError, train
+from xbg.dataset.reader import Dataset
+from xbg.train.loop import TrainingError, depth_models, train
 from xbg.train.state import load_train_state
 
 
@@ -51,6 +52,26 @@ def test_epochs_write_evaluable_checkpoints_and_metrics(dataset: Path, tmp_path:
     assert loaded.info["summary"]["backbone_bn_calibrated_on_images"] > 0
     assert not torch.allclose(loaded.model.backbone.model[0].bn.running_var, torch.ones(16))
     assert (run / "epoch_0").is_dir() and any((run / "tensorboard").iterdir())
+
+
+def test_a_checkpoint_records_the_depth_model_of_its_demonstrations(tmp_path: Path) -> None:
+    sensed = make_dataset(tmp_path / "sensed", depth_models=("realsense", "realsense", "realsense"))
+    run = train(tiny_config(sensed, tmp_path / "run"))
+    assert load_checkpoint(run / "epoch_0").info["summary"]["depth_models"] == ["realsense"]
+    assert trained_depth_model(run / "epoch_0") == "realsense"  # what xbg eval renders by default
+
+
+def test_the_depth_models_of_mixed_and_real_episodes(tmp_path: Path) -> None:
+    mixed = Dataset(make_dataset(tmp_path / "mixed", depth_models=("realsense", "exact", None)))
+    assert depth_models(mixed, ["ep0", "ep1", "ep2"]) == ["exact", "realsense"]
+    assert depth_models(mixed, ["ep0", "ep2"]) == ["realsense"]
+    assert depth_models(mixed, ["ep2"]) == []  # a real-robot episode: the sensor's own depth
+    # A simulated episode from before the record had exact depth.
+    old = make_dataset(tmp_path / "old", n_episodes=1)
+    meta_path = old / "episodes" / "ep0" / "meta.json"
+    meta = json.loads(meta_path.read_text())
+    meta_path.write_text(json.dumps({**meta, "simulator": {"engine": "mujoco"}}))
+    assert depth_models(Dataset(old), ["ep0"]) == ["exact"]
 
 
 def test_failed_demonstrations_are_left_out_and_listed(tmp_path: Path) -> None:

@@ -13,9 +13,12 @@ from xbg.train.config import TrainConfig
 from xbg.windows.dataset import WindowConfig
 
 
-def make_dataset(root: Path, *, n_episodes: int = 3, n_frames: int = 40, size: int = 32, failed: tuple[int, ...] = ()) -> Path:
+def make_dataset(root: Path, *, n_episodes: int = 3, n_frames: int = 40, size: int = 32, failed: tuple[int, ...] = (),
+                 depth_models: tuple[str | None, ...] = ()) -> Path:
     """Episodes whose images and joints move together, so there is something to learn;
-    those numbered in ``failed`` are recorded as failed simulator demonstrations."""
+    those numbered in ``failed`` are recorded as failed simulator demonstrations. With
+    ``depth_models``, episode e records the simulator's depth model ``depth_models[e]`` (None:
+    a real-robot episode, no simulator record)."""
     create_dataset(root, ERGOCUB, image_size=size)
     rng = np.random.default_rng(0)
     yy, xx = np.mgrid[0:size, 0:size]
@@ -27,7 +30,10 @@ def make_dataset(root: Path, *, n_episodes: int = 3, n_frames: int = 40, size: i
         rgb = np.stack([255 * blob, 128 * (1 - blob), np.full_like(blob, 60.0)], -1).astype(np.uint8)
         depth = (1000 + 2000 * blob).astype(np.uint16)
         joints = 0.3 * np.sin(phase[:, None] + np.linspace(0, 3, 21)) + 0.01 * rng.standard_normal((n_frames, 21))
-        with EpisodeWriter(root, f"ep{e}", spec=ERGOCUB, meta={"behaviour": "handwave", "expert": {"success": e not in failed}}) as writer:
+        meta: dict[str, object] = {"behaviour": "handwave", "expert": {"success": e not in failed}}
+        if depth_models and depth_models[e] is not None:
+            meta["simulator"] = {"depth_model": depth_models[e]}
+        with EpisodeWriter(root, f"ep{e}", spec=ERGOCUB, meta=meta) as writer:
             writer.append_many({
                 "timestamp_s": k / 30.0,
                 "rgb": rgb,

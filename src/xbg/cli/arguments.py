@@ -112,13 +112,15 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def add_depth_model_argument(p: argparse.ArgumentParser) -> None:
-    """``--depth-model {exact,realsense}``: the head camera's depth (``xbg.sim.depth_model``)."""
+def add_depth_model_argument(p: argparse.ArgumentParser, *, of_network: bool = False) -> None:
+    """``--depth-model {exact,realsense}``: the head camera's depth (``xbg.sim.depth_model``);
+    ``of_network``: where a network drives, its default is the one it was trained on (None)."""
     from xbg.sim.depth_model import DEPTH_MODELS
 
-    p.add_argument("--depth-model", choices=DEPTH_MODELS, default="exact",
+    default = "the network's demonstrations' (exact when it records none)" if of_network else "exact"
+    p.add_argument("--depth-model", choices=DEPTH_MODELS, default=None if of_network else "exact",
                    help="the head camera's depth: exact (as rendered) or realsense (a D450's noise, growing with the square "
-                        "of the distance, and its holes); as the demonstrations had it")  # fmt: skip
+                        f"of the distance, and its holes); default {default}")  # fmt: skip
 
 
 __all__ = ["COUNT", "FRACTION", "IMAGE_SIZE", "IMAGE_SIZE_PX", "NONNEGATIVE", "OneLineParser", "POSITIVE", "add_depth_model_argument", "device",

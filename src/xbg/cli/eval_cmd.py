@@ -58,7 +58,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--trials", type=COUNT, default=30, help="trials per behaviour (paper: 10 ablation, 30 RGB-D)")
     p.add_argument("--appearance", choices=("heldout", "train"), default="heldout",
                    help="pool the humans and rooms are drawn from (heldout: never seen in training)")  # fmt: skip
-    add_depth_model_argument(p)
+    add_depth_model_argument(p, of_network=True)
     p.add_argument("--behaviours", nargs="+", choices=BEHAVIOURS, default=list(BEHAVIOURS),
                    help="scenes to run; idle and passerby measure false triggers")  # fmt: skip
     p.add_argument("--select-trials", type=NONNEGATIVE, default=0,
@@ -195,8 +195,10 @@ def _trace(args: argparse.Namespace) -> int:
     policy_spec = (load_policy(args.policy).spec if args.policy is not None
                    else PolicySpec(checkpoint=args.checkpoint[0], schedule=schedule(args), gate=gate_config(args)))
     policy = network_policy(policy_spec, args.device, args.robot)
-    size = int(dataset.episode(args.episodes[0])["rgb"].shape[1])  # render as the recording was
-    sim = SimAdapter(spec, image_size=size)
+    first = dataset.episode(args.episodes[0])
+    size = int(first["rgb"].shape[1])  # render as the recording was, with its depth
+    depth_model = str((first.meta.get("simulator") or {}).get("depth_model", "exact"))
+    sim = SimAdapter(spec, image_size=size, depth_model=depth_model)
     args.out.mkdir(parents=True, exist_ok=True)
     summaries = []
     for episode_id in args.episodes:

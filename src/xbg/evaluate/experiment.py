@@ -18,6 +18,7 @@ from typing import Any, Literal
 from xbg.evaluate.policy import BASELINES, AlwaysWavePolicy, FrozenPolicy
 from xbg.evaluate.rollout import SEEDS_PER_BEHAVIOUR, EvalConfig, PolicyFactory, Simulation, evaluate_policy
 from xbg.evaluate.trial import TrialResult
+from xbg.model.checkpoint import trained_depth_model
 from xbg.runtime.gate_config import GateConfig
 from xbg.runtime.policy_spec import PolicySpec, build_runner, load_policy
 from xbg.spec.control import Policy
@@ -67,8 +68,9 @@ class ExperimentConfig:
     (``xbg.evaluate.workers``); the results are those of one process."""
     worker_threads: int = 1
     """torch threads in each worker (when ``workers`` > 1)."""
-    depth_model: str = "exact"
-    """The head camera's depth (``xbg.sim.depth_model``): as the demonstrations had it."""
+    depth_model: str | None = None
+    """The head camera's depth (``xbg.sim.depth_model``); None: the one the candidate network's
+    demonstrations had (``trained_depth_model``), exact when it records none."""
     record_failures: bool = False
     """Run every failed trial again into a Rerun recording beside the report, linked from its
     page (``xbg.evaluate.rerun_view``; not with the ablation or a policy server)."""
@@ -77,7 +79,8 @@ class ExperimentConfig:
     def __post_init__(self) -> None:
         from xbg.sim.depth_model import depth_sensor
 
-        depth_sensor(self.depth_model)  # a known name, else ValueError
+        if self.depth_model is not None:
+            depth_sensor(self.depth_model)  # a known name, else ValueError
         chosen = [name for name, given in (("policy", self.policy is not None), ("checkpoints", self.checkpoints),
                                            ("ablation", self.ablation), ("baseline", self.baseline is not None),
                                            ("policy_server", self.policy_server is not None))
@@ -242,6 +245,12 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
     server = None if config.policy_server is None else _server_hello(config.policy_server, config.robot)
     if server is not None:  # a served policy says what it looks at
         size = int(server.get("image_size") or TIMING.image_size)
+    if config.depth_model is None:  # the depth the network was trained on, as its image size
+        recorded = None if first is None else trained_depth_model(expand_checkpoints((first,))[0])
+        config = replace(config, depth_model=recorded or "exact")
+        if first is not None:
+            print(f"[eval] depth model: {config.depth_model}"
+                  + (" (as the network's demonstrations)" if recorded else " (the network records none)"), flush=True)
     make_sim: Callable[[], Simulation] | None = None
     if sim is None:
         from xbg.evaluate.sim_adapter import SimAdapter

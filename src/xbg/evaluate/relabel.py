@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import multiprocessing
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -44,8 +44,8 @@ class RelabelConfig:
     round meets new scenes. ``every_frames``: a branch label at every this many frames (3 =
     10 Hz; each costs one unrendered lookahead of physics, 30 frames). ``operator``: the
     scripted operator whose labelling variant labels (``xbg.sim.branch.labelling_operator``).
-    ``depth_model``: the head camera's depth (``xbg.sim.depth_model``), as the policy's
-    demonstrations had it.
+    ``depth_model``: the head camera's depth (``xbg.sim.depth_model``); None: the one the
+    policy's demonstrations had (``trained_depth_model``), exact when its network records none.
     """
 
     policy: Path
@@ -60,12 +60,13 @@ class RelabelConfig:
     device: str = "cpu"
     progress: bool = True
     operator: Any = None  # ExpertConfig | None
-    depth_model: str = "exact"
+    depth_model: str | None = None
 
     def __post_init__(self) -> None:
         from xbg.sim.depth_model import depth_sensor
 
-        depth_sensor(self.depth_model)  # a known name, else ValueError
+        if self.depth_model is not None:
+            depth_sensor(self.depth_model)  # a known name, else ValueError
         unknown = set(self.scenes) - set(SCENE_TYPES)
         if unknown:
             raise ValueError(f"unknown scenes {sorted(unknown)}; known: {', '.join(SCENE_TYPES)}")
@@ -199,10 +200,13 @@ def relabel(config: RelabelConfig) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
     from xbg.evaluate.experiment import image_size_of
+    from xbg.model.checkpoint import trained_depth_model
     from xbg.runtime.policy_spec import load_policy
 
     root = Path(config.out)
     loaded = load_policy(config.policy)  # refused here, before any scene, if unreadable
+    if config.depth_model is None:  # the depth the network was trained on
+        config = replace(config, depth_model=trained_depth_model(loaded.spec.checkpoint) or "exact")
     create_dataset(root, ICUB_SIM, image_size=image_size_of(loaded.spec.checkpoint))
     todo = []
     for job in relabel_jobs(config):

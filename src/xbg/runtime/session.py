@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
+from xbg.model.checkpoint import trained_depth_model
 from xbg.runtime.backend import Backend
 from xbg.runtime.clock import Clock, FakeClock, MonotonicClock
 from xbg.runtime.gate import SafetyGate
@@ -58,13 +59,14 @@ class SessionConfig:
         return self.robot or DEFAULT_ROBOT[self.backend]
 
 
-def make_backend(config: SessionConfig, *, clock: Clock, image_size: int) -> Backend:
+def make_backend(config: SessionConfig, *, clock: Clock, image_size: int, depth_model: str = "exact") -> Backend:
+    """The session's backend; a simulated one renders at ``image_size`` px with ``depth_model``."""
     spec = robot_spec(config.robot_name)
     if config.backend == "sim":
         from xbg.runtime.sim_backend import SimBackend
 
         return SimBackend.create(behaviour=config.behaviour, seed=config.seed, clock=clock,
-                                 appearance=config.appearance, image_size=image_size)  # fmt: skip
+                                 appearance=config.appearance, image_size=image_size, depth_model=depth_model)  # fmt: skip
     from xbg.runtime.yarp_backend import YarpBackend
 
     return YarpBackend(clock, spec=spec, config=config.yarp)
@@ -96,7 +98,11 @@ def run_session(
     shared = ", one backbone for both networks" if getattr(runner, "shares_backbone", False) else ""
     status(f"network: {compute_path(runner.config)}{shared}")
     gate = SafetyGate(spec, policy.spec.gate)
-    backend = make_backend(config, clock=clock, image_size=runner.image_size)
+    # A simulated camera gives the depth the network was trained on, as evaluation does.
+    depth_model = trained_depth_model(policy.spec.checkpoint) or "exact"
+    if config.backend == "sim":
+        status(f"simulated depth: {depth_model}")
+    backend = make_backend(config, clock=clock, image_size=runner.image_size, depth_model=depth_model)
     recorder = None
     try:
         if config.record is not None:

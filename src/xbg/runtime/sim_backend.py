@@ -37,10 +37,15 @@ class SimBackend:
 
     @classmethod
     def create(
-        cls, *, behaviour: str, seed: int, clock: Clock, appearance: str = "train", image_size: int = TIMING.image_size
+        cls, *, behaviour: str, seed: int, clock: Clock, appearance: str = "train", image_size: int = TIMING.image_size,
+        depth_model: str = "exact",
     ) -> SimBackend:
+        """A ``behaviour`` scene drawn by ``seed`` from the ``appearance`` pool, its head camera at
+        ``image_size`` px with ``depth_model``'s depth (``xbg.sim.depth_model``)."""
+        from xbg.sim.depth_model import depth_sensor
+
         scene = Scene.sample(behaviour, seed, appearance)  # type: ignore[arg-type]
-        return cls(SimEnv(scene, image_size=image_size), scene, clock=clock)
+        return cls(SimEnv(scene, image_size=image_size, depth=depth_sensor(depth_model)), scene, clock=clock)
 
     def read(self) -> Observation:
         if self._pending is not None:

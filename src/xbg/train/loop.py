@@ -131,6 +131,16 @@ class TrainData:
     in_memory: bool
 
 
+def depth_models(dataset: Dataset, episode_ids: list[str]) -> list[str]:
+    """The depth models (``xbg.sim.depth_model``) of the simulated episodes among
+    ``episode_ids``, sorted; the simulator's depth was exact before episodes recorded it.
+    Real-robot episodes add none: their depth is the sensor's."""
+    wanted = set(episode_ids)
+    found = {str(sim.get("depth_model", "exact")) for ep in dataset.episodes
+             if ep.episode_id in wanted and (sim := ep.meta.get("simulator"))}  # fmt: skip
+    return sorted(found)
+
+
 def load_data(config: TrainConfig, *, rank: int) -> TrainData:
     dataset = Dataset(Path(config.dataset))
     spec = dataset.spec
@@ -298,6 +308,8 @@ def setup_run(config: TrainConfig, *, resume: bool, overwrite: bool = False) -> 
         "backbone_trainable": config.model.backbone.trainable,
         "backbone_bn": config.model.backbone.bn,
         "dataset_image_size": data.dataset.image_size,
+        "depth_models": depth_models(data.dataset, data.train_set.episode_ids
+                                     + ([] if data.val_set is None else data.val_set.episode_ids)),
         "resized_to": config.model.image_size if data.dataset.image_size != config.model.image_size else None,
         "precision": "fp32" if amp_dtype is None else "bf16-autocast",
         "feature_cache": cache is not None,
