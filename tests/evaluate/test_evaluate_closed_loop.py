@@ -80,3 +80,32 @@ def test_blending_chains_scenes_without_reset(sim: SimAdapter) -> None:
     assert oracle[1]["arms_from_rest_rad"] < 0.2
     assert [s["walking_fraction"] for s in waving] == [0.0, 0.0]
     assert waving[0]["arms_from_rest_rad"] < 0.05 < 0.5 < waving[1]["arms_from_rest_rad"], waving
+
+
+def test_the_operator_gap_is_small_for_the_operator_large_for_a_frozen_robot_and_changes_no_trial(sim: SimAdapter) -> None:
+    from xbg.evaluate.rollout import eval_seed, run_trial
+
+    seed, plain, labelled = eval_seed("handwave", 0), EvalConfig(thumbnails=0), EvalConfig(thumbnails=0, operator_gap_every=15)
+    oracle = OraclePolicy(ICUB_SIM, sim)
+    alone = run_trial(sim, oracle, behaviour="handwave", seed=seed, config=plain, gate=GateConfig())
+    watched = run_trial(sim, oracle, behaviour="handwave", seed=seed, config=labelled, gate=GateConfig())
+    # The operator's branches leave the world alone: the same trial, measure for measure.
+    gap = {k: watched.measures.pop(k) for k in ("operator_gap_arms_rad", "operator_gap_walk_forward")}
+    assert (watched.success, watched.reason, watched.response_time_s) == (alone.success, alone.reason, alone.response_time_s)
+    assert watched.measures == alone.measures and alone.success
+    frozen = run_trial(sim, FrozenPolicy(ICUB_SIM), behaviour="handwave", seed=seed, config=labelled, gate=GateConfig())
+    # A robot that never raises its arm is, a second on, where the waving operator would not be
+    # (measured 0.128 rad, the operator 0.015: its own lapses, which the labels leave out).
+    assert gap["operator_gap_arms_rad"] < 0.03 and frozen.measures["operator_gap_arms_rad"] > 0.1, (gap, frozen.measures)
+
+
+def test_the_operator_gap_needs_the_simulators_operator() -> None:
+    from evaluate_toy_sim import ToySim
+
+    from xbg.evaluate.rollout import run_trial
+
+    with pytest.raises(ValueError, match="needs the simulator's scripted operator; ToySim has none"):
+        run_trial(ToySim(), FrozenPolicy(ICUB_SIM), behaviour="handwave", seed=0,
+                  config=EvalConfig(thumbnails=0, operator_gap_every=15), gate=GateConfig())  # fmt: skip
+    with pytest.raises(ValueError, match="operator_gap_every must be >= 0"):
+        EvalConfig(operator_gap_every=-1)

@@ -84,6 +84,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="processes running trials at once, each with its own simulator and network; the results "
                         "are one process's (e.g. 2 on a 2-core CPU with --threads 1)")  # fmt: skip
     p.add_argument("--no-frames", action="store_true", help="do not keep head-camera thumbnails for the report")
+    p.add_argument("--operator-gap-every", type=NONNEGATIVE, default=0, metavar="FRAMES",
+                   help="every FRAMES frames the scripted operator labels the next second from where the policy is; "
+                        "each trial's measures then say how far the policy went from it (operator_gap_arms_rad, "
+                        "operator_gap_walk_forward; 15: twice a second, about 20 %% more time; default 0: off)")  # fmt: skip
     p.add_argument("--record-failures", action="store_true",
                    help="run every failed trial again into a Rerun recording beside the report (trial_N.rrd), linked "
                         "from its page (needs rerun-sdk; xbg view --trial N does one trial)")  # fmt: skip
@@ -134,6 +138,7 @@ def run(args: argparse.Namespace) -> int:
         appearance=args.appearance,
         seed_base=EVAL_SEED_BASE if args.seed_base is None else args.seed_base,
         thumbnails=0 if args.no_frames else 5,
+        operator_gap_every=args.operator_gap_every,
     )
     config = ExperimentConfig(
         policy=args.policy,

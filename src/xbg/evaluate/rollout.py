@@ -87,7 +87,10 @@ class EvalConfig:
 
     ``behaviours`` may include ``idle``/``passerby`` (false-trigger scenes). Seeds are
     ``seed_base + behaviour_id * 1e6 + trial``: fresh per trial, identical across
-    checkpoints, so candidates are compared on the same scenes.
+    checkpoints, so candidates are compared on the same scenes. ``operator_gap_every``: every
+    this many frames the scripted operator labels the next second from where the policy is,
+    and each trial's measures say how far the policy went from it
+    (``sim_adapter.OperatorGap``; 0: off; the simulator's ``Simulation`` only).
     """
 
     behaviours: tuple[str, ...] = BEHAVIOURS
@@ -96,6 +99,7 @@ class EvalConfig:
     seed_base: int = EVAL_SEED_BASE
     thumbnails: int = 5
     thumbnail_px: int = 64
+    operator_gap_every: int = 0
 
     def __post_init__(self) -> None:
         unknown = set(self.behaviours) - set(BEHAVIOURS)
@@ -103,6 +107,8 @@ class EvalConfig:
             raise ValueError(f"unknown behaviours {sorted(unknown)}; known: {', '.join(BEHAVIOURS)}")
         if not 0 < self.trials < SEEDS_PER_BEHAVIOUR:
             raise ValueError(f"trials must be in 1..{SEEDS_PER_BEHAVIOUR - 1}, got {self.trials}")
+        if self.operator_gap_every < 0:
+            raise ValueError(f"operator_gap_every must be >= 0 (0: off), got {self.operator_gap_every}")
 
     @property
     def interactive(self) -> tuple[str, ...]:
@@ -157,10 +163,18 @@ def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, con
     keep = set(np.linspace(0, steps - 1, config.thumbnails).round().astype(int).tolist()) if config.thumbnails else set()
     frames: list[np.ndarray] = []
     beliefs = BeliefLog()
+    gap = None
+    if config.operator_gap_every:
+        standing_by = getattr(sim, "operator_gap", None)  # the real simulator's (SimAdapter), not the protocol's
+        if standing_by is None:
+            raise ValueError(f"operator_gap_every needs the simulator's scripted operator; {type(sim).__name__} has none")
+        gap = standing_by(scene, every_frames=config.operator_gap_every)
 
     def observe(tick: Tick) -> None:
         if tick.obs is None:
             return
+        if gap is not None:
+            gap.observe()
         if tick.index in keep:
             frames.append(thumbnail(tick.obs.rgb, config.thumbnail_px))
         frame_time_s = tick.obs.camera_stamp_s if tick.obs.frame_time_s is None else tick.obs.frame_time_s
@@ -178,7 +192,7 @@ def run_trial(sim: Simulation, policy: Policy, *, behaviour: str, seed: int, con
         policy=policy.name,
         appearance=config.appearance,
         detail=str(outcome.detail),
-        measures=dict(outcome.measures),
+        measures={**outcome.measures, **({} if gap is None else gap.measures())},
         belief=beliefs.summary(read_from_s=sim.cue_s(scene)),
         frames=tuple(frames),
     )

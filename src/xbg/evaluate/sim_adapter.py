@@ -131,8 +131,65 @@ class SimAdapter:
             ))  # fmt: skip
         return results
 
+    def operator_gap(self, scene: Any, *, every_frames: int) -> OperatorGap:
+        """The scripted operator standing by in a trial of ``scene`` (call before ``backend``)."""
+        return OperatorGap(self, scene, every_frames=every_frames)
+
     def close(self) -> None:
         self._env.close()
+
+
+class OperatorGap:
+    """How far a policy goes from what the scripted operator would have done, in one trial.
+
+    The operator (``labelling_operator``: without lapses, glances or pauses, as relabelling
+    labels) observes every frame the policy meets; at every ``every_frames``-th frame it
+    labels the next second from the state the policy left (``xbg.sim.branch.operator_label``,
+    unrendered, the world untouched), exactly as ``xbg sim relabel`` labels its episodes.
+    ``measures`` is ``xbg.evaluate.relabel.label_gap`` over the trial: ``operator_gap_arms_rad``,
+    the mean over labelled frames of the RMS over the arm joints of (the robot's state 1 s
+    later - the label), and ``operator_gap_walk_forward``, the same for the forward walking
+    value (absolute). Costs one unrendered second of physics per label.
+    """
+
+    def __init__(self, sim: SimAdapter, scene: Any, *, every_frames: int) -> None:
+        from xbg.evaluate.rollout import n_steps
+        from xbg.sim.branch import labelling_operator
+        from xbg.sim.expert import Expert
+
+        if every_frames < 1:
+            raise ValueError(f"every_frames must be >= 1, got {every_frames}")
+        self._env = sim.env
+        self._operator = Expert(scene, config=labelling_operator(), spec=sim.spec)
+        self.every_frames = every_frames
+        self.steps, self.stride = TIMING.lookahead_steps, TIMING.stride_frames
+        self._last_labelled = n_steps(sim, scene) - self.steps * self.stride  # a label stays inside the trial
+        self._states: list[np.ndarray] = []
+        self._at: list[bool] = []
+        self._labels: list[np.ndarray] = []
+
+    def observe(self) -> None:
+        """The frame the loop just read (call once per tick that read one)."""
+        from xbg.sim.branch import label_state, operator_label
+
+        env = self._env
+        self._operator.observe(env)
+        at = env.frame % self.every_frames == 0 and env.frame <= self._last_labelled
+        state = label_state(env)
+        # Only the label's last row (1 s ahead) enters the gap.
+        label = operator_label(env, self._operator, steps=self.steps, stride=self.stride)[-1] if at else np.zeros_like(state)
+        self._states.append(state)
+        self._at.append(at)
+        self._labels.append(label)
+
+    def measures(self) -> dict[str, float]:
+        """The trial's gaps (none when no label's second fitted in the trial)."""
+        from xbg.evaluate.relabel import label_gap
+
+        # One label row per frame, a whole second (steps * stride frames) ahead.
+        gap = label_gap(np.stack(self._states), np.array(self._at), np.stack(self._labels)[:, None],
+                        stride=self.steps * self.stride)  # fmt: skip
+        return {f"operator_gap_{name}": value for name, value in gap.items() if value is not None}
 
 
 class OraclePolicy:
