@@ -189,8 +189,8 @@ def test_demonstrations_are_rendered_at_the_networks_input_size_with_the_demo_se
     assert generate.out == tmp_path / "dataset" and generate.appearance == "train"
     pausing = ExpertConfig(catch_up_fraction=1.0)  # `xbg demo --operator catch_up_fraction=1`
     assert generate_config(tmp_path, replace(TINY, operator=pausing)).operator == pausing
-    assert generate.depth_model == "exact"
-    assert generate_config(tmp_path, replace(TINY, depth_model="realsense")).depth_model == "realsense"
+    assert generate.depth_model == "realsense"  # the robot's sensor, by default
+    assert generate_config(tmp_path, replace(TINY, depth_model="exact")).depth_model == "exact"
 
 
 def test_runs_are_single_networks_and_the_ablation_has_no_walking_network_and_an_interactive_behaviour() -> None:
@@ -259,7 +259,7 @@ def test_the_demo_flags() -> None:
     assert pretrain.pretrain_backbone and pretrain.pretrain_episodes == 5 and not parsed().pretrain_backbone
     with pytest.raises(SystemExit):  # one backbone or the other
         parsed("--pretrain-backbone", "--backbone-weights", "b.safetensors")
-    assert parsed("--depth-model", "realsense").depth_model == "realsense" and parsed().depth_model == "exact"
+    assert parsed("--depth-model", "exact").depth_model == "exact" and parsed().depth_model == "realsense"
     with pytest.raises(ValueError, match="unknown depth model"):
         DemoConfig(depth_model="kinect")
 

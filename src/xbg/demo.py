@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from xbg.spec.depth import DEFAULT_DEPTH_MODEL
 from xbg.spec.behaviours import BEHAVIOURS, INTERACTIVE
 
 if TYPE_CHECKING:
@@ -148,7 +149,7 @@ class DemoConfig:
     backbone_weights: Path | None = None
     pretrain_backbone: bool = False
     pretrain_episodes: int = 24
-    depth_model: str = "exact"
+    depth_model: str = DEFAULT_DEPTH_MODEL
     max_steps: int | None = None
     progress: bool = True
 

@@ -39,9 +39,11 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Dataset:
 
 @pytest.mark.gl
 def test_the_recording_operator_replays_its_recording_exactly(recorded: Dataset) -> None:
-    """The scene rebuilt from the episode's metadata is the recorded one, pixel for pixel."""
+    """The scene rebuilt from the episode's metadata is the recorded one, pixel for pixel, the
+    sensor's noise and holes included (the default generation's RealSense depth)."""
     (episode,) = recorded.episodes
-    sim = SimAdapter(ICUB_SIM, image_size=32)
+    assert episode.meta["simulator"]["depth_model"] == "realsense"
+    sim = SimAdapter(ICUB_SIM, image_size=32, depth_model="realsense")
     trace = replay(OraclePolicy(ICUB_SIM, sim), sim, episode, gate=GateConfig())
     assert len(trace.time_s) == episode.n_frames
     # Stored as float32: equal to the last bit of the recording's precision.

@@ -91,7 +91,7 @@ def test_generate_writes_a_labelled_dataset(tmp_path: Path, gl_context: None) ->
 
 def test_a_kept_episode_must_record_the_settings_it_would_be_generated_with() -> None:
     job = EpisodeJob(episode_id="sim-walk-00003", behaviour="walk", scene_seed=episode_seed(0, "walk", 3))
-    same = {"seed": job.scene_seed, "appearance": "train", "operator": operator_settings()}
+    same = {"seed": job.scene_seed, "appearance": "train", "operator": operator_settings(), "depth_model": "realsense"}
     check_kept_episode(Path("ep"), same, job, appearance="train")  # nothing to refuse
     older_operator = {**same, "operator": {**operator_settings(), "follow_m": 0.9, "follow_feedforward": 0.0}}
     with pytest.raises(DataError, match=r"^ep: .*operator follow_feedforward=0.0, now 1.0; operator follow_m=0.9, now 1.1"):
@@ -118,8 +118,9 @@ def test_a_kept_episode_must_have_the_depth_model_it_would_be_generated_with() -
     # An older xbg recorded no depth model: its depth was exact.
     with pytest.raises(DataError, match="depth_model='exact', now 'realsense'"):
         check_kept_episode(Path("ep"), same, sensor_job, appearance="train")
-    (exact_job,) = jobs(GenerateConfig(out="ds", behaviours=("walk",), episodes=1))
+    (exact_job,) = jobs(GenerateConfig(out="ds", behaviours=("walk",), episodes=1, depth_model="exact"))
     check_kept_episode(Path("ep"), same, exact_job, appearance="train")
+    assert GenerateConfig(out="ds").depth_model == "realsense"  # the robot's sensor, by default
     with pytest.raises(ValueError, match="unknown depth model 'kinect'"):
         GenerateConfig(out="ds", depth_model="kinect")
 
@@ -128,7 +129,8 @@ def test_an_episode_that_recorded_a_retired_operator_setting_is_kept_only_at_the
     # The operator that had these settings at these values is today's operator: its episodes
     # are kept. One recorded with another value came from an operator that no longer exists.
     job = EpisodeJob(episode_id="sim-walk-00003", behaviour="walk", scene_seed=episode_seed(0, "walk", 3))
-    older = {"seed": job.scene_seed, "appearance": "train", "operator": {**operator_settings(), **RETIRED_OPERATOR_SETTINGS}}
+    older = {"seed": job.scene_seed, "appearance": "train", "operator": {**operator_settings(), **RETIRED_OPERATOR_SETTINGS},
+             "depth_model": job.depth_model}
     check_kept_episode(Path("ep"), older, job, appearance="train")
     glancing = {**older, "operator": {**older["operator"], "glance_while_following": True}}
     with pytest.raises(DataError, match="operator glance_while_following=True, now None"):
@@ -158,7 +160,8 @@ def test_a_resumed_blf_generation_refuses_a_recording_of_another_seed(tmp_path: 
     (job,) = jobs(config)
     (tmp_path / job.episode_id).mkdir()
     (tmp_path / job.episode_id / f"{job.episode_id}.mat").write_bytes(b"")
-    scene = {"seed": episode_seed(1, "idle", 0), "appearance": "train", "expert_config": operator_settings()}
+    scene = {"seed": episode_seed(1, "idle", 0), "appearance": "train", "expert_config": operator_settings(),
+             "depth_model": job.depth_model}
     (tmp_path / job.episode_id / "scene.json").write_text(json.dumps(scene))
     with pytest.raises(DataError, match="scene.json: kept episode was generated with other settings: seed="):
         generate_blf(tmp_path, config)

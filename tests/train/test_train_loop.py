@@ -14,7 +14,8 @@ import torch
 from safetensors.torch import load_file
 
 from train_tiny_data import make_dataset, tiny_config
-from xbg.model.checkpoint import load_checkpoint, trained_depth_model
+from xbg.model.checkpoint import load_checkpoint
+from xbg.runtime.policy_spec import trained_depth_model
 from xbg.model.manifest import write_dir_atomic
 from xbg.train.augment import AugmentConfig
 from xbg.dataset.reader import Dataset

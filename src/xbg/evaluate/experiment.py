@@ -18,9 +18,8 @@ from typing import Any, Literal
 from xbg.evaluate.policy import BASELINES, AlwaysWavePolicy, FrozenPolicy
 from xbg.evaluate.rollout import SEEDS_PER_BEHAVIOUR, EvalConfig, PolicyFactory, Simulation, evaluate_policy
 from xbg.evaluate.trial import TrialResult
-from xbg.model.checkpoint import trained_depth_model
 from xbg.runtime.gate_config import GateConfig
-from xbg.runtime.policy_spec import PolicySpec, build_runner, load_policy
+from xbg.runtime.policy_spec import PolicySpec, build_runner, load_policy, trained_depth_model
 from xbg.spec.control import Policy
 from xbg.spec.errors import CheckpointError, XbgError
 from xbg.spec.robot import robot_spec

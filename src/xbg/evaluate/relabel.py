@@ -200,8 +200,7 @@ def relabel(config: RelabelConfig) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
     from xbg.evaluate.experiment import image_size_of
-    from xbg.model.checkpoint import trained_depth_model
-    from xbg.runtime.policy_spec import load_policy
+    from xbg.runtime.policy_spec import load_policy, trained_depth_model
 
     root = Path(config.out)
     loaded = load_policy(config.policy)  # refused here, before any scene, if unreadable

@@ -100,15 +100,6 @@ def checkpoint_files(
     }
 
 
-def trained_depth_model(checkpoint: Path) -> str | None:
-    """The simulator's depth model (``xbg.sim.depth_model``) of the episodes a checkpoint was
-    trained on, as training recorded it (``summary["depth_models"]``); None where it records
-    not exactly one: real-robot logs only, a mix, or a checkpoint from before the record."""
-    info = json.loads((Path(checkpoint) / INFO_FILE).read_text())
-    models = info.get("summary", {}).get("depth_models")
-    return models[0] if isinstance(models, list) and len(models) == 1 else None
-
-
 def save_checkpoint(path: Path, model: XBGNet, **kwargs: Any) -> Path:
     """Write an evaluable checkpoint directory atomically (keyword args as ``checkpoint_files``)."""
     return write_dir_atomic(Path(path), checkpoint_files(model, **kwargs))

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from xbg.dataset.atomic import sha256_file, write_bytes_atomic
+from xbg.model.checkpoint import INFO_FILE
 from xbg.model.manifest import MANIFEST
 from xbg.runtime.gate_config import GateConfig
 from xbg.spec.errors import CheckpointError
@@ -32,6 +33,15 @@ if TYPE_CHECKING:
 
 POLICY_FORMAT = "xbg-policy-1"
 POLICY_FILE = "policy.json"
+
+
+def trained_depth_model(checkpoint: Path) -> str | None:
+    """The simulator's depth model (``xbg.sim.depth_model``) of the episodes a checkpoint was
+    trained on, as training recorded it (``summary["depth_models"]``); None where it records
+    not exactly one: real-robot logs only, a mix, or a checkpoint from before the record."""
+    info = json.loads((Path(checkpoint) / INFO_FILE).read_text())
+    models = info.get("summary", {}).get("depth_models")
+    return models[0] if isinstance(models, list) and len(models) == 1 else None
 
 
 def checkpoint_sha256(checkpoint: Path) -> str:

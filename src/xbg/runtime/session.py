@@ -17,12 +17,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
-from xbg.model.checkpoint import trained_depth_model
 from xbg.runtime.backend import Backend
 from xbg.runtime.clock import Clock, FakeClock, MonotonicClock
 from xbg.runtime.gate import SafetyGate
 from xbg.runtime.loop import LoopConfig, LoopReport, Tick, run_loop
-from xbg.runtime.policy_spec import build_runner, load_policy
+from xbg.runtime.policy_spec import build_runner, load_policy, trained_depth_model
 from xbg.runtime.recorder import SessionRecorder
 from xbg.runtime.runner import compute_path
 from xbg.runtime.stop import StopFlag

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-DEPTH_MODELS = ("exact", "realsense")
+from xbg.spec.depth import DEPTH_MODELS
 
 
 def depth_sensor(name: str) -> StereoDepth | None:

@@ -22,6 +22,7 @@ import numpy as np
 
 from xbg.dataset import Episode, EpisodeWriter, FrameField, create_dataset
 from xbg.sim.depth_model import depth_sensor
+from xbg.spec.depth import DEFAULT_DEPTH_MODEL
 from xbg.spec.behaviours import BEHAVIOURS, SCENE_TYPES
 from xbg.spec.errors import DataError
 from xbg.spec.limits import VEL_FRACTION, WALK_SLEW_PER_CYCLE
@@ -70,7 +71,7 @@ class GenerateConfig:
     format: str = "zarr"  # "zarr" or "blf"
     progress: bool = True
     operator: ExpertConfig | None = None
-    depth_model: str = "exact"
+    depth_model: str = DEFAULT_DEPTH_MODEL
 
     def __post_init__(self) -> None:
         depth_sensor(self.depth_model)  # a known name, else ValueError
@@ -89,7 +90,7 @@ class EpisodeJob:
     behaviour: str  # a BEHAVIOURS name or "sequence"
     scene_seed: int
     operator: ExpertConfig | None = None  # None: ExpertConfig()
-    depth_model: str = "exact"  # a DEPTH_MODELS name
+    depth_model: str = DEFAULT_DEPTH_MODEL  # a DEPTH_MODELS name
 
 
 def episode_seed(seed: int, behaviour: str, index: int, *, relabel_round: int | None = None) -> int:
