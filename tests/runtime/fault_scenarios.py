@@ -172,16 +172,23 @@ def all_black_image_holds(cfg: GateConfig) -> None:
 
 
 @scenario("FI07")
-def depth_in_metres_or_empty_holds(cfg: GateConfig) -> None:
+def depth_in_metres_holds(cfg: GateConfig) -> None:
     def fault(tick: int, obs: Observation) -> Observation:
-        if tick == 10:
-            return replace(obs, depth_mm=obs.depth_mm.astype(np.float32) / 1000.0)
-        if tick == 11:
-            return replace(obs, depth_mm=np.zeros_like(obs.depth_mm))
-        return obs
+        return replace(obs, depth_mm=obs.depth_mm.astype(np.float32) / 1000.0) if tick == 10 else obs
 
     t = run(cfg, ticks=15, obs_fault=fault)
-    assert {10, 11} <= set(t.hold_ticks())
+    assert 10 in t.hold_ticks()
+
+
+@scenario("FI07")
+def depth_without_data_for_two_seconds_runs_on(cfg: GateConfig) -> None:
+    # A stereo camera gives 0 ("no data") where a surface is nearer than its minimum range: a
+    # box held up before the head camera blanks the whole frame, for as long as it is held.
+    def fault(tick: int, obs: Observation) -> Observation:
+        return replace(obs, depth_mm=np.zeros_like(obs.depth_mm)) if 10 <= tick < 70 else obs
+
+    t = run(cfg, ticks=80, obs_fault=fault)
+    assert t.hold_ticks() == [] and t.gate.counters.get("disarmed", 0) == 0, f"HOLD ticks {t.hold_ticks()}"
 
 
 # -- joint state ----------------------------------------------------------------------------

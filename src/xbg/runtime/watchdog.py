@@ -102,9 +102,12 @@ class InputWatchdog:
             faults.append("rgb_invalid")
         elif rgb.shape[0] < 8 or rgb.shape[1] < 8 or not rgb.any():
             faults.append("rgb_invalid")  # an all-black frame is a dead camera, not a scene
+        # An all-zero depth frame is valid: a stereo camera's 0 is "no data", and a box held up
+        # before the head camera, nearer than the sensor's minimum range, blanks the whole frame
+        # for as long as it is held (a dead stream stops stamping: camera_fresh).
         if not (isinstance(depth, np.ndarray) and depth.dtype == np.uint16 and depth.ndim == 2):
             faults.append("depth_invalid")
-        elif not depth.any() or (isinstance(rgb, np.ndarray) and rgb.ndim == 3 and depth.shape != rgb.shape[:2]):
+        elif isinstance(rgb, np.ndarray) and rgb.ndim == 3 and depth.shape != rgb.shape[:2]:
             faults.append("depth_invalid")
         q = np.asarray(obs.joint_pos_rad, np.float64)
         if q.shape != (spec.n_joints,) or not np.isfinite(q).all():
