@@ -195,27 +195,3 @@ def test_frame_index_forward_equals_repeated_frames_with_gradients(variant: str)
     repeated.square().sum().backward()
     assert torch.allclose(shared, repeated, atol=1e-6)
     assert grads and all(torch.allclose(grads[n], p.grad, atol=1e-5, rtol=1e-4) for n, p in model.named_parameters() if n in grads)
-
-
-def test_modality_dropout_trains_the_fusion_on_one_branch_at_a_time_and_never_at_run_time() -> None:
-    torch.manual_seed(0)
-    model = XBGNet(model_preset("small", modality_dropout=0.5))  # 0.5: every frame loses one branch
-    n, h = 64, model.config.hidden
-    rgb_maps, depth, state = torch.rand(n, 256, 3, 3), torch.rand(n, 1, 96, 96), torch.randn(n, 32)
-    with torch.no_grad():
-        depth_maps = model.depth_cnn(depth)
-
-        def fused(rgb_kept: float, depth_kept: float) -> torch.Tensor:
-            return torch.relu(model.fusion(torch.cat([rgb_maps * rgb_kept, depth_maps * depth_kept], dim=1)))
-
-        model.eval()
-        assert torch.equal(model.encode_frames(None, depth, state, rgb_features=rgb_maps)[:, :h], fused(1, 1))
-        model.train()
-        trained = model.encode_frames(None, depth, state, rgb_features=rgb_maps)[:, :h]
-    depth_alone = (trained == fused(0, 1)).all(dim=1)
-    rgb_alone = (trained == fused(1, 0)).all(dim=1)
-    assert (depth_alone ^ rgb_alone).all() and depth_alone.sum() > 16 and rgb_alone.sum() > 16
-    with pytest.raises(ValueError, match="modality_dropout must be in"):
-        model_preset("small", modality_dropout=0.6)
-    with pytest.raises(ValueError, match="only for rgbd networks"):
-        model_preset("small", variant="depth", modality_dropout=0.2)

@@ -43,10 +43,6 @@ class ModelConfig:
         depth_stem: "pool" (the reference: two full-resolution convs, then a pool) or
             "unshuffle" (2x2 pixel blocks folded into channels first; ``DepthCNN``).
         drop_rate: dropout before the LSTM and before the head (0.15).
-        modality_dropout: in training, the probability that a frame's RGB maps are zeroed
-            before the fusion, and the same probability for its depth maps, never both (0:
-            off, the paper; at most 0.5). The fusion then learns to work from either branch
-            alone; at run time nothing is dropped. RGB-D networks only.
         backbone: YOLOv8n initialisation and freezing.
         walk_feedback: whether the proprio MLP sees the walking goal (the last
             ``WALK_INPUTS`` state features). The paper feeds it back (True). Training reads
@@ -74,7 +70,6 @@ class ModelConfig:
     depth_channels: tuple[int, ...] = PAPER_DEPTH_CHANNELS
     depth_stem: str = "pool"
     drop_rate: float = 0.15
-    modality_dropout: float = 0.0
     backbone: BackboneConfig = BackboneConfig()
     walk_feedback: bool = True
     behaviour_classes: int = 0
@@ -88,9 +83,6 @@ class ModelConfig:
         pools_after(self.depth_stem)  # raises on an unknown stem
         if self.chunk_steps < 1:
             raise ValueError(f"chunk_steps must be >= 1, got {self.chunk_steps}")
-        if not 0.0 <= self.modality_dropout <= 0.5 or (self.modality_dropout and self.variant != "rgbd"):
-            raise ValueError(f"modality_dropout must be in [0, 0.5], and only for rgbd networks; got "
-                             f"{self.modality_dropout} for {self.variant!r}")
 
     @property
     def uses_rgb(self) -> bool:

@@ -144,11 +144,6 @@ class XBGNet(nn.Module):
             if depth is None:
                 raise ValueError("depth is required for variants with a depth branch")
             maps.append(self.depth_cnn(depth))
-        p = self.config.modality_dropout
-        if self.training and p > 0:
-            # Per frame: u < p drops the RGB maps, p <= u < 2p the depth maps (never both).
-            u = torch.rand(maps[0].shape[0], 1, 1, 1, device=maps[0].device)
-            maps = [maps[0] * (u >= p), maps[1] * ((u < p) | (u >= 2 * p))]
         stacked = maps[0] if len(maps) == 1 else torch.cat(maps, dim=1)
         fused = torch.relu(self.fusion(stacked))
         return torch.cat([fused, self.proprio(state * self.state_keep)], dim=1)
