@@ -22,8 +22,8 @@ import numpy as np
 
 from xbg.dataset import Episode, EpisodeWriter, FrameField, create_dataset
 from xbg.sim.depth_model import depth_sensor
-from xbg.spec.depth import DEFAULT_DEPTH_MODEL
 from xbg.spec.behaviours import BEHAVIOURS, SCENE_TYPES
+from xbg.spec.depth import DEFAULT_DEPTH_MODEL
 from xbg.spec.errors import DataError
 from xbg.spec.limits import VEL_FRACTION, WALK_SLEW_PER_CYCLE
 from xbg.spec.process import die_with_parent
