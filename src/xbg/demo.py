@@ -36,8 +36,8 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from xbg.spec.depth import DEFAULT_DEPTH_MODEL
 from xbg.spec.behaviours import BEHAVIOURS, INTERACTIVE
+from xbg.spec.depth import DEFAULT_DEPTH_MODEL
 
 if TYPE_CHECKING:
     from xbg.sim.expert import ExpertConfig

@@ -190,6 +190,7 @@ def _trace(args: argparse.Namespace) -> int:
     from xbg.evaluate.sim_adapter import SimAdapter
     from xbg.evaluate.trace import replay, summarise, write_trace
     from xbg.runtime.policy_spec import PolicySpec, load_policy
+    from xbg.spec.depth import episode_depth_model
     from xbg.spec.robot import robot_spec
 
     if (args.policy is None) == (len(args.checkpoint) != 1) or not args.episodes:
@@ -202,8 +203,7 @@ def _trace(args: argparse.Namespace) -> int:
     policy = network_policy(policy_spec, args.device, args.robot)
     first = dataset.episode(args.episodes[0])
     size = int(first["rgb"].shape[1])  # render as the recording was, with its depth
-    depth_model = str((first.meta.get("simulator") or {}).get("depth_model", "exact"))
-    sim = SimAdapter(spec, image_size=size, depth_model=depth_model)
+    sim = SimAdapter(spec, image_size=size, depth_model=episode_depth_model(first.meta) or "exact")
     args.out.mkdir(parents=True, exist_ok=True)
     summaries = []
     for episode_id in args.episodes:

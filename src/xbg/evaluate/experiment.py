@@ -240,12 +240,14 @@ def run_experiment(config: ExperimentConfig, *, sim: Simulation | None = None) -
     # The head camera renders at the network's input size (the checkpoint is its only source);
     # reference policies do not look, and render at the paper's size.
     first = candidates[0].checkpoint if candidates else (config.ablation[0][1] if config.ablation else None)
-    size = TIMING.image_size if first is None else image_size_of(expand_checkpoints((first,))[0])
+    if first is not None:
+        first = expand_checkpoints((first,))[0]
+    size = TIMING.image_size if first is None else image_size_of(first)
     server = None if config.policy_server is None else _server_hello(config.policy_server, config.robot)
     if server is not None:  # a served policy says what it looks at
         size = int(server.get("image_size") or TIMING.image_size)
     if config.depth_model is None:  # the depth the network was trained on, as its image size
-        recorded = None if first is None else trained_depth_model(expand_checkpoints((first,))[0])
+        recorded = None if first is None else trained_depth_model(first)
         config = replace(config, depth_model=recorded or "exact")
         if first is not None:
             print(f"[eval] depth model: {config.depth_model}"

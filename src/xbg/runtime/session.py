@@ -97,9 +97,9 @@ def run_session(
     shared = ", one backbone for both networks" if getattr(runner, "shares_backbone", False) else ""
     status(f"network: {compute_path(runner.config)}{shared}")
     gate = SafetyGate(spec, policy.spec.gate)
-    # A simulated camera gives the depth the network was trained on, as evaluation does.
-    depth_model = trained_depth_model(policy.spec.checkpoint) or "exact"
-    if config.backend == "sim":
+    depth_model = "exact"
+    if config.backend == "sim":  # a simulated camera gives the depth the network was trained on, as evaluation does
+        depth_model = trained_depth_model(policy.spec.checkpoint) or "exact"
         status(f"simulated depth: {depth_model}")
     backend = make_backend(config, clock=clock, image_size=runner.image_size, depth_model=depth_model)
     recorder = None

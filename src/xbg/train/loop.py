@@ -34,6 +34,7 @@ from xbg.dataset.stats import compute_stats
 from xbg.model.checkpoint import save_checkpoint
 from xbg.model.precision import native_bf16
 from xbg.model.xbg_net import XBGNet
+from xbg.spec.depth import episode_depth_model
 from xbg.spec.errors import DataError, XbgError
 from xbg.train.augment import RgbAugment
 from xbg.train.batch import predict_batch, resize_frames, window_states
@@ -136,9 +137,8 @@ def depth_models(dataset: Dataset, episode_ids: list[str]) -> list[str]:
     ``episode_ids``, sorted; the simulator's depth was exact before episodes recorded it.
     Real-robot episodes add none: their depth is the sensor's."""
     wanted = set(episode_ids)
-    found = {str(sim.get("depth_model", "exact")) for ep in dataset.episodes
-             if ep.episode_id in wanted and (sim := ep.meta.get("simulator"))}  # fmt: skip
-    return sorted(found)
+    found = {episode_depth_model(ep.meta) for ep in dataset.episodes if ep.episode_id in wanted}
+    return sorted(model for model in found if model is not None)
 
 
 def load_data(config: TrainConfig, *, rank: int) -> TrainData:
