@@ -106,3 +106,49 @@ def test_behaviour_loss_is_the_cross_entropy_of_the_known_frames() -> None:
     assert torch.allclose(behaviour_loss(out.logits, out.labels), expected, atol=1e-6)
     unknown = torch.full((4,), -1)
     assert behaviour_loss(out.logits, unknown) == 0.0
+
+
+def test_random_shift_moves_each_group_by_one_whole_pixel_shift_with_edges_replicated() -> None:
+    from xbg.train.batch import random_shift
+
+    images = torch.arange(4 * 2 * 1 * 9 * 9, dtype=torch.float32).reshape(4, 2, 1, 9, 9)
+    groups = torch.tensor([5, 5, 7, 9])
+    out = random_shift(images, groups, max_px=2, generator=torch.Generator().manual_seed(1))
+    assert out.shape == images.shape and out.dtype == images.dtype
+
+    def shift_of(row: int) -> tuple[int, int]:
+        """The (dy, dx) that maps the input to ``out[row]``, found by trying all of them."""
+        ys, xs = torch.arange(9), torch.arange(9)
+        found = [(dy, dx) for dy in range(-2, 3) for dx in range(-2, 3)
+                 if torch.equal(out[row], images[row][..., (ys + dy).clamp(0, 8)[:, None], (xs + dx).clamp(0, 8)])]  # fmt: skip
+        assert len(found) == 1, found
+        return found[0]
+
+    shifts = [shift_of(r) for r in range(4)]
+    assert shifts[0] == shifts[1]  # one group, one shift, for every frame of its rows
+    assert len(set(shifts)) > 1  # the draws differ (this seed)
+    again = random_shift(images, groups, max_px=2, generator=torch.Generator().manual_seed(1))
+    assert torch.equal(out, again)
+
+
+def test_depth_shift_shifts_each_episode_of_a_distinct_batch_once_and_leaves_rgb() -> None:
+    """Windows that share frames see them shifted alike: the batch equals its distinct frames
+    with each episode's depth shifted by hand from the same generator."""
+    from xbg.model.config import ModelConfig
+    from xbg.model.xbg_net import XBGNet
+    from xbg.train.batch import predict_batch, random_shift
+
+    torch.manual_seed(0)
+    model = XBGNet(ModelConfig(preset="custom", variant="depth", image_size=32, hidden=8,
+                               depth_channels=(2, 2, 2, 2, 2, 2, 4), drop_rate=0.0)).eval()  # fmt: skip
+    batch = {**_batch(32), "depth": torch.rand(2, 3, 1, 32, 32), "state": torch.randn(2, 3, 32),
+             "frames": torch.tensor([[0, 1, 2], [1, 2, 3]])}  # fmt: skip
+    distinct, index = distinct_frames(batch)
+    shifted = random_shift(distinct["depth"], distinct["episode"], max_px=3, generator=torch.Generator().manual_seed(4))
+    cpu = torch.device("cpu")
+    with torch.no_grad():
+        out = predict_batch(model, batch, device=cpu, depth_shift_px=3, generator=torch.Generator().manual_seed(4)).pred
+        by_hand = predict_batch(model, {**distinct, "depth": shifted, "frame_index": index}, device=cpu).pred
+        clean = predict_batch(model, batch, device=cpu).pred
+    torch.testing.assert_close(out, by_hand)
+    assert not torch.allclose(out, clean, atol=1e-5)
