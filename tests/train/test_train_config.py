@@ -45,7 +45,6 @@ def test_values_are_checked_against_the_fields_types() -> None:
     for bad, match in (({"epochs": 2.5}, "train.epochs must be int"), ({"progress": "yes"}, "train.progress must be bool"),
                        ({"model": {"variant": "rgbd-x"}}, "model.variant must be one of"),
                        ({"window": {"steps": "16"}}, "window.steps must be int"),
-                       ({"depth_shift_px": -1}, "depth_shift_px must be >= 0"),
                        ({"model": "small"}, "section 'model' must be a mapping")):  # fmt: skip
         with pytest.raises(ValueError, match=match):
             load_config(None, bad)

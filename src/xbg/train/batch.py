@@ -72,31 +72,6 @@ def window_states(batch: dict[str, torch.Tensor]) -> torch.Tensor:
     return batch["state"]
 
 
-def random_shift(images: torch.Tensor, groups: torch.Tensor, *, max_px: int,
-                 generator: torch.Generator | None) -> torch.Tensor:
-    """Translate images by whole pixels, edges replicated (DrQ's random shift).
-
-    Args:
-        images: (N, ..., H, W).
-        groups: (N,) integer labels; rows with one label move by one shift.
-        max_px: each shift's (dy, dx) is drawn uniformly from [-max_px, max_px].
-
-    Returns:
-        (N, ..., H, W), same dtype: row i's pixel (y, x) is the input's (y + dy, x + dx),
-        clamped to the image.
-    """
-    labels, inverse = torch.unique(groups.cpu(), return_inverse=True)
-    shifts = torch.randint(-max_px, max_px + 1, (len(labels), 2), generator=generator)
-    h, w = images.shape[-2:]
-    flat = images.reshape(images.shape[0], -1, h, w)
-    padded = F.pad(flat.float(), (max_px, max_px, max_px, max_px), mode="replicate").to(images.dtype)
-    out = torch.empty_like(flat)
-    for k, (dy, dx) in enumerate(shifts.tolist()):
-        rows = torch.nonzero(inverse == k).flatten().to(images.device)
-        out[rows] = padded[rows, :, max_px + dy : max_px + dy + h, max_px + dx : max_px + dx + w]
-    return out.reshape(images.shape)
-
-
 @dataclass(frozen=True)
 class BatchPrediction:
     """One forward pass of a batch, float32.
@@ -126,7 +101,6 @@ def predict_batch(
     call: Callable[..., NetOutputs] | None = None,
     augment: Callable[..., torch.Tensor] | None = None,
     state_noise: float = 0.0,
-    depth_shift_px: int = 0,
     generator: torch.Generator | None = None,
 ) -> BatchPrediction:
     """One forward pass shared by training and validation.
@@ -145,10 +119,6 @@ def predict_batch(
         state_noise: training's N(0, state_noise^2) added to every z-scored state value, drawn
             from ``generator``, one draw per encoded frame (windows that share a frame see the
             same noise).
-        depth_shift_px: training's random translation of the depth images by up to this many
-            px (``random_shift``), drawn from ``generator``: one shift per window, or per
-            episode of a distinct-frame batch (the windows of a run share their frames), so
-            a window's frames move together.
     """
     frame_index = batch.get("frame_index")
     if frame_index is not None:  # already distinct frames (``WindowDataset.distinct_batch``)
@@ -166,9 +136,6 @@ def predict_batch(
     if state_noise > 0:
         noise = torch.randn(state.shape, generator=generator) * state_noise
         state = state + noise.to(state.device, state.dtype)
-    if depth_shift_px > 0 and depth is not None:
-        groups = batch["episode"] if frame_index is not None else torch.arange(depth.shape[0])
-        depth = random_shift(depth, groups, max_px=depth_shift_px, generator=generator)
     amp: Any = torch.autocast(device.type, dtype=amp_dtype) if amp_dtype is not None else nullcontext()
     with amp:
         if cache is not None and rgb is not None:

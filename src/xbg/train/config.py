@@ -63,10 +63,6 @@ class TrainConfig:
             frame's proprioceptive input (0 = the paper): the network meets fed-back states
             off the demonstrated ones, as it does closed loop, and must answer from what it
             sees rather than continue its own motion (the copycat shortcut).
-        depth_shift_px: training's random translation of each window's depth images by up
-            to this many px, edges replicated (0 = none; ``xbg.train.batch.random_shift``):
-            the trained depth CNN meets the person a few px off the demonstrated place. RGB
-            is not shifted, so the frozen backbone's feature cache still serves.
         keyframe_weight: strength of the keyframe weighting (``xbg.train.keyframes``; 0 =
             the paper's plain MSE): windows whose target the state's own extrapolation misses
             weigh more, against the same copycat shortcut.
@@ -107,7 +103,6 @@ class TrainConfig:
     group_windows: int = 1
     in_memory_gb: float = 4.0
     state_noise: float = 0.0
-    depth_shift_px: int = 0
     keyframe_weight: float = 0.0
     walk_weight: float = 1.0
     behaviour_weight: float = 0.0
@@ -120,8 +115,6 @@ class TrainConfig:
             raise ValueError(f"need epochs >= 1, batch_size >= 1, lr > 0; got {self.epochs}, {self.batch_size}, {self.lr}")
         if not self.state_noise >= 0:  # refuses NaN too
             raise ValueError(f"state_noise must be >= 0, got {self.state_noise}")
-        if self.depth_shift_px < 0:
-            raise ValueError(f"depth_shift_px must be >= 0, got {self.depth_shift_px}")
         if self.keyframe_weight < 0:
             raise ValueError(f"keyframe_weight must be >= 0, got {self.keyframe_weight}")
         if self.walk_weight <= 0:

@@ -349,8 +349,7 @@ def train(config: TrainConfig, *, resume: bool = False, overwrite: bool = False)
                 break
             out = predict_batch(run.model, batch, device=run.device, amp_dtype=run.amp_dtype, cache=run.cache,
                                 episode_ids=run.data.train_set.episode_ids, call=run.step_model, augment=run.augment,
-                                state_noise=config.state_noise, depth_shift_px=config.depth_shift_px,
-                                generator=run.aug_generator)
+                                state_noise=config.state_noise, generator=run.aug_generator)
             loss = run.loss(out, window_states(batch))
             if not torch.isfinite(loss):
                 raise TrainingError(f"non-finite loss at epoch {epoch}, step {step_in_epoch} (global {global_step})")
