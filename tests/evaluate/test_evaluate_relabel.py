@@ -103,3 +103,32 @@ def test_the_label_gap_is_the_policys_distance_from_the_operators_answer_one_sec
     gap = label_gap(states, at, labels, stride=3)
     assert gap["arms_rad"] == pytest.approx(0.1) and gap["walk_forward"] == pytest.approx(0.25)
     assert label_gap(states, np.zeros(50, bool), labels, stride=3) == {"arms_rad": None, "walk_forward": None}
+
+
+def test_a_round_renders_the_networks_depth_else_its_datasets_and_refuses_another(tmp_path: Path) -> None:
+    """A network trained before checkpoints recorded their depth relabels into its RealSense
+    demonstrations with RealSense depth; exact episodes in that dataset are refused before any
+    scene is driven (a network trained on both records a mix, and is then evaluated on exact)."""
+    import json
+
+    from xbg.dataset import create_dataset
+    from xbg.dataset.schema import SCHEMA_VERSION
+    from xbg.evaluate.relabel import relabel_depth_model
+
+    unrecorded = tiny_checkpoint(tmp_path / "old", rest_rad=rest_pose_rad(ICUB_SIM))
+    sensor = tiny_checkpoint(tmp_path / "new", rest_rad=rest_pose_rad(ICUB_SIM), depth_models=["realsense"])
+    root = tmp_path / "ds"
+    create_dataset(root, ICUB_SIM, image_size=32)
+    assert relabel_depth_model(unrecorded, root) == ("exact", "the network records none")
+    assert relabel_depth_model(sensor, root) == ("realsense", "as the network's demonstrations")
+    (root / "episodes" / "sim-walk-00000").mkdir(parents=True)
+    meta = {"schema_version": SCHEMA_VERSION, "episode_id": "sim-walk-00000", "simulator": {"depth_model": "realsense"}}
+    (root / "episodes" / "sim-walk-00000" / "meta.json").write_text(json.dumps(meta))
+    assert relabel_depth_model(unrecorded, root) == ("realsense", "the network records none: as the dataset's episodes")
+
+    policy_file = tmp_path / "policy.json"
+    PolicySpec(checkpoint=unrecorded).write(policy_file)
+    config = RelabelConfig(policy=policy_file, out=root, scenes=("handwave",), depth_model="exact", progress=False)
+    with pytest.raises(DataError, match="pass --depth-model realsense"):
+        relabel(config)
+    assert sorted(p.name for p in (root / "episodes").iterdir()) == ["sim-walk-00000"]

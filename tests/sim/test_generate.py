@@ -12,7 +12,9 @@ from xbg.sim.generate import (
     RETIRED_OPERATOR_SETTINGS,
     EpisodeJob,
     GenerateConfig,
+    check_depth_model,
     check_kept_episode,
+    dataset_depth_models,
     episode_seed,
     generate,
     jobs,
@@ -123,6 +125,40 @@ def test_a_kept_episode_must_have_the_depth_model_it_would_be_generated_with() -
     assert GenerateConfig(out="ds").depth_model == "realsense"  # the robot's sensor, by default
     with pytest.raises(ValueError, match="unknown depth model 'kinect'"):
         GenerateConfig(out="ds", depth_model="kinect")
+
+
+def _episode_meta(root: Path, episode_id: str, simulator: dict[str, object] | None) -> None:
+    """An episode directory holding only its ``meta.json`` (all these readers look at)."""
+    import json
+
+    from xbg.dataset.schema import SCHEMA_VERSION
+
+    (root / "episodes" / episode_id).mkdir(parents=True)
+    meta = {"schema_version": SCHEMA_VERSION, "episode_id": episode_id, **({"simulator": simulator} if simulator else {})}
+    (root / "episodes" / episode_id / "meta.json").write_text(json.dumps(meta))
+
+
+def test_episodes_of_another_depth_model_than_the_datasets_are_refused_before_any_is_written(tmp_path: Path) -> None:
+    from xbg.dataset import create_dataset
+    from xbg.spec.robot import ICUB_SIM
+
+    root = tmp_path / "ds"
+    create_dataset(root, ICUB_SIM, image_size=24)
+    assert dataset_depth_models(root) == {}
+    check_depth_model(root, "exact")  # an empty dataset takes either
+    _episode_meta(root, "sim-walk-00001", {"image_size": 24, "depth_model": "realsense"})
+    _episode_meta(root, "sim-walk-00000", {"image_size": 24, "depth_model": "realsense"})
+    _episode_meta(root, "robot-log-00000", None)  # a real robot's: the sensor's depth, no model
+    assert dataset_depth_models(root) == {"realsense": "sim-walk-00000"}
+    check_depth_model(root, "realsense")
+    with pytest.raises(DataError, match=r"realsense depth \(episode sim-walk-00000\), and these would have exact: "
+                                        r"pass --depth-model realsense"):  # fmt: skip
+        generate(GenerateConfig(out=str(root), behaviours=("handwave",), episodes=1, image_size=24, depth_model="exact", progress=False))
+    assert sorted(p.name for p in (root / "episodes").iterdir()) == ["robot-log-00000", "sim-walk-00000", "sim-walk-00001"]
+    _episode_meta(root, "sim-idle-00000", {"image_size": 24})  # before the record: exact
+    assert dataset_depth_models(root) == {"exact": "sim-idle-00000", "realsense": "sim-walk-00000"}
+    with pytest.raises(DataError, match="exact depth"):
+        check_depth_model(root, "realsense")
 
 
 def test_an_episode_that_recorded_a_retired_operator_setting_is_kept_only_at_the_value_now_fixed() -> None:

@@ -112,12 +112,13 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def add_depth_model_argument(p: argparse.ArgumentParser, *, of_network: bool = False) -> None:
+def add_depth_model_argument(p: argparse.ArgumentParser, *, of_network: bool = False, unrecorded: str = "exact") -> None:
     """``--depth-model {exact,realsense}``: the head camera's depth (``xbg.sim.depth_model``);
-    ``of_network``: where a network drives, its default is the one it was trained on (None)."""
+    ``of_network``: where a network drives, its default is the one it was trained on (None),
+    and ``unrecorded`` says what a network that records none gets."""
     from xbg.spec.depth import DEFAULT_DEPTH_MODEL, DEPTH_MODELS
 
-    default = "the network's demonstrations' (exact when it records none)" if of_network else DEFAULT_DEPTH_MODEL
+    default = f"the network's demonstrations' ({unrecorded} when it records none)" if of_network else DEFAULT_DEPTH_MODEL
     p.add_argument("--depth-model", choices=DEPTH_MODELS, default=None if of_network else DEFAULT_DEPTH_MODEL,
                    help="the head camera's depth: exact (as rendered) or realsense (a D450's noise, growing with the square "
                         f"of the distance, and its holes); default {default}")  # fmt: skip

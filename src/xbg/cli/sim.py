@@ -103,7 +103,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     r.add_argument("--every-frames", type=COUNT, default=TIMING.stride_frames,
                    help=f"a branch label every this many frames ({TIMING.stride_frames}: 10 Hz)")
     r.add_argument("--workers", type=COUNT, default=1, help="worker processes")
-    add_depth_model_argument(r, of_network=True)
+    add_depth_model_argument(r, of_network=True, unrecorded="the dataset's episodes'")
     add_operator_argument(r)
     r.set_defaults(func=run_relabel)
     lab = cmds.add_parser("label", help="privileged per-frame labels of simulated episodes (palms and face in the image, "

@@ -45,7 +45,9 @@ class RelabelConfig:
     10 Hz; each costs one unrendered lookahead of physics, 30 frames). ``operator``: the
     scripted operator whose labelling variant labels (``xbg.sim.branch.labelling_operator``).
     ``depth_model``: the head camera's depth (``xbg.sim.depth_model``); None: the one the
-    policy's demonstrations had (``trained_depth_model``), exact when its network records none.
+    policy's demonstrations had (``trained_depth_model``); when its network records none, the
+    one of the simulated episodes ``out`` holds, and exact for a dataset without any. Episodes
+    of another depth than ``out``'s are refused (``check_depth_model``).
     """
 
     policy: Path
@@ -194,19 +196,39 @@ def _worker(args: tuple[str, EpisodeJob, RelabelConfig]) -> dict[str, Any]:
     return relabel_episode(Path(root), job, config)
 
 
+def relabel_depth_model(checkpoint: Path, dataset: Path) -> tuple[str, str]:
+    """The depth a round renders unless told, and why: the one the network's demonstrations
+    had (``trained_depth_model``); for a network that records none, the one depth of the
+    simulated episodes of ``dataset``, which the round joins; else exact."""
+    from xbg.runtime.policy_spec import trained_depth_model
+    from xbg.sim.generate import dataset_depth_models
+
+    recorded = trained_depth_model(checkpoint)
+    if recorded is not None:
+        return recorded, "as the network's demonstrations"
+    in_dataset = sorted(dataset_depth_models(dataset))
+    if len(in_dataset) == 1:
+        return in_dataset[0], "the network records none: as the dataset's episodes"
+    return "exact", "the network records none"
+
+
 def relabel(config: RelabelConfig) -> list[dict[str, Any]]:
     """Write every relabelled episode of ``config`` into ``config.out`` (kept ones are checked
     and skipped); one summary per new episode, sorted by id."""
     from tqdm import tqdm
 
     from xbg.evaluate.experiment import image_size_of
-    from xbg.runtime.policy_spec import load_policy, trained_depth_model
+    from xbg.runtime.policy_spec import load_policy
+    from xbg.sim.generate import check_depth_model
 
     root = Path(config.out)
     loaded = load_policy(config.policy)  # refused here, before any scene, if unreadable
-    if config.depth_model is None:  # the depth the network was trained on
-        config = replace(config, depth_model=trained_depth_model(loaded.spec.checkpoint) or "exact")
+    if config.depth_model is None:
+        depth_model, why = relabel_depth_model(loaded.spec.checkpoint, root)
+        config = replace(config, depth_model=depth_model)
+        print(f"[relabel] depth model: {depth_model} ({why})", flush=True)
     create_dataset(root, ICUB_SIM, image_size=image_size_of(loaded.spec.checkpoint))
+    check_depth_model(root, config.depth_model)
     todo = []
     for job in relabel_jobs(config):
         path = root / "episodes" / job.episode_id
@@ -241,4 +263,4 @@ def relabel_summary(results: Sequence[dict[str, Any]]) -> str:
     return f"relabelled {len(results)} episodes: {frames} frames, {labels} branch labels; the policy succeeded in {ok}/{len(results)}{gap}"
 
 
-__all__ = ["RelabelConfig", "relabel", "relabel_episode", "relabel_jobs", "relabel_summary"]
+__all__ = ["RelabelConfig", "relabel", "relabel_depth_model", "relabel_episode", "relabel_jobs", "relabel_summary"]

@@ -23,7 +23,7 @@ import numpy as np
 from xbg.dataset import Episode, EpisodeWriter, FrameField, create_dataset
 from xbg.sim.depth_model import depth_sensor
 from xbg.spec.behaviours import BEHAVIOURS, SCENE_TYPES
-from xbg.spec.depth import DEFAULT_DEPTH_MODEL
+from xbg.spec.depth import DEFAULT_DEPTH_MODEL, episode_depth_model
 from xbg.spec.errors import DataError
 from xbg.spec.limits import VEL_FRACTION, WALK_SLEW_PER_CYCLE
 from xbg.spec.process import die_with_parent
@@ -119,6 +119,31 @@ def operator_settings(operator: ExpertConfig | None = None) -> dict[str, Any]:
     from xbg.sim.expert import ExpertConfig
 
     return json.loads(json.dumps(asdict(operator or ExpertConfig())))
+
+
+def dataset_depth_models(root: Path) -> dict[str, str]:
+    """The depth models of the simulated episodes already in dataset ``root``, each with the
+    first episode id (sorted) that has it; real-robot episodes have none."""
+    found: dict[str, str] = {}
+    episodes = root / "episodes"
+    paths = sorted(episodes.iterdir()) if episodes.is_dir() else []
+    for path in paths:
+        if (path / "meta.json").is_file():
+            model = episode_depth_model(Episode(path).meta)
+            if model is not None:
+                found.setdefault(model, path.name)
+    return found
+
+
+def check_depth_model(root: Path, depth_model: str) -> None:
+    """Refuse to add episodes with ``depth_model`` depth to a dataset whose simulated episodes
+    have another: a network trained on both records a mix, and what it drives then renders
+    exact depth (``trained_depth_model``), not the depth of most of its demonstrations."""
+    others = sorted((model, episode) for model, episode in dataset_depth_models(root).items() if model != depth_model)
+    if others:
+        model, episode = others[0]
+        raise DataError(f"its simulated episodes have {model} depth (episode {episode}), and these would have "
+                        f"{depth_model}: pass --depth-model {model}, or write into another dataset", source=str(root))  # fmt: skip
 
 
 def check_kept_episode(source: Path, recorded: dict[str, Any], job: EpisodeJob, *, appearance: str) -> None:
@@ -244,6 +269,7 @@ def generate(config: GenerateConfig) -> list[dict[str, Any]]:
 
         return generate_blf(root, config)
     create_dataset(Path(root), ICUB_SIM, image_size=config.image_size)
+    check_depth_model(root, config.depth_model)
     todo = []
     for job in jobs(config):
         path = root / "episodes" / job.episode_id
