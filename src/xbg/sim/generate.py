@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from xbg.dataset import Episode, EpisodeWriter, FrameField, create_dataset
+from xbg.dataset import Dataset, Episode, EpisodeWriter, FrameField, create_dataset
 from xbg.sim.depth_model import depth_sensor
 from xbg.spec.behaviours import BEHAVIOURS, SCENE_TYPES
 from xbg.spec.depth import DEFAULT_DEPTH_MODEL, episode_depth_model
@@ -125,13 +125,11 @@ def dataset_depth_models(root: Path) -> dict[str, str]:
     """The depth models of the simulated episodes already in dataset ``root``, each with the
     first episode id (sorted) that has it; real-robot episodes have none."""
     found: dict[str, str] = {}
-    episodes = root / "episodes"
-    paths = sorted(episodes.iterdir()) if episodes.is_dir() else []
-    for path in paths:
-        if (path / "meta.json").is_file():
-            model = episode_depth_model(Episode(path).meta)
+    if (root / "episodes").is_dir():
+        for episode in Dataset(root).episodes:
+            model = episode_depth_model(episode.meta)
             if model is not None:
-                found.setdefault(model, path.name)
+                found.setdefault(model, episode.path.name)
     return found
 
 
