@@ -29,6 +29,14 @@ def test_xbg_policy_writes_a_file_that_eval_and_run_read(tmp_path: Path, capsys:
     assert f"sha256 {loaded.sha256}; every checkpoint verified" in capsys.readouterr().out
 
 
+def test_xbg_policy_with_several_checkpoints_writes_their_ensemble(tmp_path: Path) -> None:
+    members = [tiny_checkpoint(tmp_path / f"run_{s}" / "epoch_0", seed=s) for s in (0, 1, 2)]
+    out = tmp_path / "policy.json"
+    assert main(["policy", "--checkpoint", *map(str, members), "--out", str(out)]) == 0
+    spec = load_policy(out).spec
+    assert (spec.checkpoint, spec.ensemble_checkpoints) == (members[0].resolve(), tuple(m.resolve() for m in members[1:]))
+
+
 @pytest.mark.parametrize(("argv", "message"), [
     (["eval"], "exactly one of --policy FILE, --checkpoint DIR, --baseline NAME, --policy-server HOST:PORT or --ablation"),
     (["eval", "--baseline", "frozen", "--checkpoint", "x"], "(got --checkpoint and --baseline)"),

@@ -76,6 +76,15 @@ def test_a_walking_network_makes_another_run_of_the_same_checkpoint(tmp_path: Pa
     assert sorted(load_runs([tmp_path])) == ["run/epoch_4", "run/epoch_4 + walking w/epoch_4"]
 
 
+def test_an_ensemble_is_named_by_all_its_networks(tmp_path: Path) -> None:
+    trials = _trials({"handwave": 2})
+    _write(tmp_path / "alone", trials, "run/epoch_4")
+    report = json.loads(_write(tmp_path / "mean", trials, "run/epoch_4").read_text())
+    spec = {"ensemble_checkpoints": [{"path": "run_1/epoch_4", "sha256": "0" * 64}]}
+    write_json_atomic(tmp_path / "mean" / "eval_report.json", {**report, "config": {"policy_spec": spec}})
+    assert sorted(load_runs([tmp_path])) == ["run/epoch_4", "run/epoch_4 + run_1/epoch_4"]
+
+
 def test_runs_of_different_behaviours_are_not_compared(tmp_path: Path) -> None:
     _write(tmp_path / "a", _trials({"handwave": 2, "walk": 1}), "a")
     _write(tmp_path / "b", _trials({"handwave": 2}), "b")

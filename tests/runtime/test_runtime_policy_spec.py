@@ -93,3 +93,34 @@ def test_unreadable_or_non_json_files_are_refused(tmp_path: Path) -> None:
         load_policy(tmp_path / "policy.json")
     with pytest.raises(ValueError, match="needs a walking checkpoint"):
         PolicySpec(checkpoint=tmp_path, walk_start_agree=0.2)
+
+
+def test_an_ensemble_policy_round_trips_and_runs_the_mean_of_its_networks(tmp_path: Path) -> None:
+    from xbg.runtime.ensemble import EnsembleRunner
+
+    members = [_checkpoint(tmp_path / f"run_{s}" / "epoch_0", seed=s) for s in (0, 1)]
+    spec = PolicySpec(checkpoint=members[0], ensemble_checkpoints=(members[1],))
+    sha = spec.write(tmp_path / "policy.json")
+    loaded = load_policy(tmp_path / "policy.json")
+    assert loaded.spec == spec and loaded.sha256 == sha
+    assert loaded.spec.label == "mean of run_0/epoch_0 + run_1/epoch_0"
+    runner, alone = build_runner(loaded.spec), [build_runner(PolicySpec(checkpoint=m)) for m in members]
+    assert isinstance(runner, EnsembleRunner)
+    outputs = 0
+    for frame in _frames(80):
+        got, each = runner.push(frame), [a.push(frame) for a in alone]
+        if got is not None:
+            outputs += 1
+            np.testing.assert_array_equal(got, np.mean(each, axis=0))
+    assert outputs > 0
+    one = _pair(tmp_path / "pair")  # a policy of one network keeps its file's fields as before
+    assert "ensemble_checkpoints" not in one.to_json()
+    _checkpoint(members[1], seed=5)  # a member retrained in place
+    with pytest.raises(CheckpointError, match=r"ensemble_checkpoints\[0\] .*run_1/epoch_0.*changed since"):
+        load_policy(tmp_path / "policy.json")
+    obj = json.loads((tmp_path / "policy.json").read_text())
+    (tmp_path / "empty.json").write_text(json.dumps({**obj, "ensemble_checkpoints": []}))
+    with pytest.raises(CheckpointError, match="non-empty list"):
+        load_policy(tmp_path / "empty.json")
+    with pytest.raises(ValueError, match="not with ensemble_checkpoints"):
+        PolicySpec(checkpoint=members[0], ensemble_checkpoints=(members[1],), depth_int8=(((0.0, 1.0),), None))

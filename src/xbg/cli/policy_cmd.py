@@ -15,7 +15,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p = sub.add_parser("policy", help="write a policy file (networks, schedule, gate) or verify and show one")
     p.add_argument("--show", type=Path, default=None, metavar="FILE",
                    help="verify FILE (every checkpoint's sha256) and print it with its own sha256")  # fmt: skip
-    p.add_argument("--checkpoint", type=Path, default=None, help="the network's checkpoint directory")
+    p.add_argument("--checkpoint", type=Path, nargs="+", default=None, metavar="DIR",
+                   help="the network's checkpoint directory; several: an ensemble sending the mean of their outputs "
+                        "(networks trained the same way, e.g. other seeds)")  # fmt: skip
     p.add_argument("--walking-checkpoint", type=Path, default=None,
                    help="send this network's walking values instead (the joints stay --checkpoint's)")
     p.add_argument("--walk-start-agree", type=FRACTION, default=None, metavar="F",
@@ -47,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
         if args.checkpoint is None or args.out is None:
             print("xbg policy needs --checkpoint DIR and --out FILE (or --show FILE)")
             return 2
-        spec = PolicySpec(checkpoint=args.checkpoint, walking_checkpoint=args.walking_checkpoint,
+        spec = PolicySpec(checkpoint=args.checkpoint[0], ensemble_checkpoints=tuple(args.checkpoint[1:]),
+                          walking_checkpoint=args.walking_checkpoint,
                           walk_start_agree=args.walk_start_agree, schedule=args.schedule, bf16=args.bf16,
                           gate=GateConfig(walk_deadband_on=args.walk_deadband_on))  # fmt: skip
         if args.depth_int8 is not None:

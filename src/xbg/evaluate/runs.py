@@ -55,9 +55,13 @@ def report_files(paths: Sequence[Path]) -> list[Path]:
 
 def run_of(report: Mapping[str, Any]) -> str:
     """The network a report evaluated: the selected checkpoint, else the policy's name; with
-    the walking network that sent its walking values, if any."""
+    the networks it was averaged with (an ensemble) and the walking network that sent its
+    walking values, if any."""
     selection = report.get("selection") or {}
     run = str(selection.get("selected") or (report.get("checkpoints") or [None])[0] or report["policy"])
+    ensemble = ((report.get("config") or {}).get("policy_spec") or {}).get("ensemble_checkpoints") or []
+    if ensemble:
+        run = " + ".join([run] + [m["path"] for m in ensemble])
     walking = (report.get("config") or {}).get("walking_checkpoint")
     return f"{run} + walking {walking}" if walking else run
 

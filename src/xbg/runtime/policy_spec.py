@@ -61,6 +61,9 @@ class PolicySpec:
     Attributes:
         checkpoint: the network's checkpoint directory (its joints; its walking values too
             unless ``walking_checkpoint``).
+        ensemble_checkpoints: more networks whose outputs are averaged with ``checkpoint``'s
+            (``EnsembleRunner``), in that place: joints and walking values, under the walking
+            split and its agreement too. Empty: the one network.
         walking_checkpoint: a network whose walking values are sent instead (``SplitRunner``).
         walk_start_agree: with a walking checkpoint, a standing robot starts a walk only when
             the checkpoint's own walking values ask for one too, some value at least this far
@@ -75,6 +78,7 @@ class PolicySpec:
     """
 
     checkpoint: Path
+    ensemble_checkpoints: tuple[Path, ...] = ()
     walking_checkpoint: Path | None = None
     walk_start_agree: float | None = None
     schedule: str = "due"
@@ -86,6 +90,8 @@ class PolicySpec:
         if self.schedule not in SCHEDULES:
             raise ValueError(f"schedule must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}")
         if self.depth_int8 is not None:
+            if self.ensemble_checkpoints:
+                raise ValueError("depth_int8 holds one network's ranges: not with ensemble_checkpoints")
             if self.bf16:
                 raise ValueError("depth_int8 and bf16 exclude each other: the int8 depth CNN runs beside fp32 parts")
             if (self.depth_int8[1] is None) != (self.walking_checkpoint is None):
@@ -98,11 +104,14 @@ class PolicySpec:
 
     @property
     def label(self) -> str:
-        """A short human name: ``run/epoch_4`` or ``run/epoch_4 + walking run_walking/epoch_4 (agree 0.2)``."""
+        """A short human name: ``run/epoch_4``, ``mean of run/epoch_4 + run_1/epoch_4`` (an
+        ensemble) or ``run/epoch_4 + walking run_walking/epoch_4 (agree 0.2)``."""
         def short(p: Path) -> str:
             return f"{p.parent.name}/{p.name}"
 
-        text = short(self.checkpoint)
+        text = " + ".join(short(p) for p in (self.checkpoint, *self.ensemble_checkpoints))
+        if self.ensemble_checkpoints:
+            text = f"mean of {text}"
         if self.walking_checkpoint is not None:
             text += f" + walking {short(self.walking_checkpoint)}"
             if self.walk_start_agree is not None:
@@ -126,6 +135,9 @@ class PolicySpec:
             "bf16": self.bf16,
             "gate": self.gate.to_json(),
         }  # fmt: skip
+        if self.ensemble_checkpoints:  # written only when set, as depth_int8: other files keep their bytes
+            obj["ensemble_checkpoints"] = [{"path": where(p), "sha256": checkpoint_sha256(p)}
+                                           for p in self.ensemble_checkpoints]  # fmt: skip
         if self.depth_int8 is not None:  # written only when set: fp32 policy files keep their bytes
             joints, walking_ranges = self.depth_int8
             obj["depth_int8"] = {"checkpoint": [list(r) for r in joints],
@@ -143,8 +155,9 @@ class PolicySpec:
             got = obj.get("format") if isinstance(obj, dict) else type(obj).__name__
             raise fail(f"format {got!r}, expected {POLICY_FORMAT!r} (written by xbg train or xbg demo)")
         expected = {"format", "checkpoint", "walking_checkpoint", "walk_start_agree", "schedule", "bf16", "gate"}
-        if not expected <= set(obj) <= expected | {"depth_int8"}:
-            raise fail(f"fields {sorted(set(obj))}, expected {sorted(expected)} and optionally 'depth_int8'")
+        optional = {"depth_int8", "ensemble_checkpoints"}
+        if not expected <= set(obj) <= expected | optional:
+            raise fail(f"fields {sorted(set(obj))}, expected {sorted(expected)} and optionally {sorted(optional)}")
 
         def ranges(entry: Any, name: str) -> Ranges:
             if (not isinstance(entry, list) or not entry
@@ -172,6 +185,10 @@ class PolicySpec:
                            f"{entry['sha256']} (the checkpoint changed since)")
             return path
 
+        members = obj.get("ensemble_checkpoints", [])
+        if not isinstance(members, list) or not members and "ensemble_checkpoints" in obj:
+            raise fail(f"ensemble_checkpoints must be a non-empty list of checkpoints, got {members!r}")
+        ensemble = tuple(checkpoint(entry, f"ensemble_checkpoints[{i}]") for i, entry in enumerate(members))
         gate = obj["gate"]
         if not isinstance(gate, dict):
             raise fail(f"gate must be an object, got {gate!r}")
@@ -181,7 +198,7 @@ class PolicySpec:
             raise fail(str(exc)) from None
         try:
             return cls(
-                checkpoint=checkpoint(obj["checkpoint"], "checkpoint"),
+                checkpoint=checkpoint(obj["checkpoint"], "checkpoint"), ensemble_checkpoints=ensemble,
                 walking_checkpoint=None if obj["walking_checkpoint"] is None
                 else checkpoint(obj["walking_checkpoint"], "walking_checkpoint"),
                 walk_start_agree=obj["walk_start_agree"], schedule=obj["schedule"], bf16=bool(obj["bf16"]),
@@ -228,14 +245,19 @@ def load_policy(path: Path) -> LoadedPolicy:
 
 
 def build_runner(spec: PolicySpec, *, device: str = "cpu", robot: Any = None) -> Any:
-    """The runner of ``spec``: a ``PolicyRunner``, or a ``SplitRunner`` with a walking network.
-    ``robot``: the ``RobotSpec`` driven (default: the checkpoint's)."""
+    """The runner of ``spec``: a ``PolicyRunner``, an ``EnsembleRunner`` of several, either
+    under a ``SplitRunner`` with a walking network. ``robot``: the ``RobotSpec`` driven
+    (default: the checkpoint's)."""
+    from xbg.runtime.ensemble import EnsembleRunner
     from xbg.runtime.runner import PolicyRunner, RunnerConfig
     from xbg.runtime.walking_split import SplitRunner
 
     int8 = spec.depth_int8 or (None, None)
     config = RunnerConfig(device=device, bf16=spec.bf16, schedule=spec.schedule, depth_int8=int8[0])
-    joints = PolicyRunner.from_checkpoint(spec.checkpoint, spec=robot, config=config)
+    joints: PolicyRunner | EnsembleRunner = PolicyRunner.from_checkpoint(spec.checkpoint, spec=robot, config=config)
+    if spec.ensemble_checkpoints:
+        joints = EnsembleRunner([joints] + [PolicyRunner.from_checkpoint(p, spec=robot, config=config)
+                                            for p in spec.ensemble_checkpoints])  # fmt: skip
     if spec.walking_checkpoint is None:
         return joints
     walking = PolicyRunner.from_checkpoint(spec.walking_checkpoint, spec=robot,

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import copy
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -294,6 +294,23 @@ class PolicyRunner:
     def push(self, frame: RunnerFrame) -> np.ndarray | None:
         """``infer(preprocess(frame))``: (24,) ``[joint_pos_rad 21, walk 3]`` or None (warm-up)."""
         return self.infer(self.preprocess(frame))
+
+
+def same_backbone(a: PolicyRunner, b: PolicyRunner) -> bool:
+    """Both networks have an RGB backbone computing the same function: equal settings (where
+    its weights were read from aside) and equal weights and statistics, bit for bit."""
+    x, y = a.model.backbone, b.model.backbone
+    if x is None or y is None or replace(x.config, weights=None) != replace(y.config, weights=None):
+        return False
+    sx, sy = x.state_dict(), y.state_dict()
+    return sx.keys() == sy.keys() and all(sx[k].dtype == sy[k].dtype and torch.equal(sx[k], sy[k]) for k in sx)
+
+
+def stream_key(runner: PolicyRunner) -> tuple[object, ...]:
+    """What two runners must share to emit on the same ticks from the same frames: robot, image
+    size, window, runtime settings and chunk (the int8 depth CNNs' ranges are each network's)."""
+    return (runner.spec.name, runner.image_size, runner.window, replace(runner.config, depth_int8=None),
+            runner.model.config.chunk_steps)  # fmt: skip
 
 
 def _prepare_model(model: XBGNet, config: RunnerConfig) -> XBGNet:

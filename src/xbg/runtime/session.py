@@ -94,7 +94,7 @@ def run_session(
     policy = load_policy(config.policy)
     status(f"policy {policy.label}: {policy.spec.label}, schedule {policy.spec.schedule}")
     runner = build_runner(policy.spec, device=config.device, robot=spec)
-    shared = ", one backbone for both networks" if getattr(runner, "shares_backbone", False) else ""
+    shared = ", one backbone shared by the networks" if getattr(runner, "shares_backbone", False) else ""
     status(f"network: {compute_path(runner.config)}{shared}")
     gate = SafetyGate(spec, policy.spec.gate)
     depth_model = "exact"

@@ -17,12 +17,12 @@ those of two separate runners, bit for bit, and a tick of the small preset costs
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
-import torch
 
-from xbg.runtime.runner import PolicyRunner, PreparedFrame
+from xbg.runtime.ensemble import EnsembleRunner
+from xbg.runtime.runner import PolicyRunner, PreparedFrame, same_backbone, stream_key
 from xbg.spec.control import RunnerFrame
 from xbg.spec.errors import CheckpointError
 
@@ -57,15 +57,10 @@ class SplitRunner:
 
     name = "network+walking"
 
-    def __init__(self, joints: PolicyRunner, walking: PolicyRunner, *, walk_start_agree: float | None = None) -> None:
+    def __init__(self, joints: PolicyRunner | EnsembleRunner, walking: PolicyRunner, *, walk_start_agree: float | None = None) -> None:
         if walk_start_agree is not None and not 0.0 < walk_start_agree <= 1.0:
             raise ValueError(f"walk_start_agree must be in (0, 1], got {walk_start_agree}")
-        # Same robot, image size, window, chunk and schedule: both emit on the same ticks (the
-        # int8 depth CNNs' ranges are each network's own).
-        mine = (joints.spec.name, joints.image_size, joints.window, replace(joints.config, depth_int8=None),
-                joints.model.config.chunk_steps)  # fmt: skip
-        theirs = (walking.spec.name, walking.image_size, walking.window, replace(walking.config, depth_int8=None),
-                  walking.model.config.chunk_steps)  # fmt: skip
+        mine, theirs = stream_key(joints), stream_key(walking)  # equal: both emit on the same ticks
         if mine != theirs:
             raise CheckpointError(f"the walking network differs from the joint network in robot, image size, window, "
                                   f"runner settings or chunk: {theirs} against {mine}")
@@ -75,7 +70,7 @@ class SplitRunner:
         self.window = joints.window  # the walking network's is the same (checked above)
         self.config = joints.config  # the runtime's settings, also the same
         self.walk_start_agree = walk_start_agree
-        self.shares_backbone = _same_backbone(joints, walking)
+        self.shares_backbone = same_backbone(joints, walking)
         self._walking = False  # the newest inferred frame's ``SplitFrame.walking``, for latest_output
 
     def _combine(self, joints_out: np.ndarray, walking_out: np.ndarray, *, walking: bool) -> np.ndarray:
@@ -124,13 +119,3 @@ class SplitRunner:
         """Both networks' mean behaviour belief; None unless each has one."""
         a, b = self.joints.latest_belief, self.walking.latest_belief
         return None if a is None or b is None else (a + b) / 2
-
-
-def _same_backbone(a: PolicyRunner, b: PolicyRunner) -> bool:
-    """Both networks have an RGB backbone computing the same function: equal settings (where
-    its weights were read from aside) and equal weights and statistics, bit for bit."""
-    x, y = a.model.backbone, b.model.backbone
-    if x is None or y is None or replace(x.config, weights=None) != replace(y.config, weights=None):
-        return False
-    sx, sy = x.state_dict(), y.state_dict()
-    return sx.keys() == sy.keys() and all(sx[k].dtype == sy[k].dtype and torch.equal(sx[k], sy[k]) for k in sx)
