@@ -8,7 +8,9 @@ Measured in one run, on the same scenes (handwave and idle, seeds 900000000 and 
   through the runtime's ``PolicyRunner`` + ``SafetyGate``, one torch thread;
 * ``split``: a policy file of two such networks with one frozen backbone (a joint network and
   a walking network, as the demo's policy), as evaluations run it, and as it ran before: each
-  network computing the shared backbone itself, the fusion a convolution (``split_before``).
+  network computing the shared backbone itself, the fusion a convolution (``split_before``);
+* ``ensemble``: a policy file of two such networks whose outputs are averaged
+  (``EnsembleRunner``, one shared backbone), against ``checkpoint`` alone.
 
 Both run through the robot's loop (``run_loop``) and gate, as every trial does.
 
@@ -78,13 +80,17 @@ def main() -> None:
         policy = network_policy(PolicySpec(checkpoint=joints), "cpu", "icub_sim")
         oracle = _measure(sim, OraclePolicy(ICUB_SIM, sim))
         network = _measure(sim, policy)
-        split_spec = PolicySpec(checkpoint=joints, walking_checkpoint=_small_checkpoint(Path(tmp), 1), walk_start_agree=0.2)
+        second = _small_checkpoint(Path(tmp), 1)
+        split_spec = PolicySpec(checkpoint=joints, walking_checkpoint=second, walk_start_agree=0.2)
         split = network_policy(split_spec, "cpu", "icub_sim")
         assert split.shares_backbone  # type: ignore[attr-defined]
         split_now = _measure(sim, split)
         split.shares_backbone = False  # type: ignore[attr-defined]
         with fusion_as_convolution():
             split_before = _measure(sim, split)
+        ensemble = network_policy(PolicySpec(checkpoint=joints, ensemble_checkpoints=(second,)), "cpu", "icub_sim")
+        assert ensemble.shares_backbone  # type: ignore[attr-defined]
+        ensemble_now = _measure(sim, ensemble)
     result = {
         "benchmark": "eval_rollout",
         "torch_threads": 1,
@@ -95,6 +101,8 @@ def main() -> None:
         "split": split_now,
         "split_before": split_before,
         "split_speedup": round(split_before["wall_s"] / split_now["wall_s"], 3),
+        "ensemble": ensemble_now,
+        "ensemble_over_checkpoint_wall": round(ensemble_now["wall_s"] / network["wall_s"], 3),
     }
     print(json.dumps(result))
 
