@@ -89,6 +89,24 @@ def test_a_demo_of_several_runs_evaluates_each_network_apart_and_pools_them(tmp_
 
 @pytest.mark.gl
 @pytest.mark.slow
+def test_a_demo_of_ensembles_evaluates_each_policy_of_the_mean_of_its_networks(tmp_path: Path, tiny_dataset: Path) -> None:
+    config = replace(TINY, runs=2, ensemble=2)
+    assert run_demo(demo_dir(tmp_path, tiny_dataset), config) == 0
+    runs = ("run", "run_1", "run_2", "run_3")
+    assert [trained_config(tmp_path / run)["seed"] for run in runs] == [TINY.seed + k for k in range(4)]
+    for k, (first, second) in enumerate((("run", "run_2"), ("run_1", "run_3"))):
+        spec = load_policy(tmp_path / ("policy.json" if k == 0 else "policy_run_1.json")).spec
+        assert spec.checkpoint == (tmp_path / first / "epoch_1").resolve()
+        assert spec.ensemble_checkpoints == ((tmp_path / second / "epoch_1").resolve(),)
+        report = json.loads((tmp_path / "eval" / first / "eval_report.json").read_text())
+        assert report["config"]["policy_spec"]["ensemble_checkpoints"][0]["path"] == str(spec.ensemble_checkpoints[0])
+    across = json.loads((tmp_path / "eval" / "runs_summary.json").read_text())
+    assert [r["run"] for r in across["runs"]] == [f"{(tmp_path / a / 'epoch_1').resolve()} + {(tmp_path / b / 'epoch_1').resolve()}"
+                                                  for a, b in (("run", "run_2"), ("run_1", "run_3"))]  # fmt: skip
+
+
+@pytest.mark.gl
+@pytest.mark.slow
 def test_a_demo_with_a_walking_network_sends_its_walking_values(tmp_path: Path, tiny_dataset: Path) -> None:
     # Two workers, as the default: both networks trained side by side, the trials in two processes.
     config = replace(TINY, walking_network=True, workers=2, eval_behaviours=("idle", "walk"))
@@ -196,6 +214,8 @@ def test_demonstrations_are_rendered_at_the_networks_input_size_with_the_demo_se
 def test_runs_are_single_networks_and_the_ablation_has_no_walking_network_and_an_interactive_behaviour() -> None:
     with pytest.raises(ValueError, match="runs"):
         DemoConfig(runs=0)
+    with pytest.raises(ValueError, match="no ensemble"):
+        DemoConfig(ablation=True, walking_network=False, ensemble=2)
     with pytest.raises(ValueError, match="interactive behaviour"):
         DemoConfig(ablation=True, walking_network=False, eval_behaviours=("idle",))
     with pytest.raises(ValueError, match="walking_network=False"):
@@ -243,6 +263,7 @@ def test_the_demo_flags() -> None:
     assert parsed() == DemoConfig()
     assert parsed("--epochs", "2", "--episodes", "3", "--trials", "4").train_overrides == {"epochs": 2}
     assert parsed("--runs", "2").runs == 2 and parsed("--runs", "2").walking_network
+    assert parsed("--ensemble", "3").ensemble == 3 and parsed().ensemble == 1
     assert not parsed("--no-walking-network").walking_network
     # The ablation turns the default off; asked for explicitly with it, a walking network is refused.
     assert parsed("--ablation").ablation and not parsed("--ablation").walking_network

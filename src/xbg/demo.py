@@ -100,6 +100,10 @@ class DemoConfig:
             as ``xbg eval-runs`` does (``eval/runs_summary.json``). A run's success moves more
             with its training than with any setting measured, so settings are compared across
             runs (docs/journal.md).
+        ensemble: networks per policy: each of the ``runs`` policies sends the mean of this
+            many networks' outputs (``EnsembleRunner``). Policy k's networks are runs k,
+            k + runs, k + 2 runs, ... (seeds ``seed + k``, ``seed + k + runs``, ...), its
+            walking network run k's; the first ``runs`` keep their names and seeds.
         ablation: also train the RGB-only and depth-only variants on the same data and seeds
             (``out/rgb/run``, ``out/depth/run_k``; ``runs`` networks of each) and evaluate every
             network on its own on the same trials: the paper's Table I in the simulator, over
@@ -141,6 +145,7 @@ class DemoConfig:
     workers: int = 2
     eval_threads: int = 1
     runs: int = 1
+    ensemble: int = 1
     ablation: bool = False
     walking_network: bool = True
     walk_start_agree: float | None = 0.2
@@ -154,8 +159,10 @@ class DemoConfig:
     progress: bool = True
 
     def __post_init__(self) -> None:
-        if self.runs < 1:
-            raise ValueError(f"runs must be >= 1 (got {self.runs})")
+        if self.runs < 1 or self.ensemble < 1:
+            raise ValueError(f"runs and ensemble must be >= 1 (got {self.runs}, {self.ensemble})")
+        if self.ensemble > 1 and self.ablation:
+            raise ValueError("the ablation compares networks alone: no ensemble with it")
         if self.walking_network and self.ablation:
             raise ValueError("the ablation compares networks alone: set walking_network=False (--no-walking-network)")
         if self.relabel_rounds < 0 or self.relabel_episodes < 1 or (self.relabel_rounds and self.ablation):
@@ -243,17 +250,18 @@ def evaluated_checkpoints(run_dirs: list[Path]) -> tuple[Path, ...]:
 
 
 def train_stage(datasets: list[Path], out: Path, config: DemoConfig) -> tuple[list[Path], list[Path]]:
-    """The run directories of the ``config.runs`` networks and of their walking networks
-    (none without ``walking_network``), trained ``config.workers`` at a time; run k on
-    ``datasets[k]``."""
+    """The run directories of the ``config.runs`` x ``config.ensemble`` networks and of the
+    ``config.runs`` walking networks (none without ``walking_network``), trained
+    ``config.workers`` at a time; run k on ``datasets[k % config.runs]`` (its policy's data)."""
     from xbg.train.concurrent import train_concurrently
 
-    configs = [train_config(datasets[k], out, config, run=k) for k in range(config.runs)]
+    n = config.runs * config.ensemble
+    configs = [train_config(datasets[k % config.runs], out, config, run=k) for k in range(n)]
     if config.walking_network:
         configs += [train_config(datasets[k], out, config, run=k, walking=True) for k in range(config.runs)]
     # The demo owns its output directory: a second `make demo` trains its networks anew.
     runs = train_concurrently(configs, workers=config.workers, progress=config.progress, overwrite=True)
-    return runs[: config.runs], runs[config.runs :]
+    return runs[:n], runs[n:]
 
 
 def relabel_stage(dataset: Path, policies: list[Path], run_dirs: list[Path], out: Path, config: DemoConfig, *,
@@ -304,16 +312,20 @@ def check_eval_seeds_unseen(dataset: Path, config: DemoConfig) -> None:
 
 
 def write_policies(out: Path, run_dirs: list[Path], walking_dirs: list[Path], config: DemoConfig) -> list[Path]:
-    """One policy file per network: its newest epoch, with its walking network's walking values
-    and the walk-start agreement when there is one; ``out/policy.json`` for the first network,
+    """One policy file per run k < ``config.runs``: its newest epoch (with an ensemble, the
+    mean of runs k, k + runs, ...), with its walking network's walking values and the
+    walk-start agreement when there is one; ``out/policy.json`` for the first,
     ``out/policy_<run>.json`` for the others. What the demo evaluates is exactly these files,
     which ``xbg run --policy`` deploys."""
     from xbg.runtime.policy_spec import POLICY_FILE, PolicySpec
 
-    walking: list[Path | None] = list(evaluated_checkpoints(walking_dirs)) if walking_dirs else [None] * len(run_dirs)
+    n = config.runs
+    walking: list[Path | None] = list(evaluated_checkpoints(walking_dirs)) if walking_dirs else [None] * n
+    checkpoints = evaluated_checkpoints(run_dirs)
     paths = []
-    for k, (checkpoint, walk) in enumerate(zip(evaluated_checkpoints(run_dirs), walking, strict=True)):
-        spec = PolicySpec(checkpoint=checkpoint, walking_checkpoint=walk,
+    for k, walk in enumerate(walking):
+        members = checkpoints[k::n]
+        spec = PolicySpec(checkpoint=members[0], ensemble_checkpoints=members[1:], walking_checkpoint=walk,
                           walk_start_agree=config.walk_start_agree if walk is not None else None)  # fmt: skip
         path = out / (POLICY_FILE if k == 0 else f"policy_{run_dirs[k].name}.json")
         spec.write(path)
@@ -414,6 +426,9 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
     t0 = time.perf_counter()
     several = config.runs > 1
     networks = f"{config.runs} networks" if several else "the network"
+    if config.ensemble > 1:
+        networks = (f"{config.runs * config.ensemble} networks ({config.runs} ensemble{'s' * several} of "
+                    f"{config.ensemble})")  # fmt: skip
     walking = (f" and {'their' if several else 'its'} walking network{'s' * several} (walking values weighing "
                f"{WALKING_NETWORK['walk_weight']:g} joints)") if config.walking_network else ""
     print(f"[demo] 2/3 training {networks} of {config.training.name} (not the paper's network){walking}", flush=True)
@@ -428,7 +443,7 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         print(f"[demo] 2r/3 relabelling round {round_}: each policy drives {config.relabel_episodes} scenes per type, "
               "the operator labels them; then training again", flush=True)  # fmt: skip
         policies = write_policies(out, run_dirs, walking_dirs, config)
-        datasets = relabel_stage(dataset, policies, run_dirs, out, config, round_=round_)
+        datasets = relabel_stage(dataset, policies, run_dirs[: config.runs], out, config, round_=round_)
         _stage(f"relabel_{round_}", times, t0)
         t0 = time.perf_counter()
         run_dirs, walking_dirs = train_stage(datasets, out, config)
@@ -440,15 +455,15 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         ablation = ablation_stage(dataset, out, config)
         _stage("ablation", times, t0)
     t0 = time.perf_counter()
-    each = f", each of the {config.runs} networks on its own" if config.runs > 1 else ""
+    each = f", each of the {config.runs} {'ensembles' if config.ensemble > 1 else 'networks'} on its own" if several else ""
     each += f", then the {config.runs} RGB-only and depth-only ones" if ablation else ""
     print(f"[demo] 3/3 evaluating closed loop: {config.trials} held-out trials per scene type{each}", flush=True)
     policies = write_policies(out, run_dirs, walking_dirs, config)
     summary: dict[str, Any] = {"wall_time_s": times, "config": asdict(config), "policy": str(policies[0])}
     check_eval_seeds_unseen(out / "dataset", config)
     if config.runs > 1:
-        across = runs_eval_stage(policies, run_dirs, out / "eval", config)
-        rgbd_reports = [out / "eval" / run_dir.name for run_dir in run_dirs]
+        across = runs_eval_stage(policies, run_dirs[: config.runs], out / "eval", config)
+        rgbd_reports = [out / "eval" / run_dir.name for run_dir in run_dirs[: config.runs]]
         where = out / "eval" / "runs_summary.json"
         a = across["across"]
         claim = (f"over {a['n_runs']} networks: mean {100 * a['mean']:.1f} %, 95 % t-interval "

@@ -24,6 +24,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--runs", type=COUNT, default=None,
                    help="networks trained with consecutive seeds on the same demonstrations and evaluated one by one, "
                         "then pooled: mean, SD and 95 %% t-interval across runs (default 1)")
+    p.add_argument("--ensemble", type=COUNT, default=None, metavar="N",
+                   help="networks per policy, trained with other seeds, their outputs averaged (default 1)")
     p.add_argument("--max-steps", type=COUNT, default=None, help="cap on training steps (default: none)")
     p.add_argument("--ablation", action="store_true",
                    help="also train the RGB-only and depth-only variants (--runs of each) and evaluate every network on "
@@ -68,7 +70,7 @@ def demo_config(args: argparse.Namespace) -> DemoConfig:
         walking = not args.ablation
         if not walking:
             print("[demo] no walking network: --ablation takes networks alone")
-    changes = {"episodes_per_behaviour": args.episodes, "trials": args.trials, "runs": args.runs,
+    changes = {"episodes_per_behaviour": args.episodes, "trials": args.trials, "runs": args.runs, "ensemble": args.ensemble,
                "max_steps": args.max_steps, "ablation": args.ablation or None, "walking_network": walking,
                "relabel_rounds": args.relabel_rounds, "relabel_episodes": args.relabel_episodes,
                "backbone_weights": args.backbone_weights, "pretrain_backbone": args.pretrain_backbone or None,
