@@ -466,7 +466,7 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         rgbd_reports = [out / "eval" / run_dir.name for run_dir in run_dirs[: config.runs]]
         where = out / "eval" / "runs_summary.json"
         a = across["across"]
-        claim = (f"over {a['n_runs']} networks: mean {100 * a['mean']:.1f} %, 95 % t-interval "
+        claim = (f"over {a['n_runs']} {'ensembles' if config.ensemble > 1 else 'networks'}: mean {100 * a['mean']:.1f} %, 95 % t-interval "
                  f"{100 * a['t95'][0]:.1f}-{100 * a['t95'][1]:.1f} %") if a["t95"] else "no interval: no spread measured"  # fmt: skip
         summary.update(mean_rate=a["mean"], runs=across, report=str(where), network_level=claim)
     else:
