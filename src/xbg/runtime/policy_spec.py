@@ -186,7 +186,7 @@ class PolicySpec:
             return path
 
         members = obj.get("ensemble_checkpoints", [])
-        if not isinstance(members, list) or not members and "ensemble_checkpoints" in obj:
+        if not isinstance(members, list) or (not members and "ensemble_checkpoints" in obj):
             raise fail(f"ensemble_checkpoints must be a non-empty list of checkpoints, got {members!r}")
         ensemble = tuple(checkpoint(entry, f"ensemble_checkpoints[{i}]") for i, entry in enumerate(members))
         gate = obj["gate"]
