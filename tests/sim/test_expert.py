@@ -236,10 +236,10 @@ def test_the_wave_keeps_most_of_its_swing_under_the_step_cap() -> None:
     assert np.ptp(sent) >= 1.5 * np.deg2rad(WAVE.yaw_amplitude_deg)
 
 
-def test_a_wave_set_under_the_cap_leaves_headroom_and_still_swings_twice_the_predicate() -> None:
-    # The default wave runs at the step cap (94 deg/s asked, 60 allowed); at 20.5 deg and
-    # 0.37 Hz it peaks at 80 % of the cap, so a gated policy that lags can catch up, and
-    # the palm still swings twice the predicate's 0.05 m.
+def test_the_default_wave_leaves_headroom_under_the_cap_and_swings_past_the_predicate() -> None:
+    # The earlier wave (25 deg at 0.6 Hz) asked 94 deg/s of a joint the cap holds to 60 and ran
+    # at the cap; the default (17 deg at 0.45 Hz) peaks at 80 % of it, so a gated policy that
+    # lags can catch up, and the palm swings well past the predicate's 0.05 m.
     from xbg.sim.measures import palm_swing_m
     from xbg.spec.limits import step_cap_rad
     from xbg.spec.robot import ICUB_SIM
@@ -247,10 +247,10 @@ def test_a_wave_set_under_the_cap_leaves_headroom_and_still_swings_twice_the_pre
     yaw = ICUB_SIM.joint_names.index("r_shoulder_yaw")
     cap = step_cap_rad(ICUB_SIM.vel_max_rad_s)[yaw]
     scene = Scene.sample("handwave", 100)
-    steps = {}
-    for name, config in (("default", ExpertConfig()),
-                         ("under the cap", ExpertConfig(wave_yaw_amplitude_deg=20.5, wave_frequency_hz=0.37,
-                                                        lapse_restarts_move=False))):  # fmt: skip
+    steps, swings = {}, {}
+    for name, config in (("earlier", ExpertConfig(wave_yaw_amplitude_deg=25.0, wave_frequency_hz=0.6,
+                                                  lapse_restarts_move=True)),
+                         ("default", ExpertConfig())):  # fmt: skip
         env = SimEnv(render=False)
         env.reset(scene)
         expert = Expert(scene, config=config)
@@ -260,15 +260,16 @@ def test_a_wave_set_under_the_cap_leaves_headroom_and_still_swings_twice_the_pre
             sent.append(q[yaw])
             env.step(q, walk)
         # the full swing: from the end of its amplitude's ramp, 0.9 s into the move (the ramp
-        # itself, over which the raise and the swing add, peaks at 91 % of the cap)
+        # itself, over which the raise and the swing add, peaks higher)
         swing_from = round((scene.segments[0].cue_s + expert.delay_s + 0.9) * 30)
         steps[name] = float(np.abs(np.diff(sent[swing_from:])).max())
         log = env.trial_log()
         assert score(scene, log).success, name
-    seg = scene.segments[0]
-    assert steps["default"] >= cap - 1e-9  # at the cap
-    assert steps["under the cap"] <= 0.81 * cap
-    assert palm_swing_m(log, from_s=seg.cue_s, to_s=seg.end_s) >= 0.1
+        seg = scene.segments[0]
+        swings[name] = palm_swing_m(log, from_s=seg.cue_s, to_s=seg.end_s)
+    assert steps["earlier"] >= cap - 1e-9  # at the cap
+    assert steps["default"] <= 0.81 * cap
+    assert swings["default"] >= 1.5 * 0.05, swings
 
 
 def test_an_expert_taking_over_steps_from_the_robot_and_still_answers_in_time() -> None:
@@ -390,8 +391,6 @@ def test_a_pause_in_following_lets_the_person_get_ahead_then_the_operator_catche
 def test_without_restarts_a_lapse_delays_the_wave_by_its_length_and_nothing_else() -> None:
     # lapse_restarts_move=False: the arms carry on from where they froze, so after the lapse the
     # wave is the one without it, late by the lapse's frames (no new ramp, no phase reset).
-    from dataclasses import replace
-
     scene = Scene.sample("handwave", 100)
     config = ExpertConfig(lapse_restarts_move=False)
     yaws = []
@@ -414,4 +413,4 @@ def test_without_restarts_a_lapse_delays_the_wave_by_its_length_and_nothing_else
     end = min(len(lapsed), round((scene.segments[0].cue_s + scene.segments[0].gesture_s + expert.delay_s) * 30) - 2)
     assert end - start > 30  # a second of the wave after the lapse, before the wave's scheduled end
     assert np.allclose(lapsed[start:end], steady[start - frozen : end - frozen], atol=1e-9)
-    assert replace(config, lapse_restarts_move=True) == ExpertConfig()  # the default restarts
+    assert config == ExpertConfig()  # the default carries on

@@ -88,23 +88,19 @@ class ExpertConfig:
     lapse_s: tuple[float, float] = (0.3, 0.7)
     lapse_gap_s: float = 2.0  # between lapses: three in a row once made a handshake 3.8 s late
     # After a lapse the arms restart their move from the frozen pose, the wave's oscillation
-    # from phase 0 (True), or carry on from where they stopped (False). A restart puts a phase
-    # reset inside the 1 s horizon of hand-wave windows, which a predictor cannot foresee and
-    # may average into a smaller swing; False was measured at the network level only together
-    # with the slower wave below (docs/journal.md, 2026-12-24).
-    lapse_restarts_move: bool = True
-    # The wave's swing of the right shoulder yaw (a sine around WAVE.pose_deg). The default,
-    # WAVE's 25 deg at 0.6 Hz, asks 94 deg/s of a joint the step cap holds to 60 deg/s, so the
-    # demonstrations run at the cap and a gated policy that lags cannot catch up; 20.5 deg at
-    # 0.37 Hz peaks at 48 deg/s (80 % of the cap; 91 % while its amplitude ramps in as the arm
-    # rises) and swings the palm 0.101 m, twice the predicate's 0.05 m (10 scenes, without
-    # lapse restarts). Four networks trained on such demonstrations swung the palm 0.080
-    # against 0.052 m (resolved) and were no more successful (-2.5 points, not resolved):
-    # their waves then failed on the predicate's 2 reversals within 3 s, which the 2.7 s period
-    # leaves little room for. 15 deg at 0.5 Hz (the palm 0.074 m): +1.0 point, not resolved,
-    # and the networks' swing back at 0.052 m, under the predicate: they reproduce less of a
-    # faster swing (79 % at 0.37 Hz, 70 % at 0.5 Hz; docs/journal.md, 2026-12-24). The
-    # defaults stay.
+    # from phase 0 (True), or carry on from where they stopped (False, the default): a restart
+    # puts a phase reset inside the 1 s horizon of hand-wave windows, which a predictor cannot
+    # foresee and may average into a smaller swing.
+    lapse_restarts_move: bool = False
+    # The wave's swing of the right shoulder yaw (a sine around WAVE.pose_deg), by default
+    # WAVE's 17 deg at 0.45 Hz, under the step cap. Measured at the network level with the
+    # lapses above, each arm on demonstrations regenerated at data seed 0 (docs/journal.md,
+    # 2026-12-24): 25 deg at 0.6 Hz, at the cap and with restarts, the networks' palm swing
+    # 0.052 m; 20.5 deg at 0.37 Hz (the palm 0.101 m) swung 0.080 m and failed on the
+    # predicate's 2 reversals within 3 s, which its 2.7 s period leaves little room for; 15 deg
+    # at 0.5 Hz swung 0.052 m: networks reproduce less of a faster swing. This default against the earlier one, eight
+    # RealSense networks each: 75.2 against 65.0 % (+10.3 points, resolved), palm swing 0.054
+    # against 0.040 m (resolved), hand waves 53 against 27 of 80.
     wave_yaw_amplitude_deg: float = WAVE.yaw_amplitude_deg
     wave_frequency_hz: float = WAVE.frequency_hz
     # A pause in following: in this fraction of walks the operator lets go of the stick once,

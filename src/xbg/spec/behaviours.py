@@ -50,11 +50,14 @@ class WaveShape:
     pose_deg: tuple[tuple[str, float], ...] = (
         ("shoulder_pitch", -60.0), ("shoulder_roll", 60.0), ("shoulder_yaw", 0.0), ("elbow", 90.0),
     )  # fmt: skip
-    yaw_amplitude_deg: float = 25.0
-    # Slow enough that the gate's step cap (60 deg/s on the shoulder) leaves most of the
-    # swing: at 1.2 Hz the capped wave kept +-10 deg, and a policy that reproduced half of
-    # it failed the 5 cm side-to-side predicate (observed: 7 of 10 held-out waves "incomplete").
-    frequency_hz: float = 0.6
+    # 17 deg at 0.45 Hz peaks at 48 deg/s, 80 % of the gate's step cap on the shoulder (60
+    # deg/s), so a gated policy that lags can catch up; the palm swings 0.082 m, past the
+    # predicate's 0.05 m, and the 2.2 s period fits its 2 reversals in 3 s. The earlier 25 deg
+    # at 0.6 Hz asked 94 deg/s and ran at the cap (measured against it: ExpertConfig). At 1.2 Hz
+    # the capped wave kept +-10 deg, and a policy that reproduced half of it failed the 5 cm
+    # side-to-side predicate.
+    yaw_amplitude_deg: float = 17.0
+    frequency_hz: float = 0.45
 
 
 WAVE = WaveShape()
