@@ -93,14 +93,14 @@ class ExpertConfig:
     # foresee and may average into a smaller swing.
     lapse_restarts_move: bool = False
     # The wave's swing of the right shoulder yaw (a sine around WAVE.pose_deg), by default
-    # WAVE's 17 deg at 0.45 Hz, under the step cap. Measured at the network level with the
-    # lapses above, each arm on demonstrations regenerated at data seed 0 (docs/journal.md,
-    # 2026-12-24): 25 deg at 0.6 Hz, at the cap and with restarts, the networks' palm swing
-    # 0.052 m; 20.5 deg at 0.37 Hz (the palm 0.101 m) swung 0.080 m and failed on the
-    # predicate's 2 reversals within 3 s, which its 2.7 s period leaves little room for; 15 deg
-    # at 0.5 Hz swung 0.052 m: networks reproduce less of a faster swing. This default against the earlier one, eight
-    # RealSense networks each: 75.2 against 65.0 % (+10.3 points, resolved), palm swing 0.054
-    # against 0.040 m (resolved), hand waves 53 against 27 of 80.
+    # WAVE's 17 deg at 0.45 Hz, under the step cap. Networks trained on demonstrations
+    # regenerated at data seed 0, without lapse restarts unless said (docs/journal.md,
+    # 2026-12-24 and 2026-12-25): 25 deg at 0.6 Hz with restarts, at the cap, swung the palm
+    # 0.040-0.052 m; 20.5 deg at 0.37 Hz (the operator's palm 0.101 m) 0.080 m, failing the
+    # predicate's 2 reversals within 3 s, which its 2.7 s period leaves little room for; 15
+    # deg at 0.5 Hz 0.052 m: networks reproduce less of a faster swing. The default against
+    # the earlier wave, eight RealSense networks each: 75.2 against 65.0 % (+10.3 points,
+    # resolved), palm swing 0.054 against 0.040 m, hand waves 53 against 27 of 80.
     wave_yaw_amplitude_deg: float = WAVE.yaw_amplitude_deg
     wave_frequency_hz: float = WAVE.frequency_hz
     # A pause in following: in this fraction of walks the operator lets go of the stick once,
