@@ -425,6 +425,7 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         _stage("pretrain", times, t0)
     t0 = time.perf_counter()
     several = config.runs > 1
+    per_policy = "ensembles" if config.ensemble > 1 else "networks"  # what each of the runs' policies is
     networks = f"{config.runs} networks" if several else "the network"
     if config.ensemble > 1:
         networks = (f"{config.runs * config.ensemble} networks ({config.runs} ensemble{'s' * several} of "
@@ -455,18 +456,19 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         ablation = ablation_stage(dataset, out, config)
         _stage("ablation", times, t0)
     t0 = time.perf_counter()
-    each = f", each of the {config.runs} {'ensembles' if config.ensemble > 1 else 'networks'} on its own" if several else ""
+    each = f", each of the {config.runs} {per_policy} on its own" if several else ""
     each += f", then the {config.runs} RGB-only and depth-only ones" if ablation else ""
     print(f"[demo] 3/3 evaluating closed loop: {config.trials} held-out trials per scene type{each}", flush=True)
     policies = write_policies(out, run_dirs, walking_dirs, config)
     summary: dict[str, Any] = {"wall_time_s": times, "config": asdict(config), "policy": str(policies[0])}
     check_eval_seeds_unseen(out / "dataset", config)
     if config.runs > 1:
-        across = runs_eval_stage(policies, run_dirs[: config.runs], out / "eval", config)
-        rgbd_reports = [out / "eval" / run_dir.name for run_dir in run_dirs[: config.runs]]
+        policy_runs = run_dirs[: config.runs]  # each policy's first network names it
+        across = runs_eval_stage(policies, policy_runs, out / "eval", config)
+        rgbd_reports = [out / "eval" / run_dir.name for run_dir in policy_runs]
         where = out / "eval" / "runs_summary.json"
         a = across["across"]
-        claim = (f"over {a['n_runs']} {'ensembles' if config.ensemble > 1 else 'networks'}: mean {100 * a['mean']:.1f} %, 95 % t-interval "
+        claim = (f"over {a['n_runs']} {per_policy}: mean {100 * a['mean']:.1f} %, 95 % t-interval "
                  f"{100 * a['t95'][0]:.1f}-{100 * a['t95'][1]:.1f} %") if a["t95"] else "no interval: no spread measured"  # fmt: skip
         summary.update(mean_rate=a["mean"], runs=across, report=str(where), network_level=claim)
     else:
