@@ -10,6 +10,8 @@ With ``render=False`` the images are a flat grey frame at a constant 2 m (scorin
 ``depth=StereoDepth()`` turns the renderer's exact depth into a RealSense's (noise growing with
 the square of the distance, holes; ``xbg.sim.depth_model``), from a generator of its own seeded
 by the scene, so the rest of the world steps as with exact depth.
+At the start of each segment of a chained scene the room is placed around the robot again
+(``room_pose``, ``xbg.sim.room``), so walks never take the robot out of it.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from xbg.sim.currents import MotorCurrentModel
 from xbg.sim.depth_model import StereoDepth
 from xbg.sim.human import HumanPuppet
 from xbg.sim.render import HeadCamera
+from xbg.sim.room import room_to_world, yaw_quat
 from xbg.sim.robot_model import BASE_JOINTS, robot_joint_ids, urdf_limits_rad
 from xbg.sim.scene import Scene
 from xbg.sim.trial_log import TrialLog, TrialRecorder
@@ -141,6 +144,8 @@ class SimEnv:
         self.recorder = TrialRecorder()
         # 100 Hz robot-logger style samples: (time_s, joint positions (21,), raw currents (8,)).
         self.state_samples: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self._room_segment = sc.segments[0]
+        self._place_room(np.zeros(3))
         self._update_passerby(0.0)
         mujoco.mj_forward(m, d)
         if self.render_enabled and sc.appearance.human_scale not in self._cameras:
@@ -160,6 +165,8 @@ class SimEnv:
         self.payload_adr = int(m.joint("payload").qposadr[0])
         self.passerby_mocap = int(m.body("passerby").mocapid[0])
         self.neck = (self.spec.joint_names.index("neck_roll"), self.spec.joint_names.index("neck_pitch"))
+        self.room_mocap = int(m.body("room").mocapid[0])
+        self.clutter_mocap = np.array([m.body(f"clutter{i}").mocapid[0] for i in range(N_CLUTTER)])
 
     def _apply_appearance(self, m: mujoco.MjModel) -> None:
         look = self.scene.appearance  # type: ignore[union-attr]
@@ -179,7 +186,18 @@ class SimEnv:
             g = m.geom(f"clutter{i}").id
             m.geom_size[g] = look.clutter_size_m[i]
             m.geom_rgba[g, :3] = look.clutter_rgb[i]
-        self._clutter = [(m.body(f"clutter{i}").mocapid[0], (*look.clutter_xy_m[i], look.clutter_size_m[i][2])) for i in range(N_CLUTTER)]
+        # (N_CLUTTER, 3) m in the room's frame: along its walls.
+        self.clutter_room_m = np.array([(*look.clutter_xy_m[i], look.clutter_size_m[i][2]) for i in range(N_CLUTTER)])
+
+    def _place_room(self, pose: np.ndarray) -> None:
+        """Stand the room (floor, walls, lights, clutter) at ``pose`` (x m, y m, yaw rad)."""
+        d = self.data
+        assert d is not None
+        self.room_pose = np.asarray(pose, np.float64).copy()
+        d.mocap_pos[self.room_mocap] = [self.room_pose[0], self.room_pose[1], 0.0]
+        d.mocap_quat[self.room_mocap] = yaw_quat(self.room_pose[2])
+        self.clutter_m = self.clutter_room_m.copy()
+        self.clutter_m[:, :2] = room_to_world(self.room_pose, self.clutter_room_m[:, :2])
 
     # -- state ---------------------------------------------------------------------------------
     @property
@@ -189,7 +207,8 @@ class SimEnv:
         return self.data.qpos[:3].copy()
 
     def sim_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """(qpos (nq,), qvel (nv,)) float64: enough, with the scene, to re-render the frame."""
+        """(qpos (nq,), qvel (nv,)) float64: enough, with the scene and ``room_pose`` (the base
+        pose at the current segment's start, ``xbg.sim.room``), to re-render the frame."""
         assert self.data is not None
         return self.data.qpos.copy(), self.data.qvel.copy()
 
@@ -230,6 +249,9 @@ class SimEnv:
         self.q_ref = np.clip(ref, self.lo_rad, self.hi_rad)
         self.walking.set_goal(goal)
         t_next = self.time_s + TIMING.frame_dt_s
+        if (seg := self.scene.segment_at(t_next)) is not self._room_segment:  # type: ignore[union-attr]
+            self._room_segment = seg
+            self._place_room(self.robot_pose)
         self.human.update(d, t_next, self.robot_pose)
         self.human_qpos = d.qpos[self.human.human_qpos].copy()
         self._update_passerby(t_next)
@@ -262,14 +284,13 @@ class SimEnv:
     def _update_passerby(self, t: float) -> None:
         d = self.data
         assert d is not None and self.scene is not None
-        for mocap, pos in self._clutter:
-            d.mocap_pos[mocap] = pos
+        d.mocap_pos[self.clutter_mocap] = self.clutter_m
         p = self.scene.passerby
         pos = np.array([0.0, 0.0, -5.0])  # parked under the floor
         if p is not None and t >= p.start_s:
             y = p.y0_m - np.sign(p.y0_m) * p.speed_m_s * (t - p.start_s)
-            if abs(y) <= abs(p.y0_m):
-                pos = np.array([p.x_m, y, 0.0])
+            if abs(y) <= abs(p.y0_m):  # its path is the room's
+                pos = np.array([*room_to_world(self.room_pose, np.array([p.x_m, y])), 0.0])
         d.mocap_pos[self.passerby_mocap] = pos
 
     def _observe(self) -> SimObservation:

@@ -4,7 +4,8 @@ Each episode is one scene, seeded from ``(seed, behaviour, index)`` only, so a d
 bit-reproducible from its seed whatever the number of workers. Per frame it stores the
 standard fields (``behaviour_id`` = the current scene segment's behaviour) plus the
 simulator state ``sim_qpos`` / ``sim_qvel``, from which (with the scene in ``meta.json``)
-any frame can be re-rendered. Workers are separate processes ("spawn": every process opens
+any frame can be re-rendered; in a chained scene the room stands where the base was at the
+frame's segment start (``xbg.sim.room``). Workers are separate processes ("spawn": every process opens
 its own EGL context), each writing whole episodes atomically.
 """
 
