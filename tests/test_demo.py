@@ -107,6 +107,16 @@ def test_a_demo_of_ensembles_evaluates_each_policy_of_the_mean_of_its_networks(t
 
 @pytest.mark.gl
 @pytest.mark.slow
+def test_a_demo_of_one_ensemble_says_it_is_one_ensemble(tmp_path: Path, tiny_dataset: Path) -> None:
+    assert run_demo(demo_dir(tmp_path, tiny_dataset), replace(TINY, ensemble=2)) == 0
+    spec = load_policy(tmp_path / "policy.json").spec
+    assert spec.ensemble_checkpoints == ((tmp_path / "run_1" / "epoch_1").resolve(),)
+    summary = json.loads((tmp_path / "demo_summary.json").read_text())
+    assert summary["network_level"].startswith("one ensemble of 2 networks: no interval over ensembles")
+
+
+@pytest.mark.gl
+@pytest.mark.slow
 def test_a_demo_with_a_walking_network_sends_its_walking_values(tmp_path: Path, tiny_dataset: Path) -> None:
     # Two workers, as the default: both networks trained side by side, the trials in two processes.
     config = replace(TINY, walking_network=True, workers=2, eval_behaviours=("idle", "walk"))

@@ -64,6 +64,12 @@ ONE_NETWORK = ("one network: no interval over networks can be claimed; networks 
                "other seeds differ by about 10 points (SD), so compare recipes with --runs 4 or more (xbg eval-runs --against)")
 """What a one-network demo says of the network-level interval it can claim (``demo_summary.json``)."""
 
+
+def one_ensemble(n_networks: int) -> str:
+    """What a demo of one ensemble of ``n_networks`` says of the interval it can claim."""
+    return (f"one ensemble of {n_networks} networks: no interval over ensembles can be claimed; ensembles of this "
+            "recipe trained with other seeds differ too, so compare recipes with --runs 4 or more (xbg eval-runs --against)")
+
 SMALL_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "small.yaml"
 """The demo's training config (``DemoConfig.training``), in the repository's ``configs/``."""
 
@@ -477,7 +483,8 @@ def run_demo(out_dir: str | Path, config: DemoConfig | None = None) -> int:
         where = out / "eval" / "eval_report.html"
         summary.update(mean_rate=report["mean_rate"], false_trigger_rate=report["false_trigger_rate"]["rate"],
                        rates={b: v["rate"] for b, v in report["behaviours"].items()},
-                       report=str(where), network_level=ONE_NETWORK)  # fmt: skip
+                       report=str(where),
+                       network_level=one_ensemble(config.ensemble) if config.ensemble > 1 else ONE_NETWORK)  # fmt: skip
     if ablation:
         summary["ablation"] = ablation_eval_stage(ablation, rgbd_reports, out, config)
         where = out / "eval" / "ablation_summary.json"
