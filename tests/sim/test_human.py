@@ -47,3 +47,30 @@ def test_person_walks_away_from_the_robot() -> None:
     log = env.trial_log()
     start = np.linalg.norm(log.human_xy[log.window(seg.walk_start_s, seg.walk_start_s + 0.1)][0])
     assert np.linalg.norm(log.human_xy[-1]) > start + 0.8 * seg.walk_speed_m_s * seg.walk_s
+
+
+def test_a_person_stepping_back_between_chained_interactions_keeps_facing_the_robot() -> None:
+    scene = Scene.chain(["handshake", "handwave", "handshake"], 2, "train")
+    env = SimEnv(scene, render=False)
+    env.reset()
+    for _ in range(scene.n_frames - 1):
+        env.step(rest_pose_rad(), np.zeros(3))
+    log = env.trial_log()
+    robot_xy = log.base_pose[0, :2]
+    distance = np.linalg.norm(log.human_xy - robot_xy, axis=1)
+    to_robot = np.arctan2(robot_xy[1] - log.human_xy[:, 1], robot_xy[0] - log.human_xy[:, 0])
+    off_facing = np.abs(np.angle(np.exp(1j * (log.human_heading - to_robot))))
+    for seg in scene.segments[1:]:
+        moving = log.window(seg.approach_start_s, seg.approach_start_s + seg.approach_s)
+        assert np.ptp(distance[moving]) > 0.5  # it steps back (to wave), then forward (to shake hands)
+        assert off_facing[moving].max() < np.deg2rad(10.0), np.rad2deg(off_facing[moving].max())
+
+
+def test_a_person_coming_in_from_afar_walks_facing_where_it_goes() -> None:
+    scene = Scene.sample("handshake", 4)
+    seg = scene.segments[0]
+    env, _ = _run("handshake", 4, seg.approach_start_s + 0.5 * seg.approach_s)
+    log = env.trial_log()
+    travel = np.asarray(seg.stand_xy_m) - np.asarray(seg.start_xy_m)
+    go = np.arctan2(travel[1], travel[0])
+    assert abs(np.angle(np.exp(1j * (log.human_heading[-1] - go)))) < np.deg2rad(10.0)
