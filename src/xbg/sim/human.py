@@ -229,8 +229,8 @@ class HumanPuppet:
             elif seg.start_xy_m is None:
                 # A person already by the robot (a chained interaction) steps to the next place
                 # facing it, backwards when stepping back. Turning the back and walking off is the
-                # walk's cue, and the robot followed such steps in 19 of 30 failed blending
-                # interactions (observed).
+                # walk's cue: a policy followed such steps in 17 of the 30 interactions it failed
+                # in two blending chains (observed).
                 face = self._face_robot(robot_pose)
                 self.heading = _wrap(self.heading + 0.2 * _wrap(face - self.heading))
             else:

@@ -59,16 +59,16 @@ def _add_room(spec: mujoco.MjSpec) -> None:
     # One mocap body holds the floor, walls, lights and side camera, so that ``SimEnv`` can
     # place the whole room around the robot (``xbg.sim.room``): MuJoCo does not re-read the
     # pose of a geom fixed to the world body once compiled.
-    world = spec.worldbody.add_body(name="room", mocap=True)
-    world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[ROOM_HALF_M, ROOM_HALF_M, 0.1],
-                   rgba=[0.55, 0.55, 0.5, 1], contype=1, conaffinity=1, friction=[1.0, 0.01, 0.001])  # fmt: skip
+    room = spec.worldbody.add_body(name="room", mocap=True)
+    room.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[ROOM_HALF_M, ROOM_HALF_M, 0.1],
+                  rgba=[0.55, 0.55, 0.5, 1], contype=1, conaffinity=1, friction=[1.0, 0.01, 0.001])  # fmt: skip
     for i, (x, y, sx, sy) in enumerate([(ROOM_HALF_M, 0, 0.05, ROOM_HALF_M), (-ROOM_HALF_M, 0, 0.05, ROOM_HALF_M),
                                         (0, ROOM_HALF_M, ROOM_HALF_M, 0.05), (0, -ROOM_HALF_M, ROOM_HALF_M, 0.05)]):
-        world.add_geom(name=f"wall{i}", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[x, y, 2.5], size=[sx, sy, 2.5],
-                       rgba=[0.8, 0.8, 0.75, 1], contype=1, conaffinity=1)  # fmt: skip
-    world.add_light(name="key", pos=[1.5, 0.5, 3.0], dir=[0, 0, -1], diffuse=[0.7, 0.7, 0.7], castshadow=False)
-    world.add_light(name="fill", pos=[-1.0, -2.0, 2.5], dir=[0.3, 0.6, -0.7], diffuse=[0.3, 0.3, 0.3], castshadow=False)
-    world.add_camera(name="side_cam", pos=[0.8, -2.4, 1.4], xyaxes=[1, 0, 0, 0, 0.35, 1], fovy=55)
+        room.add_geom(name=f"wall{i}", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[x, y, 2.5], size=[sx, sy, 2.5],
+                      rgba=[0.8, 0.8, 0.75, 1], contype=1, conaffinity=1)  # fmt: skip
+    room.add_light(name="key", pos=[1.5, 0.5, 3.0], dir=[0, 0, -1], diffuse=[0.7, 0.7, 0.7], castshadow=False)
+    room.add_light(name="fill", pos=[-1.0, -2.0, 2.5], dir=[0.3, 0.6, -0.7], diffuse=[0.3, 0.3, 0.3], castshadow=False)
+    room.add_camera(name="side_cam", pos=[0.8, -2.4, 1.4], xyaxes=[1, 0, 0, 0, 0.35, 1], fovy=55)
     for i in range(N_CLUTTER):
         body = spec.worldbody.add_body(name=f"clutter{i}", mocap=True, pos=[4.0, 3.0 - i, 0.4])
         body.add_geom(name=f"clutter{i}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.3, 0.4],
