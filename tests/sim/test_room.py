@@ -7,27 +7,28 @@ import numpy as np
 
 from xbg.sim.env import SimEnv
 from xbg.sim.expert import Expert
+from xbg.sim.human import robot_to_world, yaw_quat
 from xbg.sim.predicates import score
-from xbg.sim.room import room_to_world, yaw_quat
 from xbg.sim.scene import Scene
 from xbg.sim.world import ROOM_HALF_M
 
 
-def _in_robot_frame(env: SimEnv, world_xy: np.ndarray) -> np.ndarray:
-    x, y, yaw = env.robot_pose
+def _in_frame(pose: np.ndarray, world_xy: np.ndarray) -> np.ndarray:
+    """World floor points (..., 2) in the frame of base pose ``pose`` (x, y, yaw)."""
+    x, y, yaw = pose
     c, s = np.cos(yaw), np.sin(yaw)
     dx, dy = world_xy[..., 0] - x, world_xy[..., 1] - y
     return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
 
 
-def test_room_to_world_is_the_inverse_of_the_robot_frame() -> None:
+def test_robot_to_world_is_the_inverse_of_the_robot_frame() -> None:
     pose = np.array([3.0, -2.0, 0.7])
-    xy = np.array([[6.0, 0.0], [-1.5, 2.5]])
-    world = room_to_world(pose, xy)
-    class _Env:  # only ``robot_pose`` is read
-        robot_pose = pose
-    np.testing.assert_allclose(_in_robot_frame(_Env(), world), xy, atol=1e-12)  # type: ignore[arg-type]
-    np.testing.assert_array_equal(room_to_world(np.zeros(3), xy), xy)  # exactly: single scenes are unchanged
+    points = np.array([[6.0, 0.0, 2.5], [-1.5, 2.5, 0.4]])
+    world = robot_to_world(pose, points)
+    np.testing.assert_allclose(_in_frame(pose, world[:, :2]), points[:, :2], atol=1e-12)
+    np.testing.assert_array_equal(world[:, 2], points[:, 2])
+    np.testing.assert_array_equal(robot_to_world(np.zeros(3), points), points)  # exactly: single scenes are unchanged
+    np.testing.assert_array_equal(robot_to_world(pose, points[0]), world[0])  # one point as (3,)
     q = yaw_quat(0.7)
     mat = np.zeros(9)
     mujoco.mju_quat2Mat(mat, q)
@@ -57,7 +58,7 @@ def test_a_chain_of_walks_keeps_the_robot_in_the_room_and_the_room_as_at_a_start
     wall = m.geom("wall0").id  # the wall straight ahead at a scene's start
     segment = scene.segments[0]
     farthest_from_origin = farthest_from_room = 0.0
-    clutter_at_start = _in_robot_frame(env, env.clutter_m[:, :2])
+    clutter_at_start = _in_frame(env.robot_pose, env.clutter_m[:, :2])
     checked = 0
     for _ in range(scene.n_frames - 1):
         env.step(*expert.act(env))
@@ -66,8 +67,8 @@ def test_a_chain_of_walks_keeps_the_robot_in_the_room_and_the_room_as_at_a_start
         if scene.segment_at(env.time_s) is not segment:  # the first frame of the next segment
             segment = scene.segment_at(env.time_s)
             np.testing.assert_allclose(env.room_pose, env.robot_pose, atol=0.02)  # one frame of walking at most
-            np.testing.assert_allclose(_in_robot_frame(env, env.data.geom_xpos[wall, :2]), [ROOM_HALF_M, 0.0], atol=0.1)
-            np.testing.assert_allclose(_in_robot_frame(env, env.clutter_m[:, :2]), clutter_at_start, atol=0.1)
+            np.testing.assert_allclose(_in_frame(env.robot_pose, env.data.geom_xpos[wall, :2]), [ROOM_HALF_M, 0.0], atol=0.1)
+            np.testing.assert_allclose(_in_frame(env.robot_pose, env.clutter_m[:, :2]), clutter_at_start, atol=0.1)
             checked += 1
     assert checked == 3
     # Without the placement these three walks take the robot out through the wall at 6 m.

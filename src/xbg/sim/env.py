@@ -11,7 +11,7 @@ With ``render=False`` the images are a flat grey frame at a constant 2 m (scorin
 the square of the distance, holes; ``xbg.sim.depth_model``), from a generator of its own seeded
 by the scene, so the rest of the world steps as with exact depth.
 At the start of each segment of a chained scene the room is placed around the robot again
-(``room_pose``, ``xbg.sim.room``), so walks never take the robot out of it.
+(``room_pose``, ``_place_room``), so walks never take the robot out of it.
 """
 
 from __future__ import annotations
@@ -26,9 +26,8 @@ from xbg.dataset.image import depth_m_to_mm
 from xbg.sim.appearance import body_part
 from xbg.sim.currents import MotorCurrentModel
 from xbg.sim.depth_model import StereoDepth
-from xbg.sim.human import HumanPuppet
+from xbg.sim.human import HumanPuppet, robot_to_world, yaw_quat
 from xbg.sim.render import HeadCamera
-from xbg.sim.room import room_to_world, yaw_quat
 from xbg.sim.robot_model import BASE_JOINTS, robot_joint_ids, urdf_limits_rad
 from xbg.sim.scene import Scene
 from xbg.sim.trial_log import TrialLog, TrialRecorder
@@ -190,14 +189,24 @@ class SimEnv:
         self.clutter_room_m = np.array([(*look.clutter_xy_m[i], look.clutter_size_m[i][2]) for i in range(N_CLUTTER)])
 
     def _place_room(self, pose: np.ndarray) -> None:
-        """Stand the room (floor, walls, lights, clutter) at ``pose`` (x m, y m, yaw rad)."""
+        """Stand the room (floor, walls, lights, side camera: one mocap body; the clutter; the
+        passer-by's path) at ``pose`` (x m, y m, yaw rad).
+
+        Every scene starts with the robot at the centre of the 12 m room (``ROOM_HALF_M``),
+        facing +x. A chained scene walks the robot on from wherever its last interaction left
+        it, and the first blending chain walked it 17 m: out through a wall, into a world
+        without floor or walls, where the demo's policy answered none of the interactions from
+        the twelfth on and the scripted operator carried a box into a wall (observed). So at
+        the start of each segment after the first, ``step`` places the room at the base pose,
+        as at a scene's start. The camera sees the background change once, between two
+        interactions; a scene of one behaviour never moves its room.
+        """
         d = self.data
         assert d is not None
         self.room_pose = np.asarray(pose, np.float64).copy()
         d.mocap_pos[self.room_mocap] = [self.room_pose[0], self.room_pose[1], 0.0]
         d.mocap_quat[self.room_mocap] = yaw_quat(self.room_pose[2])
-        self.clutter_m = self.clutter_room_m.copy()
-        self.clutter_m[:, :2] = room_to_world(self.room_pose, self.clutter_room_m[:, :2])
+        self.clutter_m = robot_to_world(self.room_pose, self.clutter_room_m)
 
     # -- state ---------------------------------------------------------------------------------
     @property
@@ -208,7 +217,7 @@ class SimEnv:
 
     def sim_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(qpos (nq,), qvel (nv,)) float64: enough, with the scene and ``room_pose`` (the base
-        pose at the current segment's start, ``xbg.sim.room``), to re-render the frame."""
+        pose at the current segment's start, ``_place_room``), to re-render the frame."""
         assert self.data is not None
         return self.data.qpos.copy(), self.data.qvel.copy()
 
@@ -290,7 +299,7 @@ class SimEnv:
         if p is not None and t >= p.start_s:
             y = p.y0_m - np.sign(p.y0_m) * p.speed_m_s * (t - p.start_s)
             if abs(y) <= abs(p.y0_m):  # its path is the room's
-                pos = np.array([*room_to_world(self.room_pose, np.array([p.x_m, y])), 0.0])
+                pos = robot_to_world(self.room_pose, (p.x_m, y, 0.0))
         d.mocap_pos[self.passerby_mocap] = pos
 
     def _observe(self) -> SimObservation:

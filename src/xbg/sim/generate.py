@@ -5,7 +5,7 @@ bit-reproducible from its seed whatever the number of workers. Per frame it stor
 standard fields (``behaviour_id`` = the current scene segment's behaviour) plus the
 simulator state ``sim_qpos`` / ``sim_qvel``, from which (with the scene in ``meta.json``)
 any frame can be re-rendered; in a chained scene the room stands where the base was at the
-frame's segment start (``xbg.sim.room``). Workers are separate processes ("spawn": every process opens
+frame's segment start (``SimEnv._place_room``). Workers are separate processes ("spawn": every process opens
 its own EGL context), each writing whole episodes atomically.
 """
 

@@ -36,9 +36,16 @@ def _arm_joints(side: str) -> list[str]:
 
 
 def robot_to_world(pose: np.ndarray, p: tuple[float, float, float] | np.ndarray) -> np.ndarray:
-    """Point ``p`` (3,) in the frame of a robot at base pose ``(x, y, yaw)`` -> world (3,)."""
+    """Points ``p`` (..., 3) in the frame of a robot (or the room) at base pose ``(x, y, yaw)``
+    -> world (..., 3)."""
     c, s = np.cos(pose[2]), np.sin(pose[2])
-    return np.array([pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1], p[2]])
+    q = np.asarray(p, np.float64)
+    return np.stack([pose[0] + c * q[..., 0] - s * q[..., 1], pose[1] + s * q[..., 0] + c * q[..., 1], q[..., 2]], axis=-1)
+
+
+def yaw_quat(yaw_rad: float) -> np.ndarray:
+    """The quaternion (4,) [w, x, y, z] of a turn by ``yaw_rad`` about +z."""
+    return np.array([np.cos(yaw_rad / 2), 0.0, 0.0, np.sin(yaw_rad / 2)])
 
 
 def _wrap(a: float) -> float:
@@ -130,7 +137,7 @@ class HumanPuppet:
         self.box_held = False
 
     def _grab_box(self, data: mujoco.MjData, centre: np.ndarray) -> None:
-        quat = np.array([np.cos(self.heading / 2), 0, 0, np.sin(self.heading / 2)])
+        quat = yaw_quat(self.heading)
         data.qpos[self.payload_adr : self.payload_adr + 7] = [*centre, *quat]
         data.mocap_pos[self.grip_mocap] = centre
         data.mocap_quat[self.grip_mocap] = quat
@@ -150,6 +157,10 @@ class HumanPuppet:
 
     def _face_robot(self, robot_pose: np.ndarray) -> float:
         return float(np.arctan2(robot_pose[1] - self.xy[1], robot_pose[0] - self.xy[0]))
+
+    def _turn_towards_robot(self, robot_pose: np.ndarray) -> None:
+        """Turn a fifth of the way to facing the robot (per frame: settles within ~0.5 s)."""
+        self.heading = _wrap(self.heading + 0.2 * _wrap(self._face_robot(robot_pose) - self.heading))
 
     def _travel_heading(self, seg: Segment, robot_pose: np.ndarray) -> float:
         goal = robot_to_world(self.anchor, (*seg.stand_xy_m, 0.0))[:2]
@@ -231,14 +242,12 @@ class HumanPuppet:
                 # facing it, backwards when stepping back. Turning the back and walking off is the
                 # walk's cue: a policy followed such steps in 17 of the 30 interactions it failed
                 # in two blending chains (observed).
-                face = self._face_robot(robot_pose)
-                self.heading = _wrap(self.heading + 0.2 * _wrap(face - self.heading))
+                self._turn_towards_robot(robot_pose)
             else:
                 face = self._face_robot(robot_pose)
                 self.heading = _wrap(go + min_jerk((u - 0.75) / 0.25) * _wrap(face - go))
         elif seg.behaviour != "passerby":
-            face = self._face_robot(robot_pose)
-            self.heading = _wrap(self.heading + 0.2 * _wrap(face - self.heading))
+            self._turn_towards_robot(robot_pose)
         step_m = float(np.linalg.norm(self.xy - prev))
         self.gait_phase += 2 * np.pi * step_m / (1.1 * self.scale)  # one stride = 1.1 m
         return walking or step_m > 0.004
@@ -260,7 +269,7 @@ class HumanPuppet:
         bob = 0.015 * abs(np.sin(self.gait_phase)) if walking else 0.0
         # CMU root: body y is up and body z forward; its heading 0 faces world -y.
         h = self.heading + np.pi / 2
-        qz = np.array([np.cos(h / 2), 0, 0, np.sin(h / 2)])
+        qz = yaw_quat(h)
         qx = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0])
         quat = np.zeros(4)
         mujoco.mju_mulQuat(quat, qz, qx)
@@ -351,4 +360,4 @@ class HumanPuppet:
     def _move_grip(self, data: mujoco.MjData, centre: np.ndarray) -> None:
         data.mocap_pos[self.grip_mocap] = centre
         if self.takeback_from is None:
-            data.mocap_quat[self.grip_mocap] = [np.cos(self.heading / 2), 0, 0, np.sin(self.heading / 2)]
+            data.mocap_quat[self.grip_mocap] = yaw_quat(self.heading)

@@ -56,9 +56,9 @@ def _human_spec(scale: float) -> mujoco.MjSpec:
 
 
 def _add_room(spec: mujoco.MjSpec) -> None:
-    # One mocap body holds the floor, walls, lights and side camera, so that ``SimEnv`` can
-    # place the whole room around the robot (``xbg.sim.room``): MuJoCo does not re-read the
-    # pose of a geom fixed to the world body once compiled.
+    # One mocap body holds the floor, walls, lights and side camera, so that
+    # ``SimEnv._place_room`` can stand the whole room around the robot: MuJoCo does not re-read
+    # the pose of a geom fixed to the world body once compiled.
     room = spec.worldbody.add_body(name="room", mocap=True)
     room.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[ROOM_HALF_M, ROOM_HALF_M, 0.1],
                   rgba=[0.55, 0.55, 0.5, 1], contype=1, conaffinity=1, friction=[1.0, 0.01, 0.001])  # fmt: skip
