@@ -266,3 +266,96 @@ def test_response_times_are_compared_per_behaviour_over_the_trials_that_responde
         assert m["diff"] == pytest.approx(-0.5, abs=0.03) and m["resolved"]
     silent = {f"n{i}": _network(rates, 10, rng) for i in range(2)}  # no response time: no such measure
     assert not any(k.startswith("response_time_s") for k in compare_groups(slow, silent, resamples=500)["measures"])
+
+
+def _ensemble_report(path: Path, trials: list[TrialResult], networks: list[str], walking: str | None = None) -> Path:
+    """A report of the ensemble of ``networks`` (``xbg policy --checkpoint A B ...``)."""
+    report = json.loads(_write(path, trials, networks[0]).read_text())
+    spec = {"ensemble_checkpoints": [{"path": n, "sha256": "0" * 64} for n in networks[1:]]}
+    write_json_atomic(path / "eval_report.json", {**report, "config": {"policy_spec": spec, "walking_checkpoint": walking}})
+    return path / "eval_report.json"
+
+
+def test_each_ensemble_is_paired_with_its_own_networks(tmp_path: Path) -> None:
+    from xbg.evaluate.runs import compare_ensembles, format_ensembles
+
+    # Three ensembles of two; each network succeeds k of 4 in every interactive behaviour.
+    plan = {("a0", "a1"): (1, 3, 4), ("b0", "b1"): (2, 2, 3), ("c0", "c1"): (0, 2, 3)}  # (net, net, ensemble)
+    for (x, y), (kx, ky, ke) in plan.items():
+        for name, k in ((x, kx), (y, ky)):
+            _write(tmp_path / "alone" / name, _trials({b: k for b in INTERACTIVE}), name)
+        _ensemble_report(tmp_path / "mean" / x, _trials({b: ke for b in INTERACTIVE}), [x, y])
+    result = compare_ensembles(load_runs([tmp_path / "alone"]), load_runs([tmp_path / "mean"]), resamples=2000)
+    gains = [0.5, 0.25, 0.5]  # 4/4 - (1/4 + 3/4)/2, 3/4 - 2/4, 3/4 - (0 + 2/4)/2
+    assert [r["gain"] for r in result["ensembles"]] == pytest.approx(gains)
+    assert result["ensembles"][0]["networks"] == ["a0", "a1"] and result["n"] == 3 and result["shared"] == []
+    half = T_975_DF2 * 0.25 / math.sqrt(3) / math.sqrt(3)  # the gains' SD is 0.25 / sqrt(3)
+    g = result["gain"]
+    assert g["mean"] == pytest.approx(5 / 12) and g["t95"] == pytest.approx([5 / 12 - half, 5 / 12 + half]) and g["resolved"]
+    assert result["behaviours"]["handwave"] == {"ensembles": [10, 12], "networks": [pytest.approx(5.0), 12]}  # 2 + 2 + 1
+    text = format_ensembles(result)
+    assert "over 3 ensembles: +41.7 points" in text and ": resolved" in text
+
+
+def test_an_ensemble_no_better_than_its_networks_is_not_resolved() -> None:
+    import numpy as np
+
+    from xbg.evaluate.runs import compare_ensembles
+
+    rng = np.random.default_rng(6)
+    rates = {b: 0.6 for b in INTERACTIVE}
+    networks = {f"n{i}": _network(rates, 10, rng) for i in range(8)}
+    ensembles = {f"n{2 * i} + n{2 * i + 1}": _network(rates, 10, rng) for i in range(4)}
+    g = compare_ensembles(networks, ensembles, resamples=2000)["gain"]
+    assert not g["resolved"] and g["t95"][0] < 0 < g["t95"][1]
+
+
+def test_ensembles_refuse_what_cannot_be_paired(tmp_path: Path) -> None:
+    import numpy as np
+
+    from xbg.evaluate.runs import compare_ensembles, format_ensembles
+
+    rng = np.random.default_rng(7)
+    rates = {b: 0.5 for b in INTERACTIVE}
+    nets = {n: _network(rates, 5, rng) for n in ("a", "b", "c")}
+    with pytest.raises(DataError, match="averages c, evaluated alone in none"):
+        compare_ensembles({"a": nets["a"]}, {"a + c": nets["a"], "a + b": nets["a"]})
+    with pytest.raises(DataError, match="is one network, not an ensemble"):
+        compare_ensembles(nets, {"a": nets["a"]})
+    with pytest.raises(DataError, match="at least 2 ensembles"):
+        compare_ensembles(nets, {"a + b": _network(rates, 5, rng)})
+    with pytest.raises(DataError, match="b was evaluated on other trials"):
+        compare_ensembles({**nets, "b": _network(rates, 4, rng)}, {"a + b": _network(rates, 5, rng)})
+    # A network in two ensembles: said, since the two are then not independent samples.
+    shared = compare_ensembles(nets, {"a + b": _network(rates, 5, rng), "a + c": _network(rates, 5, rng)}, resamples=200)
+    assert shared["shared"] == ["a"] and "not independent samples" in format_ensembles(shared)
+
+
+def test_an_ensemble_with_a_walking_network_pairs_with_its_networks_under_the_same(tmp_path: Path) -> None:
+    from xbg.evaluate.runs import compare_ensembles, ensemble_networks
+
+    assert ensemble_networks("a + b + walking w/epoch_4") == (["a", "b"], " + walking w/epoch_4")
+    assert ensemble_networks("a + b") == (["a", "b"], "")
+    trials = _trials({b: 2 for b in INTERACTIVE})
+    for name in ("a", "b", "c", "d"):
+        report = json.loads(_write(tmp_path / "alone" / name, trials, name).read_text())
+        write_json_atomic(tmp_path / "alone" / name / "eval_report.json", {**report, "config": {"walking_checkpoint": "w"}})
+    _ensemble_report(tmp_path / "mean" / "ab", _trials({b: 3 for b in INTERACTIVE}), ["a", "b"], walking="w")
+    _ensemble_report(tmp_path / "mean" / "cd", _trials({b: 4 for b in INTERACTIVE}), ["c", "d"], walking="w")
+    result = compare_ensembles(load_runs([tmp_path / "alone"]), load_runs([tmp_path / "mean"]), resamples=200)
+    assert [r["networks"] for r in result["ensembles"]] == [["a + walking w", "b + walking w"], ["c + walking w", "d + walking w"]]
+    assert [r["gain"] for r in result["ensembles"]] == pytest.approx([0.25, 0.5])
+
+
+def test_eval_runs_ensembles_prints_the_paired_gain(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for x, y, ke in (("a0", "a1", 4), ("b0", "b1", 3)):
+        for name in (x, y):
+            _write(tmp_path / "alone" / name, _trials({b: 2 for b in INTERACTIVE}), name)
+        _ensemble_report(tmp_path / "mean" / x, _trials({b: ke for b in INTERACTIVE}), [x, y])
+    argv = ["eval-runs", str(tmp_path / "alone"), "--ensembles", str(tmp_path / "mean"), "--out", str(tmp_path / "e.json")]
+    assert main(argv) == 0
+    assert "over 2 ensembles: +37.5 points of mean success against their own networks (87.5 vs 50.0 %)" in capsys.readouterr().out
+    assert json.loads((tmp_path / "e.json").read_text())["gain"]["mean"] == pytest.approx(0.375)
+    assert main(["eval-runs", str(tmp_path / "alone"), "--ensembles", str(tmp_path / "mean"), "--against", str(tmp_path / "alone")]) == 2
+    assert main(["eval-runs", str(tmp_path / "mean"), "--ensembles", str(tmp_path / "mean")]) == 1  # its networks are not there
+    assert "evaluated alone in none" in capsys.readouterr().err

@@ -53,6 +53,10 @@ def report_files(paths: Sequence[Path]) -> list[Path]:
     return found
 
 
+WALKING_SUFFIX = " + walking "
+"""How ``run_of`` names the walking network a run sent the walking values of."""
+
+
 def run_of(report: Mapping[str, Any]) -> str:
     """The network a report evaluated: the selected checkpoint, else the policy's name; with
     the networks it was averaged with (an ensemble) and the walking network that sent its
@@ -63,7 +67,7 @@ def run_of(report: Mapping[str, Any]) -> str:
     if ensemble:
         run = " + ".join([run] + [m["path"] for m in ensemble])
     walking = (report.get("config") or {}).get("walking_checkpoint")
-    return f"{run} + walking {walking}" if walking else run
+    return f"{run}{WALKING_SUFFIX}{walking}" if walking else run
 
 
 def load_runs(paths: Sequence[Path]) -> dict[str, list[TrialResult]]:
@@ -256,6 +260,121 @@ def format_comparison(comparison: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def ensemble_networks(run: str) -> tuple[list[str], str]:
+    """The networks an ensemble's run name (``run_of``) averages, and the walking suffix they
+    share (``""`` without one): ``"a + b + walking w"`` -> ``(["a", "b"], " + walking w")``."""
+    networks, _, walking = run.partition(WALKING_SUFFIX)
+    return networks.split(" + "), WALKING_SUFFIX + walking if walking else ""
+
+
+def _trial_keys(trials: Sequence[TrialResult]) -> set[tuple[str, int]]:
+    return {(t.behaviour, t.seed) for t in trials}
+
+
+def compare_ensembles(networks: Mapping[str, Sequence[TrialResult]], ensembles: Mapping[str, Sequence[TrialResult]], *,
+                      resamples: int = 10_000, seed: int = 0) -> dict[str, Any]:
+    """Each ensemble against its own networks, each evaluated alone on the same trials: the
+    gain of averaging, paired ensemble by ensemble (an ensemble and its networks share their
+    training recipe, data and trials, so the pairing removes most of what separates ensembles).
+
+    ``networks``: runs (``load_runs``) holding at least every network the ensembles name, each
+    with the ensemble's walking network if it had one. Returns ``{"ensembles": [{"run",
+    "mean_rate", "networks_mean_rate", "gain", "networks": [names]}], "n", "gain": {"mean",
+    "t95": [low, high], "df", "bootstrap95": [low, high], "resolved"}, "behaviours": {b:
+    {"ensembles": [successes, trials], "networks": [mean successes per ensemble's networks,
+    summed, trials]}}, "shared": [networks in more than one ensemble]}``. ``t95`` is the paired
+    t-interval of the mean gain over ensembles; the bootstrap resamples ensembles, then redraws
+    every trial of an ensemble and of each of its networks; ``resolved``: both exclude zero.
+    Ensembles that share networks are not independent samples and the intervals are then
+    optimistic (``shared`` says which).
+    """
+    rows, pairs, used = [], [], {}
+    for run, trials in ensembles.items():
+        names, walking = ensemble_networks(run)
+        if len(names) < 2:
+            raise DataError(f"{run} is one network, not an ensemble")
+        members = [name + walking for name in names]
+        missing = [m for m in members if m not in networks]
+        if missing:
+            raise DataError(f"the ensemble {run} averages {', '.join(missing)}, evaluated alone in none of the reports "
+                            f"given for its networks ({len(networks)} runs: {', '.join(networks) or 'none'})")  # fmt: skip
+        for m in members:
+            if _trial_keys(networks[m]) != _trial_keys(trials):
+                raise DataError(f"{m} was evaluated on other trials than the ensemble {run}: compare on the same trials "
+                                "(the same --trials, --seed-base and behaviours)")  # fmt: skip
+            used.setdefault(m, []).append(run)
+        counts = [_interactive_counts(trials)] + [_interactive_counts(networks[m]) for m in members]
+        if not counts[0]:
+            raise DataError(f"the ensemble {run} was evaluated on no interactive behaviour")
+        means = [statistics.fmean(s / n for s, n in c.values()) for c in counts]
+        pairs.append(counts)
+        rows.append({"run": run, "mean_rate": means[0], "networks_mean_rate": statistics.fmean(means[1:]),
+                     "gain": means[0] - statistics.fmean(means[1:]), "networks": members})  # fmt: skip
+    if len({tuple(sorted(c[0])) for c in pairs}) != 1:
+        raise DataError("the ensembles evaluated different interactive behaviours: compare like with like")
+    gains = [row["gain"] for row in rows]
+    n = len(gains)
+    if n < 2:
+        raise DataError(f"a paired comparison over ensembles needs at least 2 ensembles (4 recommended), got {n}")
+    mean, sd = statistics.fmean(gains), statistics.stdev(gains)
+    half = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
+    boot = _paired_bootstrap(pairs, resamples=resamples, seed=seed)
+    behaviours: dict[str, dict[str, list[float]]] = {}
+    for counts in pairs:
+        for b, (s, k) in counts[0].items():
+            row = behaviours.setdefault(b, {"ensembles": [0, 0], "networks": [0.0, 0]})
+            row["ensembles"][0] += s
+            row["ensembles"][1] += k
+            row["networks"][0] += statistics.fmean(c[b][0] for c in counts[1:])
+            row["networks"][1] += k
+    return {"ensembles": rows, "n": n,
+            "gain": {"mean": mean, "t95": [mean - half, mean + half], "df": n - 1, "bootstrap95": list(boot),
+                     "resolved": bool(mean - half > 0 or mean + half < 0) and bool(boot[0] > 0 or boot[1] < 0)},
+            "behaviours": {b: behaviours[b] for b in BEHAVIOURS if b in behaviours},
+            "shared": sorted(m for m, runs in used.items() if len(runs) > 1)}  # fmt: skip
+
+
+def _paired_bootstrap(pairs: Sequence[Sequence[Mapping[str, tuple[int, int]]]], *, resamples: int, seed: int,
+                      level: float = 0.95) -> tuple[float, float]:
+    """Percentile interval of the mean gain: ensembles resampled with their own networks, then
+    every network's (the ensemble's first) trials redrawn binomially per behaviour."""
+    rng = np.random.default_rng(seed)
+    gains = np.empty((resamples, len(pairs)))
+    for j, counts in enumerate(pairs):
+        behaviours = sorted(counts[0])
+        k = np.array([[c[b][0] for b in behaviours] for c in counts], np.float64)  # (1 + M, B)
+        n = np.array([[c[b][1] for b in behaviours] for c in counts], np.int64)
+        rates = (rng.binomial(n, k / n, (resamples, *n.shape)) / n).mean(axis=2)  # (R, 1 + M)
+        gains[:, j] = rates[:, 0] - rates[:, 1:].mean(axis=1)
+    pick = rng.integers(0, len(pairs), (resamples, len(pairs)))
+    means = np.take_along_axis(gains, pick, axis=1).mean(axis=1)
+    tail = 100 * (1 - level) / 2
+    return float(np.percentile(means, tail)), float(np.percentile(means, 100 - tail))
+
+
+def format_ensembles(result: Mapping[str, Any]) -> str:
+    """Plain text: one row per ensemble, the paired gain with both intervals, per behaviour."""
+    lines = ["  ".join(["mean %".rjust(6), "its networks %".rjust(14), "gain".rjust(6), "ensemble"])]
+    for row in result["ensembles"]:
+        lines.append(f"{100 * row['mean_rate']:6.1f}  {100 * row['networks_mean_rate']:14.1f}  "
+                     f"{100 * row['gain']:+6.1f}  {row['run']}")  # fmt: skip
+    g = result["gain"]
+    verdict = "resolved" if g["resolved"] else "not resolved (an interval includes 0)"
+    ens = statistics.fmean(r["mean_rate"] for r in result["ensembles"])
+    nets = statistics.fmean(r["networks_mean_rate"] for r in result["ensembles"])
+    lines.append(f"over {result['n']} ensembles: {100 * g['mean']:+.1f} points of mean success against their own networks "
+                 f"({100 * ens:.1f} vs {100 * nets:.1f} %); paired 95 % t-interval {100 * g['t95'][0]:+.1f} to "
+                 f"{100 * g['t95'][1]:+.1f} (df {g['df']}), nested bootstrap {100 * g['bootstrap95'][0]:+.1f} to "
+                 f"{100 * g['bootstrap95'][1]:+.1f}: {verdict}")  # fmt: skip
+    per = ", ".join(f"{b} {e[0]}/{e[1]} vs {m[0]:.1f}/{m[1]}" for b, (e, m) in
+                    ((b, (v["ensembles"], v["networks"])) for b, v in result["behaviours"].items()))  # fmt: skip
+    lines.append(f"per behaviour, ensembles vs their networks (mean successes): {per}")
+    if result["shared"]:
+        lines.append(f"networks in more than one ensemble ({', '.join(result['shared'])}): the ensembles are not "
+                     "independent samples and the intervals are optimistic")  # fmt: skip
+    return "\n".join(lines)
+
+
 def ablation_runs(groups: Mapping[str, Mapping[str, Sequence[TrialResult]]], *, resamples: int = 10_000) -> dict[str, Any]:
     """Table I at the network level: several networks per input variant.
 
@@ -275,7 +394,7 @@ def ablation_runs(groups: Mapping[str, Mapping[str, Sequence[TrialResult]]], *, 
     owner: dict[str, str] = {}
     for variant, runs in groups.items():
         for run in runs:
-            if " + walking " in run:
+            if WALKING_SUFFIX in run:
                 raise DataError(f"{run} ({variant}) was evaluated with a walking network: the ablation takes networks alone")
             if run in owner:
                 raise DataError(f"{run} is in both the {owner[run]} and the {variant} group")
@@ -321,5 +440,6 @@ def format_ablation_runs(result: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["ablation_runs", "compare_groups", "format_ablation_runs", "format_comparison", "format_runs", "load_runs", "nested_bootstrap", "report_files", "run_of",
+__all__ = ["ablation_runs", "compare_ensembles", "compare_groups", "ensemble_networks", "format_ablation_runs", "format_comparison",
+           "format_ensembles", "format_runs", "load_runs", "nested_bootstrap", "report_files", "run_of",
            "summarise_runs", "welch_interval"]
