@@ -184,6 +184,17 @@ def test_quiet_scenes_flag_any_arm_or_step(behaviour: str) -> None:
     _check(score(scene, TrialLog(**stepped)), False, "false_trigger")
 
 
+def test_a_failure_says_when_a_background_passer_by_crossed() -> None:
+    from xbg.sim.scene import PasserbyPath
+
+    stepped = _log()
+    stepped["walk_goal"][110:120, 1] = 0.3
+    crossed = dataclasses.replace(_scene("idle"), passerby=PasserbyPath(start_s=3.2, x_m=3.9, y0_m=3.0, speed_m_s=1.1))
+    _check(score(crossed, TrialLog(**stepped)), False, "false_trigger",
+           "walking at 3.7 s in the idle scene; a passer-by walked across 3.9 m ahead from 3.2 s")
+    assert score(crossed, TrialLog(**_log())).detail == ""  # a success says nothing
+
+
 def test_unknown_reason_is_refused() -> None:
     with pytest.raises(ValueError, match="unknown outcome reason"):
         Outcome(success=False, reason="meh", response_time_s=None)

@@ -21,6 +21,7 @@ taken in an ``idle`` or ``passerby`` scene is a ``false_trigger``. Each failure 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -302,11 +303,20 @@ SCORERS = {
 
 
 def score(scene: Scene, log: TrialLog) -> Outcome:
-    """Score every segment; a scene succeeds when all its segments do."""
+    """Score every segment; a scene succeeds when all its segments do. A failure in a scene
+    with a background passer-by says when it crossed: false triggers gather in such scenes."""
     results = tuple(SCORERS[seg.behaviour](seg, log) for seg in scene.segments)
     if len(results) == 1:
-        return results[0]
+        return _with_passerby(scene, results[0])
     failed = [r for r in results if not r.success]
     first = failed[0] if failed else results[0]
-    return Outcome(success=not failed, reason=first.reason, response_time_s=first.response_time_s, segments=results,
-                   detail=first.detail)
+    return _with_passerby(scene, Outcome(success=not failed, reason=first.reason, response_time_s=first.response_time_s,
+                                         segments=results, detail=first.detail))  # fmt: skip
+
+
+def _with_passerby(scene: Scene, outcome: Outcome) -> Outcome:
+    p = scene.passerby
+    if outcome.success or p is None:
+        return outcome
+    return dataclasses.replace(outcome, detail=f"{outcome.detail}; a passer-by walked across {p.x_m:.1f} m ahead from "
+                                               f"{p.start_s:.1f} s")  # fmt: skip
