@@ -366,8 +366,8 @@ def format_ensembles(result: Mapping[str, Any]) -> str:
                  f"({100 * ens:.1f} vs {100 * nets:.1f} %); paired 95 % t-interval {100 * g['t95'][0]:+.1f} to "
                  f"{100 * g['t95'][1]:+.1f} (df {g['df']}), nested bootstrap {100 * g['bootstrap95'][0]:+.1f} to "
                  f"{100 * g['bootstrap95'][1]:+.1f}: {verdict}")  # fmt: skip
-    per = ", ".join(f"{b} {e[0]}/{e[1]} vs {m[0]:.1f}/{m[1]}" for b, (e, m) in
-                    ((b, (v["ensembles"], v["networks"])) for b, v in result["behaviours"].items()))  # fmt: skip
+    per = ", ".join(f"{b} {v['ensembles'][0]}/{v['ensembles'][1]} vs {v['networks'][0]:.1f}/{v['networks'][1]}"
+                    for b, v in result["behaviours"].items())  # fmt: skip
     lines.append(f"per behaviour, ensembles vs their networks (mean successes): {per}")
     if result["shared"]:
         lines.append(f"networks in more than one ensemble ({', '.join(result['shared'])}): the ensembles are not "
