@@ -74,6 +74,10 @@ def test_a_walking_network_makes_another_run_of_the_same_checkpoint(tmp_path: Pa
     split = json.loads(_write(tmp_path / "split", trials, "run/epoch_4").read_text())
     write_json_atomic(tmp_path / "split" / "eval_report.json", {**split, "config": {"walking_checkpoint": "w/epoch_4"}})
     assert sorted(load_runs([tmp_path])) == ["run/epoch_4", "run/epoch_4 + walking w/epoch_4"]
+    # A policy file's walking network (xbg eval --policy P.json) is in its spec, not the config.
+    spec = {"walking_checkpoint": {"path": "w2/epoch_4", "sha256": "0" * 64}, "walk_start_agree": 0.2}
+    write_json_atomic(tmp_path / "split" / "eval_report.json", {**split, "config": {"policy_spec": spec}})
+    assert sorted(load_runs([tmp_path])) == ["run/epoch_4", "run/epoch_4 + walking w2/epoch_4"]
 
 
 def test_an_ensemble_is_named_by_all_its_networks(tmp_path: Path) -> None:

@@ -63,10 +63,13 @@ def run_of(report: Mapping[str, Any]) -> str:
     walking values, if any."""
     selection = report.get("selection") or {}
     run = str(selection.get("selected") or (report.get("checkpoints") or [None])[0] or report["policy"])
-    ensemble = ((report.get("config") or {}).get("policy_spec") or {}).get("ensemble_checkpoints") or []
+    config = report.get("config") or {}
+    spec = config.get("policy_spec") or {}
+    ensemble = spec.get("ensemble_checkpoints") or []
     if ensemble:
         run = " + ".join([run] + [m["path"] for m in ensemble])
-    walking = (report.get("config") or {}).get("walking_checkpoint")
+    # A policy file names its walking network in its spec; --checkpoint runs in the config.
+    walking = (spec.get("walking_checkpoint") or {}).get("path") or config.get("walking_checkpoint")
     return f"{run}{WALKING_SUFFIX}{walking}" if walking else run
 
 
