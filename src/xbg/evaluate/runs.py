@@ -127,7 +127,7 @@ def summarise_runs(runs: Mapping[str, Sequence[TrialResult]]) -> dict[str, Any]:
     sd, t95 = None, None
     if n > 1 and mean is not None:
         sd = statistics.stdev(means)
-        half = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
+        half = _t95_half_width(means)
         t95 = [max(0.0, mean - half), min(1.0, mean + half)]
 
     order = [b for b in BEHAVIOURS if b in pooled] + sorted(set(pooled) - set(BEHAVIOURS))
@@ -157,6 +157,16 @@ def format_runs(summary: Mapping[str, Any]) -> str:
     for scene, row in (a["read_as"] or {}).items():
         lines.append(f"read as, {scene}: " + ", ".join(f"{r} {n}" for r, n in row.items()))
     return "\n".join(lines)
+
+
+def _t95_half_width(values: Sequence[float]) -> float:
+    """Half the width of the 95 % Student-t interval of the mean of ``values`` (>= 2 of them)."""
+    return float(stats.t.ppf(0.975, len(values) - 1)) * statistics.stdev(values) / math.sqrt(len(values))
+
+
+def _mean_rate(counts: Mapping[str, tuple[int, int]]) -> float:
+    """A network's mean success: the unweighted mean over its behaviours' ``(successes, trials)``."""
+    return statistics.fmean(s / n for s, n in counts.values())
 
 
 def _interactive_counts(trials: Sequence[TrialResult]) -> dict[str, tuple[int, int]]:
@@ -227,7 +237,7 @@ def compare_groups(a: Mapping[str, Sequence[TrialResult]], b: Mapping[str, Seque
     asked = {tuple(sorted(c)) for side in counts.values() for c in side}
     if len(asked) != 1 or not next(iter(asked)):
         raise DataError(f"the networks evaluated different interactive behaviours: {sorted(asked)}; compare like with like")
-    means = {side: [statistics.fmean(s / n for s, n in c.values()) for c in nets] for side, nets in counts.items()}
+    means = {side: [_mean_rate(c) for c in nets] for side, nets in counts.items()}
     t = welch_interval(means["a"], means["b"])
     boot = nested_bootstrap(counts["a"], counts["b"], resamples=resamples, seed=seed)
     out: dict[str, Any] = {
@@ -309,7 +319,7 @@ def compare_ensembles(networks: Mapping[str, Sequence[TrialResult]], ensembles: 
         counts = [_interactive_counts(trials)] + [_interactive_counts(networks[m]) for m in members]
         if not counts[0]:
             raise DataError(f"the ensemble {run} was evaluated on no interactive behaviour")
-        means = [statistics.fmean(s / n for s, n in c.values()) for c in counts]
+        means = [_mean_rate(c) for c in counts]
         pairs.append(counts)
         rows.append({"run": run, "mean_rate": means[0], "networks_mean_rate": statistics.fmean(means[1:]),
                      "gain": means[0] - statistics.fmean(means[1:]), "networks": members})  # fmt: skip
@@ -319,8 +329,7 @@ def compare_ensembles(networks: Mapping[str, Sequence[TrialResult]], ensembles: 
     n = len(gains)
     if n < 2:
         raise DataError(f"a paired comparison over ensembles needs at least 2 ensembles (4 recommended), got {n}")
-    mean, sd = statistics.fmean(gains), statistics.stdev(gains)
-    half = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
+    mean, half = statistics.fmean(gains), _t95_half_width(gains)
     boot = _paired_bootstrap(pairs, resamples=resamples, seed=seed)
     behaviours: dict[str, dict[str, list[float]]] = {}
     for counts in pairs:

@@ -307,11 +307,13 @@ def score(scene: Scene, log: TrialLog) -> Outcome:
     with a background passer-by says when it crossed: false triggers gather in such scenes."""
     results = tuple(SCORERS[seg.behaviour](seg, log) for seg in scene.segments)
     if len(results) == 1:
-        return _with_passerby(scene, results[0])
-    failed = [r for r in results if not r.success]
-    first = failed[0] if failed else results[0]
-    return _with_passerby(scene, Outcome(success=not failed, reason=first.reason, response_time_s=first.response_time_s,
-                                         segments=results, detail=first.detail))  # fmt: skip
+        outcome = results[0]
+    else:
+        failed = [r for r in results if not r.success]
+        first = failed[0] if failed else results[0]
+        outcome = Outcome(success=not failed, reason=first.reason, response_time_s=first.response_time_s,
+                          segments=results, detail=first.detail)  # fmt: skip
+    return _with_passerby(scene, outcome)
 
 
 def _with_passerby(scene: Scene, outcome: Outcome) -> Outcome:
