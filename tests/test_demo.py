@@ -273,6 +273,7 @@ def test_the_demo_flags() -> None:
     assert parsed() == DemoConfig()
     assert parsed("--epochs", "2", "--episodes", "3", "--trials", "4").train_overrides == {"epochs": 2}
     assert parsed("--runs", "2").runs == 2 and parsed("--runs", "2").walking_network
+    assert parsed("--seed", "12").seed == 12 and parsed().seed == 0
     assert parsed("--ensemble", "3").ensemble == 3 and parsed().ensemble == 1
     assert not parsed("--no-walking-network").walking_network
     # The ablation turns the default off; asked for explicitly with it, a walking network is refused.

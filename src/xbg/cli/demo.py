@@ -19,6 +19,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     d = DemoConfig()
     p = sub.add_parser("demo", help="run the whole system on its embedded default (target: <= 30 min on 2 CPU cores)")
     p.add_argument("--out", default="demo_out", help="output directory")
+    p.add_argument("--seed", type=NONNEGATIVE, default=None,
+                   help=f"the demonstrations' scene seeds and the first network's training seed: another seed is "
+                        f"another draw of the whole recipe, data included (default {d.seed})")
     p.add_argument("--episodes", type=COUNT, default=None, help=f"demonstrations per behaviour (default {d.episodes_per_behaviour})")
     p.add_argument("--epochs", type=COUNT, default=None, help="training epochs (default: the training config's)")
     p.add_argument("--runs", type=COUNT, default=None,
@@ -70,7 +73,7 @@ def demo_config(args: argparse.Namespace) -> DemoConfig:
         walking = not args.ablation
         if not walking:
             print("[demo] no walking network: --ablation takes networks alone")
-    changes = {"episodes_per_behaviour": args.episodes, "trials": args.trials, "runs": args.runs, "ensemble": args.ensemble,
+    changes = {"seed": args.seed, "episodes_per_behaviour": args.episodes, "trials": args.trials, "runs": args.runs, "ensemble": args.ensemble,
                "max_steps": args.max_steps, "ablation": args.ablation or None, "walking_network": walking,
                "relabel_rounds": args.relabel_rounds, "relabel_episodes": args.relabel_episodes,
                "backbone_weights": args.backbone_weights, "pretrain_backbone": args.pretrain_backbone or None,
