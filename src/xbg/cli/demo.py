@@ -20,7 +20,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p = sub.add_parser("demo", help="run the whole system on its embedded default (target: <= 30 min on 2 CPU cores)")
     p.add_argument("--out", default="demo_out", help="output directory")
     p.add_argument("--seed", type=NONNEGATIVE, default=None,
-                   help=f"the demonstrations' scene seeds and the first network's training seed: another seed is "
+                   help="the demonstrations' scene seeds and the first network's training seed: another seed is "
                         f"another draw of the whole recipe, data included (default {d.seed})")
     p.add_argument("--episodes", type=COUNT, default=None, help=f"demonstrations per behaviour (default {d.episodes_per_behaviour})")
     p.add_argument("--epochs", type=COUNT, default=None, help="training epochs (default: the training config's)")
