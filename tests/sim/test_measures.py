@@ -62,3 +62,33 @@ def test_no_raised_palm_has_no_swing_and_no_reversal() -> None:
     log = wave_log(amplitude_m=0.04, frequency_hz=0.6)
     assert palm_swing_m(log, from_s=CUE_S, to_s=RAISE_S - 0.1) == 0.0
     assert palm_reversals(log, from_s=CUE_S, to_s=RAISE_S - 0.1) == 0
+
+
+def _segment_scene(behaviour: str) -> Scene:
+    seg = Segment(behaviour=behaviour, start_s=0.0, duration_s=10.0, start_xy_m=(0.6, -0.15), stand_xy_m=(0.6, -0.15),
+                  approach_start_s=0.0, approach_s=1.0, cue_s=CUE_S)  # fmt: skip
+    return Scene(behaviour=behaviour, seed=0, appearance=Appearance.sample(np.random.default_rng(0)), segments=(seg,),
+                 passerby=None, duration_s=10.0)  # fmt: skip
+
+
+@pytest.mark.parametrize(("gap_m", "hold_s", "reason"), [(0.03, 1.5, "ok"), (0.07, 1.5, "incomplete"), (0.03, 0.6, "incomplete")])
+def test_the_handshake_gap_is_the_closest_the_palms_stayed_for_the_hold(gap_m: float, hold_s: float, reason: str) -> None:
+    # The robot's right palm comes to gap_m of the person's at 3 s and stays hold_s, else 0.3 m off.
+    log = wave_log(amplitude_m=0.0, frequency_hz=1.0)
+    log.robot_palm[:, 1] = log.human_palm[:, 0] + [0.0, 0.0, 0.3]
+    near = (log.time_s >= RAISE_S) & (log.time_s < RAISE_S + hold_s)
+    log.robot_palm[near, 1] = log.human_palm[near, 0] + [gap_m, 0.0, 0.0]
+    measures = trial_measures(_segment_scene("handshake"), log)
+    assert measures["handshake_gap_m"] == pytest.approx(gap_m if hold_s >= 1.0 else 0.3, abs=1e-4)
+    assert score(_segment_scene("handshake"), log).reason == reason
+
+
+def test_walked_is_the_bases_path_in_a_quiet_scene() -> None:
+    log = wave_log(amplitude_m=0.0, frequency_hz=1.0)
+    assert trial_measures(_segment_scene("idle"), log)["walked_m"] == 0.0
+    # 0.2 m forward from 4 s, then 0.1 m back: 0.3 m walked, the walking goal applied meanwhile.
+    t = log.time_s
+    log.base_pose[:, 0] = np.interp(t, [4.0, 5.0, 6.0], [0.0, 0.2, 0.1])
+    log.walk_goal[(t >= 4.0) & (t < 6.0), 0] = 0.5
+    assert trial_measures(_segment_scene("idle"), log)["walked_m"] == pytest.approx(0.3, abs=1e-3)
+    assert score(_segment_scene("idle"), log).reason == "false_trigger"

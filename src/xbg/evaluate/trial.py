@@ -33,7 +33,8 @@ class TrialResult:
     ``belief`` is what the network's behaviour head read in the trial
     (``xbg.evaluate.belief.BeliefLog.summary``), None for policies without one. ``measures``
     are the simulator's continuous measures of how it was carried out (``xbg.sim.measures``:
-    ``palm_swing_m``, ``palm_reversals``, ``farthest_follow_m``, ``carry_shoulder_pitch_deg``, those that apply).
+    ``palm_swing_m``, ``palm_reversals``, ``handshake_gap_m``, ``farthest_follow_m``,
+    ``carry_shoulder_pitch_deg``, ``walked_m``, those that apply).
     """
 
     behaviour: str

@@ -11,6 +11,11 @@ same ``TrialLog`` the predicates score, for the scene's first segment of its kin
   (the predicate asks 2; a wide but slow wave shows 1 here).
 - ``farthest_follow_m`` (walks): the farthest the person got from the robot while walking
   (the predicate allows 2.5 m).
+- ``handshake_gap_m`` (handshake): the smallest gap between the robot's right palm and the
+  person's that the robot kept for the predicate's hold (1 s) after the cue: the largest gap
+  in the best such second (the predicate asks under 0.05 m).
+- ``walked_m`` (idle, passer-by): how far the base moved (path length, m): a false trigger's
+  size (the predicate fails any non-zero walking goal, however short the walk).
 - ``carry_shoulder_pitch_deg`` (payload scenes): the higher of the two shoulder pitches,
   averaged from 1 s after the release to the take-back or the end (the reception pose holds
   -50 deg; an arm that sank shows here first).
@@ -20,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from xbg.sim.predicates import arm_raised, raised_palm_paths, reversals
+from xbg.sim.predicates import FRAME_S, HANDSHAKE_HOLD_S, arm_raised, raised_palm_paths, reversals
 from xbg.sim.scene import Scene
 from xbg.sim.trial_log import TrialLog
 from xbg.spec.robot import ICUB_SIM
@@ -60,6 +65,22 @@ def farthest_follow_m(scene: Scene, log: TrialLog) -> float | None:
     return float(np.linalg.norm(log.human_xy - log.base_pose[:, :2], axis=1)[walking].max())
 
 
+def handshake_gap_m(log: TrialLog, *, from_s: float, to_s: float) -> float | None:
+    """The smallest right-palm gap (m) held for ``HANDSHAKE_HOLD_S`` within ``[from_s, to_s)``:
+    the minimum over every such span of its largest gap; None when the span is shorter."""
+    gap = np.linalg.norm(log.robot_palm[:, 1] - log.human_palm[:, 0], axis=1)[log.window(from_s, to_s)]
+    need = int(round(HANDSHAKE_HOLD_S / FRAME_S))
+    if len(gap) < need:
+        return None
+    return float(np.lib.stride_tricks.sliding_window_view(gap, need).max(axis=1).min())
+
+
+def walked_m(log: TrialLog, *, from_s: float, to_s: float) -> float:
+    """The base's path length (m) within ``[from_s, to_s)``."""
+    xy = log.base_pose[log.window(from_s, to_s), :2]
+    return float(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum())
+
+
 def trial_measures(scene: Scene, log: TrialLog) -> dict[str, float]:
     """The measures that apply to ``scene`` (see the module docstring), rounded to 0.1 mm / 0.01 deg."""
     out: dict[str, float] = {}
@@ -67,6 +88,11 @@ def trial_measures(scene: Scene, log: TrialLog) -> dict[str, float]:
         if seg.behaviour == "handwave" and "palm_swing_m" not in out:
             out["palm_swing_m"] = round(palm_swing_m(log, from_s=seg.cue_s, to_s=seg.end_s), 4)
             out["palm_reversals"] = float(palm_reversals(log, from_s=seg.cue_s, to_s=seg.end_s))
+        if seg.behaviour == "handshake" and "handshake_gap_m" not in out:
+            if (gap := handshake_gap_m(log, from_s=seg.cue_s, to_s=seg.end_s)) is not None:
+                out["handshake_gap_m"] = round(gap, 4)
+        if seg.behaviour in ("idle", "passerby") and "walked_m" not in out:
+            out["walked_m"] = round(walked_m(log, from_s=seg.start_s, to_s=seg.end_s), 4)
         if seg.uses_payload and seg.release_s > 0 and "carry_shoulder_pitch_deg" not in out:
             carried = log.window(seg.release_s + 1.0, seg.takeback_s if seg.takeback_s > 0 else seg.end_s)
             if carried.any():
@@ -77,4 +103,4 @@ def trial_measures(scene: Scene, log: TrialLog) -> dict[str, float]:
     return out
 
 
-__all__ = ["farthest_follow_m", "palm_reversals", "palm_swing_m", "trial_measures"]
+__all__ = ["farthest_follow_m", "handshake_gap_m", "palm_reversals", "palm_swing_m", "trial_measures", "walked_m"]
