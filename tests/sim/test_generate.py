@@ -10,7 +10,6 @@ import pytest
 from xbg.sim.expert import ExpertConfig
 from xbg.sim.generate import (
     RETIRED_OPERATOR_SETTINGS,
-    STEP_AWAY_MIN_M,
     EpisodeJob,
     GenerateConfig,
     check_depth_model,
@@ -22,7 +21,6 @@ from xbg.sim.generate import (
     operator_settings,
     rollout,
 )
-from xbg.sim.scene import Scene, steps_away_m
 from xbg.spec.errors import DataError
 
 
@@ -205,21 +203,3 @@ def test_a_resumed_blf_generation_refuses_a_recording_of_another_seed(tmp_path: 
         generate_blf(tmp_path, config)
     (tmp_path / job.episode_id / "scene.json").write_text(json.dumps({**scene, "seed": job.scene_seed}))
     assert generate_blf(tmp_path, config) == []  # the same settings: kept, nothing to write
-
-
-def test_idle_steps_away_are_the_idle_streams_next_scenes_whose_person_steps_away() -> None:
-    extra = jobs(GenerateConfig(out="x", behaviours=("handwave",), episodes=2, idle_steps_away=3, seed=7))
-    assert [j.behaviour for j in extra] == ["handwave", "handwave", "idle", "idle", "idle"]
-    indices = [int(j.episode_id.rsplit("-", 1)[1]) for j in extra[2:]]
-    assert indices[0] >= 2
-    # Every idle scene from index 2 to the last taken: taken exactly when its person steps away.
-    for i in range(2, indices[-1] + 1):
-        steps = steps_away_m(Scene.sample("idle", episode_seed(7, "idle", i), "train")) >= STEP_AWAY_MIN_M
-        assert steps == (i in indices), i
-    # The same episode, id and scene, as a dataset of more idle episodes holds at that index.
-    more = {j.episode_id: j for j in jobs(GenerateConfig(out="x", behaviours=("idle",), episodes=indices[-1] + 1, seed=7))}
-    assert all(more[j.episode_id] == j for j in extra[2:])
-    with_idle = jobs(GenerateConfig(out="x", behaviours=("idle",), episodes=2, idle_steps_away=3, seed=7))
-    assert [j.episode_id for j in with_idle] == ["sim-idle-00000", "sim-idle-00001", *[j.episode_id for j in extra[2:]]]
-    with pytest.raises(ValueError, match="sequence"):
-        GenerateConfig(out="x", scene="sequence", idle_steps_away=1)

@@ -6,7 +6,7 @@ import numpy as np
 
 from xbg.sim.env import SimEnv, rest_pose_rad
 from xbg.sim.human import SHAKE_POINT_ROBOT_M
-from xbg.sim.scene import Scene, steps_away_m
+from xbg.sim.scene import Scene
 
 
 def _run(behaviour: str, seed: int, until_s: float) -> tuple[SimEnv, Scene]:
@@ -74,17 +74,3 @@ def test_a_person_coming_in_from_afar_walks_facing_where_it_goes() -> None:
     travel = np.asarray(seg.stand_xy_m) - np.asarray(seg.start_xy_m)
     go = np.arctan2(travel[1], travel[0])
     assert abs(np.angle(np.exp(1j * (log.human_heading[-1] - go)))) < np.deg2rad(10.0)
-
-
-def test_an_idle_person_stepping_away_turns_its_back_to_the_robot() -> None:
-    # What GenerateConfig.idle_steps_away selects: the walk's cue (back turned, walking off)
-    # without the beckon. Seed 8 of the train pool steps 0.5 m away, half of it sideways.
-    scene = Scene.sample("idle", 8)
-    seg = scene.segments[0]
-    assert steps_away_m(scene) > 0.5
-    env, _ = _run("idle", 8, seg.approach_start_s + 0.5 * seg.approach_s)
-    log = env.trial_log()
-    robot_xy = log.base_pose[-1, :2]
-    away = np.arctan2(log.human_xy[-1, 1] - robot_xy[1], log.human_xy[-1, 0] - robot_xy[0])
-    assert abs(np.angle(np.exp(1j * (log.human_heading[-1] - away)))) < np.deg2rad(90.0)  # its back to the robot
-    assert np.linalg.norm(log.human_xy[-1] - robot_xy) > np.hypot(*seg.start_xy_m) + 0.1  # half-way off

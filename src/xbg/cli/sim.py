@@ -72,8 +72,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     g.add_argument("out", metavar="OUT_DATASET", help="dataset directory (created or extended)")
     g.add_argument("--behaviours", type=name_list(BEHAVIOURS), default="all", help="'all' or a comma list of behaviour names")
     g.add_argument("--episodes", type=COUNT, default=1, help="episodes per behaviour (sequence scenes with --scene sequence)")
-    g.add_argument("--idle-steps-away", type=NONNEGATIVE, default=0,
-                   help="idle episodes on top, each the next idle scene whose person steps away from the robot")
     g.add_argument("--seed", type=NONNEGATIVE, default=0)
     g.add_argument("--workers", type=COUNT, default=1, help="worker processes")
     g.add_argument("--image-size", type=IMAGE_SIZE, default=TIMING.image_size,
@@ -128,7 +126,7 @@ def run_generate(args: argparse.Namespace) -> int:
     from xbg.sim.generate import GenerateConfig, generate
 
     config = GenerateConfig(
-        out=args.out, behaviours=args.behaviours, episodes=args.episodes, idle_steps_away=args.idle_steps_away, seed=args.seed, workers=args.workers, image_size=args.image_size,
+        out=args.out, behaviours=args.behaviours, episodes=args.episodes, seed=args.seed, workers=args.workers, image_size=args.image_size,
         appearance=args.appearance, scene=args.scene, format=args.format, operator=operator_config(args.operator),
         depth_model=args.depth_model,
     )  # fmt: skip

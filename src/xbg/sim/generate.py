@@ -56,12 +56,6 @@ class GenerateConfig:
     ``episodes`` is per behaviour (or the number of sequence scenes when ``scene="sequence"``);
     ``image_size`` is the head camera's side in px.
 
-    ``idle_steps_away``: idle episodes on top of those, each the next scene of the idle stream
-    whose person steps at least ``STEP_AWAY_MIN_M`` away from the robot (``steps_away_m``):
-    it turns its back and walks off as a walk's cue does, without the beckon. About a quarter
-    of idle scenes do; networks walked after such steps in most false triggers measured
-    (docs/journal.md, 2026-12-25, "idle scenes whose person steps away").
-
     ``operator``: the scripted operator's settings (None: ``ExpertConfig()``'s defaults),
     recorded in every episode's metadata. ``depth_model``: a ``DEPTH_MODELS`` name, what the
     head camera's depth is (``xbg.sim.depth_model``), recorded in ``meta["simulator"]``.
@@ -70,7 +64,6 @@ class GenerateConfig:
     out: Path | str
     behaviours: tuple[str, ...] = BEHAVIOURS
     episodes: int = 1
-    idle_steps_away: int = 0
     seed: int = 0
     workers: int = 1
     image_size: int = TIMING.image_size
@@ -88,10 +81,8 @@ class GenerateConfig:
             raise ValueError(f"unknown behaviours {sorted(unknown)}; known: {', '.join(BEHAVIOURS)}")
         if self.scene not in ("single", "sequence") or self.format not in ("zarr", "blf"):
             raise ValueError(f"scene must be single|sequence and format zarr|blf, got {self.scene!r}, {self.format!r}")
-        if self.episodes < 1 or self.workers < 1 or self.idle_steps_away < 0:
-            raise ValueError("episodes and workers must be >= 1, idle_steps_away >= 0")
-        if self.idle_steps_away and self.scene == "sequence":
-            raise ValueError("idle_steps_away adds single idle scenes: not with scene='sequence'")
+        if self.episodes < 1 or self.workers < 1:
+            raise ValueError("episodes and workers must be >= 1")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -113,38 +104,14 @@ def episode_seed(seed: int, behaviour: str, index: int, *, relabel_round: int | 
     return int(np.random.SeedSequence(entropy).generate_state(1)[0])
 
 
-STEP_AWAY_MIN_M = 0.25
-"""An idle person steps away when it ends its approach at least this much farther from the
-robot [m] (``GenerateConfig.idle_steps_away``)."""
-
-
 def jobs(config: GenerateConfig) -> list[EpisodeJob]:
     names = ("sequence",) if config.scene == "sequence" else config.behaviours
-    indices = {name: list(range(config.episodes)) for name in names}
-    if config.idle_steps_away:
-        indices["idle"] = sorted({*indices.get("idle", []), *_idle_steps_away(config)})
     return [
         EpisodeJob(episode_id=f"sim-{name}-{i:05d}", behaviour=name, scene_seed=episode_seed(config.seed, name, i),
                    operator=config.operator, depth_model=config.depth_model)
-        for name in indices
-        for i in indices[name]
+        for name in names
+        for i in range(config.episodes)
     ]  # fmt: skip
-
-
-def _idle_steps_away(config: GenerateConfig) -> list[int]:
-    """Indices into the idle stream, past ``config.episodes``, of its first
-    ``config.idle_steps_away`` scenes whose person steps away: the same episode (id and scene)
-    as a dataset of more idle episodes would hold at that index."""
-    from xbg.sim.scene import Scene, steps_away_m
-
-    found: list[int] = []
-    i = config.episodes
-    while len(found) < config.idle_steps_away:
-        scene = Scene.sample("idle", episode_seed(config.seed, "idle", i), config.appearance)  # type: ignore[arg-type]
-        if steps_away_m(scene) >= STEP_AWAY_MIN_M:
-            found.append(i)
-        i += 1
-    return found
 
 
 def operator_settings(operator: ExpertConfig | None = None) -> dict[str, Any]:

@@ -169,15 +169,6 @@ class Scene:
         return dataclasses.asdict(self)
 
 
-def steps_away_m(scene: Scene) -> float:
-    """How much farther from the robot the scene's person stands once its first approach ends
-    than where the scene starts it [m] (negative: it came closer). A person stepping away
-    walks facing where it goes, its back to the robot, as a walk's cue does."""
-    first = scene.segments[0]
-    assert first.start_xy_m is not None
-    return float(np.hypot(*first.stand_xy_m) - np.hypot(*first.start_xy_m))
-
-
 def _chain_segments(rng: np.random.Generator, behaviours: Sequence[str]) -> tuple[Segment, ...]:
     segments: list[Segment] = []
     for i, name in enumerate(behaviours):
