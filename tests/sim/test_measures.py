@@ -1,5 +1,6 @@
-"""Continuous measures on hand-made waves: they agree with the predicate that scores the same
-log, and they tell a wave too narrow from a wave too slow."""
+"""Continuous measures on hand-made logs (waves, handshakes, a walk in an idle scene): they
+agree with the predicate that scores the same log, and they tell a wave too narrow from a wave
+too slow."""
 
 from __future__ import annotations
 
