@@ -34,10 +34,11 @@ def wave_log(*, amplitude_m: float, frequency_hz: float, n: int = 300) -> TrialL
     )  # fmt: skip
 
 
-def handwave_scene() -> Scene:
-    seg = Segment(behaviour="handwave", start_s=0.0, duration_s=10.0, start_xy_m=(2.0, 0.0), stand_xy_m=(2.0, 0.0),
+def one_segment_scene(behaviour: str) -> Scene:
+    """A 10 s scene of ``behaviour`` cued at ``CUE_S`` (the predicates read no position of it)."""
+    seg = Segment(behaviour=behaviour, start_s=0.0, duration_s=10.0, start_xy_m=(2.0, 0.0), stand_xy_m=(2.0, 0.0),
                   approach_start_s=0.0, approach_s=1.0, cue_s=CUE_S)  # fmt: skip
-    return Scene(behaviour="handwave", seed=0, appearance=Appearance.sample(np.random.default_rng(0)), segments=(seg,),
+    return Scene(behaviour=behaviour, seed=0, appearance=Appearance.sample(np.random.default_rng(0)), segments=(seg,),
                  passerby=None, duration_s=10.0)  # fmt: skip
 
 
@@ -54,8 +55,8 @@ def test_the_wave_measures_say_why_the_predicate_passed_or_failed(amplitude_m: f
     tau = np.arange(0.0, 3.0, 1 / FPS)
     assert swing == pytest.approx(np.ptp(amplitude_m * np.sin(2 * np.pi * frequency_hz * tau)), rel=1e-6)
     assert palm_reversals(log, from_s=CUE_S, to_s=10.0) == reversals
-    assert score(handwave_scene(), log).reason == reason
-    measures = trial_measures(handwave_scene(), log)
+    assert score(one_segment_scene("handwave"), log).reason == reason
+    measures = trial_measures(one_segment_scene("handwave"), log)
     assert measures["palm_reversals"] == reversals and measures["palm_swing_m"] == round(swing, 4)
 
 
@@ -65,13 +66,6 @@ def test_no_raised_palm_has_no_swing_and_no_reversal() -> None:
     assert palm_reversals(log, from_s=CUE_S, to_s=RAISE_S - 0.1) == 0
 
 
-def _segment_scene(behaviour: str) -> Scene:
-    seg = Segment(behaviour=behaviour, start_s=0.0, duration_s=10.0, start_xy_m=(0.6, -0.15), stand_xy_m=(0.6, -0.15),
-                  approach_start_s=0.0, approach_s=1.0, cue_s=CUE_S)  # fmt: skip
-    return Scene(behaviour=behaviour, seed=0, appearance=Appearance.sample(np.random.default_rng(0)), segments=(seg,),
-                 passerby=None, duration_s=10.0)  # fmt: skip
-
-
 @pytest.mark.parametrize(("gap_m", "hold_s", "reason"), [(0.03, 1.5, "ok"), (0.07, 1.5, "incomplete"), (0.03, 0.6, "incomplete")])
 def test_the_handshake_gap_is_the_closest_the_palms_stayed_for_the_hold(gap_m: float, hold_s: float, reason: str) -> None:
     # The robot's right palm comes to gap_m of the person's at 3 s and stays hold_s, else 0.3 m off.
@@ -79,17 +73,17 @@ def test_the_handshake_gap_is_the_closest_the_palms_stayed_for_the_hold(gap_m: f
     log.robot_palm[:, 1] = log.human_palm[:, 0] + [0.0, 0.0, 0.3]
     near = (log.time_s >= RAISE_S) & (log.time_s < RAISE_S + hold_s)
     log.robot_palm[near, 1] = log.human_palm[near, 0] + [gap_m, 0.0, 0.0]
-    measures = trial_measures(_segment_scene("handshake"), log)
+    measures = trial_measures(one_segment_scene("handshake"), log)
     assert measures["handshake_gap_m"] == pytest.approx(gap_m if hold_s >= 1.0 else 0.3, abs=1e-4)
-    assert score(_segment_scene("handshake"), log).reason == reason
+    assert score(one_segment_scene("handshake"), log).reason == reason
 
 
 def test_walked_is_the_bases_path_in_a_quiet_scene() -> None:
     log = wave_log(amplitude_m=0.0, frequency_hz=1.0)
-    assert trial_measures(_segment_scene("idle"), log)["walked_m"] == 0.0
+    assert trial_measures(one_segment_scene("idle"), log)["walked_m"] == 0.0
     # 0.2 m forward from 4 s, then 0.1 m back: 0.3 m walked, the walking goal applied meanwhile.
     t = log.time_s
     log.base_pose[:, 0] = np.interp(t, [4.0, 5.0, 6.0], [0.0, 0.2, 0.1])
     log.walk_goal[(t >= 4.0) & (t < 6.0), 0] = 0.5
-    assert trial_measures(_segment_scene("idle"), log)["walked_m"] == pytest.approx(0.3, abs=1e-3)
-    assert score(_segment_scene("idle"), log).reason == "false_trigger"
+    assert trial_measures(one_segment_scene("idle"), log)["walked_m"] == pytest.approx(0.3, abs=1e-3)
+    assert score(one_segment_scene("idle"), log).reason == "false_trigger"

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from xbg.sim.predicates import FRAME_S, HANDSHAKE_HOLD_S, arm_raised, raised_palm_paths, reversals
+from xbg.sim.predicates import HANDSHAKE_HOLD_FRAMES, arm_raised, handshake_gap, raised_palm_paths, reversals
 from xbg.sim.scene import Scene
 from xbg.sim.trial_log import TrialLog
 from xbg.spec.robot import ICUB_SIM
@@ -66,13 +66,13 @@ def farthest_follow_m(scene: Scene, log: TrialLog) -> float | None:
 
 
 def handshake_gap_m(log: TrialLog, *, from_s: float, to_s: float) -> float | None:
-    """The smallest right-palm gap (m) held for ``HANDSHAKE_HOLD_S`` within ``[from_s, to_s)``:
-    the minimum over every such span of its largest gap; None when the span is shorter."""
-    gap = np.linalg.norm(log.robot_palm[:, 1] - log.human_palm[:, 0], axis=1)[log.window(from_s, to_s)]
-    need = int(round(HANDSHAKE_HOLD_S / FRAME_S))
-    if len(gap) < need:
+    """The smallest right-palm gap (m) held for the handshake predicate's hold
+    (``HANDSHAKE_HOLD_FRAMES``) within ``[from_s, to_s)``: the minimum over every such span of
+    its largest gap; None when the span is shorter."""
+    gap = handshake_gap(log)[log.window(from_s, to_s)]
+    if len(gap) < HANDSHAKE_HOLD_FRAMES:
         return None
-    return float(np.lib.stride_tricks.sliding_window_view(gap, need).max(axis=1).min())
+    return float(np.lib.stride_tricks.sliding_window_view(gap, HANDSHAKE_HOLD_FRAMES).max(axis=1).min())
 
 
 def walked_m(log: TrialLog, *, from_s: float, to_s: float) -> float:

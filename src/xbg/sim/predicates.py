@@ -38,6 +38,7 @@ FOLLOW_RANGE_M = (0.8, 2.5)
 HEADING_ERROR_MAX_RAD = np.deg2rad(30.0)
 BOX_MIN_HEIGHT_M = 0.5
 FRAME_S = 1.0 / 30.0
+HANDSHAKE_HOLD_FRAMES = int(round(HANDSHAKE_HOLD_S / FRAME_S))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -150,18 +151,22 @@ def score_handwave(seg: Segment, log: TrialLog) -> Outcome:
                                "(a wave: 0.05 m and 2 reversals)", response)  # fmt: skip
 
 
+def handshake_gap(log: TrialLog) -> np.ndarray:
+    """(T,) distance between the robot's right palm and the person's right palm, metres."""
+    return np.linalg.norm(log.robot_palm[:, 1] - log.human_palm[:, 0], axis=1)
+
+
 def score_handshake(seg: Segment, log: TrialLog) -> Outcome:
     if (wrong := _walking_in(seg, log)) is not None:
         return wrong
-    dist = np.linalg.norm(log.robot_palm[:, 1] - log.human_palm[:, 0], axis=1)
+    dist = handshake_gap(log)
     after = log.window(seg.cue_s, seg.end_s)
     touch = (dist < HANDSHAKE_RADIUS_M) & after
-    need = int(round(HANDSHAKE_HOLD_S / FRAME_S))
     run = 0
     for i in np.flatnonzero(after):
         run = run + 1 if touch[i] else 0
-        if run >= need:
-            start = i - need + 1
+        if run >= HANDSHAKE_HOLD_FRAMES:
+            start = i - HANDSHAKE_HOLD_FRAMES + 1
             response = float(log.time_s[start] - seg.cue_s)
             return _late(response, "hands joined") if response > RESPONSE_DEADLINE_S else _ok(response)
     nearest = f"the right palm came within {dist[after].min():.3f} m of the person's" if after.any() else "no frame after the cue"
