@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from xbg.sim.env import SimEnv, rest_pose_rad
-from xbg.sim.human import CALL_WALKING_S, SHAKE_POINT_ROBOT_M
+from xbg.sim.human import SHAKE_POINT_ROBOT_M
 from xbg.sim.scene import Scene
 
 
@@ -47,33 +47,6 @@ def test_person_walks_away_from_the_robot() -> None:
     log = env.trial_log()
     start = np.linalg.norm(log.human_xy[log.window(seg.walk_start_s, seg.walk_start_s + 0.1)][0])
     assert np.linalg.norm(log.human_xy[-1]) > start + 0.8 * seg.walk_speed_m_s * seg.walk_s
-
-
-def _palms_out_m(log, frames: np.ndarray) -> np.ndarray:
-    """(F, 2) each palm's distance sideways from the person's midline [m], at ``frames``."""
-    left = np.stack([-np.sin(log.human_heading), np.cos(log.human_heading)], axis=1)[frames]
-    rel = log.human_palm[frames, :, :2] - log.human_xy[frames, None, :]
-    return np.abs(np.einsum("fkd,fd->fk", rel, left))
-
-
-def test_the_walk_cue_calls_with_both_arms_out_beside_the_body_while_walking_away() -> None:
-    # The paper's cue: the person walks away "moving both arms towards his body like calling
-    # the robot". Out beside the body, the arms show from behind; a person who only steps
-    # away has them down by the hips (0.2 m from the midline at scale 1).
-    for behaviour, seed in (("walk", 3), ("walk_with_payload", 1)):
-        scene = Scene.sample(behaviour, seed)
-        seg = scene.segments[0]
-        env, _ = _run(behaviour, seed, seg.walk_start_s + CALL_WALKING_S + 1.5)
-        log = env.trial_log()
-        s = scene.appearance.human_scale
-        calling = _palms_out_m(log, log.window(seg.walk_start_s + 0.5, seg.walk_start_s + CALL_WALKING_S))
-        assert calling.min() > 0.4 * s, (behaviour, calling.min())
-        facing = log.window(seg.beckon_s + 0.5, seg.walk_start_s)
-        forward = np.stack([np.cos(log.human_heading), np.sin(log.human_heading)], axis=1)[facing]
-        pump = np.einsum("fd,fd->f", log.human_palm[facing, 0, :2] - log.human_xy[facing], forward)
-        assert np.ptp(pump) > 0.1 * s  # towards the body and out again, facing the robot
-        after = _palms_out_m(log, log.window(seg.walk_start_s + CALL_WALKING_S + 1.0, np.inf))
-        assert after.max() < 0.3 * s, (behaviour, after.max())
 
 
 def test_a_person_stepping_back_between_chained_interactions_keeps_facing_the_robot() -> None:

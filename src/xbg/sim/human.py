@@ -28,8 +28,6 @@ SHAKE_POINT_ROBOT_M = (0.29, -0.05, 0.86)
 OFFER_POINT_ROBOT_M = (0.25, 0.0, 0.82)
 """Where the human holds the payload centre before releasing it, robot frame."""
 RETURN_STAND_M = 0.6  # where the person stops in front of the robot to take the box back
-CALL_WALKING_S = 2.5
-"""How long the walk cue's calling goes on once the person walks away [s]."""
 
 
 def _arm_joints(side: str) -> list[str]:
@@ -307,18 +305,11 @@ class HumanPuppet:
                 point[2] += 0.012 * np.sin(2 * np.pi * 2.0 * (e - 2.5))
             w = min_jerk(e / 1.0) * (1.0 - min_jerk((e - 1.0 - seg.gesture_s) / 0.8))
             targets[0] = rest[0] + w * (point - rest[0])
-        if seg.beckon_s > 0 and seg.beckon_s <= t < seg.walk_start_s + CALL_WALKING_S + 0.5:
-            # The paper's walk cue: the person "walks away from the robot moving both arms
-            # towards his body like calling the robot". Both hands, held out beside the body,
-            # pump forwards and back, facing the robot and for CALL_WALKING_S of the walk away:
-            # out beside the body they show from behind too, where a person who only steps
-            # away shows its back with the arms down.
+        if seg.beckon_s > 0 and seg.beckon_s <= t < seg.walk_start_s + 2.0:
             e = t - seg.beckon_s
-            w = min_jerk(e / 0.5) * (1.0 - min_jerk((t - seg.walk_start_s - CALL_WALKING_S) / 0.5))
-            fwd = (0.08 + 0.10 * np.sin(2 * np.pi * 1.5 * e)) * s
-            for k, sign in ((0, -1.0), (1, 1.0)):
-                call = self._human_point(fwd, sign * 0.55 * s, 1.1 * s)
-                targets[k] = rest[k] + w * (call - rest[k])
+            w = min_jerk(e / 0.5) * (1.0 - min_jerk((t - seg.walk_start_s - 1.5) / 0.5))
+            beckon = self._human_point((0.28 + 0.08 * np.sin(2 * np.pi * 1.5 * e)) * s, -0.22 * s, 1.2 * s)
+            targets[0] = rest[0] + w * (beckon - rest[0])
         if seg.uses_payload:
             targets = self._payload(data, seg, t, robot_pose, targets)
         # The whole chain, spine included: its preferred pose is upright and stiff (see the
